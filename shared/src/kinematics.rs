@@ -1,0 +1,122 @@
+//! Kinematics of the 3T suspended CDPR (paper section 2, eqs 1-7).
+//!
+//! Four cables run from pulleys (anchors) `A_i` on the top corners of the frame to a point-mass
+//! end-effector at `P`. Cable `i` has length `l_i = |P - A_i|` (eq 2) and unit vector
+//! `u_i = (P - A_i) / l_i`; the Jacobian `J` (4x3) has the rows `u_i^T`, so that the cable
+//! rates are `J * Pdot` (eqs 5-7). Lengths in metres.
+
+use crate::{Vec3, Vec4};
+use nalgebra::Matrix4x3;
+
+/// The cable Jacobian: row `i` is the unit vector of cable `i` (paper eq 7).
+pub type Jacobian = Matrix4x3<f64>;
+
+/// Closer than this to an anchor, a cable has no direction.
+pub const MIN_CABLE_LENGTH_M: f64 = 1e-9;
+
+/// The robot's frame: where the four cables leave their pulleys.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    pub anchors_m: [Vec3; 4],
+}
+
+impl Frame {
+    /// The paper's 4 m x 4 m x 3 m frame, anchors on the top corners, origin at a base corner.
+    pub fn paper() -> Self {
+        Self {
+            anchors_m: [
+                Vec3::new(0.0, 0.0, 3.0),
+                Vec3::new(4.0, 0.0, 3.0),
+                Vec3::new(4.0, 4.0, 3.0),
+                Vec3::new(0.0, 4.0, 3.0),
+            ],
+        }
+    }
+
+    /// Cable lengths `l_i = |P - A_i|` (paper eq 2), metres.
+    pub fn cable_lengths(&self, p: &Vec3) -> Vec4 {
+        Vec4::from_fn(|i, _| (p - self.anchors_m[i]).norm())
+    }
+
+    /// Unit vectors `u_i` from anchor to end-effector, or `None` when `P` sits on an anchor.
+    pub fn unit_vectors(&self, p: &Vec3) -> Option<[Vec3; 4]> {
+        let mut u = [Vec3::zeros(); 4];
+        for (ui, a) in u.iter_mut().zip(&self.anchors_m) {
+            let d = p - a;
+            let l = d.norm();
+            if l < MIN_CABLE_LENGTH_M {
+                return None;
+            }
+            *ui = d / l;
+        }
+        Some(u)
+    }
+
+    /// The Jacobian `J` with rows `u_i^T` (paper eq 7), or `None` when `P` sits on an anchor.
+    pub fn jacobian(&self, p: &Vec3) -> Option<Jacobian> {
+        let u = self.unit_vectors(p)?;
+        Some(Jacobian::from_fn(|i, j| u[i][j]))
+    }
+
+    /// Cable rates `J * Pdot` (paper eq 6), metres per second.
+    pub fn cable_rates(&self, p: &Vec3, v: &Vec3) -> Option<Vec4> {
+        Some(self.jacobian(p)? * v)
+    }
+}
+
+impl Default for Frame {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn workspace_point() -> impl Strategy<Value = Vec3> {
+        (0.2..3.8f64, 0.2..3.8f64, 0.2..2.7f64).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    #[test]
+    fn cable_lengths_at_the_frame_centre_are_equal() {
+        let l = Frame::paper().cable_lengths(&Vec3::new(2.0, 2.0, 1.0));
+        let expected = (4.0f64 + 4.0 + 4.0).sqrt();
+        for i in 0..4 {
+            assert!((l[i] - expected).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_point_on_an_anchor_has_no_jacobian() {
+        let f = Frame::paper();
+        assert!(f.jacobian(&f.anchors_m[2]).is_none());
+    }
+
+    proptest! {
+        #[test]
+        fn jacobian_matches_finite_differences_of_the_cable_lengths(p in workspace_point()) {
+            let f = Frame::paper();
+            let j = f.jacobian(&p).expect("inside the workspace");
+            let h = 1e-6;
+            for axis in 0..3 {
+                let mut dp = Vec3::zeros();
+                dp[axis] = h;
+                let diff = (f.cable_lengths(&(p + dp)) - f.cable_lengths(&(p - dp))) / (2.0 * h);
+                for i in 0..4 {
+                    prop_assert!((j[(i, axis)] - diff[i]).abs() < 1e-7,
+                        "J[{i},{axis}] = {} but finite difference = {}", j[(i, axis)], diff[i]);
+                }
+            }
+        }
+
+        #[test]
+        fn jacobian_rows_are_unit_vectors(p in workspace_point()) {
+            let j = Frame::paper().jacobian(&p).expect("inside the workspace");
+            for i in 0..4 {
+                prop_assert!((j.row(i).norm() - 1.0).abs() < 1e-12);
+            }
+        }
+    }
+}

@@ -1,0 +1,60 @@
+//! JSON shapes of tuner-proc's output, and the readable forms of the same figures.
+
+use cdpr::episode::{Divergence, Outcome};
+use serde::Serialize;
+
+/// Per-axis metrics (x, y, z).
+#[derive(Serialize)]
+pub struct AxisJson {
+    pub itae: [f64; 3],
+    pub rmse_m: [f64; 3],
+    pub mae_m: [f64; 3],
+}
+
+/// The metrics of one episode.
+#[derive(Serialize)]
+pub struct EpisodeJson {
+    pub itae: f64,
+    pub rmse_m: f64,
+    pub mae_m: f64,
+    pub negative_tension_steps: u64,
+    pub steps: u64,
+    pub diverged: Option<String>,
+    pub per_axis: AxisJson,
+}
+
+impl From<&Outcome> for EpisodeJson {
+    fn from(o: &Outcome) -> Self {
+        let m = &o.metrics;
+        Self {
+            itae: m.itae,
+            rmse_m: m.rmse_m,
+            mae_m: m.mae_m,
+            negative_tension_steps: o.negative_tension_steps,
+            steps: o.steps_run,
+            diverged: o.diverged.map(|d| describe(&d)),
+            per_axis: AxisJson {
+                itae: m.per_axis.itae,
+                rmse_m: m.per_axis.rmse_m,
+                mae_m: m.per_axis.mae_m,
+            },
+        }
+    }
+}
+
+/// Why a run stopped early, in words.
+pub fn describe(d: &Divergence) -> String {
+    match d {
+        Divergence::ErrorLimit { t_s, error_m } => {
+            format!("error {error_m:.3} m passed the divergence limit at t = {t_s:.3} s")
+        }
+        Divergence::Law { t_s, error } => format!("control law failed at t = {t_s:.3} s: {error}"),
+        Divergence::Plant { t_s } => format!("the end-effector reached an anchor at t = {t_s:.3} s"),
+    }
+}
+
+/// Prints `value` as pretty JSON on stdout.
+pub fn print_json<T: Serialize>(value: &T) {
+    // Our JSON types hold only numbers, strings and options: serialising cannot fail.
+    println!("{}", serde_json::to_string_pretty(value).unwrap_or_default());
+}
