@@ -1,1 +1,127 @@
+//! tuner-proc as a user runs it: the paper's reproduction, evaluation and bad input.
 
+use cdpr_tests::{run, stderr, stdout};
+use serde_json::Value;
+
+fn json(args: &[&str]) -> Value {
+    let o = run("tuner-proc", args);
+    assert!(o.status.success(), "tuner-proc {args:?} failed: {}", stderr(&o));
+    serde_json::from_str(&stdout(&o)).expect("valid JSON")
+}
+
+fn case<'a>(v: &'a Value, name: &str) -> &'a Value {
+    v["cases"]
+        .as_array()
+        .expect("cases")
+        .iter()
+        .find(|c| c["name"] == name)
+        .expect(name)
+}
+
+fn f(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} is not a number in {v}"))
+}
+
+#[test]
+fn reproduce_matches_the_paper_mae_and_its_robustness_claims() {
+    let v = json(&["reproduce", "--json"]);
+    let paper_mae = [
+        ("fuzzy_pid", 0.0028),
+        ("fuzzy_pid_disturbed", 0.0043),
+        ("robust_fuzzy_pid", 0.0025),
+        ("robust_fuzzy_pid_disturbed", 0.0026),
+    ];
+    for (name, mae) in paper_mae {
+        let ours = f(case(&v, name), "mae_m");
+        assert!((ours - mae).abs() <= 0.15 * mae, "{name}: MAE {ours} vs paper {mae}");
+    }
+    let rmse = |n| f(case(&v, n), "rmse_m");
+    assert!(
+        rmse("fuzzy_pid_disturbed") >= 3.0 * rmse("fuzzy_pid"),
+        "the disturbance must degrade the fuzzy PID"
+    );
+    assert!(
+        rmse("robust_fuzzy_pid_disturbed") < 1.5 * rmse("robust_fuzzy_pid"),
+        "the robust controller must barely notice it"
+    );
+    assert!(rmse("robust_fuzzy_pid_disturbed") < rmse("fuzzy_pid_disturbed"));
+}
+
+#[test]
+fn evaluate_without_config_is_the_robust_disturbed_case_of_reproduce() {
+    let e = json(&["evaluate", "--json"]);
+    let r = json(&["reproduce", "--json"]);
+    assert_eq!(f(&e, "itae"), f(case(&r, "robust_fuzzy_pid_disturbed"), "itae"));
+    assert_eq!(e["per_axis"]["mae_m"].as_array().map(Vec::len), Some(3));
+}
+
+#[test]
+fn a_bad_config_field_is_named_with_exit_code_2() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, "[gains]\nko = [80.0, -1.0, 79.0]\n").expect("write");
+    let o = run("tuner-proc", &["evaluate", "--config", path.to_str().expect("utf-8")]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(err.contains("gains.ko[1]") && err.contains("-1"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn a_gains_file_changes_the_result() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("gains.toml");
+    std::fs::write(&path, "ks = [0.0, 0.0, 0.0]\nc = [0.001, 0.001, 0.001]\n").expect("write");
+    let with = json(&["evaluate", "--json", "--gains", path.to_str().expect("utf-8")]);
+    let without = json(&["evaluate", "--json"]);
+    assert!(
+        f(&with, "rmse_m") > f(&without, "rmse_m"),
+        "switching off the sliding term must hurt under disturbance"
+    );
+}
+
+#[test]
+fn evaluate_writes_the_time_series_and_the_figures() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let csv = dir.path().join("run.csv");
+    let plots = dir.path().join("plots");
+    let o = run(
+        "tuner-proc",
+        &[
+            "evaluate",
+            "--csv",
+            csv.to_str().expect("utf-8"),
+            "--plot",
+            plots.to_str().expect("utf-8"),
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).expect("csv written");
+    assert_eq!(text.lines().count(), 20_001, "header and one line per step");
+    for png in ["path.png", "errors.png", "tensions.png"] {
+        let bytes = std::fs::read(plots.join(png)).expect(png);
+        assert!(bytes.starts_with(b"\x89PNG"), "{png} is not a PNG");
+    }
+}
+
+#[test]
+fn the_printed_default_config_is_accepted_as_a_config() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("default.toml");
+    let o = run("tuner-proc", &["print-config"]);
+    std::fs::write(&path, &o.stdout).expect("write");
+    let from_file = json(&["evaluate", "--json", "--config", path.to_str().expect("utf-8")]);
+    let default = json(&["evaluate", "--json"]);
+    assert_eq!(from_file["itae"], default["itae"]);
+}
+
+#[test]
+fn processes_that_are_not_built_yet_say_so_and_fail() {
+    for name in ["plant-proc", "controller-proc", "disturbance-proc"] {
+        let o = run(name, &[]);
+        assert!(!o.status.success(), "{name} must not pretend to work");
+        assert!(stderr(&o).contains("not implemented"), "{name}: {}", stderr(&o));
+    }
+}

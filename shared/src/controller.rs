@@ -70,10 +70,9 @@ impl FuzzyPid {
 
     fn fuzzy_output(&self, input: &ControlInput) -> Vec3 {
         let g = &self.gains;
-        Vec3::from_fn(|a, _| {
-            self.fuzzy
-                .infer(g.kp[a] * input.error_m[a], g.kd[a] * input.error_rate_m_s[a])
-        })
+        let x1 = g.kp.component_mul(&input.error_m);
+        let x2 = g.kd.component_mul(&input.error_rate_m_s);
+        Vec3::from(self.fuzzy.infer3(x1.into(), x2.into()))
     }
 
     /// The integral of the fuzzy output, per axis.

@@ -6,7 +6,14 @@
 //! `y = sum_ij mu_i(x1) mu_j(x2) g(rule_ij) / sum_ij mu_i(x1) mu_j(x2)` (eq 17).
 //! Since the firing strength of rule (i, j) is a product, the denominator factors into
 //! `(sum_i mu_i(x1)) (sum_j mu_j(x2))`, and the numerator is `mu(x1)^T G mu(x2)` with the
-//! singleton table `G` precomputed: 10 exponentials and 25 multiply-adds per call.
+//! singleton table `G` precomputed.
+//!
+//! Speed (the tuner runs millions of these): with one shared sigma, the factor
+//! `exp(-x^2 / 2 sigma^2)` is common to every membership of an input and cancels in the ratio,
+//! leaving `w_k = exp(-m_k^2 / 2 sigma^2) * exp(x m_k / sigma^2)`. With evenly spaced means
+//! (the paper's) `exp(x m_k / sigma^2) = exp(x m_0 / sigma^2) * r^k` with `r = exp(x d / sigma^2)`,
+//! and the first factor is common again: one exponential per input instead of five. Where
+//! the means are uneven, or the exponents could overflow, the direct form is used.
 
 /// Membership functions per input.
 pub const SETS: usize = 5;
@@ -65,6 +72,9 @@ pub struct FuzzySystem {
     table: [[f64; SETS]; SETS],
     min_out: f64,
     max_out: f64,
+    /// `Some((d / sigma^2, [exp(-m_k^2 / 2 sigma^2)]))` when the one-exponential form is exact
+    /// and cannot overflow.
+    even: Option<(f64, [f64; SETS])>,
 }
 
 impl FuzzySystem {
@@ -79,12 +89,24 @@ impl FuzzySystem {
         }
         let min_out = spec.singletons.iter().copied().fold(f64::INFINITY, f64::min);
         let max_out = spec.singletons.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let var = spec.sigma * spec.sigma;
+        let step = spec.means[1] - spec.means[0];
+        let evenly_spaced = spec
+            .means
+            .windows(2)
+            .all(|w| ((w[1] - w[0]) - step).abs() <= 1e-12 * step.abs().max(1.0));
+        // |x| <= 1, so the largest exponent is (SETS - 1) d / sigma^2 plus the prefactor's range.
+        let span =
+            (SETS - 1) as f64 * step.abs() / var + spec.means.iter().map(|m| m * m).fold(0.0, f64::max) / (2.0 * var);
+        let even = (evenly_spaced && step > 0.0 && span < 600.0)
+            .then(|| (step / var, spec.means.map(|m| (-m * m / (2.0 * var)).exp())));
         Self {
             means: spec.means,
-            neg_inv_two_var: -1.0 / (2.0 * spec.sigma * spec.sigma),
+            neg_inv_two_var: -1.0 / (2.0 * var),
             table,
             min_out,
             max_out,
+            even,
         }
     }
 
@@ -93,7 +115,19 @@ impl FuzzySystem {
         (self.min_out, self.max_out)
     }
 
+    /// Membership weights of `x`, up to a factor common to all five (it cancels in eq 17).
+    #[inline(always)]
     fn memberships(&self, x: f64) -> [f64; SETS] {
+        if let Some((d_over_var, prefactor)) = &self.even {
+            let r = (x * d_over_var).exp();
+            let mut mu = *prefactor;
+            let mut p = 1.0;
+            for m in mu.iter_mut().skip(1) {
+                p *= r;
+                *m *= p;
+            }
+            return mu;
+        }
         let mut mu = [0.0; SETS];
         for (m, &c) in mu.iter_mut().zip(&self.means) {
             let d = x - c;
@@ -106,18 +140,50 @@ impl FuzzySystem {
     /// clipped to [-1, 1]; a NaN input gives NaN.
     #[inline]
     pub fn infer(&self, x1: f64, x2: f64) -> f64 {
-        let m1 = self.memberships(x1.clamp(-1.0, 1.0));
-        let m2 = self.memberships(x2.clamp(-1.0, 1.0));
+        let (m1, m2) = (
+            self.memberships(x1.clamp(-1.0, 1.0)),
+            self.memberships(x2.clamp(-1.0, 1.0)),
+        );
+        self.defuzzify(&m1, &m2)
+    }
+
+    /// [`FuzzySystem::infer`] for three axes at once (what a controller step needs).
+    #[inline(always)]
+    pub fn infer3(&self, x1: [f64; 3], x2: [f64; 3]) -> [f64; 3] {
+        let Some((d_over_var, prefactor)) = &self.even else {
+            return [0, 1, 2].map(|a| self.infer(x1[a], x2[a]));
+        };
+        let mut args = [0.0; 6];
+        for a in 0..3 {
+            args[a] = x1[a].clamp(-1.0, 1.0) * d_over_var;
+            args[a + 3] = x2[a].clamp(-1.0, 1.0) * d_over_var;
+        }
+        let r = args.map(f64::exp);
+        let weights = |r: f64| {
+            let mut mu = *prefactor;
+            let mut p = 1.0;
+            for m in mu.iter_mut().skip(1) {
+                p *= r;
+                *m *= p;
+            }
+            mu
+        };
+        [0, 1, 2].map(|a| self.defuzzify(&weights(r[a]), &weights(r[a + 3])))
+    }
+
+    /// Eq 17 from the membership weights of both inputs.
+    #[inline(always)]
+    fn defuzzify(&self, m1: &[f64; SETS], m2: &[f64; SETS]) -> f64 {
         let mut num = 0.0;
-        for (row, &a) in self.table.iter().zip(&m1) {
+        for (row, &a) in self.table.iter().zip(m1) {
             let mut r = 0.0;
-            for (&g, &b) in row.iter().zip(&m2) {
+            for (&g, &b) in row.iter().zip(m2) {
                 r += g * b;
             }
             num += a * r;
         }
         let den: f64 = m1.iter().sum::<f64>() * m2.iter().sum::<f64>();
-        // The inputs are clipped to [-1, 1], so for a sane sigma some membership is far from
+        // The inputs are clipped to [-1, 1], so for a valid sigma some weight is far from
         // zero; the clamp only guards against rounding past the extreme singletons.
         (num / den).clamp(self.min_out, self.max_out)
     }
@@ -156,7 +222,46 @@ mod tests {
         assert!((y - 0.5).abs() < 0.05, "y = {y}");
     }
 
+    #[test]
+    fn uneven_means_use_the_direct_form() {
+        let spec = FuzzySpec {
+            means: [-0.7, -0.3, 0.0, 0.3, 0.7],
+            ..FuzzySpec::paper()
+        };
+        let f = FuzzySystem::new(&spec);
+        assert!(f.even.is_none());
+        assert!(f.infer(0.0, 0.0).abs() < 1e-15);
+        assert!(FuzzySystem::default().even.is_some());
+    }
+
+    /// Eq 17 written out literally: the reference for the fast forms.
+    fn literal_eq17(spec: &FuzzySpec, x1: f64, x2: f64) -> f64 {
+        let mu = |x: f64, m: f64| (-(x - m).powi(2) / (2.0 * spec.sigma * spec.sigma)).exp();
+        let (x1, x2) = (x1.clamp(-1.0, 1.0), x2.clamp(-1.0, 1.0));
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..SETS {
+            for j in 0..SETS {
+                let w = mu(x1, spec.means[i]) * mu(x2, spec.means[j]);
+                num += w * spec.singletons[spec.rules[i][j]];
+                den += w;
+            }
+        }
+        num / den
+    }
+
     proptest! {
+        #[test]
+        fn fast_inference_equals_eq17_written_out(x1 in -1.2..1.2f64, x2 in -1.2..1.2f64, sigma in 0.05..0.5f64) {
+            for spec in [FuzzySpec { sigma, ..FuzzySpec::paper() }, FuzzySpec { sigma, means: [-0.8, -0.3, 0.0, 0.2, 0.6], ..FuzzySpec::paper() }] {
+                let sys = FuzzySystem::new(&spec);
+                let fast = sys.infer(x1, x2);
+                let literal = literal_eq17(&spec, x1, x2);
+                prop_assert!((fast - literal).abs() < 1e-12, "fast {fast} literal {literal} for {spec:?}");
+                let three = sys.infer3([x1, 0.1, -x2], [x2, -0.2, x1]);
+                prop_assert_eq!(three, [sys.infer(x1, x2), sys.infer(0.1, -0.2), sys.infer(-x2, x1)]);
+            }
+        }
+
         #[test]
         fn output_stays_within_the_extreme_singletons(x1 in -3.0..3.0f64, x2 in -3.0..3.0f64) {
             let y = FuzzySystem::default().infer(x1, x2);

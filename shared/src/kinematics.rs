@@ -47,7 +47,7 @@ impl Frame {
             if l < MIN_CABLE_LENGTH_M {
                 return None;
             }
-            *ui = d / l;
+            *ui = d * (1.0 / l);
         }
         Some(u)
     }

@@ -25,14 +25,35 @@ pub struct Tensions {
 
 /// `T = pinv(-J^T) f`, or `None` when `J` has lost rank (the end-effector in the anchor plane).
 pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {
-    let jtj = j.transpose() * j;
-    let w = jtj.cholesky()?.solve(force_n);
+    let w = solve_normal_equations(j, force_n)?;
     let tensions_n = -(j * w);
     let any_negative = tensions_n.iter().any(|&t| t < 0.0);
     Some(Tensions {
         tensions_n,
         any_negative,
     })
+}
+
+/// `(J^T J)^-1 f` by the adjugate of the symmetric 3x3 `J^T J` (a general factorisation was a
+/// tenth of an episode's time), or `None` when `J^T J` is singular relative to its size.
+#[inline]
+fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
+    let m = j.transpose() * j;
+    let (a, b, c, d, e, g) = (m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 1)], m[(1, 2)], m[(2, 2)]);
+    let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);
+    let (cd, ce, cf) = (a * g - c * c, b * c - a * e, a * d - b * b);
+    let det = a * ca + b * cb + c * cc;
+    let scale = (a + d + g) / 3.0;
+    // A NaN determinant fails the test too.
+    if det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale {
+        return None;
+    }
+    let inv = 1.0 / det;
+    Some(Vec3::new(
+        (ca * f.x + cb * f.y + cc * f.z) * inv,
+        (cb * f.x + cd * f.y + ce * f.z) * inv,
+        (cc * f.x + ce * f.y + cf * f.z) * inv,
+    ))
 }
 
 /// The force that tensions `T` apply to the end-effector: `-J^T T`, newtons.

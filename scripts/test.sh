@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# The test command: builds the process binaries (the cross-process tests in tests/ start them
+# as a user would; cargo does not build another package's binaries for a test crate), then
+# runs every test of the workspace.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+cargo build --workspace --bins --locked
+cargo test --workspace --locked "$@"
