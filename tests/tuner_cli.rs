@@ -125,3 +125,63 @@ fn processes_that_are_not_built_yet_say_so_and_fail() {
         assert!(stderr(&o).contains("not implemented"), "{name}: {}", stderr(&o));
     }
 }
+
+fn tune(dir: &std::path::Path, name: &str, extra: &[&str]) -> (Value, String) {
+    let out = dir.join(name);
+    let out_s = out.to_str().expect("utf-8");
+    let mut args = vec!["tune", "--json", "--agents", "8", "--iterations", "4", "--out", out_s];
+    args.extend_from_slice(extra);
+    let v = json(&args);
+    (v, std::fs::read_to_string(&out).expect("gains file written"))
+}
+
+#[test]
+fn tuning_repeats_exactly_for_a_seed_whatever_the_thread_count() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (a, file_a) = tune(dir.path(), "a.toml", &["--seed", "5", "--threads", "1"]);
+    let (_, file_b) = tune(dir.path(), "b.toml", &["--seed", "5", "--threads", "2"]);
+    let (_, file_c) = tune(dir.path(), "c.toml", &["--seed", "6", "--threads", "2"]);
+    assert_eq!(file_a, file_b, "one seed, one result");
+    assert_ne!(file_a, file_c, "another seed, another search");
+    assert_eq!(a["phase1"]["evaluations"], 32);
+    assert_eq!(a["phase2"]["evaluations"], 32);
+    assert_eq!(a["gains"]["kp"].as_array().map(Vec::len), Some(3));
+    assert_eq!(a["gains"]["ks"][0], 7.0);
+    for ext in ["convergence.csv", "convergence.png"] {
+        assert!(dir.path().join(format!("a.{ext}")).exists(), "{ext} written");
+    }
+}
+
+#[test]
+fn tuned_gains_are_read_back_by_evaluate_and_beat_the_paper_on_their_objective() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (v, _) = tune(dir.path(), "g.toml", &["--phase", "2"]);
+    let path = dir.path().join("g.toml");
+    let cfg = dir.path().join("undisturbed.toml");
+    std::fs::write(&cfg, "[disturbance]\nkind = \"none\"\n").expect("write");
+    let tuned = json(&[
+        "evaluate",
+        "--json",
+        "--config",
+        cfg.to_str().expect("utf-8"),
+        "--gains",
+        path.to_str().expect("utf-8"),
+    ]);
+    let paper = json(&["evaluate", "--json", "--config", cfg.to_str().expect("utf-8")]);
+    // Phase 2 minimises the ITAE of the undisturbed robust fuzzy PID: what evaluate now runs.
+    assert!((f(&tuned, "itae") - f(&v["phase2"], "best")).abs() < 1e-12);
+    assert!(f(&tuned, "itae") <= f(&paper, "itae"));
+}
+
+#[test]
+fn bad_tuning_arguments_are_refused_with_exit_code_2() {
+    for args in [
+        &["tune", "--agents", "0"][..],
+        &["tune", "--phase", "3"],
+        &["tune", "--negative-tension-penalty", "-1"],
+    ] {
+        let o = run("tuner-proc", args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"));
+    }
+}

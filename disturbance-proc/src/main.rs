@@ -1,10 +1,137 @@
-//! disturbance-proc: a process of the cdpr-rig (see docs/). The IPC rig is not built yet.
+//! disturbance-proc: defines the external force on the end-effector for the running rig (the
+//! paper's `d(t) = (4, 2, 4) sin(10 t)` N by default) and keeps it published until the run ends.
 
+use cdpr::Vec3;
+use cdpr::config::load;
+use cdpr::disturbance::Disturbance;
+use cdpr::rig::samples::{DisturbanceSample, STATE_END, StateSample};
+use cdpr::rig::services::{self, StopLine, Topic};
+use clap::Parser;
+use iceoryx2::port::update_connections::UpdateConnections;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "cdpr-rig disturbance injector: the external force on the end-effector"
+)]
+struct Args {
+    #[arg(long)]
+    config: Option<PathBuf>,
+    #[arg(long)]
+    rig: Option<String>,
+    /// No disturbance at all.
+    #[arg(long, conflicts_with_all = ["amplitude", "omega", "start"])]
+    none: bool,
+    /// Amplitude per axis in newtons, e.g. 4,2,4.
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    amplitude: Option<Vec<f64>>,
+    /// Angular frequency, rad/s.
+    #[arg(long)]
+    omega: Option<f64>,
+    /// Start time in simulated seconds.
+    #[arg(long)]
+    start: Option<f64>,
+}
 
 fn main() -> ExitCode {
-    eprintln!(
-        "disturbance-proc: the iceoryx2 rig is not implemented yet; use `tuner-proc evaluate` for the offline simulation"
-    );
-    ExitCode::from(1)
+    let args = Args::parse();
+    let (scenario, mut rig) = match load(args.config.as_deref(), None) {
+        Ok(v) => v,
+        Err(e) => return fail(2, &e.to_string()),
+    };
+    if let Some(name) = args.rig.clone() {
+        rig.name = name;
+    }
+    if let Err(e) = rig.validate() {
+        return fail(2, &e.to_string());
+    }
+    let disturbance = match resolve(&args, scenario.disturbance) {
+        Ok(d) => d,
+        Err(m) => return fail(2, &m),
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    if let Err(e) = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)) {
+        return fail(1, &format!("cannot install the Ctrl-C handler: {e}"));
+    }
+    match serve(&rig.name, &disturbance, &stop) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => fail(1, &e.to_string()),
+    }
+}
+
+/// The configured disturbance with the command line's changes.
+fn resolve(args: &Args, configured: Disturbance) -> Result<Disturbance, String> {
+    if args.none {
+        return Ok(Disturbance::None);
+    }
+    let (mut amplitude_n, mut omega_rad_s, mut start_s) = match configured {
+        Disturbance::Sinusoid {
+            amplitude_n,
+            omega_rad_s,
+            start_s,
+        } => (amplitude_n, omega_rad_s, start_s),
+        Disturbance::None if args.amplitude.is_none() && args.omega.is_none() && args.start.is_none() => {
+            return Ok(Disturbance::None);
+        }
+        Disturbance::None => (Vec3::new(4.0, 2.0, 4.0), 10.0, 0.0),
+    };
+    if let Some(a) = &args.amplitude {
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err(format!("--amplitude = {a:?}: must be three finite numbers"));
+        }
+        amplitude_n = Vec3::new(a[0], a[1], a[2]);
+    }
+    if let Some(w) = args.omega {
+        if !w.is_finite() {
+            return Err(format!("--omega = {w}: must be finite"));
+        }
+        omega_rad_s = w;
+    }
+    if let Some(s) = args.start {
+        if !(s.is_finite() && s >= 0.0) {
+            return Err(format!("--start = {s}: must be zero or positive"));
+        }
+        start_s = s;
+    }
+    Ok(Disturbance::Sinusoid {
+        amplitude_n,
+        omega_rad_s,
+        start_s,
+    })
+}
+
+fn serve(rig: &str, d: &Disturbance, stop: &AtomicBool) -> Result<(), cdpr::rig::RigError> {
+    let node = services::node("disturbance")?;
+    let publisher = services::publisher::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
+    let state = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
+    let stop_line = StopLine::open(&node, rig)?;
+    publisher
+        .send_copy(DisturbanceSample::from_disturbance(1, d))
+        .map_err(|e| cdpr::rig::RigError::Ipc(format!("sending the disturbance: {e:?}")))?;
+    eprintln!("disturbance-proc: publishing {d:?} on {}", Topic::Disturbance.name(rig));
+    // Stay up (late joiners get the definition from the history) until the run ends.
+    loop {
+        if stop.load(Ordering::Relaxed) || stop_line.requested() {
+            return Ok(());
+        }
+        // Delivers the history (the definition) to subscribers that joined since.
+        let _ = publisher.update_connections();
+        while let Ok(Some(s)) = state.receive() {
+            if s.payload().flags & STATE_END != 0 {
+                return Ok(());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn fail(code: u8, message: &str) -> ExitCode {
+    eprintln!("disturbance-proc: {message}");
+    ExitCode::from(code)
 }

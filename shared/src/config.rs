@@ -321,6 +321,87 @@ impl Default for FuzzySection {
     }
 }
 
+/// The `[rig]` section: how the processes run (the period is `simulation.dt-s`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RigSection {
+    /// Instance name: every iceoryx2 service of this rig is named `cdpr/<name>/...`.
+    pub name: String,
+    /// Sensor-to-actuator budget: a tension arriving later than this after its tick is a miss.
+    pub budget_us: f64,
+    /// Time the plant waits for its peers before the first tick, seconds.
+    pub startup_timeout_s: f64,
+    /// In lockstep mode, how long the plant waits for a tension before giving up, seconds.
+    pub lockstep_timeout_s: f64,
+    /// The controller busy-polls for state instead of sleeping on an event.
+    pub busy_poll: bool,
+    /// CPUs to pin the plant and the controller to (-1: not pinned).
+    pub plant_cpu: i32,
+    pub controller_cpu: i32,
+    /// SCHED_FIFO priority for plant and controller (0: normal scheduling).
+    pub fifo_priority: i32,
+    /// Lock the processes' memory (mlockall).
+    pub lock_memory: bool,
+}
+
+impl Default for RigSection {
+    fn default() -> Self {
+        Self {
+            name: "default".into(),
+            budget_us: 500.0,
+            startup_timeout_s: 10.0,
+            lockstep_timeout_s: 5.0,
+            busy_poll: false,
+            plant_cpu: -1,
+            controller_cpu: -1,
+            fifo_priority: 0,
+            lock_memory: false,
+        }
+    }
+}
+
+impl RigSection {
+    /// Checks the section's values.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let ok_name = !self.name.is_empty()
+            && self.name.len() <= 64
+            && self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        if !ok_name {
+            return Err(ConfigError::invalid(
+                "rig.name",
+                format!("{:?}", self.name),
+                "must be 1-64 characters of a-z, A-Z, 0-9, - and _",
+            ));
+        }
+        positive("rig.budget-us", self.budget_us)?;
+        positive("rig.startup-timeout-s", self.startup_timeout_s)?;
+        positive("rig.lockstep-timeout-s", self.lockstep_timeout_s)?;
+        for (field, cpu) in [
+            ("rig.plant-cpu", self.plant_cpu),
+            ("rig.controller-cpu", self.controller_cpu),
+        ] {
+            if !(-1..=1023).contains(&cpu) {
+                return Err(ConfigError::invalid(
+                    field,
+                    cpu,
+                    "must be -1 (not pinned) or a CPU number",
+                ));
+            }
+        }
+        if !(0..=99).contains(&self.fifo_priority) {
+            return Err(ConfigError::invalid(
+                "rig.fifo-priority",
+                self.fifo_priority,
+                "must be 0 (off) to 99",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A whole configuration file as read, before validation.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -335,6 +416,7 @@ pub struct ConfigFile {
     pub gains: GainsSection,
     pub pid: PidSection,
     pub fuzzy: FuzzySection,
+    pub rig: RigSection,
 }
 
 /// A gains file: any of the six gain vectors; the rest come from the configuration.
@@ -544,6 +626,7 @@ impl ConfigFile {
         let tension = match c.tension {
             TensionName::PseudoInverse => TensionMethod::PseudoInverse,
         };
+        self.rig.validate()?;
 
         Ok(Scenario {
             frame,
@@ -688,6 +771,11 @@ fn vec3_non_negative(field: &str, a: &[f64; 3]) -> Result<Vec3, ConfigError> {
 /// The scenario of a configuration file (the paper's defaults without one) with a gains file
 /// (if any) put over its `[gains]`: what every process loads from `--config` and `--gains`.
 pub fn load_scenario(config: Option<&Path>, gains: Option<&Path>) -> Result<Scenario, ConfigError> {
+    Ok(load(config, gains)?.0)
+}
+
+/// [`load_scenario`] and the validated `[rig]` section of the same file.
+pub fn load(config: Option<&Path>, gains: Option<&Path>) -> Result<(Scenario, RigSection), ConfigError> {
     let mut file = match config {
         Some(path) => ConfigFile::load(path)?,
         None => ConfigFile::default(),
@@ -705,7 +793,7 @@ pub fn load_scenario(config: Option<&Path>, gains: Option<&Path>) -> Result<Scen
             other => other,
         })?;
     }
-    file.validate()
+    Ok((file.validate()?, file.rig))
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@
 //! within the step. Semi-implicit Euler (`v += a dt`, then `p += v dt`) reproduces the paper;
 //! RK4 is offered for finer integration. SI units.
 
-use crate::kinematics::Frame;
+use crate::kinematics::{Frame, Jacobian};
 use crate::tension::cable_force;
 use crate::{Vec3, Vec4};
 
@@ -116,10 +116,41 @@ impl Plant {
         disturbance_n: &Vec3,
     ) -> Result<Vec3, PlantError> {
         let j = self.frame.jacobian(p).ok_or(PlantError::OnAnchor { position_m: *p })?;
+        Ok(self.acceleration_from(&j, v, tensions_n, disturbance_n))
+    }
+
+    /// [`Plant::step`] given the Jacobian at the current position (computed by whoever already
+    /// has it): the same result, one Jacobian fewer, for the default single Euler step.
+    #[inline]
+    pub fn step_from(
+        &mut self,
+        jacobian_now: &Jacobian,
+        tensions_n: &Vec4,
+        disturbance_n: &Vec3,
+        dt_s: f64,
+    ) -> Result<(), PlantError> {
+        if self.integrator != Integrator::SemiImplicitEuler || self.substeps != 1 {
+            return self.step(tensions_n, disturbance_n, dt_s);
+        }
+        let State {
+            position_m: p,
+            velocity_m_s: v,
+        } = self.state;
+        let a = self.acceleration_from(jacobian_now, &v, tensions_n, disturbance_n);
+        let v1 = v + a * dt_s;
+        self.state = State {
+            position_m: p + v1 * dt_s,
+            velocity_m_s: v1,
+        };
+        Ok(())
+    }
+
+    #[inline]
+    fn acceleration_from(&self, j: &Jacobian, v: &Vec3, tensions_n: &Vec4, disturbance_n: &Vec3) -> Vec3 {
         let pp = &self.params;
         let friction = -pp.viscous_n_s_m.component_mul(v) - pp.coulomb_n.component_mul(&v.map(f64::signum_or_zero));
-        let force = cable_force(&j, tensions_n) + disturbance_n + friction;
-        Ok(force / pp.mass_kg - Vec3::new(0.0, 0.0, pp.gravity_m_s2))
+        let force = cable_force(j, tensions_n) + disturbance_n + friction;
+        force / pp.mass_kg - Vec3::new(0.0, 0.0, pp.gravity_m_s2)
     }
 
     /// Advances the state by `dt_s` with tensions and disturbance held (zero-order hold).
@@ -220,6 +251,22 @@ mod tests {
             p.step(&t.tensions_n, &Vec3::zeros(), 1e-3).expect("no anchor");
         }
         assert!((p.state.position_m - Vec3::new(2.0, 2.0, 1.5)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn stepping_from_a_given_jacobian_equals_stepping() {
+        let mut a = plant(Integrator::SemiImplicitEuler);
+        a.params.viscous_n_s_m = Vec3::repeat(0.3);
+        a.state.velocity_m_s = Vec3::new(0.1, -0.2, 0.05);
+        let mut b = a.clone();
+        let t = Vec4::new(10.0, 12.0, 14.0, 9.0);
+        let d = Vec3::new(1.0, 2.0, -1.0);
+        for _ in 0..100 {
+            let j = b.frame.jacobian(&b.state.position_m).expect("inside");
+            a.step(&t, &d, 1e-3).expect("no anchor");
+            b.step_from(&j, &t, &d, 1e-3).expect("no anchor");
+        }
+        assert_eq!(a.state, b.state);
     }
 
     #[test]

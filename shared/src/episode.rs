@@ -118,6 +118,7 @@ pub fn run_with(scenario: &Scenario, law: &mut ControlLaw, sink: &mut impl StepS
     let mut acc = MetricsAccumulator::new(dt);
     let mut negative = 0;
     let mut diverged = None;
+    let limit2 = scenario.divergence_limit_m * scenario.divergence_limit_m;
     let mut k = 0;
     while k < scenario.steps {
         let t = k as f64 * dt;
@@ -142,9 +143,12 @@ pub fn run_with(scenario: &Scenario, law: &mut ControlLaw, sink: &mut impl StepS
             force_n: cmd.force_n,
             tensions_n: cmd.tensions.tensions_n,
         });
-        let e = cmd.error_m.norm();
-        if e > scenario.divergence_limit_m {
-            diverged = Some(Divergence::ErrorLimit { t_s: t, error_m: e });
+        let e2 = cmd.error_m.norm_squared();
+        if e2 > limit2 {
+            diverged = Some(Divergence::ErrorLimit {
+                t_s: t,
+                error_m: e2.sqrt(),
+            });
             k += 1;
             break;
         }

@@ -119,7 +119,7 @@ impl FuzzySystem {
     #[inline(always)]
     fn memberships(&self, x: f64) -> [f64; SETS] {
         if let Some((d_over_var, prefactor)) = &self.even {
-            let r = (x * d_over_var).exp();
+            let r = exp_lanes([x * d_over_var])[0];
             let mut mu = *prefactor;
             let mut p = 1.0;
             for m in mu.iter_mut().skip(1) {
@@ -158,7 +158,7 @@ impl FuzzySystem {
             args[a] = x1[a].clamp(-1.0, 1.0) * d_over_var;
             args[a + 3] = x2[a].clamp(-1.0, 1.0) * d_over_var;
         }
-        let r = args.map(f64::exp);
+        let r = exp_lanes(args);
         let weights = |r: f64| {
             let mut mu = *prefactor;
             let mut p = 1.0;
@@ -187,6 +187,48 @@ impl FuzzySystem {
         // zero; the clamp only guards against rounding past the extreme singletons.
         (num / den).clamp(self.min_out, self.max_out)
     }
+}
+
+/// `e^x` for every lane, for `|x| <= 700` (the fast form's exponents are below 600), to about
+/// two ulp. libm's `exp` is an opaque call that makes the caller spill every vector register;
+/// this one inlines and runs the six lanes of a controller step side by side. Range reduction
+/// `x = k ln2 + r` with `|r| <= ln2 / 2`, a degree-13 Taylor polynomial in fused multiply-adds
+/// (truncation below 1e-17), and `2^k` put into the exponent bits.
+#[inline(always)]
+fn exp_lanes<const N: usize>(x: [f64; N]) -> [f64; N] {
+    const SHIFTER: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // 1/n! for n = 13 down to 2.
+    const TAYLOR: [f64; 12] = [
+        1.0 / 6_227_020_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+    ];
+    let mut out = [0.0; N];
+    for i in 0..N {
+        let t = x[i].mul_add(std::f64::consts::LOG2_E, SHIFTER);
+        let k = t - SHIFTER;
+        let r = k.mul_add(-LN2_LO, k.mul_add(-LN2_HI, x[i]));
+        let mut p = TAYLOR[0];
+        for &c in &TAYLOR[1..] {
+            p = p.mul_add(r, c);
+        }
+        let er = p.mul_add(r, 1.0).mul_add(r, 1.0);
+        // The low bits of `t` hold k; 2^k is a normal number for |k| <= 1010.
+        let k_int = t.to_bits().wrapping_sub(SHIFTER.to_bits());
+        out[i] = er * f64::from_bits(k_int.wrapping_add(1023) << 52);
+    }
+    out
 }
 
 impl Default for FuzzySystem {
@@ -220,6 +262,18 @@ mod tests {
         // x1 = PS centre, x2 = Z centre: rule (PS, Z) = PS = 0.5, neighbours pull it slightly.
         let y = f.infer(0.3, 0.0);
         assert!((y - 0.5).abs() < 0.05, "y = {y}");
+    }
+
+    #[test]
+    fn the_inlined_exp_agrees_with_libm_to_a_few_ulp() {
+        let mut x = -700.0;
+        while x <= 700.0 {
+            let (ours, libm) = (exp_lanes([x])[0], x.exp());
+            assert!(((ours - libm) / libm).abs() < 6e-16, "exp({x}) = {ours}, libm {libm}");
+            x += 0.0137;
+        }
+        assert_eq!(exp_lanes([0.0, 1.0])[0], 1.0);
+        assert!((exp_lanes([0.0, 1.0])[1] - std::f64::consts::E).abs() < 1e-15);
     }
 
     #[test]

@@ -7,7 +7,7 @@
 
 use crate::Vec3;
 use crate::controller::{AnyController, ControlInput, Controller, ControllerSpec};
-use crate::kinematics::Frame;
+use crate::kinematics::{Frame, Jacobian};
 use crate::tension::{self, TensionMethod, Tensions};
 use crate::trajectory::{Trajectory, Waypoint};
 
@@ -20,6 +20,8 @@ pub struct Command {
     /// The controller's task-space force, newtons.
     pub force_n: Vec3,
     pub tensions: Tensions,
+    /// The cable Jacobian at the measured position.
+    pub jacobian: Jacobian,
 }
 
 /// Why no command could be computed from a state.
@@ -84,6 +86,7 @@ impl ControlLaw {
             error_m: input.error_m,
             force_n,
             tensions,
+            jacobian: j,
         })
     }
 

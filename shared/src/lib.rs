@@ -16,11 +16,15 @@ pub mod episode;
 pub mod fuzzy;
 pub mod gains;
 pub mod kinematics;
+pub mod latency;
 pub mod law;
 pub mod metrics;
+pub mod optimiser;
 pub mod paper;
+pub mod rig;
 pub mod tension;
 pub mod trajectory;
+pub mod tuning;
 
 /// A vector in task space (x, y, z), SI units.
 pub type Vec3 = nalgebra::Vector3<f64>;

@@ -36,7 +36,8 @@ pub struct MetricsAccumulator {
     samples: u64,
     itae: Vec3,
     sum_sq_norm: f64,
-    max_norm: f64,
+    /// Squared, so a step needs no square root.
+    max_sq_norm: f64,
     sum_sq_axis: Vec3,
     max_abs_axis: Vec3,
 }
@@ -49,7 +50,7 @@ impl MetricsAccumulator {
             samples: 0,
             itae: Vec3::zeros(),
             sum_sq_norm: 0.0,
-            max_norm: 0.0,
+            max_sq_norm: 0.0,
             sum_sq_axis: Vec3::zeros(),
             max_abs_axis: Vec3::zeros(),
         }
@@ -63,7 +64,7 @@ impl MetricsAccumulator {
         let sq = e_m.component_mul(e_m);
         let sq_norm = sq.sum();
         self.sum_sq_norm += sq_norm;
-        self.max_norm = self.max_norm.max(sq_norm.sqrt());
+        self.max_sq_norm = self.max_sq_norm.max(sq_norm);
         self.sum_sq_axis += sq;
         self.max_abs_axis = self.max_abs_axis.sup(&abs);
         self.samples += 1;
@@ -76,7 +77,7 @@ impl MetricsAccumulator {
         Metrics {
             itae: self.itae.norm(),
             rmse_m: (self.sum_sq_norm / n).sqrt(),
-            mae_m: self.max_norm,
+            mae_m: self.max_sq_norm.sqrt(),
             per_axis: AxisMetrics {
                 itae: self.itae.into(),
                 rmse_m: rms_axis.into(),

@@ -1,9 +1,11 @@
 //! tuner-proc: reproduces the paper's experiment, evaluates configurations and tunes gains.
 
+mod compare;
 mod evaluate;
 mod plot;
 mod report;
 mod reproduce;
+mod tune;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -33,6 +35,10 @@ enum Command {
     },
     /// One episode of the configured controller (default: robust fuzzy PID, paper disturbance).
     Evaluate(evaluate::Args),
+    /// Tune the gains with the Dragonfly Algorithm, the paper's two phases.
+    Tune(tune::Args),
+    /// Compare the Dragonfly Algorithm with particle swarm and differential evolution.
+    Compare(compare::Args),
     /// Print the default configuration (every key, the paper's values) as TOML.
     PrintConfig,
 }
@@ -62,10 +68,18 @@ impl Failure {
 }
 
 fn main() -> ExitCode {
+    // Output piped into `head` and closed early ends the process quietly, as for any Unix
+    // tool, instead of a panic on the failed write.
+    // SAFETY: setting a signal disposition to the default before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Reproduce { config, gains, json } => reproduce::run(config.as_deref(), gains.as_deref(), json),
         Command::Evaluate(args) => evaluate::run(&args),
+        Command::Tune(args) => tune::run(&args),
+        Command::Compare(args) => compare::run(&args),
         Command::PrintConfig => {
             print!("{}", cdpr::config::ConfigFile::default().to_toml());
             Ok(())

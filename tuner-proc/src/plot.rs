@@ -143,3 +143,48 @@ fn time_figure(
     root.present()?;
     Ok(())
 }
+
+/// Best objective per iteration, one line per named curve, log-scaled objective.
+pub fn convergence(file: &Path, curves: &[(String, &[f64])]) -> PlotResult {
+    let root = BitMapBackend::new(file, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let n = curves.iter().map(|(_, c)| c.len()).max().unwrap_or(1).max(2);
+    let (lo, hi) = curves
+        .iter()
+        .flat_map(|(_, c)| c.iter().copied())
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (lo, hi) = if lo.is_finite() {
+        (lo * 0.9, hi * 1.1)
+    } else {
+        (1e-3, 1.0)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Dragonfly Algorithm: best objective per iteration", ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(1..n, (lo..hi).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc("best objective")
+        .draw()?;
+    for (i, (name, curve)) in curves.iter().enumerate() {
+        let c = AXIS_COLOURS[i % AXIS_COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                curve.iter().enumerate().map(|(k, &v)| (k + 1, v)),
+                c.stroke_width(2),
+            ))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Runs the rig: disturbance-proc, controller-proc and plant-proc side by side over iceoryx2.
+#   scripts/rig.sh [--duration S] [--mode realtime|lockstep] [--out DIR] [--config FILE] [--gains FILE] [--rig NAME]
+# Builds in release mode if needed, starts the processes in order, waits for the plant to end
+# the run, stops everything (also on Ctrl-C or when a process fails), prints the summary.
+# Exit code: 0 when every process succeeded, else non-zero.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+duration=""; mode=realtime; out=""; config=(); gains=(); rig="rig-$$"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --duration) duration="$2"; shift 2 ;;
+    --mode) mode="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    --config) config=(--config "$2"); shift 2 ;;
+    --gains) gains=(--gains "$2"); shift 2 ;;
+    --rig) rig="$2"; shift 2 ;;
+    -h|--help) sed -n '2,6p' "$0"; exit 0 ;;
+    *) echo "rig.sh: unknown argument: $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+case "$mode" in realtime|lockstep) ;; *) echo "rig.sh: --mode must be realtime or lockstep, not '$mode'" >&2; exit 2 ;; esac
+[ -n "$out" ] || out="runs/$(date +%Y%m%d-%H%M%S)-$mode"
+mkdir -p "$out"
+scripts/setup.sh
+cargo build --release --locked -q --bins
+bin=target/release
+export IOX2_LOG_LEVEL="${IOX2_LOG_LEVEL:-Error}"
+
+pids=()
+stop_all() {
+  for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done
+}
+trap 'echo "rig.sh: stopping" >&2; stop_all' INT TERM
+
+"$bin/disturbance-proc" --rig "$rig" "${config[@]}" 2>"$out/disturbance.log" & dpid=$!; pids+=("$dpid")
+"$bin/controller-proc" --rig "$rig" "${config[@]}" "${gains[@]}" 2>"$out/controller.log" & cpid=$!; pids+=("$cpid")
+plant_args=(--rig "$rig" --mode "$mode" --out "$out" "${config[@]}" "${gains[@]}")
+[ -n "$duration" ] && plant_args+=(--duration "$duration")
+"$bin/plant-proc" "${plant_args[@]}" >"$out/summary.txt" 2>"$out/plant.log" & ppid=$!; pids+=("$ppid")
+
+status=0
+wait "$ppid" || status=$?
+# The plant's end-of-run sample stops the others; give them a moment, then insist.
+for p in "$cpid" "$dpid"; do
+  for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
+  kill -INT "$p" 2>/dev/null || true
+done
+for p in "$cpid" "$dpid"; do
+  wait "$p" || { rc=$?; [ "$status" -ne 0 ] || status=$rc; }
+done
+cat "$out/summary.txt"
+for log in plant controller disturbance; do
+  if [ -s "$out/$log.log" ] && [ "$status" -ne 0 ]; then sed "s/^/$log: /" "$out/$log.log" >&2; fi
+done
+[ "$status" -eq 0 ] || echo "rig.sh: a process failed (exit $status); logs in $out" >&2
+exit "$status"

@@ -1,0 +1,163 @@
+//! controller-proc's loop: wakes on each state sample (event, or busy-polling), runs the
+//! library's control law on it, publishes the tensions, and takes new gains at a tick
+//! boundary without a jump in the output (bumpless: the integrator is reset so that the
+//! new gains give, at that tick's state, the force the old ones gave).
+
+use super::RigError;
+use super::clock::monotonic_ns;
+use super::samples::{GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample};
+use super::services::{self, StopLine, Topic};
+use crate::Vec3;
+use crate::config::RigSection;
+use crate::controller::ControllerSpec;
+use crate::episode::Scenario;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+#[derive(Debug, Clone)]
+pub struct ControllerOptions {
+    pub scenario: Scenario,
+    pub rig: RigSection,
+    /// Exit (with an error) when no state arrives for this long after the first; `None`: wait.
+    pub stale_exit: Option<Duration>,
+}
+
+/// What the controller did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControllerStats {
+    pub commands: u64,
+    pub no_command: u64,
+    pub states_missed: u64,
+    pub gains_applied: u64,
+    pub gains_rejected: u64,
+    /// The plant ended the run (rather than a stop request or a signal).
+    pub run_ended: bool,
+}
+
+/// Runs the controller until the plant ends the run, `stop` is set or a stop is requested.
+pub fn run(
+    opts: &ControllerOptions,
+    stop: &AtomicBool,
+    on_message: &mut dyn FnMut(&str),
+) -> Result<ControllerStats, RigError> {
+    let rig = opts.rig.name.as_str();
+    let node = services::node("controller")?;
+    // Subscribe before publishing: the plant starts once it sees our tension publisher.
+    let state_sub = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
+    let state_listener = services::listener(&node, rig, Topic::State)?;
+    let gains_sub = services::subscriber::<GainsSample>(&node, rig, Topic::Gains)?;
+    let stop_line = StopLine::open(&node, rig)?;
+    let tension_pub = services::publisher::<TensionSample>(&node, rig, Topic::Tension)?;
+    let tension_notifier = services::notifier(&node, rig, Topic::Tension)?;
+
+    let mut spec: ControllerSpec = opts.scenario.controller;
+    let mut law = opts.scenario.law();
+    let mut stats = ControllerStats::default();
+    let mut last_tick: Option<u64> = None;
+    let mut gains_version = 0u64;
+    let mut pending: Option<GainsSample> = None;
+    let mut last_state_ns = monotonic_ns();
+    let mut stale_reported = false;
+
+    'outer: loop {
+        if stop.load(Ordering::Relaxed) || stop_line.requested() {
+            break;
+        }
+        if !opts.rig.busy_poll {
+            // Wakes on the plant's notification; the timeout lets us see stop requests.
+            let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(50));
+        }
+        while let Ok(Some(g)) = gains_sub.receive() {
+            let g = *g.payload();
+            if g.version != gains_version && g.gains().is_some() {
+                pending = Some(g);
+            } else if g.gains().is_none() {
+                stats.gains_rejected += 1;
+                on_message(&format!(
+                    "rejected gains version {}: a value is negative or not finite",
+                    g.version
+                ));
+            }
+        }
+        let mut any = false;
+        while let Ok(Some(sample)) = state_sub.receive() {
+            let st = *sample.payload();
+            drop(sample);
+            any = true;
+            if st.flags & STATE_END != 0 {
+                stats.run_ended = true;
+                break 'outer;
+            }
+            if let Some(last) = last_tick
+                && st.tick > last + 1
+            {
+                stats.states_missed += st.tick - last - 1;
+            }
+            last_tick = Some(st.tick);
+            let received = monotonic_ns();
+            let (p, v) = (Vec3::from(st.position_m), Vec3::from(st.velocity_m_s));
+            let (status, tensions, force) = match law.step(st.t_s, &p, &v, st.period_s) {
+                Ok(cmd) => (TENSION_OK, cmd.tensions.tensions_n.into(), cmd.force_n.into()),
+                Err(_) => (TENSION_NO_COMMAND, [0.0; 4], [0.0; 3]),
+            };
+            let out = TensionSample {
+                tick: st.tick,
+                state_sent_ns: st.sent_ns,
+                received_ns: received,
+                sent_ns: monotonic_ns(),
+                gains_version,
+                status,
+                states_missed: stats.states_missed,
+                tensions_n: tensions,
+                force_n: force,
+            };
+            tension_pub
+                .send_copy(out)
+                .map_err(|e| RigError::ipc("sending tensions", e))?;
+            tension_notifier
+                .notify()
+                .map_err(|e| RigError::ipc("notifying tensions", e))?;
+            if status == TENSION_OK {
+                stats.commands += 1;
+            } else {
+                stats.no_command += 1;
+            }
+            // New gains take over after this tick, starting from the force just commanded.
+            if status == TENSION_OK
+                && let Some(g) = pending.take()
+                && let Some(gains) = g.gains()
+            {
+                spec = spec.with_gains(gains);
+                law.controller = spec.build();
+                let f = Vec3::from(force);
+                if !matches!(law.preload(st.t_s, &p, &v, &f, st.period_s), Ok(true)) {
+                    on_message(&format!(
+                        "gains version {} have a zero ki or ko: switched without a bumpless start",
+                        g.version
+                    ));
+                }
+                gains_version = g.version;
+                stats.gains_applied += 1;
+                on_message(&format!("gains version {} applied after tick {}", g.version, st.tick));
+            }
+        }
+        let now = monotonic_ns();
+        if any {
+            last_state_ns = now;
+            stale_reported = false;
+        } else if last_tick.is_some() {
+            let quiet = Duration::from_nanos(now - last_state_ns);
+            if let Some(limit) = opts.stale_exit.filter(|l| quiet >= *l) {
+                return Err(RigError::Peer(format!(
+                    "no state from plant-proc for {} ms: the plant stopped or died",
+                    limit.as_millis()
+                )));
+            }
+            if !stale_reported && quiet >= Duration::from_secs(1) {
+                on_message("no state from plant-proc for 1 s; waiting");
+                stale_reported = true;
+            }
+        }
+    }
+    Ok(stats)
+}

@@ -1,0 +1,299 @@
+//! plant-proc's loop: owns the clock, publishes the state, waits for that tick's tension until
+//! the budget, holds the last good tension on a miss, integrates, applies the disturbance
+//! defined by disturbance-proc, and keeps the books (latency per stage, misses, losses,
+//! tracking). docs/ipc.md states the timing contract this implements.
+
+use super::clock::{monotonic_ns, sleep_until_ns};
+use super::report::RunReport;
+use super::samples::{DisturbanceSample, STATE_END, StateSample, TENSION_OK, TensionSample};
+use super::services::{self, StopLine, Topic};
+use super::{Mode, RigError};
+use crate::config::RigSection;
+use crate::disturbance::Disturbance;
+use crate::episode::Scenario;
+use crate::latency::{Stage, StageHistograms};
+use crate::metrics::MetricsAccumulator;
+use crate::tension;
+use crate::{Vec3, Vec4};
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// What plant-proc runs.
+#[derive(Debug, Clone)]
+pub struct PlantOptions {
+    pub scenario: Scenario,
+    pub rig: RigSection,
+    pub mode: Mode,
+    pub ticks: u64,
+    /// Wait for disturbance-proc's definition before the first tick (else: no disturbance
+    /// until one arrives).
+    pub wait_for_disturbance: bool,
+    /// Keep a per-tick trace (preallocated; written after the run).
+    pub trace: bool,
+}
+
+/// One tick of the trace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceRow {
+    pub tick: u64,
+    pub position_m: [f64; 3],
+    pub force_n: [f64; 3],
+    pub tensions_n: [f64; 4],
+    pub gains_version: u64,
+    pub on_time: bool,
+}
+
+/// A finished run.
+#[derive(Debug)]
+pub struct PlantRun {
+    pub report: RunReport,
+    pub histograms: StageHistograms,
+    pub trace: Vec<TraceRow>,
+}
+
+fn finite(t: &TensionSample) -> bool {
+    t.tensions_n.iter().chain(t.force_n.iter()).all(|v| v.is_finite())
+}
+
+/// Runs the plant until `ticks` are done, `stop` is set, or another process asks to stop.
+pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError> {
+    let rig = opts.rig.name.as_str();
+    let s = &opts.scenario;
+    let node = services::node("plant")?;
+    let state_service = services::pubsub::<StateSample>(&node, rig, Topic::State)?;
+    let tension_service = services::pubsub::<TensionSample>(&node, rig, Topic::Tension)?;
+    let state_pub = services::publisher::<StateSample>(&node, rig, Topic::State)?;
+    let state_notifier = services::notifier(&node, rig, Topic::State)?;
+    let tension_sub = services::subscriber::<TensionSample>(&node, rig, Topic::Tension)?;
+    let tension_listener = services::listener(&node, rig, Topic::Tension)?;
+    let disturbance_sub = services::subscriber::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
+    let stop_line = StopLine::open(&node, rig)?;
+    let mut warnings = Vec::new();
+    let mut rejected = 0u64;
+
+    // Wait for a controller (and the disturbance definition) before the first tick counts.
+    let mut disturbance = Disturbance::None;
+    let mut have_disturbance = false;
+    let give_up = monotonic_ns() + (opts.rig.startup_timeout_s * 1e9) as u64;
+    loop {
+        if stop.load(Ordering::Relaxed) || stop_line.requested() {
+            return Err(RigError::Peer("stopped before the first tick".into()));
+        }
+        while let Ok(Some(d)) = disturbance_sub.receive() {
+            match d.payload().disturbance() {
+                Some(v) => (disturbance, have_disturbance) = (v, true),
+                None => rejected += 1,
+            }
+        }
+        let controller = tension_service.dynamic_config().number_of_publishers() > 0
+            && state_service.dynamic_config().number_of_subscribers() > 0;
+        if controller && (have_disturbance || !opts.wait_for_disturbance) {
+            break;
+        }
+        if monotonic_ns() > give_up {
+            let missing = if controller {
+                format!(
+                    "no disturbance definition on {}: start disturbance-proc with the same rig name",
+                    Topic::Disturbance.name(rig)
+                )
+            } else {
+                format!(
+                    "no controller on {}: start controller-proc with the same rig name",
+                    Topic::Tension.name(rig)
+                )
+            };
+            return Err(RigError::Timeout(format!(
+                "{missing} (waited {} s)",
+                opts.rig.startup_timeout_s
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    state_pub
+        .update_connections()
+        .map_err(|e| RigError::ipc("connecting the state publisher", e))?;
+
+    let dt = s.dt_s;
+    let period_ns = (dt * 1e9).round() as u64;
+    let budget_ns = (opts.rig.budget_us * 1e3).round() as u64;
+    let lockstep_wait_ns = (opts.rig.lockstep_timeout_s * 1e9) as u64;
+    let mut plant = s.plant();
+    let mut histograms = StageHistograms::new();
+    let mut metrics = MetricsAccumulator::new(dt);
+    let mut trace = Vec::with_capacity(if opts.trace { opts.ticks as usize } else { 0 });
+    // Until the first tension arrives, hold the weight (what a winch brake would do).
+    let hold_n = Vec3::new(0.0, 0.0, s.plant.mass_kg * s.plant.gravity_m_s2);
+    let mut tensions = s
+        .frame
+        .jacobian(&plant.state.position_m)
+        .and_then(|j| tension::pseudo_inverse(&j, &hold_n))
+        .map_or(Vec4::zeros(), |t| t.tensions_n);
+    let mut force = hold_n;
+    let mut gains_version = 0;
+    let (mut on_time, mut late, mut misses, mut states_missed, mut negative) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut stopped_early = false;
+    let mut ticks = 0;
+    let t0 = monotonic_ns() + 2 * period_ns;
+
+    for k in 0..opts.ticks {
+        if stop.load(Ordering::Relaxed) || stop_line.requested() {
+            stopped_early = true;
+            break;
+        }
+        while let Ok(Some(d)) = disturbance_sub.receive() {
+            match d.payload().disturbance() {
+                Some(v) => disturbance = v,
+                None => rejected += 1,
+            }
+        }
+        let scheduled = match opts.mode {
+            Mode::Realtime => {
+                let at = t0 + k * period_ns;
+                sleep_until_ns(at);
+                at
+            }
+            Mode::Lockstep => monotonic_ns(),
+        };
+        let woke = monotonic_ns();
+        histograms.record(Stage::PlantWakeup, woke as i64 - scheduled as i64);
+
+        let st = plant.state;
+        let t_s = k as f64 * dt;
+        let lengths = s.frame.cable_lengths(&st.position_m);
+        let rates = s
+            .frame
+            .cable_rates(&st.position_m, &st.velocity_m_s)
+            .unwrap_or_else(Vec4::zeros);
+        let sent = monotonic_ns();
+        let sample = StateSample {
+            tick: k,
+            scheduled_ns: scheduled,
+            sent_ns: sent,
+            flags: 0,
+            t_s,
+            period_s: dt,
+            position_m: st.position_m.into(),
+            velocity_m_s: st.velocity_m_s.into(),
+            cable_lengths_m: lengths.into(),
+            cable_rates_m_s: rates.into(),
+        };
+        state_pub
+            .send_copy(sample)
+            .map_err(|e| RigError::ipc("sending state", e))?;
+        state_notifier
+            .notify()
+            .map_err(|e| RigError::ipc("notifying state", e))?;
+
+        // Wait for this tick's tension until the budget (lockstep: until the timeout).
+        let wait_until = match opts.mode {
+            Mode::Realtime => scheduled + budget_ns,
+            Mode::Lockstep => sent + lockstep_wait_ns,
+        };
+        let mut got: Option<(TensionSample, u64)> = None;
+        loop {
+            while let Ok(Some(ts)) = tension_sub.receive() {
+                let t = *ts.payload();
+                let arrival = monotonic_ns();
+                states_missed = states_missed.max(t.states_missed);
+                if t.status != TENSION_OK || !finite(&t) || t.tick > k {
+                    rejected += 1;
+                } else if t.tick == k {
+                    got = Some((t, arrival));
+                } else {
+                    // A late answer to an earlier tick: measured from its own schedule, not applied.
+                    late += 1;
+                    let its_schedule = t0 + t.tick * period_ns;
+                    histograms.record(Stage::SensorToActuator, arrival as i64 - its_schedule as i64);
+                }
+            }
+            let now = monotonic_ns();
+            if got.is_some() || now >= wait_until {
+                break;
+            }
+            // Wakes on the controller's notification; the timeout bounds the wait.
+            let _ = tension_listener.timed_wait(|_| {}, Duration::from_nanos(wait_until - now));
+        }
+        match got {
+            Some((t, arrival)) => {
+                on_time += 1;
+                histograms.record(Stage::StateTransport, t.received_ns as i64 - sent as i64);
+                histograms.record(Stage::ControllerCompute, t.sent_ns as i64 - t.received_ns as i64);
+                histograms.record(Stage::TensionTransport, arrival as i64 - t.sent_ns as i64);
+                histograms.record(Stage::RoundTrip, arrival as i64 - sent as i64);
+                histograms.record(Stage::SensorToActuator, arrival as i64 - scheduled as i64);
+                tensions = Vec4::from(t.tensions_n);
+                force = Vec3::from(t.force_n);
+                gains_version = t.gains_version;
+            }
+            None if opts.mode == Mode::Lockstep => {
+                return Err(RigError::Timeout(format!(
+                    "lockstep: no tension for tick {k} within {} s; is controller-proc running on rig {rig:?}?",
+                    opts.rig.lockstep_timeout_s
+                )));
+            }
+            None => misses += 1,
+        }
+
+        metrics.push(t_s, &(s.trajectory.at(t_s).position_m - st.position_m));
+        negative += u64::from(tensions.iter().any(|&v| v < 0.0));
+        if opts.trace {
+            trace.push(TraceRow {
+                tick: k,
+                position_m: st.position_m.into(),
+                force_n: force.into(),
+                tensions_n: tensions.into(),
+                gains_version,
+                on_time: got.is_some(),
+            });
+        }
+        if let Err(e) = plant.step(&tensions, &disturbance.at(t_s), dt) {
+            warnings.push(format!("tick {k}: {e}; run stopped"));
+            ticks = k + 1;
+            stopped_early = true;
+            break;
+        }
+        ticks = k + 1;
+    }
+    // Tell the controller (and disturbance-proc) that the run is over.
+    let end = StateSample {
+        tick: ticks,
+        scheduled_ns: 0,
+        sent_ns: monotonic_ns(),
+        flags: STATE_END,
+        t_s: ticks as f64 * dt,
+        period_s: dt,
+        position_m: plant.state.position_m.into(),
+        velocity_m_s: plant.state.velocity_m_s.into(),
+        cable_lengths_m: [0.0; 4],
+        cable_rates_m_s: [0.0; 4],
+    };
+    let _ = state_pub.send_copy(end);
+    let _ = state_notifier.notify();
+    if stopped_early {
+        stop_line.request();
+    }
+
+    let lost = ticks.saturating_sub(on_time + late) + states_missed;
+    let report = RunReport {
+        mode: opts.mode.name(),
+        period_us: dt * 1e6,
+        budget_us: opts.rig.budget_us,
+        ticks,
+        lost_samples: lost,
+        deadline_misses: misses,
+        late_tensions: late,
+        rejected_tensions: rejected,
+        stopped_early,
+        latency_us: RunReport::latency(&histograms),
+        tracking: RunReport::tracking(&metrics.finish()),
+        negative_tension_steps: negative,
+        warnings,
+    };
+    Ok(PlantRun {
+        report,
+        histograms,
+        trace,
+    })
+}

@@ -1,0 +1,37 @@
+//! Optional real-time settings for a process: CPU pinning, SCHED_FIFO and locked memory.
+//! Where the system refuses one, the caller gets a warning and the run goes on.
+
+/// Applies what is asked (`cpu < 0`: no pinning, `fifo_priority == 0`: normal scheduling) and
+/// returns one warning per setting the system refused.
+pub fn apply(cpu: i32, fifo_priority: i32, lock_memory: bool) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if cpu >= 0 {
+        // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET bounds-checks the index.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            libc::CPU_SET(cpu as usize, &mut set);
+            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                warnings.push(format!("cannot pin to CPU {cpu}: {}", std::io::Error::last_os_error()));
+            }
+        }
+    }
+    if fifo_priority > 0 {
+        let param = libc::sched_param {
+            sched_priority: fifo_priority,
+        };
+        // SAFETY: `param` is a valid sched_param for the calling process.
+        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+            warnings.push(format!(
+                "cannot set SCHED_FIFO priority {fifo_priority}: {}",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    if lock_memory {
+        // SAFETY: plain system call with flag arguments.
+        if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+            warnings.push(format!("cannot lock memory: {}", std::io::Error::last_os_error()));
+        }
+    }
+    warnings
+}

@@ -1,0 +1,147 @@
+//! What a rig run leaves behind: `report.json` and one .hgrm percentile file per stage in the
+//! run directory, and the same summary as a table.
+
+use super::RigError;
+use crate::latency::{Percentiles, Stage, StageHistograms};
+use crate::metrics::Metrics;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct LatencyJson {
+    pub p50: f64,
+    pub p90: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub p9999: f64,
+    pub max: f64,
+    pub count: u64,
+}
+
+impl From<Percentiles> for LatencyJson {
+    fn from(p: Percentiles) -> Self {
+        Self {
+            p50: p.p50,
+            p90: p.p90,
+            p99: p.p99,
+            p999: p.p999,
+            p9999: p.p9999,
+            max: p.max,
+            count: p.count,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TrackingJson {
+    pub itae: f64,
+    pub rmse_m: f64,
+    pub mae_m: f64,
+}
+
+/// `report.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    pub mode: &'static str,
+    pub period_us: f64,
+    pub budget_us: f64,
+    pub ticks: u64,
+    /// Ticks whose tension never arrived, plus state samples the controller never saw.
+    pub lost_samples: u64,
+    pub deadline_misses: u64,
+    /// Tensions that arrived after their budget (counted in the misses, not applied).
+    pub late_tensions: u64,
+    /// Tension samples refused (status not OK, tick out of order, non-finite values).
+    pub rejected_tensions: u64,
+    pub stopped_early: bool,
+    pub latency_us: BTreeMap<&'static str, LatencyJson>,
+    pub tracking: TrackingJson,
+    pub negative_tension_steps: u64,
+    pub warnings: Vec<String>,
+}
+
+impl RunReport {
+    pub fn latency(h: &StageHistograms) -> BTreeMap<&'static str, LatencyJson> {
+        Stage::ALL
+            .iter()
+            .map(|&s| (s.name(), h.percentiles(s).into()))
+            .collect()
+    }
+
+    pub fn tracking(m: &Metrics) -> TrackingJson {
+        TrackingJson {
+            itae: m.itae,
+            rmse_m: m.rmse_m,
+            mae_m: m.mae_m,
+        }
+    }
+
+    /// The report as pretty JSON.
+    pub fn to_json(&self) -> String {
+        // Plain numbers, strings and maps with string keys: serialising cannot fail.
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Writes `report.json` and `<stage>.hgrm` files into `dir`.
+    pub fn write(&self, dir: &Path, histograms: &StageHistograms) -> Result<(), RigError> {
+        let io = |path: &Path, source| RigError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        let json = dir.join("report.json");
+        std::fs::write(&json, self.to_json() + "\n").map_err(|e| io(&json, e))?;
+        for stage in Stage::ALL {
+            let path = dir.join(format!("{}.hgrm", stage.name()));
+            let file = std::fs::File::create(&path).map_err(|e| io(&path, e))?;
+            histograms
+                .write_hgrm(stage, std::io::BufWriter::new(file))
+                .map_err(|e| io(&path, e))?;
+        }
+        Ok(())
+    }
+
+    /// The readable summary.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{} run: {} ticks of {} us, budget {} us; lost samples {}, deadline misses {} ({} late, {} rejected){}\n",
+            self.mode,
+            self.ticks,
+            self.period_us,
+            self.budget_us,
+            self.lost_samples,
+            self.deadline_misses,
+            self.late_tensions,
+            self.rejected_tensions,
+            if self.stopped_early { ", stopped early" } else { "" }
+        );
+        s += &format!(
+            "{:<20} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}\n",
+            "latency (us)", "p50", "p90", "p99", "p99.9", "p99.99", "max", "count"
+        );
+        for stage in Stage::ALL {
+            if let Some(l) = self.latency_us.get(stage.name()) {
+                s += &format!(
+                    "{:<20} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}\n",
+                    stage.name(),
+                    l.p50,
+                    l.p90,
+                    l.p99,
+                    l.p999,
+                    l.p9999,
+                    l.max,
+                    l.count
+                );
+            }
+        }
+        s += &format!(
+            "tracking: ITAE {:.6}, RMSE {:.4e} m, MAE {:.5} m; steps with a negative tension {}\n",
+            self.tracking.itae, self.tracking.rmse_m, self.tracking.mae_m, self.negative_tension_steps
+        );
+        for w in &self.warnings {
+            s += &format!("warning: {w}\n");
+        }
+        s
+    }
+}
