@@ -117,15 +117,6 @@ fn the_printed_default_config_is_accepted_as_a_config() {
     assert_eq!(from_file["itae"], default["itae"]);
 }
 
-#[test]
-fn processes_that_are_not_built_yet_say_so_and_fail() {
-    for name in ["plant-proc", "controller-proc", "disturbance-proc"] {
-        let o = run(name, &[]);
-        assert!(!o.status.success(), "{name} must not pretend to work");
-        assert!(stderr(&o).contains("not implemented"), "{name}: {}", stderr(&o));
-    }
-}
-
 fn tune(dir: &std::path::Path, name: &str, extra: &[&str]) -> (Value, String) {
     let out = dir.join(name);
     let out_s = out.to_str().expect("utf-8");

@@ -117,7 +117,12 @@ fn serve(rig: &str, d: &Disturbance, stop: &AtomicBool) -> Result<(), cdpr::rig:
     eprintln!("disturbance-proc: publishing {d:?} on {}", Topic::Disturbance.name(rig));
     // Stay up (late joiners get the definition from the history) until the run ends.
     loop {
-        if stop.load(Ordering::Relaxed) || stop_line.requested() {
+        if stop.load(Ordering::Relaxed) {
+            // Our own Ctrl-C stops the whole rig, not just this process.
+            stop_line.request();
+            return Ok(());
+        }
+        if stop_line.requested() {
             return Ok(());
         }
         // Delivers the history (the definition) to subscribers that joined since.

@@ -3,6 +3,7 @@
 mod compare;
 mod evaluate;
 mod plot;
+mod push;
 mod report;
 mod reproduce;
 mod tune;
@@ -39,6 +40,8 @@ enum Command {
     Tune(tune::Args),
     /// Compare the Dragonfly Algorithm with particle swarm and differential evolution.
     Compare(compare::Args),
+    /// Send gains to a running controller.
+    Push(push::Args),
     /// Print the default configuration (every key, the paper's values) as TOML.
     PrintConfig,
 }
@@ -80,6 +83,7 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => evaluate::run(&args),
         Command::Tune(args) => tune::run(&args),
         Command::Compare(args) => compare::run(&args),
+        Command::Push(args) => push::run(&args),
         Command::PrintConfig => {
             print!("{}", cdpr::config::ConfigFile::default().to_toml());
             Ok(())

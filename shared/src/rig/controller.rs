@@ -60,7 +60,12 @@ pub fn run(
     let mut stale_reported = false;
 
     'outer: loop {
-        if stop.load(Ordering::Relaxed) || stop_line.requested() {
+        if stop.load(Ordering::Relaxed) {
+            // Our own Ctrl-C stops the whole rig, not just this process.
+            stop_line.request();
+            break;
+        }
+        if stop_line.requested() {
             break;
         }
         if !opts.rig.busy_poll {

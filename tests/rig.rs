@@ -1,0 +1,276 @@
+//! The rig's processes started as a user would, each test on its own rig name.
+
+use cdpr_tests::{Proc, run, stderr, stdout, unique_rig};
+use serde_json::Value;
+use std::path::Path;
+use std::time::Duration;
+
+const LONG: Duration = Duration::from_secs(60);
+
+fn report(dir: &Path) -> Value {
+    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
+    serde_json::from_str(&text).expect("valid JSON")
+}
+
+fn f(v: &Value, key: &str) -> f64 {
+    v[key].as_f64().unwrap_or_else(|| panic!("{key} not a number in {v}"))
+}
+
+/// Starts disturbance-proc and controller-proc on `rig`, then the plant with `plant_args`.
+fn run_rig(
+    rig: &str,
+    out: &Path,
+    plant_args: &[&str],
+) -> (std::process::Output, std::process::Output, std::process::Output) {
+    let d = Proc::start("disturbance-proc", &["--rig", rig]);
+    let c = Proc::start("controller-proc", &["--rig", rig]);
+    let mut args = vec!["--rig", rig, "--out", out.to_str().expect("utf-8")];
+    args.extend_from_slice(plant_args);
+    let p = Proc::start("plant-proc", &args).finish(LONG);
+    (p, c.finish(LONG), d.finish(LONG))
+}
+
+#[test]
+fn lockstep_reproduces_the_offline_evaluation() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("lockstep");
+    let (p, c, d) = run_rig(&rig, dir.path(), &["--mode", "lockstep"]);
+    for (name, o) in [("plant", &p), ("controller", &c), ("disturbance", &d)] {
+        assert!(o.status.success(), "{name} failed: {}", stderr(o));
+    }
+    let r = report(dir.path());
+    assert_eq!(r["ticks"], 20_000);
+    assert_eq!(r["lost_samples"], 0);
+    let offline = run("tuner-proc", &["evaluate", "--json"]);
+    let e: Value = serde_json::from_str(&stdout(&offline)).expect("json");
+    for key in ["itae", "rmse_m", "mae_m"] {
+        let (rig_v, off_v) = (f(&r["tracking"], key), f(&e, key));
+        assert!(
+            ((rig_v - off_v) / off_v).abs() < 1e-9,
+            "{key}: rig {rig_v} vs offline {off_v}"
+        );
+    }
+}
+
+#[test]
+fn a_realtime_run_accounts_for_every_tick_and_writes_its_histograms() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("realtime");
+    let (p, c, d) = run_rig(&rig, dir.path(), &["--duration", "2"]);
+    assert!(p.status.success(), "plant: {}", stderr(&p));
+    assert!(
+        c.status.success() && d.status.success(),
+        "{} {}",
+        stderr(&c),
+        stderr(&d)
+    );
+    let r = report(dir.path());
+    assert_eq!(r["mode"], "realtime");
+    assert_eq!(r["ticks"], 2000);
+    assert_eq!(r["lost_samples"], 0, "{r}");
+    let lat = &r["latency_us"];
+    for stage in [
+        "plant_wakeup",
+        "state_transport",
+        "controller_compute",
+        "tension_transport",
+        "round_trip",
+        "sensor_to_actuator",
+    ] {
+        assert!(lat[stage]["count"].as_u64().expect("count") > 0, "{stage}");
+        assert!(f(&lat[stage], "p50") <= f(&lat[stage], "p99") && f(&lat[stage], "p99") <= f(&lat[stage], "max"));
+        let hgrm = std::fs::read_to_string(dir.path().join(format!("{stage}.hgrm"))).expect("hgrm");
+        assert!(hgrm.contains("Percentile"), "{stage}.hgrm");
+    }
+    // Every tick's tension arrived on time or late (and was counted): nothing vanished.
+    assert_eq!(lat["sensor_to_actuator"]["count"], 2000);
+    assert!(
+        stdout(&p).contains("sensor_to_actuator"),
+        "the summary table is printed"
+    );
+}
+
+#[test]
+fn ctrl_c_in_the_controller_stops_the_whole_rig_cleanly() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("ctrlc");
+    let d = Proc::start("disturbance-proc", &["--rig", &rig]);
+    let c = Proc::start("controller-proc", &["--rig", &rig]);
+    let p = Proc::start(
+        "plant-proc",
+        &[
+            "--rig",
+            &rig,
+            "--duration",
+            "60",
+            "--out",
+            dir.path().to_str().expect("utf-8"),
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    c.signal(libc::SIGINT);
+    let (c, p, d) = (c.finish(LONG), p.finish(LONG), d.finish(LONG));
+    assert!(c.status.success(), "controller: {}", stderr(&c));
+    assert!(p.status.success(), "plant: {}", stderr(&p));
+    assert!(d.status.success(), "disturbance: {}", stderr(&d));
+    let r = report(dir.path());
+    assert_eq!(r["stopped_early"], true);
+    assert!(r["ticks"].as_u64().expect("ticks") < 60_000);
+}
+
+#[test]
+fn a_plant_without_a_controller_says_what_is_missing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("alone");
+    let cfg = dir.path().join("quick.toml");
+    std::fs::write(&cfg, "[rig]\nstartup-timeout-s = 0.5\n").expect("write");
+    let p = Proc::start(
+        "plant-proc",
+        &[
+            "--rig",
+            &rig,
+            "--config",
+            cfg.to_str().expect("utf-8"),
+            "--no-disturbance-proc",
+        ],
+    )
+    .finish(LONG);
+    assert_eq!(p.status.code(), Some(1));
+    assert!(stderr(&p).contains("no controller"), "{}", stderr(&p));
+}
+
+#[test]
+fn live_gains_take_effect_without_a_jump() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("gains");
+    let gains = dir.path().join("gains.toml");
+    // Half again the paper's output gains: switched naively, the z force would jump by about
+    // half the weight (25 N). The fuzzy PID, without the sliding term's chattering, shows it.
+    std::fs::write(&gains, "ko = [121.125, 132.02415, 118.6035]\n").expect("write");
+    let cfg = dir.path().join("fuzzy.toml");
+    std::fs::write(&cfg, "[controller]\nkind = \"fuzzy-pid\"\n").expect("write");
+    let cfg = cfg.to_str().expect("utf-8");
+    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let p = Proc::start(
+        "plant-proc",
+        &[
+            "--rig",
+            &rig,
+            "--config",
+            cfg,
+            "--duration",
+            "3",
+            "--trace",
+            "--out",
+            dir.path().to_str().expect("utf-8"),
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(1200));
+    let push = run(
+        "tuner-proc",
+        &["push", gains.to_str().expect("utf-8"), "--rig", &rig, "--config", cfg],
+    );
+    assert!(push.status.success(), "push: {}", stderr(&push));
+    let (p, _c, _d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
+    assert!(p.status.success(), "{}", stderr(&p));
+    let trace = std::fs::read_to_string(dir.path().join("trace.csv")).expect("trace");
+    let rows: Vec<Vec<f64>> = trace
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+        .collect();
+    let switch = rows
+        .iter()
+        .position(|r| r[11] != 0.0)
+        .expect("the new gains were applied");
+    assert!(switch > 0);
+    let (before, after) = (&rows[switch - 1], &rows[switch]);
+    let step = |a: &[f64], b: &[f64]| ((a[4] - b[4]).powi(2) + (a[5] - b[5]).powi(2) + (a[6] - b[6]).powi(2)).sqrt();
+    let jump = step(after, before);
+    // The largest tick-to-tick change elsewhere in the second half second before the switch.
+    let usual = rows[switch.saturating_sub(500)..switch]
+        .windows(2)
+        .map(|w| step(&w[1], &w[0]))
+        .fold(0.0, f64::max);
+    assert!(
+        jump < 2.0 && jump <= 3.0 * usual.max(0.1),
+        "force jumped by {jump} N at the switch (tick {}); usual step {usual} N",
+        after[0]
+    );
+    // And the new gains do act: the output gain is half again as large.
+    assert!(rows[switch..].iter().all(|r| r[11] == after[11]));
+}
+
+#[test]
+fn an_independent_plant_side_drives_the_unchanged_controller() {
+    use cdpr::Vec3;
+    use cdpr::rig::samples::{STATE_END, StateSample, TensionSample};
+    use cdpr::rig::services::{self, Topic};
+    use iceoryx2::prelude::PortFactory;
+    let rig = unique_rig("bridge");
+    let c = Proc::start("controller-proc", &["--rig", &rig]);
+    // A minimal "bridge to real winches": its own loop, its own node, the documented samples.
+    let node = services::node("test-bridge").expect("node");
+    let state_pub = services::publisher::<StateSample>(&node, &rig, Topic::State).expect("state publisher");
+    let notifier = services::notifier(&node, &rig, Topic::State).expect("notifier");
+    let tension_sub = services::subscriber::<TensionSample>(&node, &rig, Topic::Tension).expect("tension subscriber");
+    let tension_service = services::pubsub::<TensionSample>(&node, &rig, Topic::Tension).expect("service");
+    let start = std::time::Instant::now();
+    while tension_service.dynamic_config().number_of_publishers() == 0 {
+        assert!(start.elapsed() < Duration::from_secs(10), "controller never connected");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    use iceoryx2::port::update_connections::UpdateConnections;
+    state_pub.update_connections().expect("connect");
+    let scenario = cdpr::config::ConfigFile::default().validate().expect("defaults");
+    let mut reference = scenario.law();
+    let states = [
+        (Vec3::new(2.6, 2.0, 1.5), Vec3::zeros()),
+        (Vec3::new(2.59, 2.01, 1.49), Vec3::new(0.0, 0.2, -0.01)),
+        (Vec3::new(2.58, 2.03, 1.5), Vec3::new(-0.01, 0.25, 0.0)),
+    ];
+    for (k, (p, v)) in states.iter().enumerate() {
+        let sample = StateSample {
+            tick: k as u64,
+            scheduled_ns: 0,
+            sent_ns: 0,
+            flags: 0,
+            t_s: k as f64 * 1e-3,
+            period_s: 1e-3,
+            position_m: (*p).into(),
+            velocity_m_s: (*v).into(),
+            cable_lengths_m: [0.0; 4],
+            cable_rates_m_s: [0.0; 4],
+        };
+        state_pub.send_copy(sample).expect("send");
+        notifier.notify().expect("notify");
+        let t = loop {
+            if let Some(t) = tension_sub.receive().expect("receive") {
+                break *t.payload();
+            }
+            assert!(start.elapsed() < Duration::from_secs(20), "no tension for tick {k}");
+            std::thread::sleep(Duration::from_micros(100));
+        };
+        let expected = reference.step(k as f64 * 1e-3, p, v, 1e-3).expect("law");
+        assert_eq!(t.tick, k as u64);
+        assert_eq!(t.tensions_n, <[f64; 4]>::from(expected.tensions.tensions_n), "tick {k}");
+    }
+    let end = StateSample {
+        tick: 3,
+        scheduled_ns: 0,
+        sent_ns: 0,
+        flags: STATE_END,
+        t_s: 0.003,
+        period_s: 1e-3,
+        position_m: [2.6, 2.0, 1.5],
+        velocity_m_s: [0.0; 3],
+        cable_lengths_m: [0.0; 4],
+        cable_rates_m_s: [0.0; 4],
+    };
+    state_pub.send_copy(end).expect("send end");
+    notifier.notify().expect("notify");
+    let out = c.finish(LONG);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("3 commands"), "{}", stderr(&out));
+}

@@ -1,0 +1,71 @@
+//! `tuner-proc push FILE`: sends gains to a running controller and waits until its tensions
+//! report them in use (applied at a tick boundary, bumplessly).
+
+use crate::Failure;
+use cdpr::config::{GainsFile, load};
+use cdpr::rig::clock::monotonic_ns;
+use cdpr::rig::samples::{GainsSample, TensionSample};
+use cdpr::rig::services::{self, Topic};
+use iceoryx2::port::update_connections::UpdateConnections;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Gains file (TOML, as `tune` writes); vectors it omits keep the configuration's values.
+    file: PathBuf,
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Rig instance name (overrides rig.name).
+    #[arg(long)]
+    rig: Option<String>,
+    /// How long to wait for the controller to apply them, seconds.
+    #[arg(long, default_value_t = 5.0)]
+    timeout: f64,
+}
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let (scenario, mut rig) = load(args.config.as_deref(), None)?;
+    if let Some(name) = &args.rig {
+        rig.name = name.clone();
+    }
+    rig.validate()?;
+    let base = match scenario.controller {
+        cdpr::controller::ControllerSpec::FuzzyPid { gains, .. }
+        | cdpr::controller::ControllerSpec::RobustFuzzyPid { gains, .. } => gains,
+        cdpr::controller::ControllerSpec::Pid { .. } => {
+            return Err(Failure {
+                code: 2,
+                message: "the configured controller is the PID baseline: it takes no fuzzy gains".into(),
+            });
+        }
+    };
+    let gains = GainsFile::load(&args.file)?.resolve(&base)?;
+    let ipc = |e: cdpr::rig::RigError| Failure::runtime(e.to_string());
+    let node = services::node("tuner-push").map_err(ipc)?;
+    let publisher = services::publisher::<GainsSample>(&node, &rig.name, Topic::Gains).map_err(ipc)?;
+    let tensions = services::subscriber::<TensionSample>(&node, &rig.name, Topic::Tension).map_err(ipc)?;
+    let version = monotonic_ns().max(1);
+    publisher
+        .send_copy(GainsSample::from_gains(version, &gains))
+        .map_err(|e| Failure::runtime(format!("sending gains: {e:?}")))?;
+    let started = Instant::now();
+    let limit = Duration::from_secs_f64(args.timeout.max(0.0));
+    while started.elapsed() < limit {
+        let _ = publisher.update_connections();
+        while let Ok(Some(t)) = tensions.receive() {
+            if t.payload().gains_version == version {
+                println!(
+                    "gains version {version} applied by the controller at tick {}",
+                    t.payload().tick
+                );
+                return Ok(());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Err(Failure::runtime(format!(
+        "no controller on rig {:?} applied the gains within {} s (is controller-proc running?)",
+        rig.name, args.timeout
+    )))
+}
