@@ -176,3 +176,43 @@ fn bad_tuning_arguments_are_refused_with_exit_code_2() {
         assert!(!stderr(&o).contains("panicked"));
     }
 }
+
+#[test]
+fn tuning_in_the_loop_scores_candidates_as_the_offline_simulation_does() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("loop.toml");
+    let v = json(&[
+        "tune",
+        "--in-the-loop",
+        "--phase",
+        "2",
+        "--agents",
+        "2",
+        "--iterations",
+        "1",
+        "--json",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(v["phase2"]["evaluations"], 2);
+    // The lockstep rig's ITAE of the best candidate is the offline ITAE of the same gains.
+    let cfg = dir.path().join("undisturbed.toml");
+    std::fs::write(&cfg, "[disturbance]\nkind = \"none\"\n").expect("write");
+    let offline = json(&[
+        "evaluate",
+        "--json",
+        "--config",
+        cfg.to_str().expect("utf-8"),
+        "--gains",
+        out.to_str().expect("utf-8"),
+    ]);
+    let (rig, off) = (f(&v["phase2"], "best"), f(&offline, "itae"));
+    assert!(((rig - off) / off).abs() < 1e-9, "in the loop {rig}, offline {off}");
+    assert!(
+        dir.path()
+            .join("loop.in-the-loop.phase2")
+            .join("run-1")
+            .join("report.json")
+            .exists()
+    );
+}

@@ -2,6 +2,7 @@
 
 mod compare;
 mod evaluate;
+mod in_the_loop;
 mod plot;
 mod push;
 mod report;

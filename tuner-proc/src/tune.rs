@@ -74,6 +74,9 @@ pub struct Args {
     negative_tension_penalty: f64,
     #[arg(long, value_enum, default_value = "faithful")]
     variant: VariantArg,
+    /// Score each candidate by a lockstep run of the real rig processes (slow: small budgets).
+    #[arg(long)]
+    in_the_loop: bool,
     /// Print JSON instead of tables.
     #[arg(long)]
     json: bool,
@@ -162,7 +165,19 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 VariantArg::Greedy => DaVariant::Greedy,
             },
         };
-        let run = run_phase(&pool, &objective, &da, !args.json);
+        let in_loop = if args.in_the_loop {
+            let file = match &args.config {
+                Some(p) => cdpr::config::ConfigFile::load(p)?,
+                None => cdpr::config::ConfigFile::default(),
+            };
+            let work = args
+                .out
+                .with_extension(format!("in-the-loop.phase{}", phase_number(phase)));
+            Some(crate::in_the_loop::InTheLoop::new(&file, &objective, &work)?)
+        } else {
+            None
+        };
+        let run = run_phase(&pool, &objective, &da, !args.json, in_loop.as_ref())?;
         gains = phase.gains(&gains, &run.result.best_position);
         runs.push(PhaseRun {
             phase,
@@ -206,7 +221,13 @@ fn fuzzy_gains(s: &Scenario) -> Gains {
     }
 }
 
-fn run_phase(pool: &rayon::ThreadPool, objective: &Objective, da: &DaSettings, show_progress: bool) -> PhaseRun {
+fn run_phase(
+    pool: &rayon::ThreadPool,
+    objective: &Objective,
+    da: &DaSettings,
+    show_progress: bool,
+    in_loop: Option<&crate::in_the_loop::InTheLoop>,
+) -> Result<PhaseRun, Failure> {
     let bounds = objective.phase.paper_bounds();
     let total = da.iterations as u64;
     let bar = if show_progress {
@@ -225,12 +246,25 @@ fn run_phase(pool: &rayon::ThreadPool, objective: &Objective, da: &DaSettings, s
     };
     bar.set_prefix(name.to_string());
     let started = Instant::now();
-    let mut evaluate = |xs: &[Vec<f64>], out: &mut [f64]| {
-        pool.install(|| {
+    let mut failure: Option<Failure> = None;
+    let mut evaluate = |xs: &[Vec<f64>], out: &mut [f64]| match in_loop {
+        None => pool.install(|| {
             xs.par_iter()
                 .zip(out.par_iter_mut())
                 .for_each(|(x, o)| *o = objective.score(x))
-        });
+        }),
+        Some(rig) => {
+            for (x, o) in xs.iter().zip(out.iter_mut()) {
+                // After a failed run the remaining candidates are not run; the phase then fails.
+                *o = f64::INFINITY;
+                if failure.is_none() {
+                    match rig.score(objective, x) {
+                        Ok(v) => *o = v,
+                        Err(e) => failure = Some(e),
+                    }
+                }
+            }
+        }
     };
     let mut on_iteration = |p: &Progress| {
         let rate = p.evaluations as f64 / started.elapsed().as_secs_f64().max(1e-9);
@@ -239,12 +273,15 @@ fn run_phase(pool: &rayon::ThreadPool, objective: &Objective, da: &DaSettings, s
     };
     let result = dragonfly(da, &bounds, &mut evaluate, &mut on_iteration);
     bar.finish_and_clear();
-    PhaseRun {
+    if let Some(f) = failure {
+        return Err(f);
+    }
+    Ok(PhaseRun {
         phase: objective.phase,
         result,
         seconds: started.elapsed().as_secs_f64(),
         paper_score: f64::NAN,
-    }
+    })
 }
 
 fn write_outputs(out: &Path, gains: &Gains, runs: &[PhaseRun]) -> Result<(), Failure> {
