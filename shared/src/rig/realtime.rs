@@ -5,6 +5,15 @@
 /// returns one warning per setting the system refused.
 pub fn apply(cpu: i32, fifo_priority: i32, lock_memory: bool) -> Vec<String> {
     let mut warnings = Vec::new();
+    // Linux lets a normal task's timers fire up to 50 us late (timer slack) to batch wake-ups;
+    // a loop clock wants its deadline, so ask for 1 ns. (SCHED_FIFO tasks have no slack.)
+    // SAFETY: plain system call with integer arguments.
+    if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) } != 0 {
+        warnings.push(format!(
+            "cannot reduce the timer slack: {}",
+            std::io::Error::last_os_error()
+        ));
+    }
     if cpu >= 0 {
         // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET bounds-checks the index.
         unsafe {
