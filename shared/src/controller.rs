@@ -230,6 +230,14 @@ impl ControllerSpec {
         }
     }
 
+    /// The (robust) fuzzy PID's gains; `None` for the PID baseline, which has its own.
+    pub fn fuzzy_gains(&self) -> Option<Gains> {
+        match *self {
+            ControllerSpec::FuzzyPid { gains, .. } | ControllerSpec::RobustFuzzyPid { gains, .. } => Some(gains),
+            ControllerSpec::Pid { .. } => None,
+        }
+    }
+
     /// A short name for reports: `fuzzy-pid`, `robust-fuzzy-pid` or `pid`.
     pub fn name(&self) -> &'static str {
         match self {

@@ -30,16 +30,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         rig.name = name.clone();
     }
     rig.validate()?;
-    let base = match scenario.controller {
-        cdpr::controller::ControllerSpec::FuzzyPid { gains, .. }
-        | cdpr::controller::ControllerSpec::RobustFuzzyPid { gains, .. } => gains,
-        cdpr::controller::ControllerSpec::Pid { .. } => {
-            return Err(Failure {
-                code: 2,
-                message: "the configured controller is the PID baseline: it takes no fuzzy gains".into(),
-            });
-        }
-    };
+    let base = scenario.controller.fuzzy_gains().ok_or_else(|| Failure {
+        code: 2,
+        message: "the configured controller is the PID baseline: it takes no fuzzy gains".into(),
+    })?;
     let gains = GainsFile::load(&args.file)?.resolve(&base)?;
     let ipc = |e: cdpr::rig::RigError| Failure::runtime(e.to_string());
     let node = services::node("tuner-push").map_err(ipc)?;

@@ -130,7 +130,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         });
     }
     let base = load_scenario(args.config.as_deref(), args.gains.as_deref())?;
-    let start_gains = fuzzy_gains(&base);
+    // The PID baseline has no fuzzy gains: tuning then starts from the paper's.
+    let start_gains = base.controller.fuzzy_gains().unwrap_or_else(Gains::paper);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
         .build()
@@ -210,15 +211,6 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         print_summary(&base, &gains, &runs, &args.out);
     }
     Ok(())
-}
-
-/// The fuzzy gains of a scenario's controller (the paper's for the PID baseline).
-fn fuzzy_gains(s: &Scenario) -> Gains {
-    match s.controller {
-        cdpr::controller::ControllerSpec::FuzzyPid { gains, .. }
-        | cdpr::controller::ControllerSpec::RobustFuzzyPid { gains, .. } => gains,
-        cdpr::controller::ControllerSpec::Pid { .. } => Gains::paper(),
-    }
 }
 
 fn run_phase(
