@@ -45,8 +45,9 @@ impl Stage {
     }
 }
 
-/// Percentiles of one stage, microseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// Percentiles of one stage, microseconds (also the shape of each `latency_us` entry in
+/// `report.json`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Percentiles {
     pub p50: f64,
     pub p90: f64,

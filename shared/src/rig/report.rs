@@ -9,31 +9,6 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 #[derive(Debug, Clone, Serialize)]
-pub struct LatencyJson {
-    pub p50: f64,
-    pub p90: f64,
-    pub p99: f64,
-    pub p999: f64,
-    pub p9999: f64,
-    pub max: f64,
-    pub count: u64,
-}
-
-impl From<Percentiles> for LatencyJson {
-    fn from(p: Percentiles) -> Self {
-        Self {
-            p50: p.p50,
-            p90: p.p90,
-            p99: p.p99,
-            p999: p.p999,
-            p9999: p.p9999,
-            max: p.max,
-            count: p.count,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize)]
 pub struct TrackingJson {
     pub itae: f64,
     pub rmse_m: f64,
@@ -55,18 +30,15 @@ pub struct RunReport {
     /// Tension samples refused (status not OK, tick out of order, non-finite values).
     pub rejected_tensions: u64,
     pub stopped_early: bool,
-    pub latency_us: BTreeMap<&'static str, LatencyJson>,
+    pub latency_us: BTreeMap<&'static str, Percentiles>,
     pub tracking: TrackingJson,
     pub negative_tension_steps: u64,
     pub warnings: Vec<String>,
 }
 
 impl RunReport {
-    pub fn latency(h: &StageHistograms) -> BTreeMap<&'static str, LatencyJson> {
-        Stage::ALL
-            .iter()
-            .map(|&s| (s.name(), h.percentiles(s).into()))
-            .collect()
+    pub fn latency(h: &StageHistograms) -> BTreeMap<&'static str, Percentiles> {
+        Stage::ALL.iter().map(|&s| (s.name(), h.percentiles(s))).collect()
     }
 
     pub fn tracking(m: &Metrics) -> TrackingJson {
