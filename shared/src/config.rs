@@ -335,6 +335,10 @@ pub struct RigSection {
     pub lockstep_timeout_s: f64,
     /// The controller busy-polls for state instead of sleeping on an event.
     pub busy_poll: bool,
+    /// The plant sleeps until this long before each tick and busy-waits the rest, so the
+    /// kernel's timer lateness (hundreds of microseconds on a VM) does not delay the tick.
+    /// 0: a plain absolute sleep.
+    pub spin_us: f64,
     /// CPUs to pin the plant and the controller to (-1: not pinned).
     pub plant_cpu: i32,
     pub controller_cpu: i32,
@@ -352,6 +356,7 @@ impl Default for RigSection {
             startup_timeout_s: 10.0,
             lockstep_timeout_s: 5.0,
             busy_poll: false,
+            spin_us: 200.0,
             plant_cpu: -1,
             controller_cpu: -1,
             fifo_priority: 0,
@@ -377,6 +382,7 @@ impl RigSection {
             ));
         }
         positive("rig.budget-us", self.budget_us)?;
+        non_negative("rig.spin-us", self.spin_us)?;
         positive("rig.startup-timeout-s", self.startup_timeout_s)?;
         positive("rig.lockstep-timeout-s", self.lockstep_timeout_s)?;
         for (field, cpu) in [
@@ -627,6 +633,13 @@ impl ConfigFile {
             TensionName::PseudoInverse => TensionMethod::PseudoInverse,
         };
         self.rig.validate()?;
+        if self.rig.spin_us >= dt_s * 1e6 {
+            return Err(ConfigError::invalid(
+                "rig.spin-us",
+                self.rig.spin_us,
+                format!("must be shorter than the period ({} us)", dt_s * 1e6),
+            ));
+        }
 
         Ok(Scenario {
             frame,
@@ -840,6 +853,12 @@ mod tests {
         f.fuzzy.rules[2][3] = "BIG".into();
         let e = f.validate().expect_err("bad label");
         assert!(e.to_string().contains("fuzzy.rules[2][3]"), "{e}");
+    }
+
+    #[test]
+    fn a_spin_as_long_as_the_period_is_refused() {
+        let e = validate("[rig]\nspin-us = 1000.0\n").expect_err("spin = period");
+        assert!(e.to_string().starts_with("rig.spin-us = 1000"), "{e}");
     }
 
     #[test]

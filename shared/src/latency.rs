@@ -3,7 +3,8 @@
 //!
 //! Stages (design notes, loop timing contract), all taken from the scheduled tick or the
 //! samples' CLOCK_MONOTONIC stamps so that stalls are not hidden:
-//! plant wake-up lateness (what cyclictest measures), state transport (plant send to
+//! the kernel's timer wake-up lateness (what cyclictest measures), plant wake-up lateness
+//! (after the spin that absorbs the timer's lateness), state transport (plant send to
 //! controller receive), controller compute, tension transport (controller send to plant
 //! receive), round trip (state sent to tension received) and sensor-to-actuator (scheduled
 //! tick to the tension's arrival at the plant), which the budget is held against.
@@ -14,6 +15,8 @@ use std::io::Write;
 /// The stages of one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stage {
+    /// The kernel's lateness waking the plant's absolute sleep (before the spin that follows).
+    TimerWakeup,
     PlantWakeup,
     StateTransport,
     ControllerCompute,
@@ -23,7 +26,8 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 6] = [
+    pub const ALL: [Stage; 7] = [
+        Stage::TimerWakeup,
         Stage::PlantWakeup,
         Stage::StateTransport,
         Stage::ControllerCompute,
@@ -35,6 +39,7 @@ impl Stage {
     /// The stage's key in reports and its .hgrm file name.
     pub fn name(self) -> &'static str {
         match self {
+            Stage::TimerWakeup => "timer_wakeup",
             Stage::PlantWakeup => "plant_wakeup",
             Stage::StateTransport => "state_transport",
             Stage::ControllerCompute => "controller_compute",

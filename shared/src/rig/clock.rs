@@ -27,6 +27,27 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     }
 }
 
+/// Busy-waits (no system call: the clock is read through the vDSO) until CLOCK_MONOTONIC reads
+/// `deadline_ns`.
+#[inline]
+pub fn spin_until_ns(deadline_ns: u64) {
+    while monotonic_ns() < deadline_ns {
+        std::hint::spin_loop();
+    }
+}
+
+/// Sleeps until `spin_ns` before `deadline_ns`, then busy-waits for the rest: the kernel's
+/// timer wake-up lateness (several hundred microseconds on a VM) is absorbed by the spin
+/// as long as it stays below `spin_ns`. Returns when the sleep itself woke, so the kernel's
+/// lateness can still be measured.
+#[inline]
+pub fn wait_until_ns(deadline_ns: u64, spin_ns: u64) -> u64 {
+    sleep_until_ns(deadline_ns.saturating_sub(spin_ns));
+    let woke = monotonic_ns();
+    spin_until_ns(deadline_ns);
+    woke
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -36,6 +57,15 @@ mod tests {
         let start = monotonic_ns();
         let deadline = start + 2_000_000;
         sleep_until_ns(deadline);
+        assert!(monotonic_ns() >= deadline);
+    }
+
+    #[test]
+    fn a_hybrid_wait_returns_at_the_deadline_not_at_the_early_wake_up() {
+        let start = monotonic_ns();
+        let deadline = start + 3_000_000;
+        let woke = wait_until_ns(deadline, 1_000_000);
+        assert!(woke >= deadline - 1_000_000, "the sleep part ended early");
         assert!(monotonic_ns() >= deadline);
     }
 

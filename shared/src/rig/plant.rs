@@ -3,7 +3,7 @@
 //! defined by disturbance-proc, and keeps the books (latency per stage, misses, losses,
 //! tracking). docs/ipc.md states the timing contract this implements.
 
-use super::clock::{monotonic_ns, sleep_until_ns};
+use super::clock::{monotonic_ns, wait_until_ns};
 use super::report::RunReport;
 use super::samples::{DisturbanceSample, STATE_END, StateSample, TENSION_OK, TensionSample};
 use super::services::{self, StopLine, Topic};
@@ -118,6 +118,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let dt = s.dt_s;
     let period_ns = (dt * 1e9).round() as u64;
     let budget_ns = (opts.rig.budget_us * 1e3).round() as u64;
+    let spin_ns = (opts.rig.spin_us * 1e3).round() as u64;
     let lockstep_wait_ns = (opts.rig.lockstep_timeout_s * 1e9) as u64;
     let mut plant = s.plant();
     let mut histograms = StageHistograms::new();
@@ -151,7 +152,8 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         let scheduled = match opts.mode {
             Mode::Realtime => {
                 let at = t0 + k * period_ns;
-                sleep_until_ns(at);
+                let woke = wait_until_ns(at, spin_ns);
+                histograms.record(Stage::TimerWakeup, woke as i64 - at.saturating_sub(spin_ns) as i64);
                 at
             }
             Mode::Lockstep => monotonic_ns(),
