@@ -13,6 +13,12 @@ fn benches(c: &mut Criterion) {
         b.iter(|| episode::run(black_box(&scenario), &mut ()))
     });
 
+    // The tuner's path: the waypoints and disturbances from a table made once per scenario.
+    let reference = episode::Reference::new(&scenario);
+    c.bench_function("episode_from_table", |b| {
+        b.iter(|| episode::run_from(black_box(&scenario), &reference))
+    });
+
     let mut law = scenario.law();
     let p = Vec3::new(2.601, 2.002, 1.499);
     let v = Vec3::new(0.001, 0.25, -0.002);

@@ -68,6 +68,7 @@ impl FuzzyPid {
         }
     }
 
+    #[inline(always)]
     fn fuzzy_output(&self, input: &ControlInput) -> Vec3 {
         let g = &self.gains;
         let x1 = g.kp.component_mul(&input.error_m);
@@ -82,7 +83,7 @@ impl FuzzyPid {
 }
 
 impl Controller for FuzzyPid {
-    #[inline]
+    #[inline(always)]
     fn force(&mut self, input: &ControlInput, dt_s: f64) -> Vec3 {
         let y = self.fuzzy_output(input);
         self.integral_s += y * dt_s;
@@ -123,6 +124,7 @@ impl RobustFuzzyPid {
         }
     }
 
+    #[inline(always)]
     fn sliding_terms(&self, input: &ControlInput) -> Vec3 {
         let g = &self.inner.gains;
         let c_edot = g.c.component_mul(&input.error_rate_m_s);
@@ -132,7 +134,7 @@ impl RobustFuzzyPid {
 }
 
 impl Controller for RobustFuzzyPid {
-    #[inline]
+    #[inline(always)]
     fn force(&mut self, input: &ControlInput, dt_s: f64) -> Vec3 {
         self.inner.force(input, dt_s) + self.sliding_terms(input)
     }
@@ -174,7 +176,7 @@ impl Pid {
 }
 
 impl Controller for Pid {
-    #[inline]
+    #[inline(always)]
     fn force(&mut self, input: &ControlInput, dt_s: f64) -> Vec3 {
         self.integral_m_s += input.error_m * dt_s;
         self.without_integral(input) + self.gains.ki.component_mul(&self.integral_m_s)
@@ -274,7 +276,7 @@ pub enum AnyController {
 }
 
 impl Controller for AnyController {
-    #[inline]
+    #[inline(always)]
     fn force(&mut self, input: &ControlInput, dt_s: f64) -> Vec3 {
         match self {
             AnyController::FuzzyPid(c) => c.force(input, dt_s),

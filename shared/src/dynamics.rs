@@ -121,7 +121,7 @@ impl Plant {
 
     /// [`Plant::step`] given the Jacobian at the current position (computed by whoever already
     /// has it): the same result, one Jacobian fewer, for the default single Euler step.
-    #[inline]
+    #[inline(always)]
     pub fn step_from(
         &mut self,
         jacobian_now: &Jacobian,
@@ -145,7 +145,7 @@ impl Plant {
         Ok(())
     }
 
-    #[inline]
+    #[inline(always)]
     fn acceleration_from(&self, j: &Jacobian, v: &Vec3, tensions_n: &Vec4, disturbance_n: &Vec3) -> Vec3 {
         let pp = &self.params;
         let friction = -pp.viscous_n_s_m.component_mul(v) - pp.coulomb_n.component_mul(&v.map(f64::signum_or_zero));

@@ -11,7 +11,7 @@ use crate::kinematics::Frame;
 use crate::law::{ControlLaw, LawError};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::tension::TensionMethod;
-use crate::trajectory::Trajectory;
+use crate::trajectory::{Trajectory, Waypoint};
 use crate::{Vec3, Vec4};
 
 /// Everything one run needs: robot, plant, path, start, disturbance and controller.
@@ -113,28 +113,121 @@ pub fn run(scenario: &Scenario, sink: &mut impl StepSink) -> Outcome {
 
 /// Runs `scenario` with a given control law (e.g. one whose controller was preloaded).
 pub fn run_with(scenario: &Scenario, law: &mut ControlLaw, sink: &mut impl StepSink) -> Outcome {
-    let dt = scenario.dt_s;
-    let mut plant = scenario.plant();
-    let mut acc = MetricsAccumulator::new(dt);
-    let mut negative = 0;
-    let mut diverged = None;
-    let limit2 = scenario.divergence_limit_m * scenario.divergence_limit_m;
-    let mut k = 0;
-    while k < scenario.steps {
-        let t = k as f64 * dt;
+    let mut runner = Runner::new(scenario);
+    while runner.advance(law, &Inputs::Live, sink) {}
+    runner.outcome()
+}
+
+/// The time-dependent inputs of a run, step by step: the desired waypoint and the disturbance
+/// at each `t_k`. They depend only on the trajectory, the disturbance, the period and the
+/// number of steps, so a tuner that runs thousands of candidates on one scenario computes
+/// them once; a run fed from the table computes exactly what [`run`] computes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    trajectory: Trajectory,
+    disturbance: Disturbance,
+    dt_s: f64,
+    steps: Vec<(Waypoint, Vec3)>,
+}
+
+impl Reference {
+    /// The table for `scenario`'s steps.
+    pub fn new(scenario: &Scenario) -> Self {
+        let steps = (0..scenario.steps)
+            .map(|k| {
+                let t = k as f64 * scenario.dt_s;
+                (scenario.trajectory.at(t), scenario.disturbance.at(t))
+            })
+            .collect();
+        Self {
+            trajectory: scenario.trajectory,
+            disturbance: scenario.disturbance,
+            dt_s: scenario.dt_s,
+            steps,
+        }
+    }
+
+    /// Whether this table holds `scenario`'s inputs.
+    pub fn fits(&self, scenario: &Scenario) -> bool {
+        self.trajectory == scenario.trajectory
+            && self.disturbance == scenario.disturbance
+            && self.dt_s == scenario.dt_s
+            && self.steps.len() as u64 == scenario.steps
+    }
+}
+
+/// Where a run takes its waypoints and disturbances from.
+enum Inputs<'a> {
+    /// Computed at each step.
+    Live,
+    /// Read from a table that [`Reference::fits`] the scenario.
+    Table(&'a [(Waypoint, Vec3)]),
+}
+
+/// Runs `scenario` with its waypoints and disturbances read from `reference` (computed live if
+/// the table does not fit the scenario): exactly what [`run`] gives, without recomputing the
+/// inputs that every run of the scenario shares.
+pub fn run_from(scenario: &Scenario, reference: &Reference) -> Outcome {
+    let inputs = if reference.fits(scenario) {
+        Inputs::Table(&reference.steps)
+    } else {
+        Inputs::Live
+    };
+    let mut law = scenario.law();
+    let mut runner = Runner::new(scenario);
+    while runner.advance(&mut law, &inputs, &mut ()) {}
+    runner.outcome()
+}
+
+/// One episode in progress: the plant, the books, and the step to run next.
+struct Runner<'a> {
+    scenario: &'a Scenario,
+    plant: Plant,
+    acc: MetricsAccumulator,
+    negative: u64,
+    diverged: Option<Divergence>,
+    limit2: f64,
+    k: u64,
+}
+
+impl<'a> Runner<'a> {
+    fn new(scenario: &'a Scenario) -> Self {
+        Self {
+            scenario,
+            plant: scenario.plant(),
+            acc: MetricsAccumulator::new(scenario.dt_s),
+            negative: 0,
+            diverged: None,
+            limit2: scenario.divergence_limit_m * scenario.divergence_limit_m,
+            k: 0,
+        }
+    }
+
+    /// Runs step k; false once the run is over (all steps done, or diverged).
+    #[inline(always)]
+    fn advance(&mut self, law: &mut ControlLaw, inputs: &Inputs, sink: &mut impl StepSink) -> bool {
+        if self.k >= self.scenario.steps || self.diverged.is_some() {
+            return false;
+        }
+        let dt = self.scenario.dt_s;
+        let t = self.k as f64 * dt;
         let State {
             position_m,
             velocity_m_s,
-        } = plant.state;
-        let cmd = match law.step(t, &position_m, &velocity_m_s, dt) {
+        } = self.plant.state;
+        let (desired, disturbance_n) = match inputs {
+            Inputs::Live => (self.scenario.trajectory.at(t), self.scenario.disturbance.at(t)),
+            Inputs::Table(steps) => steps[self.k as usize],
+        };
+        let cmd = match law.step_towards(&desired, &position_m, &velocity_m_s, dt) {
             Ok(c) => c,
             Err(error) => {
-                diverged = Some(Divergence::Law { t_s: t, error });
-                break;
+                self.diverged = Some(Divergence::Law { t_s: t, error });
+                return false;
             }
         };
-        acc.push(t, &cmd.error_m);
-        negative += u64::from(cmd.tensions.any_negative);
+        self.acc.push(t, &cmd.error_m);
+        self.negative += u64::from(cmd.tensions.any_negative);
         sink.record(&StepRecord {
             t_s: t,
             desired_m: cmd.desired.position_m,
@@ -143,29 +236,67 @@ pub fn run_with(scenario: &Scenario, law: &mut ControlLaw, sink: &mut impl StepS
             force_n: cmd.force_n,
             tensions_n: cmd.tensions.tensions_n,
         });
+        self.k += 1;
         let e2 = cmd.error_m.norm_squared();
-        if e2 > limit2 {
-            diverged = Some(Divergence::ErrorLimit {
+        if e2 > self.limit2 {
+            self.diverged = Some(Divergence::ErrorLimit {
                 t_s: t,
                 error_m: e2.sqrt(),
             });
-            k += 1;
-            break;
+            return false;
         }
-        if plant
-            .step(&cmd.tensions.tensions_n, &scenario.disturbance.at(t), dt)
-            .is_err()
-        {
-            diverged = Some(Divergence::Plant { t_s: t });
-            k += 1;
-            break;
+        // The law's Jacobian is the one at the plant's current position.
+        let stepped = self
+            .plant
+            .step_from(&cmd.jacobian, &cmd.tensions.tensions_n, &disturbance_n, dt);
+        if stepped.is_err() {
+            self.diverged = Some(Divergence::Plant { t_s: t });
+            return false;
         }
-        k += 1;
+        true
     }
-    Outcome {
-        metrics: acc.finish(),
-        negative_tension_steps: negative,
-        steps_run: k,
-        diverged,
+
+    fn outcome(&self) -> Outcome {
+        Outcome {
+            metrics: self.acc.finish(),
+            negative_tension_steps: self.negative,
+            steps_run: self.k,
+            diverged: self.diverged,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::ConfigFile;
+
+    fn base() -> Scenario {
+        ConfigFile::default().validate().expect("defaults")
+    }
+
+    #[test]
+    fn runs_from_a_table_equal_live_runs() {
+        let s = base();
+        // Stopped early: the paper's run has errors of a few millimetres.
+        let mut diverging = s;
+        diverging.divergence_limit_m = 0.002;
+        let mut other_path = s;
+        other_path.trajectory = Trajectory::PointToPoint {
+            from_m: s.initial.position_m,
+            to_m: Vec3::new(2.0, 2.2, 1.2),
+            duration_s: 5.0,
+        };
+        let reference = Reference::new(&s);
+        assert!(reference.fits(&diverging) && !reference.fits(&other_path));
+        let outcomes = [s, diverging, other_path].map(|scenario| {
+            let outcome = run_from(&scenario, &reference);
+            assert_eq!(outcome, run(&scenario, &mut ()));
+            outcome
+        });
+        assert!(
+            outcomes[1].diverged.is_some() && outcomes[1].steps_run < outcomes[0].steps_run,
+            "{outcomes:?}"
+        );
     }
 }

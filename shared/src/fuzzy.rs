@@ -62,6 +62,9 @@ impl Default for FuzzySpec {
     }
 }
 
+/// SIMD lanes of [`FuzzySystem::infer3`] (three axes and a pad).
+const LANES: usize = 4;
+
 /// A fuzzy system ready to evaluate: the spec with its rule outputs precomputed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FuzzySystem {
@@ -147,28 +150,53 @@ impl FuzzySystem {
         self.defuzzify(&m1, &m2)
     }
 
-    /// [`FuzzySystem::infer`] for three axes at once (what a controller step needs).
+    /// [`FuzzySystem::infer`] for three axes at once (what a controller step needs). The axes
+    /// run in lanes (a fourth, unused lane pads them to a SIMD register), each lane doing the
+    /// operations of [`FuzzySystem::infer`] in the same order, so the results are the same.
     #[inline(always)]
     pub fn infer3(&self, x1: [f64; 3], x2: [f64; 3]) -> [f64; 3] {
         let Some((d_over_var, prefactor)) = &self.even else {
             return [0, 1, 2].map(|a| self.infer(x1[a], x2[a]));
         };
-        let mut args = [0.0; 6];
+        // Lanes 0-3: the first input of each axis; lanes 4-7: the second.
+        let mut args = [0.0; 2 * LANES];
         for a in 0..3 {
             args[a] = x1[a].clamp(-1.0, 1.0) * d_over_var;
-            args[a + 3] = x2[a].clamp(-1.0, 1.0) * d_over_var;
+            args[a + LANES] = x2[a].clamp(-1.0, 1.0) * d_over_var;
         }
         let r = exp_lanes(args);
-        let weights = |r: f64| {
-            let mut mu = *prefactor;
-            let mut p = 1.0;
-            for m in mu.iter_mut().skip(1) {
-                p *= r;
-                *m *= p;
+        // w[k][lane] = prefactor[k] * r^k, as `memberships` forms it.
+        let mut w = [[0.0; 2 * LANES]; SETS];
+        let mut p = [1.0; 2 * LANES];
+        w[0] = [prefactor[0]; 2 * LANES];
+        for k in 1..SETS {
+            for l in 0..2 * LANES {
+                p[l] *= r[l];
+                w[k][l] = prefactor[k] * p[l];
             }
-            mu
-        };
-        [0, 1, 2].map(|a| self.defuzzify(&weights(r[a]), &weights(r[a + 3])))
+        }
+        // `defuzzify` lane by lane.
+        let mut num = [0.0; LANES];
+        for (row, wi) in self.table.iter().zip(&w) {
+            let mut acc = [0.0; LANES];
+            for (&g, wj) in row.iter().zip(&w) {
+                for l in 0..LANES {
+                    acc[l] += g * wj[l + LANES];
+                }
+            }
+            for l in 0..LANES {
+                num[l] += wi[l] * acc[l];
+            }
+        }
+        let (mut s1, mut s2) = ([0.0; LANES], [0.0; LANES]);
+        for wk in &w {
+            for l in 0..LANES {
+                s1[l] += wk[l];
+                s2[l] += wk[l + LANES];
+            }
+        }
+        let out = |a: usize| (num[a] / (s1[a] * s2[a])).clamp(self.min_out, self.max_out);
+        [out(0), out(1), out(2)]
     }
 
     /// Eq 17 from the membership weights of both inputs.

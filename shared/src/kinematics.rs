@@ -39,6 +39,7 @@ impl Frame {
     }
 
     /// Unit vectors `u_i` from anchor to end-effector, or `None` when `P` sits on an anchor.
+    #[inline(always)]
     pub fn unit_vectors(&self, p: &Vec3) -> Option<[Vec3; 4]> {
         let mut u = [Vec3::zeros(); 4];
         for (ui, a) in u.iter_mut().zip(&self.anchors_m) {
@@ -53,6 +54,7 @@ impl Frame {
     }
 
     /// The Jacobian `J` with rows `u_i^T` (paper eq 7), or `None` when `P` sits on an anchor.
+    #[inline(always)]
     pub fn jacobian(&self, p: &Vec3) -> Option<Jacobian> {
         let u = self.unit_vectors(p)?;
         Some(Jacobian::from_fn(|i, j| u[i][j]))

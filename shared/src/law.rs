@@ -52,25 +52,39 @@ impl ControlLaw {
         }
     }
 
-    fn input(&self, t_s: f64, position_m: &Vec3, velocity_m_s: &Vec3) -> Result<(Waypoint, ControlInput), LawError> {
+    #[inline(always)]
+    fn input(desired: &Waypoint, position_m: &Vec3, velocity_m_s: &Vec3) -> Result<ControlInput, LawError> {
         if !position_m.iter().chain(velocity_m_s.iter()).all(|v| v.is_finite()) {
             return Err(LawError::NonFiniteState {
                 position_m: *position_m,
                 velocity_m_s: *velocity_m_s,
             });
         }
-        let desired = self.trajectory.at(t_s);
-        let input = ControlInput {
+        Ok(ControlInput {
             error_m: desired.position_m - position_m,
             error_rate_m_s: desired.velocity_m_s - velocity_m_s,
-        };
-        Ok((desired, input))
+        })
     }
 
     /// The command for the state measured at `t_s`; `dt_s` is the control period.
-    #[inline]
+    #[inline(always)]
     pub fn step(&mut self, t_s: f64, position_m: &Vec3, velocity_m_s: &Vec3, dt_s: f64) -> Result<Command, LawError> {
-        let (desired, input) = self.input(t_s, position_m, velocity_m_s)?;
+        let desired = self.trajectory.at(t_s);
+        self.step_towards(&desired, position_m, velocity_m_s, dt_s)
+    }
+
+    /// [`ControlLaw::step`] given the trajectory's waypoint at `t_s` (e.g. from a table made
+    /// once for many runs): the same command.
+    #[inline(always)]
+    pub fn step_towards(
+        &mut self,
+        desired: &Waypoint,
+        position_m: &Vec3,
+        velocity_m_s: &Vec3,
+        dt_s: f64,
+    ) -> Result<Command, LawError> {
+        let desired = *desired;
+        let input = Self::input(&desired, position_m, velocity_m_s)?;
         let j = self.frame.jacobian(position_m).ok_or(LawError::Singular {
             position_m: *position_m,
         })?;
@@ -100,7 +114,7 @@ impl ControlLaw {
         hold_n: &Vec3,
         dt_s: f64,
     ) -> Result<bool, LawError> {
-        let (_, input) = self.input(t_s, position_m, velocity_m_s)?;
+        let input = Self::input(&self.trajectory.at(t_s), position_m, velocity_m_s)?;
         Ok(self.controller.preload(&input, hold_n, dt_s))
     }
 }

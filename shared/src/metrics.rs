@@ -57,7 +57,7 @@ impl MetricsAccumulator {
     }
 
     /// Adds the error `e_m` sampled at time `t_s`.
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, t_s: f64, e_m: &Vec3) {
         let abs = e_m.abs();
         self.itae += abs * (t_s * self.dt_s);

@@ -24,6 +24,7 @@ pub struct Tensions {
 }
 
 /// `T = pinv(-J^T) f`, or `None` when `J` has lost rank (the end-effector in the anchor plane).
+#[inline(always)]
 pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {
     let w = solve_normal_equations(j, force_n)?;
     let tensions_n = -(j * w);
@@ -36,7 +37,7 @@ pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {
 
 /// `(J^T J)^-1 f` by the adjugate of the symmetric 3x3 `J^T J` (a general factorisation was a
 /// tenth of an episode's time), or `None` when `J^T J` is singular relative to its size.
-#[inline]
+#[inline(always)]
 fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
     let m = j.transpose() * j;
     let (a, b, c, d, e, g) = (m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 1)], m[(1, 2)], m[(2, 2)]);
@@ -57,6 +58,7 @@ fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
 }
 
 /// The force that tensions `T` apply to the end-effector: `-J^T T`, newtons.
+#[inline(always)]
 pub fn cable_force(j: &Jacobian, tensions_n: &Vec4) -> Vec3 {
     -(j.transpose() * tensions_n)
 }

@@ -46,6 +46,7 @@ impl Trajectory {
     }
 
     /// The desired position, velocity and acceleration at time `t_s`.
+    #[inline(always)]
     pub fn at(&self, t_s: f64) -> Waypoint {
         match *self {
             Trajectory::Circle {
@@ -88,6 +89,7 @@ impl Trajectory {
     }
 }
 
+#[inline(always)]
 fn circle(centre: Vec3, r: f64, period_s: f64, rise_m_s: f64, t: f64) -> Waypoint {
     let w = 2.0 * PI / period_s;
     let (s, c) = (w * t).sin_cos();

@@ -9,7 +9,7 @@
 //! does not, the earlier the worse.
 
 use crate::Vec3;
-use crate::episode::{self, Outcome, Scenario};
+use crate::episode::{self, Outcome, Reference, Scenario};
 use crate::gains::Gains;
 use crate::optimiser::Bounds;
 use crate::paper::Case;
@@ -131,7 +131,7 @@ impl Phase {
 }
 
 /// A phase's objective: scenario, fixed gains and scoring.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Objective {
     pub phase: Phase,
     /// The scenario of the phase's case; its gains are replaced by each candidate.
@@ -139,13 +139,17 @@ pub struct Objective {
     /// Gains the candidate does not set.
     pub fixed: Gains,
     pub settings: ObjectiveSettings,
+    /// The scenario's waypoints and disturbances, computed once for every candidate.
+    reference: Reference,
 }
 
 impl Objective {
     pub fn new(phase: Phase, base: &Scenario, fixed: Gains, settings: ObjectiveSettings) -> Self {
+        let scenario = phase.case(settings.disturbed).scenario(base);
         Self {
             phase,
-            scenario: phase.case(settings.disturbed).scenario(base),
+            reference: Reference::new(&scenario),
+            scenario,
             fixed,
             settings,
         }
@@ -154,7 +158,7 @@ impl Objective {
     /// The score of candidate `x` (lower is better).
     pub fn score(&self, x: &[f64]) -> f64 {
         let s = self.scenario_for(x);
-        self.settings.score(&episode::run(&s, &mut ()), s.steps)
+        self.settings.score(&episode::run_from(&s, &self.reference), s.steps)
     }
 
     /// The scenario that candidate `x` is scored on.
