@@ -6,6 +6,7 @@
 # Exit code: 0 when every process succeeded, else non-zero.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. scripts/lib.sh
 duration=""; mode=realtime; out=""; config=(); gains=(); rig="rig-$$"
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -41,14 +42,7 @@ plant_args=(--rig "$rig" --mode "$mode" --out "$out" "${config[@]}" "${gains[@]}
 
 status=0
 wait "$ppid" || status=$?
-# The plant's end-of-run sample stops the others; give them a moment, then insist.
-for p in "$cpid" "$dpid"; do
-  for _ in $(seq 50); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
-  kill -INT "$p" 2>/dev/null || true
-done
-for p in "$cpid" "$dpid"; do
-  wait "$p" || { rc=$?; [ "$status" -ne 0 ] || status=$rc; }
-done
+end_peers "$cpid" "$dpid"
 cat "$out/summary.txt"
 for log in plant controller disturbance; do
   if [ -s "$out/$log.log" ] && [ "$status" -ne 0 ]; then sed "s/^/$log: /" "$out/$log.log" >&2; fi

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# Installs what a fresh machine lacks for cdpr-rig: the C libraries plotters draws text with.
+# Installs what a fresh machine lacks for cdpr-rig: the C libraries plotters draws text with,
+# and any Debian packages named as arguments (scripts/setup.sh rt-tests stress-ng).
 # Idempotent and quiet when everything is there.
 set -euo pipefail
 need=()
-for pkg in libfontconfig1-dev libfreetype-dev fonts-dejavu-core pkg-config; do
+for pkg in libfontconfig1-dev libfreetype-dev fonts-dejavu-core pkg-config "$@"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then

@@ -91,6 +91,85 @@ fn a_realtime_run_accounts_for_every_tick_and_writes_its_histograms() {
 }
 
 #[test]
+fn a_run_with_interval_logs_attributes_every_miss_and_the_soak_report_reads_it() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("intervals");
+    // A 300 us budget on a shared VM: some misses are likely, all must be attributed.
+    let cfg = dir.path().join("rig.toml");
+    std::fs::write(&cfg, "[rig]\nbudget-us = 300.0\n").expect("config");
+    let cfg = cfg.to_str().expect("utf-8");
+    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let out = dir.path().to_str().expect("utf-8");
+    let p = Proc::start(
+        "plant-proc",
+        &[
+            "--rig",
+            &rig,
+            "--config",
+            cfg,
+            "--duration",
+            "3",
+            "--intervals",
+            "1",
+            "--out",
+            out,
+        ],
+    )
+    .finish(LONG);
+    let (c, d) = (c.finish(LONG), d.finish(LONG));
+    assert!(
+        p.status.success() && c.status.success() && d.status.success(),
+        "{}",
+        stderr(&p)
+    );
+    assert!(stderr(&p).contains("3000 ticks"), "progress lines: {}", stderr(&p));
+    let r = report(dir.path());
+    let by_cause: u64 = r["misses_by_cause"]
+        .as_object()
+        .expect("misses_by_cause")
+        .values()
+        .map(|v| v.as_u64().expect("count"))
+        .sum();
+    assert_eq!(by_cause, r["deadline_misses"].as_u64().expect("misses"), "{r}");
+    let misses_csv = std::fs::read_to_string(dir.path().join("misses.csv")).expect("misses.csv");
+    assert_eq!(misses_csv.lines().count() as u64, by_cause + 1, "one line per miss");
+    let csv = std::fs::read_to_string(dir.path().join("intervals.csv")).expect("intervals.csv");
+    let last = csv.lines().last().expect("a line");
+    assert_eq!(
+        last.split(',').nth(2),
+        Some("3000"),
+        "the last interval ends at the last tick"
+    );
+    assert!(csv.lines().count() >= 4, "three 1 s intervals and the header: {csv}");
+    for stage in ["sensor_to_actuator", "timer_wakeup"] {
+        let hlog = std::fs::read_to_string(dir.path().join(format!("{stage}.hlog"))).expect("hlog");
+        assert!(
+            hlog.contains(&format!("Tag={stage},")),
+            "{stage}.hlog has tagged intervals"
+        );
+    }
+    std::fs::write(
+        dir.path().join("rss.csv"),
+        "t_s,process,rss_kib\n0,plant-proc,1000\n2,plant-proc,1000\n",
+    )
+    .expect("rss");
+    let s = run("tuner-proc", &["soak-report", out, "--placement", "test"]);
+    assert!(s.status.success(), "{}", stderr(&s));
+    let soak: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("soak.json")).expect("soak.json")).expect("json");
+    assert_eq!(soak["ticks"], 3000);
+    assert_eq!(soak["rss_growth_kib"]["plant-proc"], 0);
+    assert_eq!(soak["deadline_misses"], r["deadline_misses"]);
+    for png in ["latency_over_time.png", "memory.png"] {
+        assert!(
+            std::fs::metadata(dir.path().join(png)).expect(png).len() > 1000,
+            "{png}"
+        );
+    }
+}
+
+#[test]
 fn ctrl_c_in_the_controller_stops_the_whole_rig_cleanly() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("ctrlc");

@@ -3,8 +3,8 @@
 //! report (report.json, one .hgrm per stage) into the run directory.
 
 use cdpr::config::load;
-use cdpr::rig::plant::{self, PlantOptions};
-use cdpr::rig::{Mode, realtime};
+use cdpr::rig::plant::{self, IntervalOptions, PlantOptions};
+use cdpr::rig::{Mode, realtime, report};
 use clap::Parser;
 use std::io::Write;
 use std::path::PathBuf;
@@ -42,6 +42,10 @@ struct Args {
     /// Also write trace.csv (tick, position, force, tensions, gains version).
     #[arg(long)]
     trace: bool,
+    /// Also write interval logs every this many seconds into the run directory (one .hlog per
+    /// stage, intervals.csv) and print a progress line per interval (for long runs).
+    #[arg(long, value_name = "SECONDS")]
+    intervals: Option<f64>,
     /// Print the report as JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -72,6 +76,15 @@ fn main() -> ExitCode {
     if let Err(e) = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)) {
         return fail(1, &format!("cannot install the Ctrl-C handler: {e}"));
     }
+    let intervals = match args.intervals {
+        Some(s) if s.is_finite() && s >= 0.01 => Some(IntervalOptions {
+            dir: args.out.clone(),
+            seconds: s,
+            progress: true,
+        }),
+        Some(s) => return fail(2, &format!("--intervals = {s}: must be at least 0.01 s")),
+        None => None,
+    };
     let mode = match args.mode {
         ModeArg::Realtime => Mode::Realtime,
         ModeArg::Lockstep => Mode::Lockstep,
@@ -83,12 +96,16 @@ fn main() -> ExitCode {
         ticks,
         wait_for_disturbance: !args.no_disturbance_proc,
         trace: args.trace,
+        intervals,
     };
     let run = match plant::run(&opts, &stop) {
         Ok(r) => r,
         Err(e) => return fail(1, &e.to_string()),
     };
     if let Err(e) = run.report.write(&args.out, &run.histograms) {
+        return fail(1, &e.to_string());
+    }
+    if let Err(e) = report::write_misses(&args.out, &run.misses, opts.scenario.dt_s) {
         return fail(1, &e.to_string());
     }
     if args.trace {

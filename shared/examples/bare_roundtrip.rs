@@ -3,7 +3,8 @@
 //! wait), with no rig logic around them, at the rig's period. Run by
 //! `scripts/bare-roundtrip.sh`; prints percentiles in microseconds.
 //!
-//! `bare_roundtrip [seconds] [period_us]` starts an echo copy of itself and pings it.
+//! `bare_roundtrip [seconds] [period_us] [hgrm_file]` starts an echo copy of itself and pings
+//! it; with a file, also writes the round trip there as an .hgrm percentile distribution.
 
 use cdpr::latency::{Stage, StageHistograms};
 use cdpr::rig::clock::{monotonic_ns, sleep_until_ns};
@@ -99,6 +100,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     publisher.send_copy(end)?;
     notifier.notify()?;
     child.wait()?;
+    if let Some(path) = args.get(3) {
+        h.write_hgrm(Stage::RoundTrip, std::io::BufWriter::new(std::fs::File::create(path)?))?;
+    }
     let p = h.percentiles(Stage::RoundTrip);
     println!(
         "bare iceoryx2 round trip, {} samples at {} us: p50 {:.1} p90 {:.1} p99 {:.1} p99.9 {:.1} p99.99 {:.1} max {:.1} us",

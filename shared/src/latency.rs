@@ -99,6 +99,11 @@ impl StageHistograms {
         self.histograms[stage as usize].saturating_record(v);
     }
 
+    /// Empties every histogram (keeps their memory).
+    pub fn reset(&mut self) {
+        self.histograms.iter_mut().for_each(Histogram::reset);
+    }
+
     pub fn histogram(&self, stage: Stage) -> &Histogram<u64> {
         &self.histograms[stage as usize]
     }

@@ -21,6 +21,7 @@ pub mod law;
 pub mod metrics;
 pub mod optimiser;
 pub mod paper;
+pub mod profile;
 pub mod rig;
 pub mod tension;
 pub mod trajectory;

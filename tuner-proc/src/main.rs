@@ -3,10 +3,12 @@
 mod compare;
 mod evaluate;
 mod in_the_loop;
+mod latency_report;
 mod plot;
 mod push;
 mod report;
 mod reproduce;
+mod soak_report;
 mod tune;
 
 use clap::{Parser, Subcommand};
@@ -43,6 +45,10 @@ enum Command {
     Compare(compare::Args),
     /// Send gains to a running controller.
     Push(push::Args),
+    /// The rig against cyclictest and the bare round trip (scripts/profile-latency.sh's directory).
+    LatencyReport(latency_report::Args),
+    /// Summarise a soak's run directory (scripts/soak.sh): soak.json, soak.txt and plots.
+    SoakReport(soak_report::Args),
     /// Print the default configuration (every key, the paper's values) as TOML.
     PrintConfig,
 }
@@ -85,6 +91,8 @@ fn main() -> ExitCode {
         Command::Tune(args) => tune::run(&args),
         Command::Compare(args) => compare::run(&args),
         Command::Push(args) => push::run(&args),
+        Command::SoakReport(args) => soak_report::run(&args),
+        Command::LatencyReport(args) => latency_report::run(&args),
         Command::PrintConfig => {
             print!("{}", cdpr::config::ConfigFile::default().to_toml());
             Ok(())

@@ -188,3 +188,117 @@ pub fn convergence(file: &Path, curves: &[(String, &[f64])]) -> PlotResult {
     root.present()?;
     Ok(())
 }
+
+/// Latency distributions as HdrHistogram's plotter draws them: latency against percentile on a
+/// log axis of `1/(1 - percentile)` (1 = p0, 10 = p90, 100 = p99, ...).
+pub fn percentile_curves(file: &Path, title: &str, curves: &[(String, &[(f64, f64)])]) -> PlotResult {
+    let root = BitMapBackend::new(file, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let x = |q: f64| 1.0 / (1.0 - q.min(0.999_999));
+    let x_max = curves
+        .iter()
+        .flat_map(|(_, c)| c.iter().map(|p| x(p.0)))
+        .fold(10.0f64, f64::max);
+    let (lo, hi) = curves
+        .iter()
+        .flat_map(|(_, c)| c.iter().map(|p| p.1))
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (lo, hi) = if lo.is_finite() {
+        (lo * 0.8, hi * 1.25)
+    } else {
+        (1.0, 1000.0)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((1.0..x_max * 1.5).log_scale(), (lo..hi).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("percentile (1/(1-p): 10 = p90, 100 = p99, 1000 = p99.9)")
+        .y_desc("latency (us)")
+        .draw()?;
+    lines(
+        &mut chart,
+        curves.iter().map(|(name, curve)| {
+            (
+                name.as_str(),
+                curve.iter().filter(|p| p.1 > 0.0).map(|&(q, v)| (x(q), v)),
+            )
+        }),
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+/// Named series over time (seconds), optionally on a log-scaled value axis.
+pub fn over_time(
+    file: &Path,
+    title: &str,
+    y_desc: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    log_y: bool,
+) -> PlotResult {
+    let root = BitMapBackend::new(file, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let t_max = series
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|p| p.0))
+        .fold(1.0f64, f64::max);
+    let values = || series.iter().flat_map(|(_, s)| s.iter().map(|p| p.1));
+    let mut chart = ChartBuilder::on(&root);
+    chart
+        .caption(title, ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(80);
+    let named = series.iter().map(|(n, s)| (n.as_str(), s.iter().copied()));
+    if log_y {
+        let (lo, hi) = values()
+            .filter(|v| *v > 0.0)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        let (lo, hi) = if lo.is_finite() {
+            (lo * 0.8, hi * 1.25)
+        } else {
+            (1.0, 1000.0)
+        };
+        let mut chart = chart.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale())?;
+        chart.configure_mesh().x_desc("time (s)").y_desc(y_desc).draw()?;
+        lines(&mut chart, named.map(|(n, s)| (n, s.filter(|p| p.1 > 0.0))))?;
+    } else {
+        let (lo, hi) = range(values());
+        let mut chart = chart.build_cartesian_2d(0.0..t_max, lo..hi)?;
+        chart.configure_mesh().x_desc("time (s)").y_desc(y_desc).draw()?;
+        lines(&mut chart, named)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Draws each named series as a line in its colour, with a legend.
+fn lines<'a, X, Y, S>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    series: impl Iterator<Item = (&'a str, S)>,
+) -> PlotResult
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+    S: Iterator<Item = (f64, f64)>,
+{
+    for (i, (name, points)) in series.enumerate() {
+        let c = AXIS_COLOURS[i % AXIS_COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(points, c.stroke_width(2)))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}

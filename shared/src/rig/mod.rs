@@ -4,16 +4,21 @@
 //! to real winch drives speaks these), `services` their names and the one set of QoS settings
 //! every process opens them with, `clock` the monotonic clock and absolute sleeps, `realtime`
 //! pinning, SCHED_FIFO and locked memory, `plant` and `controller` the two loops of the
-//! timing contract (docs/ipc.md), `report` what a run leaves behind. The maths stays in the
+//! timing contract (docs/ipc.md), `misses` the attribution of deadline misses to stages,
+//! `intervals` the interval logs of long runs, `report` what a run leaves behind, `soak` the summary
+//! of a long run. The maths stays in the
 //! rest of the library; these modules only move its inputs and outputs.
 
 pub mod clock;
 pub mod controller;
+pub mod intervals;
+pub mod misses;
 pub mod plant;
 pub mod realtime;
 pub mod report;
 pub mod samples;
 pub mod services;
+pub mod soak;
 
 /// How the plant paces the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

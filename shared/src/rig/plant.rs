@@ -4,6 +4,8 @@
 //! tracking). docs/ipc.md states the timing contract this implements.
 
 use super::clock::{monotonic_ns, wait_until_ns};
+use super::intervals::{IntervalLog, Totals};
+use super::misses::{Miss, MissBook};
 use super::report::RunReport;
 use super::samples::{DisturbanceSample, STATE_END, StateSample, TENSION_OK, TensionSample};
 use super::services::{self, StopLine, Topic};
@@ -32,6 +34,36 @@ pub struct PlantOptions {
     pub wait_for_disturbance: bool,
     /// Keep a per-tick trace (preallocated; written after the run).
     pub trace: bool,
+    /// Write interval logs (long runs).
+    pub intervals: Option<IntervalOptions>,
+}
+
+/// Interval logging of a long run (see `rig::intervals`).
+#[derive(Debug, Clone)]
+pub struct IntervalOptions {
+    pub dir: std::path::PathBuf,
+    pub seconds: f64,
+    /// Print a progress line per interval.
+    pub progress: bool,
+}
+
+/// Misses logged tick by tick (more are counted, not logged).
+pub const MISS_LOG_CAPACITY: usize = 100_000;
+
+/// The run's histograms, and the current interval's when interval logs are kept.
+struct Recorder {
+    all: StageHistograms,
+    interval: Option<IntervalLog>,
+}
+
+impl Recorder {
+    #[inline]
+    fn record(&mut self, stage: Stage, ns: i64) {
+        self.all.record(stage, ns);
+        if let Some(log) = &mut self.interval {
+            log.record(stage, ns);
+        }
+    }
 }
 
 /// One tick of the trace.
@@ -51,6 +83,8 @@ pub struct PlantRun {
     pub report: RunReport,
     pub histograms: StageHistograms,
     pub trace: Vec<TraceRow>,
+    /// The deadline misses with their causes, in the order they were attributed.
+    pub misses: Vec<Miss>,
 }
 
 fn finite(t: &TensionSample) -> bool {
@@ -71,7 +105,8 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let disturbance_sub = services::subscriber::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
     let stop_line = StopLine::open(&node, rig)?;
     let mut warnings = Vec::new();
-    let mut rejected = 0u64;
+    // Ticks, misses, late, rejected and states missed, as the interval logs report them.
+    let mut n = Totals::default();
 
     // Wait for a controller (and the disturbance definition) before the first tick counts.
     let mut disturbance = Disturbance::None;
@@ -84,7 +119,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         while let Ok(Some(d)) = disturbance_sub.receive() {
             match d.payload().disturbance() {
                 Some(v) => (disturbance, have_disturbance) = (v, true),
-                None => rejected += 1,
+                None => n.rejected += 1,
             }
         }
         let controller = tension_service.dynamic_config().number_of_publishers() > 0
@@ -121,7 +156,11 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let spin_ns = (opts.rig.spin_us * 1e3).round() as u64;
     let lockstep_wait_ns = (opts.rig.lockstep_timeout_s * 1e9) as u64;
     let mut plant = s.plant();
-    let mut histograms = StageHistograms::new();
+    let mut book = MissBook::new(if opts.mode == Mode::Realtime {
+        MISS_LOG_CAPACITY
+    } else {
+        0
+    });
     let mut metrics = MetricsAccumulator::new(dt);
     let mut trace = Vec::with_capacity(if opts.trace { opts.ticks as usize } else { 0 });
     // Until the first tension arrives, hold the weight (what a winch brake would do).
@@ -133,10 +172,16 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         .map_or(Vec4::zeros(), |t| t.tensions_n);
     let mut force = hold_n;
     let mut gains_version = 0;
-    let (mut on_time, mut late, mut misses, mut states_missed, mut negative) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let (mut on_time, mut negative) = (0u64, 0u64);
     let mut stopped_early = false;
-    let mut ticks = 0;
     let t0 = monotonic_ns() + 2 * period_ns;
+    let mut histograms = Recorder {
+        all: StageHistograms::new(),
+        interval: match &opts.intervals {
+            Some(i) => Some(IntervalLog::start(&i.dir, i.seconds, i.progress, t0)?),
+            None => None,
+        },
+    };
 
     for k in 0..opts.ticks {
         if stop.load(Ordering::Relaxed) || stop_line.requested() {
@@ -146,7 +191,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         while let Ok(Some(d)) = disturbance_sub.receive() {
             match d.payload().disturbance() {
                 Some(v) => disturbance = v,
-                None => rejected += 1,
+                None => n.rejected += 1,
             }
         }
         let scheduled = match opts.mode {
@@ -198,16 +243,17 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             while let Ok(Some(ts)) = tension_sub.receive() {
                 let t = *ts.payload();
                 let arrival = monotonic_ns();
-                states_missed = states_missed.max(t.states_missed);
+                n.states_missed = n.states_missed.max(t.states_missed);
                 if t.status != TENSION_OK || !finite(&t) || t.tick > k {
-                    rejected += 1;
+                    n.rejected += 1;
                 } else if t.tick == k {
                     got = Some((t, arrival));
                 } else {
                     // A late answer to an earlier tick: measured from its own schedule, not applied.
-                    late += 1;
+                    n.late += 1;
                     let its_schedule = t0 + t.tick * period_ns;
                     histograms.record(Stage::SensorToActuator, arrival as i64 - its_schedule as i64);
+                    book.answered(t.tick, t.received_ns, t.sent_ns, arrival);
                 }
             }
             let now = monotonic_ns();
@@ -235,7 +281,10 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
                     opts.rig.lockstep_timeout_s
                 )));
             }
-            None => misses += 1,
+            None => {
+                n.misses += 1;
+                book.missed(k, scheduled, sent, budget_ns);
+            }
         }
 
         metrics.push(t_s, &(s.trajectory.at(t_s).position_m - st.position_m));
@@ -252,19 +301,22 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         }
         if let Err(e) = plant.step(&tensions, &disturbance.at(t_s), dt) {
             warnings.push(format!("tick {k}: {e}; run stopped"));
-            ticks = k + 1;
+            n.ticks = k + 1;
             stopped_early = true;
             break;
         }
-        ticks = k + 1;
+        n.ticks = k + 1;
+        if let Some(log) = &mut histograms.interval {
+            log.tick(monotonic_ns(), n);
+        }
     }
     // Tell the controller (and disturbance-proc) that the run is over.
     let end = StateSample {
-        tick: ticks,
+        tick: n.ticks,
         scheduled_ns: 0,
         sent_ns: monotonic_ns(),
         flags: STATE_END,
-        t_s: ticks as f64 * dt,
+        t_s: n.ticks as f64 * dt,
         period_s: dt,
         position_m: plant.state.position_m.into(),
         velocity_m_s: plant.state.velocity_m_s.into(),
@@ -277,16 +329,34 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         stop_line.request();
     }
 
-    let lost = ticks.saturating_sub(on_time + late) + states_missed;
+    // Late tensions still in flight get a moment to arrive, so their misses are attributed.
+    let drain_until = monotonic_ns() + budget_ns;
+    while monotonic_ns() < drain_until && on_time + n.late < n.ticks {
+        while let Ok(Some(ts)) = tension_sub.receive() {
+            let t = *ts.payload();
+            if t.status == TENSION_OK && finite(&t) && t.tick < n.ticks {
+                n.late += 1;
+                book.answered(t.tick, t.received_ns, t.sent_ns, monotonic_ns());
+            }
+        }
+        std::thread::sleep(Duration::from_micros(100));
+    }
+    book.close();
+    let lost = n.ticks.saturating_sub(on_time + n.late) + n.states_missed;
+    if let Some(log) = histograms.interval.take() {
+        log.finish(monotonic_ns(), n)?;
+    }
+    let histograms = histograms.all;
     let report = RunReport {
         mode: opts.mode.name(),
         period_us: dt * 1e6,
         budget_us: opts.rig.budget_us,
-        ticks,
+        ticks: n.ticks,
         lost_samples: lost,
-        deadline_misses: misses,
-        late_tensions: late,
-        rejected_tensions: rejected,
+        deadline_misses: n.misses,
+        misses_by_cause: book.by_cause(),
+        late_tensions: n.late,
+        rejected_tensions: n.rejected,
         stopped_early,
         latency_us: RunReport::latency(&histograms),
         tracking: RunReport::tracking(&metrics.finish()),
@@ -297,5 +367,6 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         report,
         histograms,
         trace,
+        misses: book.log().to_vec(),
     })
 }

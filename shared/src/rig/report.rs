@@ -2,11 +2,22 @@
 //! run directory, and the same summary as a table.
 
 use super::RigError;
+use super::misses::Miss;
 use crate::latency::{Percentiles, Stage, StageHistograms};
 use crate::metrics::Metrics;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
+
+/// Writes `misses.csv` (tick, time, cause of each logged deadline miss) into `dir`.
+pub fn write_misses(dir: &Path, misses: &[Miss], dt_s: f64) -> Result<(), RigError> {
+    let path = dir.join("misses.csv");
+    let mut text = String::from("tick,t_s,cause\n");
+    for m in misses {
+        text += &format!("{},{:.3},{}\n", m.tick, m.tick as f64 * dt_s, m.cause.name());
+    }
+    std::fs::write(&path, text).map_err(|source| RigError::Write { path, source })
+}
 
 #[derive(Debug, Clone, Serialize)]
 pub struct TrackingJson {
@@ -25,6 +36,8 @@ pub struct RunReport {
     /// Ticks whose tension never arrived, plus state samples the controller never saw.
     pub lost_samples: u64,
     pub deadline_misses: u64,
+    /// Deadline misses by the stage they are attributed to (`rig::misses`).
+    pub misses_by_cause: BTreeMap<&'static str, u64>,
     /// Tensions that arrived after their budget (counted in the misses, not applied).
     pub late_tensions: u64,
     /// Tension samples refused (status not OK, tick out of order, non-finite values).
@@ -88,6 +101,15 @@ impl RunReport {
             self.rejected_tensions,
             if self.stopped_early { ", stopped early" } else { "" }
         );
+        if self.deadline_misses > 0 {
+            let causes: Vec<String> = self
+                .misses_by_cause
+                .iter()
+                .filter(|(_, n)| **n > 0)
+                .map(|(c, n)| format!("{c} {n}"))
+                .collect();
+            s += &format!("misses by cause: {}\n", causes.join(", "));
+        }
         s += &format!(
             "{:<20} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}\n",
             "latency (us)", "p50", "p90", "p99", "p99.9", "p99.99", "max", "count"

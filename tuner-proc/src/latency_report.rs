@@ -1,0 +1,114 @@
+//! `tuner-proc latency-report DIR`: the rig against the machine's own limit, from what
+//! `scripts/profile-latency.sh` leaves in DIR: cyclictest's histogram (`cyclictest.txt`), the
+//! rig's run (`rig/*.hgrm`) and the bare iceoryx2 round trip (`bare.hgrm`). Prints the
+//! percentiles side by side with what the rig adds beyond the machine's wake-up latency, and
+//! writes `profile.json` and `profile.png`.
+
+use crate::Failure;
+use crate::plot;
+use cdpr::latency::Percentiles;
+use cdpr::profile::{self, Distribution};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The profile's directory.
+    dir: PathBuf,
+    /// How the runs were made (stated in profile.json).
+    #[arg(long, default_value = "not stated")]
+    settings: String,
+}
+
+fn load(path: &Path, parse: fn(&str) -> Result<Distribution, profile::ProfileError>) -> Result<Distribution, Failure> {
+    let text = std::fs::read_to_string(path).map_err(|e| Failure {
+        code: 2,
+        message: format!("cannot read {}: {e}", path.display()),
+    })?;
+    parse(&text).map_err(|e| Failure {
+        code: 2,
+        message: format!("{}: {e}", path.display()),
+    })
+}
+
+fn percentiles(p: &Percentiles) -> Value {
+    json!({"p50": p.p50, "p90": p.p90, "p99": p.p99, "p999": p.p999, "p9999": p.p9999, "max": p.max})
+}
+
+/// One percentile of a summary.
+type Pick = fn(&Percentiles) -> f64;
+
+const ROWS: [(&str, Pick); 6] = [
+    ("p50", |p| p.p50),
+    ("p90", |p| p.p90),
+    ("p99", |p| p.p99),
+    ("p99.9", |p| p.p999),
+    ("p99.99", |p| p.p9999),
+    ("max", |p| p.max),
+];
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    let dir = &args.dir;
+    let cyclictest = load(&dir.join("cyclictest.txt"), profile::parse_cyclictest)?;
+    let stage = |name: &str| load(&dir.join("rig").join(format!("{name}.hgrm")), profile::parse_hgrm);
+    let timer = stage("timer_wakeup")?;
+    let wakeup = stage("plant_wakeup")?;
+    let round_trip = stage("round_trip")?;
+    let s2a = stage("sensor_to_actuator")?;
+    let bare = load(&dir.join("bare.hgrm"), profile::parse_hgrm)?;
+
+    let c = &cyclictest.percentiles;
+    let added = |f: Pick| f(&s2a.percentiles) - f(c);
+    let mut table = format!(
+        "{:<8} {:>12} {:>12} {:>12} {:>12} {:>12} {:>14} {:>12}\n",
+        "(us)", "cyclictest", "rig timer", "rig wake-up", "round trip", "sensor-act", "rig - cyclic", "bare rt"
+    );
+    for (name, f) in ROWS {
+        table += &format!(
+            "{:<8} {:>12.1} {:>12.1} {:>12.1} {:>12.1} {:>12.1} {:>14.1} {:>12.1}\n",
+            name,
+            f(c),
+            f(&timer.percentiles),
+            f(&wakeup.percentiles),
+            f(&round_trip.percentiles),
+            f(&s2a.percentiles),
+            added(f),
+            f(&bare.percentiles)
+        );
+    }
+    table += &format!(
+        "samples: cyclictest {}, rig {}, bare {}\n",
+        c.count, s2a.percentiles.count, bare.percentiles.count
+    );
+    print!("{table}");
+    let report = json!({
+        "settings": args.settings,
+        "cyclictest_us": percentiles(c),
+        "rig_us": {
+            "timer_wakeup": percentiles(&timer.percentiles),
+            "plant_wakeup": percentiles(&wakeup.percentiles),
+            "round_trip": percentiles(&round_trip.percentiles),
+            "sensor_to_actuator": percentiles(&s2a.percentiles),
+        },
+        "rig_minus_cyclictest_us": {
+            "p50": added(|p| p.p50), "p90": added(|p| p.p90), "p99": added(|p| p.p99),
+            "p999": added(|p| p.p999), "p9999": added(|p| p.p9999), "max": added(|p| p.max),
+        },
+        "bare_round_trip_us": percentiles(&bare.percentiles),
+    });
+    let path = dir.join("profile.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report).unwrap_or_default() + "\n")
+        .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", path.display())))?;
+    std::fs::write(dir.join("profile.txt"), &table)
+        .map_err(|e| Failure::runtime(format!("cannot write profile.txt: {e}")))?;
+    let curves = [
+        ("cyclictest wake-up".to_string(), &cyclictest.points[..]),
+        ("rig sensor-to-actuator".to_string(), &s2a.points[..]),
+        ("rig round trip".to_string(), &round_trip.points[..]),
+        ("bare iceoryx2 round trip".to_string(), &bare.points[..]),
+    ];
+    plot::percentile_curves(&dir.join("profile.png"), "latency by percentile", &curves)
+        .map_err(|e| Failure::runtime(format!("cannot draw profile.png: {e}")))?;
+    println!("profile: {}/profile.json, profile.txt, profile.png", dir.display());
+    Ok(())
+}
