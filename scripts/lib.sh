@@ -26,3 +26,13 @@ end_peers() {
     [ "$status" -ne 0 ] || status=$rc
   done
 }
+
+# build_rig [DEBIAN_PACKAGE...]: installs what the machine lacks (scripts/setup.sh, plus the
+# packages named), builds the release binaries, sets $bin to their directory and keeps
+# iceoryx2 quiet unless IOX2_LOG_LEVEL says otherwise.
+build_rig() {
+  scripts/setup.sh "$@"
+  cargo build --release --locked -q --bins
+  bin=target/release
+  export IOX2_LOG_LEVEL="${IOX2_LOG_LEVEL:-Error}"
+}

@@ -25,11 +25,8 @@ done
 [ -n "$out" ] || out="runs/profile-$(date +%Y%m%d-%H%M%S)$([ "$load" -eq 1 ] && echo -load)"
 mkdir -p "$out/rig"
 pkgs=(rt-tests); [ "$load" -eq 1 ] && pkgs+=(stress-ng)
-scripts/setup.sh "${pkgs[@]}"
-cargo build --release --locked -q --bins
+build_rig "${pkgs[@]}"
 cargo build --release --locked -q -p cdpr-shared --example bare_roundtrip
-bin=target/release
-export IOX2_LOG_LEVEL="${IOX2_LOG_LEVEL:-Error}"
 cpu=$(( $(nproc) - 1 )); prio=80; period_us=1000
 settings="period $period_us us, SCHED_FIFO $prio, CPU $cpu (plant-proc and controller-proc), $duration s each"
 [ "$load" -eq 1 ] && settings="$settings, background load stress-ng --cpu 2 --cpu-load 50"

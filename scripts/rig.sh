@@ -23,10 +23,7 @@ done
 case "$mode" in realtime|lockstep) ;; *) echo "rig.sh: --mode must be realtime or lockstep, not '$mode'" >&2; exit 2 ;; esac
 [ -n "$out" ] || out="runs/$(date +%Y%m%d-%H%M%S)-$mode"
 mkdir -p "$out"
-scripts/setup.sh
-cargo build --release --locked -q --bins
-bin=target/release
-export IOX2_LOG_LEVEL="${IOX2_LOG_LEVEL:-Error}"
+build_rig
 
 pids=()
 stop_all() {

@@ -26,10 +26,7 @@ done
 [[ "$duration" =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "soak.sh: --duration must be a number of seconds, not '$duration'" >&2; exit 2; }
 [ -n "$out" ] || out="runs/soak-$(date +%Y%m%d-%H%M%S)"
 mkdir -p "$out"
-if [ "$load" -eq 1 ]; then scripts/setup.sh stress-ng; else scripts/setup.sh; fi
-cargo build --release --locked -q --bins
-bin=target/release
-export IOX2_LOG_LEVEL="${IOX2_LOG_LEVEL:-Error}"
+if [ "$load" -eq 1 ]; then build_rig stress-ng; else build_rig; fi
 
 last_cpu=$(( $(nproc) - 1 ))
 case "$placement" in

@@ -1,9 +1,12 @@
 //! disturbance-proc: defines the external force on the end-effector for the running rig (the
-//! paper's `d(t) = (4, 2, 4) sin(10 t)` N by default) and keeps it published until the run ends.
+//! paper's `d(t) = (4, 2, 4) sin(10 t)` N by default) and the faults injected into it (a
+//! scenario file and/or `--fault` options; see `cdpr::fault`), and keeps them published until
+//! the run ends.
 
 use cdpr::Vec3;
 use cdpr::config::load;
 use cdpr::disturbance::Disturbance;
+use cdpr::fault::{MAX_FAULTS, Schedule};
 use cdpr::rig::samples::{DisturbanceSample, STATE_END, StateSample};
 use cdpr::rig::services::{self, StopLine, Topic};
 use clap::Parser;
@@ -36,6 +39,50 @@ struct Args {
     /// Start time in simulated seconds.
     #[arg(long)]
     start: Option<f64>,
+    /// A fault scenario file (TOML: `seed`, `[[fault]]` tables; see the docs of cdpr::fault).
+    #[arg(long, value_name = "FILE")]
+    faults: Option<PathBuf>,
+    /// One more fault, its keys as in a scenario file separated by ';', e.g.
+    /// 'kind=drop;start-s=2;duration-s=5;probability=0.05' (repeatable).
+    #[arg(long = "fault", value_name = "KEYS")]
+    fault: Vec<String>,
+    /// Seed of the faults' random draws (overrides the file's).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+/// The fault schedule of the scenario file and the `--fault` options.
+fn faults(args: &Args) -> Result<Schedule, String> {
+    let mut schedule = match &args.faults {
+        Some(path) => Schedule::load(path).map_err(|e| e.to_string())?,
+        None => Schedule::default(),
+    };
+    for (i, spec) in args.fault.iter().enumerate() {
+        let mut toml = String::from("[[fault]]\n");
+        for pair in spec.split(';').filter(|p| !p.trim().is_empty()) {
+            let Some((key, value)) = pair.split_once('=') else {
+                return Err(format!("--fault {spec:?}: {pair:?} is not key=value"));
+            };
+            let (key, value) = (key.trim(), value.trim());
+            if key == "kind" {
+                toml += &format!("kind = {value:?}\n");
+            } else {
+                toml += &format!("{key} = {value}\n");
+            }
+        }
+        let one = Schedule::from_toml_str(&toml, &format!("--fault {spec:?}")).map_err(|e| e.to_string())?;
+        schedule.faults.extend(one.faults);
+        if schedule.faults.len() > MAX_FAULTS {
+            return Err(format!(
+                "--fault number {}: more than {MAX_FAULTS} faults in all",
+                i + 1
+            ));
+        }
+    }
+    if let Some(seed) = args.seed {
+        schedule.seed = seed;
+    }
+    Ok(schedule)
 }
 
 fn main() -> ExitCode {
@@ -54,12 +101,16 @@ fn main() -> ExitCode {
         Ok(d) => d,
         Err(m) => return fail(2, &m),
     };
+    let schedule = match faults(&args) {
+        Ok(s) => s,
+        Err(m) => return fail(2, &m),
+    };
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     if let Err(e) = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)) {
         return fail(1, &format!("cannot install the Ctrl-C handler: {e}"));
     }
-    match serve(&rig.name, &disturbance, &stop) {
+    match serve(&rig.name, &disturbance, &schedule, &stop) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => fail(1, &e.to_string()),
     }
@@ -106,15 +157,25 @@ fn resolve(args: &Args, configured: Disturbance) -> Result<Disturbance, String> 
     })
 }
 
-fn serve(rig: &str, d: &Disturbance, stop: &AtomicBool) -> Result<(), cdpr::rig::RigError> {
+fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool) -> Result<(), cdpr::rig::RigError> {
     let node = services::node("disturbance")?;
     let publisher = services::publisher::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
     let state = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
     let stop_line = StopLine::open(&node, rig)?;
     publisher
-        .send_copy(DisturbanceSample::from_disturbance(1, d))
+        .send_copy(DisturbanceSample::with_faults(1, d, schedule))
         .map_err(|e| cdpr::rig::RigError::Ipc(format!("sending the disturbance: {e:?}")))?;
-    eprintln!("disturbance-proc: publishing {d:?} on {}", Topic::Disturbance.name(rig));
+    eprintln!(
+        "disturbance-proc: publishing {d:?} and {} faults on {}",
+        schedule.faults.len(),
+        Topic::Disturbance.name(rig)
+    );
+    for f in &schedule.faults {
+        eprintln!(
+            "disturbance-proc: fault {:?} from {} s for {} s",
+            f.kind, f.start_s, f.duration_s
+        );
+    }
     // Stay up (late joiners get the definition from the history) until the run ends.
     loop {
         if stop.load(Ordering::Relaxed) {

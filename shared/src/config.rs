@@ -234,6 +234,10 @@ pub struct ControllerSection {
     pub model_mass_kg: f64,
     pub model_gravity_m_s2: f64,
     pub tension: TensionName,
+    /// Start with the integrator set so that the first command holds the end-effector's
+    /// weight (false: the paper's start from a zero integrator, whose first commands ask
+    /// cables to push).
+    pub bumpless_start: bool,
 }
 
 impl Default for ControllerSection {
@@ -243,6 +247,7 @@ impl Default for ControllerSection {
             model_mass_kg: 5.0,
             model_gravity_m_s2: 9.81,
             tension: TensionName::PseudoInverse,
+            bumpless_start: false,
         }
     }
 }
@@ -321,6 +326,19 @@ impl Default for FuzzySection {
     }
 }
 
+/// `rig.negative-tensions`: what the plant does with a negative commanded tension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NegativeTensions {
+    /// Applied as commanded: the paper's ideal cables push.
+    Apply,
+    /// The cable goes slack: zero tension is applied (and the step is counted).
+    Slack,
+    /// The whole sample is refused like one with a NaN (for controllers whose tension
+    /// distribution never asks a cable to push).
+    Refuse,
+}
+
 /// The `[rig]` section: how the processes run (the period is `simulation.dt-s`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -346,6 +364,15 @@ pub struct RigSection {
     pub fifo_priority: i32,
     /// Lock the processes' memory (mlockall).
     pub lock_memory: bool,
+    /// The plant's watchdog: this long without a valid tension puts it in the safe state
+    /// (winch brakes: cable lengths held), milliseconds of simulated time.
+    pub watchdog_ms: f64,
+    /// Consecutive valid tensions that release the safe state.
+    pub recovery_ticks: u32,
+    /// Tensions above this are refused by the plant, newtons.
+    pub max_tension_n: f64,
+    /// What the plant does with a negative commanded tension.
+    pub negative_tensions: NegativeTensions,
 }
 
 impl Default for RigSection {
@@ -361,6 +388,10 @@ impl Default for RigSection {
             controller_cpu: -1,
             fifo_priority: 0,
             lock_memory: false,
+            watchdog_ms: 20.0,
+            recovery_ticks: 10,
+            max_tension_n: 1000.0,
+            negative_tensions: NegativeTensions::Apply,
         }
     }
 }
@@ -383,6 +414,11 @@ impl RigSection {
         }
         positive("rig.budget-us", self.budget_us)?;
         non_negative("rig.spin-us", self.spin_us)?;
+        positive("rig.watchdog-ms", self.watchdog_ms)?;
+        positive("rig.max-tension-n", self.max_tension_n)?;
+        if self.recovery_ticks == 0 {
+            return Err(ConfigError::invalid("rig.recovery-ticks", 0, "must be at least 1"));
+        }
         positive("rig.startup-timeout-s", self.startup_timeout_s)?;
         positive("rig.lockstep-timeout-s", self.lockstep_timeout_s)?;
         for (field, cpu) in [
@@ -654,6 +690,7 @@ impl ConfigFile {
             controller,
             tension,
             divergence_limit_m,
+            bumpless_start: c.bumpless_start,
         })
     }
 }
@@ -812,6 +849,40 @@ pub fn load(config: Option<&Path>, gains: Option<&Path>) -> Result<(Scenario, Ri
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Random text, and random values in real keys, are refused with a message or
+        /// accepted as a valid scenario; nothing panics.
+        #[test]
+        fn random_configuration_text_never_panics(text in "\\PC{0,300}") {
+            if let Ok(f) = ConfigFile::from_toml_str(&text, Path::new("x.toml")) {
+                let _ = f.validate();
+            }
+        }
+
+        #[test]
+        fn random_values_in_real_keys_are_refused_by_name_or_valid(
+            key in prop::sample::select(vec![
+                "plant.mass-kg", "plant.substeps", "simulation.dt-s", "simulation.duration-s",
+                "rig.budget-us", "rig.spin-us", "rig.watchdog-ms", "rig.max-tension-n",
+                "rig.plant-cpu", "rig.fifo-priority", "fuzzy.sigma", "trajectory.radius-m",
+            ]),
+            value in prop_oneof![
+                prop::num::f64::ANY.prop_map(|v| format!("{v:?}")),
+                (-5i64..2000).prop_map(|v| v.to_string()),
+                Just("\"text\"".to_string()),
+            ],
+        ) {
+            let (section, field) = key.split_once('.').expect("dotted");
+            let text = format!("[{section}]\n{field} = {value}\n");
+            match ConfigFile::from_toml_str(&text, Path::new("x.toml")).map_err(|e| e.to_string()).and_then(|f| f.validate().map_err(|e| e.to_string())) {
+                Ok(s) => prop_assert!(s.dt_s > 0.0 && s.plant.mass_kg > 0.0),
+                // Named by its key, or by the field it made invalid (a tiny dt-s gives too many steps).
+                Err(e) => prop_assert!(e.contains(field) || e.contains(section) || e.contains("x.toml"), "{e} does not name {key}"),
+            }
+        }
+    }
 
     fn validate(text: &str) -> Result<Scenario, ConfigError> {
         ConfigFile::from_toml_str(text, Path::new("test.toml"))?.validate()

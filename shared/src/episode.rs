@@ -32,6 +32,8 @@ pub struct Scenario {
     pub tension: TensionMethod,
     /// A run whose error norm exceeds this has diverged and stops, metres.
     pub divergence_limit_m: f64,
+    /// The controller starts holding the weight instead of from a zero integrator.
+    pub bumpless_start: bool,
 }
 
 impl Scenario {
@@ -51,9 +53,24 @@ impl Scenario {
         )
     }
 
-    /// The control law this scenario runs.
+    /// The control law this scenario runs, preloaded for its initial state if it starts
+    /// bumplessly.
     pub fn law(&self) -> ControlLaw {
-        ControlLaw::new(self.frame, self.trajectory, &self.controller, self.tension)
+        let mut law = ControlLaw::new(self.frame, self.trajectory, &self.controller, self.tension);
+        if self.bumpless_start {
+            let State {
+                position_m,
+                velocity_m_s,
+            } = self.initial;
+            // A state the law cannot use simply starts from zero; the run then reports it.
+            let _ = law.preload(0.0, &position_m, &velocity_m_s, &self.weight_n(), self.dt_s);
+        }
+        law
+    }
+
+    /// The end-effector's weight as a force holding it up, newtons.
+    pub fn weight_n(&self) -> Vec3 {
+        Vec3::new(0.0, 0.0, self.plant.mass_kg * self.plant.gravity_m_s2)
     }
 }
 

@@ -98,10 +98,12 @@ impl FuzzySystem {
             .means
             .windows(2)
             .all(|w| ((w[1] - w[0]) - step).abs() <= 1e-12 * step.abs().max(1.0));
-        // |x| <= 1, so the largest exponent is (SETS - 1) d / sigma^2 plus the prefactor's range.
+        // |x| <= 1, so the largest exponent is (SETS - 1) d / sigma^2 plus the prefactor's range;
+        // the numerator and denominator multiply two inputs' weights, so each must stay below
+        // e^350 (e^700 is near f64's limit).
         let span =
             (SETS - 1) as f64 * step.abs() / var + spec.means.iter().map(|m| m * m).fold(0.0, f64::max) / (2.0 * var);
-        let even = (evenly_spaced && step > 0.0 && span < 600.0)
+        let even = (evenly_spaced && step > 0.0 && span < 350.0)
             .then(|| (step / var, spec.means.map(|m| (-m * m / (2.0 * var)).exp())));
         Self {
             means: spec.means,
@@ -217,7 +219,7 @@ impl FuzzySystem {
     }
 }
 
-/// `e^x` for every lane, for `|x| <= 700` (the fast form's exponents are below 600), to about
+/// `e^x` for every lane, for `|x| <= 700` (the fast form's exponents are below 350), to about
 /// two ulp. libm's `exp` is an opaque call that makes the caller spill every vector register;
 /// this one inlines and runs the six lanes of a controller step side by side. Range reduction
 /// `x = k ln2 + r` with `|r| <= ln2 / 2`, a degree-13 Taylor polynomial in fused multiply-adds

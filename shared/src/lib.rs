@@ -13,6 +13,7 @@ pub mod controller;
 pub mod disturbance;
 pub mod dynamics;
 pub mod episode;
+pub mod fault;
 pub mod fuzzy;
 pub mod gains;
 pub mod kinematics;

@@ -2,6 +2,7 @@
 
 mod compare;
 mod evaluate;
+mod fault_report;
 mod in_the_loop;
 mod latency_report;
 mod plot;
@@ -45,6 +46,8 @@ enum Command {
     Compare(compare::Args),
     /// Send gains to a running controller.
     Push(push::Args),
+    /// The table and faults.json of scripts/fault-inject.sh's scenarios.
+    FaultReport(fault_report::Args),
     /// The rig against cyclictest and the bare round trip (scripts/profile-latency.sh's directory).
     LatencyReport(latency_report::Args),
     /// Summarise a soak's run directory (scripts/soak.sh): soak.json, soak.txt and plots.
@@ -93,6 +96,7 @@ fn main() -> ExitCode {
         Command::Push(args) => push::run(&args),
         Command::SoakReport(args) => soak_report::run(&args),
         Command::LatencyReport(args) => latency_report::run(&args),
+        Command::FaultReport(args) => fault_report::run(&args),
         Command::PrintConfig => {
             print!("{}", cdpr::config::ConfigFile::default().to_toml());
             Ok(())

@@ -98,9 +98,21 @@ pub fn run(
             {
                 stats.states_missed += st.tick - last - 1;
             }
+            let joining = last_tick.is_none() && st.tick > 0;
             last_tick = Some(st.tick);
             let received = monotonic_ns();
             let (p, v) = (Vec3::from(st.position_m), Vec3::from(st.velocity_m_s));
+            if joining {
+                // Started (or restarted) into a running plant: begin bumplessly, with the
+                // integrator set so that the first command holds the weight of the model.
+                match law.preload(st.t_s, &p, &v, &opts.scenario.weight_n(), st.period_s) {
+                    Ok(true) => on_message(&format!("joined the running plant at tick {}: bumpless start", st.tick)),
+                    _ => on_message(&format!(
+                        "joined the running plant at tick {} without a bumpless start",
+                        st.tick
+                    )),
+                }
+            }
             let (status, tensions, force) = match law.step(st.t_s, &p, &v, st.period_s) {
                 Ok(cmd) => (TENSION_OK, cmd.tensions.tensions_n.into(), cmd.force_n.into()),
                 Err(_) => (TENSION_NO_COMMAND, [0.0; 4], [0.0; 3]),

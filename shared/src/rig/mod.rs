@@ -5,7 +5,7 @@
 //! every process opens them with, `clock` the monotonic clock and absolute sleeps, `realtime`
 //! pinning, SCHED_FIFO and locked memory, `plant` and `controller` the two loops of the
 //! timing contract (docs/ipc.md), `misses` the attribution of deadline misses to stages,
-//! `intervals` the interval logs of long runs, `report` what a run leaves behind, `soak` the summary
+//! `intervals` the interval logs of long runs, `safety` the plant's watchdog and safe state, `report` what a run leaves behind, `soak` the summary
 //! of a long run. The maths stays in the
 //! rest of the library; these modules only move its inputs and outputs.
 
@@ -16,6 +16,7 @@ pub mod misses;
 pub mod plant;
 pub mod realtime;
 pub mod report;
+pub mod safety;
 pub mod samples;
 pub mod services;
 pub mod soak;

@@ -6,13 +6,16 @@
 use super::clock::{monotonic_ns, wait_until_ns};
 use super::intervals::{IntervalLog, Totals};
 use super::misses::{Miss, MissBook};
+use super::report::FaultReport;
 use super::report::RunReport;
+use super::safety::Watchdog;
 use super::samples::{DisturbanceSample, STATE_END, StateSample, TENSION_OK, TensionSample};
 use super::services::{self, StopLine, Topic};
 use super::{Mode, RigError};
 use crate::config::RigSection;
 use crate::disturbance::Disturbance;
 use crate::episode::Scenario;
+use crate::fault::{Injector, Schedule};
 use crate::latency::{Stage, StageHistograms};
 use crate::metrics::MetricsAccumulator;
 use crate::tension;
@@ -72,6 +75,7 @@ pub struct TraceRow {
     pub tick: u64,
     pub position_m: [f64; 3],
     pub force_n: [f64; 3],
+    /// The tensions the winches applied in the tick (after actuator faults).
     pub tensions_n: [f64; 4],
     pub gains_version: u64,
     pub on_time: bool,
@@ -87,9 +91,11 @@ pub struct PlantRun {
     pub misses: Vec<Miss>,
 }
 
-fn finite(t: &TensionSample) -> bool {
-    t.tensions_n.iter().chain(t.force_n.iter()).all(|v| v.is_finite())
-}
+/// Error above which the end-effector counts as not (yet) recovered from a fault, metres.
+pub const RECOVERED_BELOW_M: f64 = 5e-3;
+
+/// Tension samples kept for a delay fault, by `tick % DELAY_RING`.
+const DELAY_RING: usize = crate::fault::DELAY_MAX_TICKS as usize + 1;
 
 /// Runs the plant until `ticks` are done, `stop` is set, or another process asks to stop.
 pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError> {
@@ -110,6 +116,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
 
     // Wait for a controller (and the disturbance definition) before the first tick counts.
     let mut disturbance = Disturbance::None;
+    let mut schedule = Schedule::default();
     let mut have_disturbance = false;
     let give_up = monotonic_ns() + (opts.rig.startup_timeout_s * 1e9) as u64;
     loop {
@@ -117,9 +124,9 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             return Err(RigError::Peer("stopped before the first tick".into()));
         }
         while let Ok(Some(d)) = disturbance_sub.receive() {
-            match d.payload().disturbance() {
-                Some(v) => (disturbance, have_disturbance) = (v, true),
-                None => n.rejected += 1,
+            match (d.payload().disturbance(), d.payload().schedule()) {
+                (Some(v), Some(f)) => (disturbance, schedule, have_disturbance) = (v, f, true),
+                _ => warnings.push("refused a malformed disturbance definition".into()),
             }
         }
         let controller = tension_service.dynamic_config().number_of_publishers() > 0
@@ -164,7 +171,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let mut metrics = MetricsAccumulator::new(dt);
     let mut trace = Vec::with_capacity(if opts.trace { opts.ticks as usize } else { 0 });
     // Until the first tension arrives, hold the weight (what a winch brake would do).
-    let hold_n = Vec3::new(0.0, 0.0, s.plant.mass_kg * s.plant.gravity_m_s2);
+    let hold_n = s.weight_n();
     let mut tensions = s
         .frame
         .jacobian(&plant.state.position_m)
@@ -173,6 +180,21 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let mut force = hold_n;
     let mut gains_version = 0;
     let (mut on_time, mut negative) = (0u64, 0u64);
+    let mut injector = Injector::new(&schedule);
+    let mut watchdog = Watchdog::new(&opts.rig, dt);
+    let mut delayed: [Option<TensionSample>; DELAY_RING] = [None; DELAY_RING];
+    let mass_kg = s.plant.mass_kg;
+    let slack_negative = opts.rig.negative_tensions == crate::config::NegativeTensions::Slack;
+    let mut faults = FaultReport::new(&schedule);
+    // When the last fault window ended or the brakes last released, and when the error was
+    // last above `RECOVERED_BELOW_M`.
+    let mut last_event_end_s = schedule
+        .faults
+        .iter()
+        .map(|f| f.start_s + f.duration_s)
+        .filter(|e| e.is_finite())
+        .reduce(f64::max);
+    let mut last_over_s: Option<f64> = None;
     let mut stopped_early = false;
     let t0 = monotonic_ns() + 2 * period_ns;
     let mut histograms = Recorder {
@@ -189,9 +211,9 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             break;
         }
         while let Ok(Some(d)) = disturbance_sub.receive() {
-            match d.payload().disturbance() {
-                Some(v) => disturbance = v,
-                None => n.rejected += 1,
+            match (d.payload().disturbance(), d.payload().schedule()) {
+                (Some(v), Some(f)) => (disturbance, injector) = (v, Injector::new(&f)),
+                _ => faults.malformed_definitions += 1,
             }
         }
         let scheduled = match opts.mode {
@@ -208,6 +230,17 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
 
         let st = plant.state;
         let t_s = k as f64 * dt;
+        let faulty = injector.any_active(t_s);
+        plant.params.mass_kg = if faulty {
+            mass_kg * injector.mass_factor(t_s)
+        } else {
+            mass_kg
+        };
+        let (seen_p, seen_v) = if faulty {
+            injector.sensed(t_s, st.position_m, st.velocity_m_s)
+        } else {
+            (st.position_m, st.velocity_m_s)
+        };
         let lengths = s.frame.cable_lengths(&st.position_m);
         let rates = s
             .frame
@@ -221,8 +254,8 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             flags: 0,
             t_s,
             period_s: dt,
-            position_m: st.position_m.into(),
-            velocity_m_s: st.velocity_m_s.into(),
+            position_m: seen_p.into(),
+            velocity_m_s: seen_v.into(),
             cable_lengths_m: lengths.into(),
             cable_rates_m_s: rates.into(),
         };
@@ -239,15 +272,22 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             Mode::Lockstep => sent + lockstep_wait_ns,
         };
         let mut got: Option<(TensionSample, u64)> = None;
+        // A sample for this tick arrived (applied, refused or dropped by a fault).
+        let mut answered = false;
         loop {
             while let Ok(Some(ts)) = tension_sub.receive() {
                 let t = *ts.payload();
                 let arrival = monotonic_ns();
                 n.states_missed = n.states_missed.max(t.states_missed);
-                if t.status != TENSION_OK || !finite(&t) || t.tick > k {
+                answered |= t.tick == k;
+                if t.tick > k || watchdog.check(&t).is_err() {
                     n.rejected += 1;
                 } else if t.tick == k {
-                    got = Some((t, arrival));
+                    if faulty && injector.drops_tension(t_s) {
+                        faults.dropped += 1;
+                    } else {
+                        got = Some((t, arrival));
+                    }
                 } else {
                     // A late answer to an earlier tick: measured from its own schedule, not applied.
                     n.late += 1;
@@ -257,7 +297,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
                 }
             }
             let now = monotonic_ns();
-            if got.is_some() || now >= wait_until {
+            if answered || now >= wait_until {
                 break;
             }
             // Wakes on the controller's notification; the timeout bounds the wait.
@@ -271,39 +311,83 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
                 histograms.record(Stage::TensionTransport, arrival as i64 - t.sent_ns as i64);
                 histograms.record(Stage::RoundTrip, arrival as i64 - sent as i64);
                 histograms.record(Stage::SensorToActuator, arrival as i64 - scheduled as i64);
-                tensions = Vec4::from(t.tensions_n);
-                force = Vec3::from(t.force_n);
-                gains_version = t.gains_version;
             }
-            None if opts.mode == Mode::Lockstep => {
+            None if opts.mode == Mode::Lockstep && !answered => {
                 return Err(RigError::Timeout(format!(
                     "lockstep: no tension for tick {k} within {} s; is controller-proc running on rig {rig:?}?",
                     opts.rig.lockstep_timeout_s
                 )));
             }
+            None if opts.mode == Mode::Lockstep => {}
             None => {
                 n.misses += 1;
                 book.missed(k, scheduled, sent, budget_ns);
             }
         }
+        // A delay fault hands on the sample of `delay` ticks ago instead of this one.
+        let delay = if faulty { injector.delay_ticks(t_s) } else { 0 };
+        let applied = if delay == 0 {
+            got.map(|g| g.0)
+        } else {
+            delayed[k as usize % DELAY_RING] = got.map(|g| g.0);
+            faults.delayed += u64::from(got.is_some());
+            k.checked_sub(u64::from(delay))
+                .and_then(|old| delayed[old as usize % DELAY_RING].filter(|t| t.tick == old))
+        };
+        if let Some(t) = applied {
+            tensions = Vec4::from(t.tensions_n);
+            force = Vec3::from(t.force_n);
+            gains_version = t.gains_version;
+        }
+        let was_braked = watchdog.braked();
+        let braked = watchdog.tick(k, t_s, applied.is_some(), sent > scheduled + budget_ns);
 
-        metrics.push(t_s, &(s.trajectory.at(t_s).position_m - st.position_m));
-        negative += u64::from(tensions.iter().any(|&v| v < 0.0));
+        let error = s.trajectory.at(t_s).position_m - st.position_m;
+        metrics.push(t_s, &error);
+        let e = error.norm();
+        faults.max_error_m = faults.max_error_m.max(e);
+        if e > RECOVERED_BELOW_M {
+            last_over_s = Some(t_s);
+        }
+        let mut winches = if faulty {
+            injector.actuated(t_s, tensions)
+        } else {
+            tensions
+        };
+        if slack_negative && winches.iter().any(|&v| v < 0.0) {
+            // A cable cannot push: it goes slack.
+            winches = winches.map(|v| v.max(0.0));
+            faults.slack_steps += 1;
+        }
         if opts.trace {
             trace.push(TraceRow {
                 tick: k,
                 position_m: st.position_m.into(),
                 force_n: force.into(),
-                tensions_n: tensions.into(),
+                tensions_n: winches.into(),
                 gains_version,
                 on_time: got.is_some(),
             });
         }
-        if let Err(e) = plant.step(&tensions, &disturbance.at(t_s), dt) {
-            warnings.push(format!("tick {k}: {e}; run stopped"));
-            n.ticks = k + 1;
-            stopped_early = true;
-            break;
+        if braked {
+            // The brakes hold the cable lengths: the end-effector stands still.
+            plant.state.velocity_m_s = Vec3::zeros();
+        } else {
+            if was_braked {
+                last_event_end_s = Some(last_event_end_s.map_or(t_s, |e| e.max(t_s)));
+            }
+            negative += u64::from(winches.iter().any(|&v| v < 0.0));
+            faults.nan_applied += u64::from(!winches.iter().all(|v| v.is_finite()));
+            let mut d = disturbance.at(t_s);
+            if faulty {
+                d += injector.force_n(t_s);
+            }
+            if let Err(e) = plant.step(&winches, &d, dt) {
+                warnings.push(format!("tick {k}: {e}; run stopped"));
+                n.ticks = k + 1;
+                stopped_early = true;
+                break;
+            }
         }
         n.ticks = k + 1;
         if let Some(log) = &mut histograms.interval {
@@ -334,7 +418,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     while monotonic_ns() < drain_until && on_time + n.late < n.ticks {
         while let Ok(Some(ts)) = tension_sub.receive() {
             let t = *ts.payload();
-            if t.status == TENSION_OK && finite(&t) && t.tick < n.ticks {
+            if t.status == TENSION_OK && t.tick < n.ticks {
                 n.late += 1;
                 book.answered(t.tick, t.received_ns, t.sent_ns, monotonic_ns());
             }
@@ -342,7 +426,9 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         std::thread::sleep(Duration::from_micros(100));
     }
     book.close();
-    let lost = n.ticks.saturating_sub(on_time + n.late) + n.states_missed;
+    let lost = n.ticks.saturating_sub(on_time + n.late + faults.dropped) + n.states_missed;
+    faults.finish(&watchdog, n.ticks, on_time + n.late, lost + faults.dropped, negative);
+    faults.recovery_s = last_event_end_s.map(|end| last_over_s.map_or(0.0, |over| (over - end).max(0.0)));
     if let Some(log) = histograms.interval.take() {
         log.finish(monotonic_ns(), n)?;
     }
@@ -361,6 +447,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         latency_us: RunReport::latency(&histograms),
         tracking: RunReport::tracking(&metrics.finish()),
         negative_tension_steps: negative,
+        faults,
         warnings,
     };
     Ok(PlantRun {

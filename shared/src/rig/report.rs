@@ -3,6 +3,8 @@
 
 use super::RigError;
 use super::misses::Miss;
+use super::safety::{Refusals, SafeStateEntry, Watchdog};
+use crate::fault::Schedule;
 use crate::latency::{Percentiles, Stage, StageHistograms};
 use crate::metrics::Metrics;
 use serde::Serialize;
@@ -17,6 +19,85 @@ pub fn write_misses(dir: &Path, misses: &[Miss], dt_s: f64) -> Result<(), RigErr
         text += &format!("{},{:.3},{}\n", m.tick, m.tick as f64 * dt_s, m.cause.name());
     }
     std::fs::write(&path, text).map_err(|source| RigError::Write { path, source })
+}
+
+/// What faults did to a run, and how the plant's protection answered (`report.json`'s
+/// `faults`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultReport {
+    /// The injected faults, as defined.
+    pub schedule: Vec<String>,
+    /// Tension samples a drop fault discarded.
+    pub dropped: u64,
+    /// Tension samples a delay fault held back.
+    pub delayed: u64,
+    /// Disturbance definitions refused as malformed during the run.
+    pub malformed_definitions: u64,
+    /// Ticks in which a negative commanded tension was applied as a slack cable
+    /// (`rig.negative-tensions = "slack"`).
+    pub slack_steps: u64,
+    /// Tension samples refused by the plant, by reason.
+    pub refused: Refusals,
+    pub safe_state_entries: u64,
+    pub safe_state: Vec<SafeStateEntry>,
+    /// Ticks the plant spent braked.
+    pub braked_ticks: u64,
+    /// Largest error norm of the run, metres.
+    pub max_error_m: f64,
+    /// From the end of the last fault (window end, or brake release) to the last tick with an
+    /// error above 5 mm, seconds (0: it stayed below; null: no fault ended).
+    pub recovery_s: Option<f64>,
+    /// Ticks in which a non-finite tension reached the integrator.
+    pub nan_applied: u64,
+    /// Ticks in which a negative tension reached the integrator.
+    pub negative_tension_applied: u64,
+    /// State samples sent (one per tick).
+    pub ticks_sent: u64,
+    /// Ticks whose tension arrived (on time or late).
+    pub ticks_received: u64,
+    /// Ticks whose tension was lost, counted: dropped by a fault, never answered, or states the
+    /// controller never saw. `ticks_sent = ticks_received + ticks_lost_counted` when every
+    /// tick is accounted for.
+    pub ticks_lost_counted: u64,
+}
+
+impl FaultReport {
+    pub fn new(schedule: &Schedule) -> Self {
+        Self {
+            schedule: schedule
+                .faults
+                .iter()
+                .map(|f| format!("{:?} from {} s for {} s", f.kind, f.start_s, f.duration_s))
+                .collect(),
+            dropped: 0,
+            delayed: 0,
+            malformed_definitions: 0,
+            slack_steps: 0,
+            refused: Refusals::default(),
+            safe_state_entries: 0,
+            safe_state: Vec::new(),
+            braked_ticks: 0,
+            max_error_m: 0.0,
+            recovery_s: None,
+            nan_applied: 0,
+            negative_tension_applied: 0,
+            ticks_sent: 0,
+            ticks_received: 0,
+            ticks_lost_counted: 0,
+        }
+    }
+
+    /// Fills in the watchdog's books and the tick accounting at the end of a run.
+    pub fn finish(&mut self, w: &Watchdog, sent: u64, received: u64, lost: u64, negative_applied: u64) {
+        self.refused = w.refusals;
+        self.safe_state_entries = w.entry_count;
+        self.safe_state = w.entries.clone();
+        self.braked_ticks = w.braked_ticks;
+        self.ticks_sent = sent;
+        self.ticks_received = received;
+        self.ticks_lost_counted = lost;
+        self.negative_tension_applied = negative_applied;
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -45,7 +126,9 @@ pub struct RunReport {
     pub stopped_early: bool,
     pub latency_us: BTreeMap<&'static str, Percentiles>,
     pub tracking: TrackingJson,
+    /// Ticks in which a negative tension was applied.
     pub negative_tension_steps: u64,
+    pub faults: FaultReport,
     pub warnings: Vec<String>,
 }
 
@@ -133,6 +216,24 @@ impl RunReport {
             "tracking: ITAE {:.6}, RMSE {:.4e} m, MAE {:.5} m; steps with a negative tension {}\n",
             self.tracking.itae, self.tracking.rmse_m, self.tracking.mae_m, self.negative_tension_steps
         );
+        let f = &self.faults;
+        if !f.schedule.is_empty() || f.safe_state_entries > 0 || f.refused.total() > 0 {
+            s += &format!(
+                "faults: {} injected; dropped {}, delayed {}, refused {} (no command {}, not finite {}, negative {}, over limit {}); safe-state entries {} ({} ticks braked); max error {:.4} m, recovery {}\n",
+                f.schedule.len(),
+                f.dropped,
+                f.delayed,
+                f.refused.total(),
+                f.refused.no_command,
+                f.refused.not_finite,
+                f.refused.negative,
+                f.refused.over_limit,
+                f.safe_state_entries,
+                f.braked_ticks,
+                f.max_error_m,
+                f.recovery_s.map_or("-".to_string(), |r| format!("{r:.3} s")),
+            );
+        }
         for w in &self.warnings {
             s += &format!("warning: {w}\n");
         }

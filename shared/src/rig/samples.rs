@@ -66,10 +66,11 @@ pub const DISTURBANCE_NONE: u64 = 0;
 pub const DISTURBANCE_SINUSOID: u64 = 1;
 
 /// disturbance-proc to plant: the external force on the end-effector, as a function of the
-/// simulated time, so that the plant evaluates it at each tick (lockstep runs stay exact).
+/// simulated time, and the schedule of injected faults, so that the plant evaluates both at
+/// each tick (lockstep runs stay exact).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("cdpr::DisturbanceSample.v1")]
+#[type_name("cdpr::DisturbanceSample.v2")]
 pub struct DisturbanceSample {
     /// Increases with every new definition.
     pub seq: u64,
@@ -77,6 +78,26 @@ pub struct DisturbanceSample {
     pub amplitude_n: [f64; 3],
     pub omega_rad_s: f64,
     pub start_s: f64,
+    /// Seed of the faults' random draws (noise, drops).
+    pub fault_seed: u64,
+    /// Faults in use in `faults` (at most `fault::MAX_FAULTS`).
+    pub fault_count: u64,
+    pub faults: [FaultSlot; crate::fault::MAX_FAULTS],
+}
+
+/// One fault of [`DisturbanceSample::faults`]: `kind` is 1 + the index of its name in
+/// `fault::KINDS` (0: unused slot); `params` by kind: sinusoid `[ax, ay, az, omega]`,
+/// step/impulse `[fx, fy, fz, -]`, payload `[factor]`, noise `[sigma]`, bias `[bx, by, bz]`,
+/// drop `[probability]`, delay `[ticks]`, slack `[cable]`, limit `[cable, max]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("cdpr::FaultSlot.v1")]
+pub struct FaultSlot {
+    pub kind: u64,
+    pub start_s: f64,
+    /// Infinite: until the run ends.
+    pub duration_s: f64,
+    pub params: [f64; 4],
 }
 
 /// tuner-proc to controller: new gains, applied at the next tick, bumplessly.
@@ -136,26 +157,50 @@ impl GainsSample {
 
 impl DisturbanceSample {
     pub fn from_disturbance(seq: u64, d: &crate::disturbance::Disturbance) -> Self {
-        match *d {
-            crate::disturbance::Disturbance::None => Self {
-                seq,
-                kind: DISTURBANCE_NONE,
-                amplitude_n: [0.0; 3],
-                omega_rad_s: 0.0,
-                start_s: 0.0,
-            },
+        let (kind, amplitude_n, omega_rad_s, start_s) = match *d {
+            crate::disturbance::Disturbance::None => (DISTURBANCE_NONE, [0.0; 3], 0.0, 0.0),
             crate::disturbance::Disturbance::Sinusoid {
                 amplitude_n,
                 omega_rad_s,
                 start_s,
-            } => Self {
-                seq,
-                kind: DISTURBANCE_SINUSOID,
-                amplitude_n: amplitude_n.into(),
-                omega_rad_s,
-                start_s,
-            },
+            } => (DISTURBANCE_SINUSOID, amplitude_n.into(), omega_rad_s, start_s),
+        };
+        Self {
+            seq,
+            kind,
+            amplitude_n,
+            omega_rad_s,
+            start_s,
+            fault_seed: 0,
+            fault_count: 0,
+            faults: [FaultSlot::default(); crate::fault::MAX_FAULTS],
         }
+    }
+
+    /// The disturbance `d` with the fault schedule `s` (at most `fault::MAX_FAULTS` faults).
+    pub fn with_faults(seq: u64, d: &crate::disturbance::Disturbance, s: &crate::fault::Schedule) -> Self {
+        let mut out = Self::from_disturbance(seq, d);
+        out.fault_seed = s.seed;
+        out.fault_count = s.faults.len().min(crate::fault::MAX_FAULTS) as u64;
+        for (slot, f) in out.faults.iter_mut().zip(&s.faults) {
+            *slot = FaultSlot::from_fault(f);
+        }
+        out
+    }
+
+    /// The fault schedule, if every slot in use is well formed (the rules of a scenario file).
+    pub fn schedule(&self) -> Option<crate::fault::Schedule> {
+        let n = usize::try_from(self.fault_count)
+            .ok()
+            .filter(|&n| n <= crate::fault::MAX_FAULTS)?;
+        let faults = self.faults[..n]
+            .iter()
+            .map(FaultSlot::fault)
+            .collect::<Option<Vec<_>>>()?;
+        Some(crate::fault::Schedule {
+            seed: self.fault_seed,
+            faults,
+        })
     }
 
     /// The disturbance, if the sample is well formed.
@@ -173,6 +218,135 @@ impl DisturbanceSample {
                 start_s: self.start_s,
             }),
             _ => None,
+        }
+    }
+}
+
+impl FaultSlot {
+    pub fn from_fault(f: &crate::fault::Fault) -> Self {
+        use crate::fault::FaultKind as K;
+        let v = |a: crate::Vec3, w: f64| [a.x, a.y, a.z, w];
+        let (name, params) = match f.kind {
+            K::Sinusoid {
+                amplitude_n,
+                omega_rad_s,
+            } => ("sinusoid", v(amplitude_n, omega_rad_s)),
+            K::Step { force_n } => ("step", v(force_n, 0.0)),
+            K::Impulse { force_n } => ("impulse", v(force_n, 0.0)),
+            K::Payload { factor } => ("payload", [factor, 0.0, 0.0, 0.0]),
+            K::Noise { sigma_m } => ("noise", [sigma_m, 0.0, 0.0, 0.0]),
+            K::Bias { bias_m } => ("bias", v(bias_m, 0.0)),
+            K::Stuck => ("stuck", [0.0; 4]),
+            K::Nan => ("nan", [0.0; 4]),
+            K::Drop { probability } => ("drop", [probability, 0.0, 0.0, 0.0]),
+            K::Delay { ticks } => ("delay", [f64::from(ticks), 0.0, 0.0, 0.0]),
+            K::Slack { cable } => ("slack", [cable as f64, 0.0, 0.0, 0.0]),
+            K::Limit { cable, max_n } => ("limit", [cable as f64, max_n, 0.0, 0.0]),
+        };
+        let kind = crate::fault::KINDS
+            .iter()
+            .position(|k| *k == name)
+            .map_or(0, |i| i as u64 + 1);
+        Self {
+            kind,
+            start_s: f.start_s,
+            duration_s: f.duration_s,
+            params,
+        }
+    }
+
+    /// The fault, if the slot is well formed by the rules of a scenario file.
+    pub fn fault(&self) -> Option<crate::fault::Fault> {
+        let name = crate::fault::KINDS.get(usize::try_from(self.kind).ok()?.checked_sub(1)?)?;
+        crate::fault::Fault::from_parts(name, self.start_s, self.duration_s, self.params).ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fault::{Fault, FaultKind, KINDS, MAX_FAULTS, Schedule};
+    use proptest::prelude::*;
+
+    #[test]
+    fn a_schedule_survives_the_sample() {
+        let schedule = Schedule {
+            seed: 9,
+            faults: vec![
+                Fault {
+                    kind: FaultKind::Limit { cable: 2, max_n: 40.0 },
+                    start_s: 1.0,
+                    duration_s: 0.5,
+                },
+                Fault {
+                    kind: FaultKind::Delay { ticks: 3 },
+                    start_s: 2.0,
+                    duration_s: f64::INFINITY,
+                },
+            ],
+        };
+        let s = DisturbanceSample::with_faults(4, &crate::disturbance::Disturbance::paper(), &schedule);
+        assert_eq!(s.schedule(), Some(schedule));
+        assert_eq!(s.disturbance(), Some(crate::disturbance::Disturbance::paper()));
+    }
+
+    fn any_f64() -> impl Strategy<Value = f64> {
+        prop_oneof![prop::num::f64::ANY, -10.0..10.0f64, Just(0.0), Just(1.0), Just(3.0)]
+    }
+
+    proptest! {
+        /// Random sample contents (what a broken or hostile peer could send) are refused or
+        /// give a schedule every fault of which is valid; nothing panics.
+        #[test]
+        fn random_disturbance_samples_are_refused_or_valid(
+            kind in 0u64..20,
+            count in 0u64..20,
+            start in any_f64(),
+            duration in any_f64(),
+            params in prop::array::uniform4(any_f64()),
+            amplitude in prop::array::uniform3(any_f64()),
+            dkind in 0u64..3,
+        ) {
+            let mut s = DisturbanceSample::from_disturbance(1, &crate::disturbance::Disturbance::None);
+            s.kind = dkind;
+            s.amplitude_n = amplitude;
+            s.fault_count = count;
+            for slot in s.faults.iter_mut() {
+                *slot = FaultSlot { kind, start_s: start, duration_s: duration, params };
+            }
+            if let Some(schedule) = s.schedule() {
+                prop_assert!(schedule.faults.len() <= MAX_FAULTS);
+                prop_assert!((1..=KINDS.len() as u64).contains(&kind) || count == 0);
+                for f in &schedule.faults {
+                    prop_assert!(f.start_s.is_finite() && f.start_s >= 0.0 && f.duration_s > 0.0);
+                }
+            }
+            if let Some(crate::disturbance::Disturbance::Sinusoid { amplitude_n, .. }) = s.disturbance() {
+                prop_assert!(amplitude_n.iter().all(|v| v.is_finite()));
+            }
+        }
+
+        /// Random tension samples: the watchdog accepts exactly the finite, non-negative,
+        /// within-limit ones with an OK status.
+        #[test]
+        fn random_tension_samples_are_refused_unless_valid(
+            t in prop::array::uniform4(any_f64()),
+            f in prop::array::uniform3(any_f64()),
+            status in 0u64..3,
+        ) {
+            let rig = crate::config::RigSection {
+                negative_tensions: crate::config::NegativeTensions::Refuse,
+                ..Default::default()
+            };
+            let mut w = crate::rig::safety::Watchdog::new(&rig, 1e-3);
+            let sample = TensionSample {
+                tick: 0, state_sent_ns: 0, received_ns: 0, sent_ns: 0, gains_version: 0,
+                status, states_missed: 0, tensions_n: t, force_n: f,
+            };
+            let valid = status == TENSION_OK
+                && t.iter().chain(&f).all(|v| v.is_finite())
+                && t.iter().all(|&v| (0.0..=rig.max_tension_n).contains(&v));
+            prop_assert_eq!(w.check(&sample).is_ok(), valid);
         }
     }
 }

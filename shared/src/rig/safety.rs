@@ -1,0 +1,263 @@
+//! plant-proc's protection, the way drive watchdogs work (EtherCAT's process-data watchdog,
+//! for example):
+//! - a tension sample whose status is not OK, or with a NaN, infinite or over-limit
+//!   (`rig.max-tension-n`) value is refused and counted by reason, never applied; a negative
+//!   value is applied (`rig.negative-tensions = "apply"`, the paper's ideal cables), applied
+//!   as a slack cable (`"slack"`: zero tension, counted) or refused (`"refuse"`);
+//! - `rig.watchdog-ms` of simulated time (ticks at the period) without a valid tension applied
+//!   puts the plant into the safe state: the winch brakes hold the cable lengths, so the
+//!   end-effector stands still. The entry is recorded with its tick and cause;
+//! - the rule to leave it: `rig.recovery-ticks` consecutive ticks with a valid tension (the
+//!   controller is back and sane); the brakes release and the plant integrates again from
+//!   rest, with the controller's tension.
+
+use super::samples::{TENSION_OK, TensionSample};
+use crate::config::{NegativeTensions, RigSection};
+use serde::Serialize;
+
+/// Why a tension sample was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Refusal {
+    /// The controller said it has no command (e.g. it saw a NaN state).
+    NoCommand,
+    NotFinite,
+    Negative,
+    OverLimit,
+}
+
+impl Refusal {
+    pub fn name(self) -> &'static str {
+        match self {
+            Refusal::NoCommand => "no command",
+            Refusal::NotFinite => "a value not finite",
+            Refusal::Negative => "a negative tension",
+            Refusal::OverLimit => "a tension over the limit",
+        }
+    }
+}
+
+/// Refusals by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct Refusals {
+    pub no_command: u64,
+    pub not_finite: u64,
+    pub negative: u64,
+    pub over_limit: u64,
+}
+
+impl Refusals {
+    pub fn total(&self) -> u64 {
+        self.no_command + self.not_finite + self.negative + self.over_limit
+    }
+}
+
+/// One stay in the safe state.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SafeStateEntry {
+    pub tick: u64,
+    pub t_s: f64,
+    pub cause: String,
+    /// The tick the brakes released (`None`: still braked at the end).
+    pub left_tick: Option<u64>,
+}
+
+/// Entries kept (more are counted).
+const ENTRY_CAPACITY: usize = 1000;
+
+/// The watchdog and the safe state.
+#[derive(Debug, Clone)]
+pub struct Watchdog {
+    limit_ticks: u64,
+    recovery_ticks: u32,
+    max_n: f64,
+    refuse_negative: bool,
+    /// Ticks since the last valid tension was applied.
+    quiet: u64,
+    /// Consecutive ticks with a valid tension while braked.
+    valid_run: u32,
+    braked: bool,
+    last_refusal: Option<Refusal>,
+    /// A quiet tick since the last valid one had the plant itself late.
+    plant_late: bool,
+    pub refusals: Refusals,
+    pub entries: Vec<SafeStateEntry>,
+    pub entry_count: u64,
+    /// Ticks spent braked.
+    pub braked_ticks: u64,
+}
+
+impl Watchdog {
+    pub fn new(rig: &RigSection, period_s: f64) -> Self {
+        Self {
+            limit_ticks: ((rig.watchdog_ms * 1e-3 / period_s).round() as u64).max(1),
+            recovery_ticks: rig.recovery_ticks.max(1),
+            max_n: rig.max_tension_n,
+            refuse_negative: rig.negative_tensions == NegativeTensions::Refuse,
+            quiet: 0,
+            valid_run: 0,
+            braked: false,
+            last_refusal: None,
+            plant_late: false,
+            refusals: Refusals::default(),
+            entries: Vec::with_capacity(ENTRY_CAPACITY),
+            entry_count: 0,
+            braked_ticks: 0,
+        }
+    }
+
+    /// Checks a tension sample's values; a refusal is counted.
+    pub fn check(&mut self, t: &TensionSample) -> Result<(), Refusal> {
+        let refusal = if t.status != TENSION_OK {
+            Some(Refusal::NoCommand)
+        } else if !t.tensions_n.iter().chain(&t.force_n).all(|v| v.is_finite()) {
+            Some(Refusal::NotFinite)
+        } else if self.refuse_negative && t.tensions_n.iter().any(|&v| v < 0.0) {
+            Some(Refusal::Negative)
+        } else if t.tensions_n.iter().any(|&v| v > self.max_n) {
+            Some(Refusal::OverLimit)
+        } else {
+            None
+        };
+        match refusal {
+            None => Ok(()),
+            Some(r) => {
+                match r {
+                    Refusal::NoCommand => self.refusals.no_command += 1,
+                    Refusal::NotFinite => self.refusals.not_finite += 1,
+                    Refusal::Negative => self.refusals.negative += 1,
+                    Refusal::OverLimit => self.refusals.over_limit += 1,
+                }
+                self.last_refusal = Some(r);
+                Err(r)
+            }
+        }
+    }
+
+    /// The end of tick `tick` (time `t_s`), which had a valid tension applied or not;
+    /// `plant_late`: the plant itself woke past the tick's budget (the machine stalled), which
+    /// the entry's cause then says. Returns whether the plant is braked for the step that
+    /// follows.
+    pub fn tick(&mut self, tick: u64, t_s: f64, valid: bool, plant_late: bool) -> bool {
+        if valid {
+            self.quiet = 0;
+            self.plant_late = false;
+        } else {
+            self.quiet += 1;
+            self.plant_late |= plant_late;
+        }
+        if self.braked {
+            self.valid_run = if valid { self.valid_run + 1 } else { 0 };
+            if self.valid_run >= self.recovery_ticks {
+                self.braked = false;
+                if let Some(e) = self.entries.last_mut().filter(|e| e.left_tick.is_none()) {
+                    e.left_tick = Some(tick);
+                }
+            }
+        } else if self.quiet >= self.limit_ticks {
+            self.braked = true;
+            self.valid_run = 0;
+            self.entry_count += 1;
+            let why = match self.last_refusal.take() {
+                Some(r) => format!("last sample refused: {}", r.name()),
+                None if self.plant_late => "the plant itself woke past the budget: the machine stalled".to_string(),
+                None => "no sample arrived in time".to_string(),
+            };
+            if self.entries.len() < ENTRY_CAPACITY {
+                self.entries.push(SafeStateEntry {
+                    tick,
+                    t_s,
+                    cause: format!("no valid tension for {} ticks ({why})", self.quiet),
+                    left_tick: None,
+                });
+            }
+        }
+        self.braked_ticks += u64::from(self.braked);
+        self.braked
+    }
+
+    pub fn braked(&self) -> bool {
+        self.braked
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t: [f64; 4]) -> TensionSample {
+        TensionSample {
+            tick: 0,
+            state_sent_ns: 0,
+            received_ns: 0,
+            sent_ns: 0,
+            gains_version: 0,
+            status: TENSION_OK,
+            states_missed: 0,
+            tensions_n: t,
+            force_n: [0.0; 3],
+        }
+    }
+
+    fn watchdog(refuse_negative: bool) -> Watchdog {
+        let rig = RigSection {
+            negative_tensions: if refuse_negative {
+                NegativeTensions::Refuse
+            } else {
+                NegativeTensions::Apply
+            },
+            ..RigSection::default()
+        };
+        Watchdog::new(&rig, 1e-3)
+    }
+
+    #[test]
+    fn bad_tensions_are_refused_by_reason() {
+        let mut w = watchdog(true);
+        assert_eq!(w.check(&sample([1.0, 2.0, 3.0, 4.0])), Ok(()));
+        assert_eq!(w.check(&sample([f64::NAN, 2.0, 3.0, 4.0])), Err(Refusal::NotFinite));
+        assert_eq!(
+            w.check(&sample([1.0, f64::INFINITY, 3.0, 4.0])),
+            Err(Refusal::NotFinite)
+        );
+        assert_eq!(w.check(&sample([1.0, -2.0, 3.0, 4.0])), Err(Refusal::Negative));
+        assert_eq!(w.check(&sample([1.0, 2.0, 3000.0, 4.0])), Err(Refusal::OverLimit));
+        let mut no = sample([1.0; 4]);
+        no.status = 1;
+        assert_eq!(w.check(&no), Err(Refusal::NoCommand));
+        assert_eq!(w.refusals.total(), 5);
+        assert_eq!(watchdog(false).check(&sample([1.0, -2.0, 3.0, 4.0])), Ok(()));
+    }
+
+    #[test]
+    fn the_watchdog_fires_after_its_time_not_before_and_releases_after_the_recovery_run() {
+        let mut w = watchdog(true);
+        // 20 ms at 1 kHz: 19 quiet ticks keep the plant running, the 20th brakes it.
+        for k in 0..19 {
+            assert!(
+                !w.tick(k, k as f64 * 1e-3, false, false),
+                "braked too early at tick {k}"
+            );
+        }
+        assert!(w.tick(19, 0.019, false, false));
+        assert_eq!(w.entry_count, 1);
+        assert!(
+            w.entries[0].cause.contains("no valid tension for 20 ticks"),
+            "{:?}",
+            w.entries
+        );
+        // Nine valid ticks are not enough; a bad one restarts the count.
+        for k in 20..29 {
+            assert!(w.tick(k, 0.0, true, false));
+        }
+        assert!(w.tick(29, 0.0, false, true));
+        for k in 30..39 {
+            assert!(w.tick(k, 0.0, true, false));
+        }
+        assert!(
+            !w.tick(39, 0.0, true, false),
+            "ten valid ticks in a row release the brakes"
+        );
+        assert_eq!(w.entries[0].left_tick, Some(39));
+        assert_eq!(w.braked_ticks, 20);
+    }
+}

@@ -1,0 +1,341 @@
+//! Faults injected through disturbance-proc, and the plant's protection, with the real
+//! processes (each test on its own rig name). Lockstep runs make the checks exact.
+
+use cdpr_tests::{Proc, run, stderr, unique_rig};
+use serde_json::Value;
+use std::path::Path;
+use std::time::Duration;
+
+const LONG: Duration = Duration::from_secs(90);
+
+/// The plant refuses negative tensions in these runs, as a real winch would, and the
+/// controller starts holding the weight (the paper's zero start asks cables to push).
+const RIG: &str = "[rig]\nnegative-tensions = \"slack\"\n[controller]\nbumpless-start = true\n";
+
+struct Run {
+    report: Value,
+    trace: Vec<Vec<f64>>,
+}
+
+/// A rig run of `seconds` with `faults` (`--fault` values) and extra plant arguments.
+fn rig(test: &str, dir: &Path, seconds: &str, faults: &[&str], plant_args: &[&str]) -> Run {
+    let rig = unique_rig(test);
+    let cfg = dir.join("rig.toml");
+    std::fs::write(&cfg, RIG).expect("config");
+    let cfg = cfg.to_str().expect("utf-8");
+    let mut dargs = vec!["--rig", &rig, "--config", cfg, "--seed", "1"];
+    for f in faults {
+        dargs.extend(["--fault", f]);
+    }
+    let d = Proc::start("disturbance-proc", &dargs);
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let out = dir.to_str().expect("utf-8");
+    let mut pargs = vec![
+        "--rig",
+        &rig,
+        "--config",
+        cfg,
+        "--duration",
+        seconds,
+        "--out",
+        out,
+        "--trace",
+    ];
+    pargs.extend_from_slice(plant_args);
+    let p = Proc::start("plant-proc", &pargs).finish(LONG);
+    let (c, d) = (c.finish(LONG), d.finish(LONG));
+    assert!(p.status.success(), "plant: {}", stderr(&p));
+    assert!(c.status.success(), "controller: {}", stderr(&c));
+    assert!(d.status.success(), "disturbance: {}", stderr(&d));
+    let report =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report")).expect("json");
+    let trace = std::fs::read_to_string(dir.join("trace.csv"))
+        .expect("trace")
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+        .collect();
+    Run { report, trace }
+}
+
+fn u(v: &Value, path: &[&str]) -> u64 {
+    let mut x = v;
+    for k in path {
+        x = &x[*k];
+    }
+    x.as_u64().unwrap_or_else(|| panic!("{path:?} not a count in {v}"))
+}
+
+fn f(v: &Value, path: &[&str]) -> f64 {
+    let mut x = v;
+    for k in path {
+        x = &x[*k];
+    }
+    x.as_f64().unwrap_or_else(|| panic!("{path:?} not a number in {v}"))
+}
+
+fn accounted(r: &Value) {
+    let sent = u(r, &["faults", "ticks_sent"]);
+    assert_eq!(
+        sent,
+        u(r, &["faults", "ticks_received"]) + u(r, &["faults", "ticks_lost_counted"]),
+        "every tick accounted for: {}",
+        r["faults"]
+    );
+    assert_eq!(sent, u(r, &["ticks"]));
+    assert_eq!(u(r, &["faults", "nan_applied"]), 0, "no NaN reached the integrator");
+    assert_eq!(
+        u(r, &["faults", "negative_tension_applied"]),
+        0,
+        "no negative tension applied"
+    );
+}
+
+#[test]
+fn nan_state_never_reaches_the_integrator_and_the_watchdog_brakes_after_20_ms_not_before() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let r = rig(
+        "nan",
+        dir.path(),
+        "2",
+        &["kind=nan;start-s=1.0;duration-s=0.05"],
+        &["--mode", "lockstep"],
+    )
+    .report;
+    accounted(&r);
+    // The controller has no command for the 50 NaN ticks 1000-1049; the plant refuses them.
+    assert_eq!(u(&r, &["faults", "refused", "no_command"]), 50, "{}", r["faults"]);
+    assert_eq!(u(&r, &["faults", "safe_state_entries"]), 1);
+    let entry = &r["faults"]["safe_state"][0];
+    assert_eq!(
+        u(entry, &["tick"]),
+        1019,
+        "20 ticks (20 ms) without a valid tension: {entry}"
+    );
+    assert_eq!(u(entry, &["left_tick"]), 1059, "released after 10 valid ticks");
+    assert!(
+        entry["cause"].as_str().expect("cause").contains("no command"),
+        "{entry}"
+    );
+}
+
+#[test]
+fn dropped_tensions_are_counted_held_over_and_tracking_survives() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let run = rig(
+        "drop",
+        dir.path(),
+        "3",
+        &["kind=drop;start-s=0.5;duration-s=2;probability=0.05"],
+        &["--mode", "lockstep"],
+    );
+    let r = &run.report;
+    accounted(r);
+    let dropped = u(r, &["faults", "dropped"]);
+    assert!((60..=140).contains(&dropped), "5% of 2000 ticks: {dropped}");
+    assert!(f(r, &["tracking", "mae_m"]) < 0.010, "{}", r["tracking"]);
+    // A dropped tick holds the previous tensions.
+    let held = run.trace.windows(2).filter(|w| w[1][7..11] == w[0][7..11]).count();
+    assert!(held as u64 >= dropped, "held {held}, dropped {dropped}");
+}
+
+#[test]
+fn delayed_tensions_arrive_three_ticks_late() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let baseline = tempfile::tempdir().expect("temp dir");
+    let faulty = rig(
+        "delay",
+        dir.path(),
+        "2",
+        &["kind=delay;start-s=0.5;duration-s=1;ticks=3"],
+        &["--mode", "lockstep"],
+    );
+    accounted(&faulty.report);
+    assert_eq!(u(&faulty.report, &["faults", "delayed"]), 1000);
+    let plain = rig("delay-base", baseline.path(), "2", &[], &["--mode", "lockstep"]);
+    // The runs are identical up to tick 500, where the delay starts: ticks 500-502 hold the
+    // tensions of tick 499, and tick 503 applies those computed for tick 500.
+    let k = 500;
+    assert_eq!(
+        faulty.trace[k - 1][7..11],
+        plain.trace[k - 1][7..11],
+        "same before the fault"
+    );
+    for held in k..k + 3 {
+        assert_eq!(
+            faulty.trace[held][7..11],
+            plain.trace[k - 1][7..11],
+            "tick {held} holds"
+        );
+    }
+    assert_eq!(faulty.trace[k + 3][7..11], plain.trace[k][7..11], "three ticks late");
+    assert_ne!(
+        faulty.trace[k + 10][1..4],
+        plain.trace[k + 10][1..4],
+        "the delay changes the motion"
+    );
+}
+
+#[test]
+fn a_slack_cable_applies_zero_tension_and_the_end_effector_recovers() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let run = rig(
+        "slack",
+        dir.path(),
+        "3",
+        &["kind=slack;start-s=1.0;duration-s=0.1;cable=0"],
+        &["--mode", "lockstep"],
+    );
+    accounted(&run.report);
+    for row in &run.trace[1000..1100] {
+        assert_eq!(row[7], 0.0, "cable 0 slack at tick {}", row[0]);
+    }
+    assert!(
+        run.trace[999][7] > 0.0 && run.trace[1100][7] > 0.0,
+        "pulling outside the window"
+    );
+    let rec = f(&run.report, &["faults", "recovery_s"]);
+    assert!(rec < 2.0, "back under 5 mm within 2 s of the fault's end: {rec}");
+}
+
+#[test]
+fn payload_noise_bias_and_force_faults_change_the_run_and_stay_bounded() {
+    for (name, fault) in [
+        ("payload", "kind=payload;start-s=0.5;factor=1.2"),
+        ("noise", "kind=noise;start-s=0.5;sigma-m=0.001"),
+        ("bias", "kind=bias;start-s=0.5;bias-m=[0.001, 0.0, 0.0]"),
+        ("step", "kind=step;start-s=0.5;duration-s=0.5;force-n=[5.0, 0.0, 0.0]"),
+        (
+            "impulse",
+            "kind=impulse;start-s=0.5;duration-s=0.01;force-n=[0.0, 0.0, 50.0]",
+        ),
+        ("stuck", "kind=stuck;start-s=0.5;duration-s=0.01"),
+    ] {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let base = tempfile::tempdir().expect("temp dir");
+        let faulty = rig(name, dir.path(), "1.5", &[fault], &["--mode", "lockstep"]);
+        let plain = rig(
+            &format!("{name}-base"),
+            base.path(),
+            "1.5",
+            &[],
+            &["--mode", "lockstep"],
+        );
+        accounted(&faulty.report);
+        assert_eq!(
+            faulty.trace[499][1..4],
+            plain.trace[499][1..4],
+            "{name}: same before the fault"
+        );
+        assert_ne!(
+            faulty.trace[1499][1..4],
+            plain.trace[1499][1..4],
+            "{name}: the fault acted"
+        );
+        assert!(
+            f(&faulty.report, &["tracking", "mae_m"]) < 0.02,
+            "{name}: {}",
+            faulty.report["tracking"]
+        );
+    }
+}
+
+#[test]
+fn a_limited_cable_never_pulls_harder_than_its_limit() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let run = rig(
+        "limit",
+        dir.path(),
+        "1.5",
+        &["kind=limit;start-s=0.5;duration-s=0.2;cable=1;max-n=11.0"],
+        &["--mode", "lockstep"],
+    );
+    accounted(&run.report);
+    let window = &run.trace[500..700];
+    assert!(window.iter().all(|row| row[8] <= 11.0), "cable 1 capped at 11 N");
+    assert!(window.iter().any(|row| row[8] == 11.0), "the cap was reached");
+}
+
+#[test]
+fn a_killed_controller_restarted_rejoins_the_running_plant_and_the_error_recovers() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("kill");
+    let cfg = dir.path().join("rig.toml");
+    std::fs::write(&cfg, RIG).expect("config");
+    let cfg = cfg.to_str().expect("utf-8");
+    let out = dir.path().to_str().expect("utf-8");
+    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let p = Proc::start(
+        "plant-proc",
+        &["--rig", &rig, "--config", cfg, "--duration", "6", "--out", out],
+    );
+    std::thread::sleep(Duration::from_millis(2000));
+    c.signal(libc::SIGKILL);
+    let killed = c.finish(LONG);
+    assert!(!killed.status.success());
+    std::thread::sleep(Duration::from_millis(50));
+    let c2 = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let (p, c2, d) = (p.finish(LONG), c2.finish(LONG), d.finish(LONG));
+    assert!(p.status.success(), "plant: {}", stderr(&p));
+    assert!(c2.status.success(), "restarted controller: {}", stderr(&c2));
+    assert!(stderr(&c2).contains("bumpless start"), "{}", stderr(&c2));
+    assert!(d.status.success());
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).expect("report")).expect("json");
+    accounted(&r);
+    assert!(
+        u(&r, &["faults", "safe_state_entries"]) >= 1,
+        "the watchdog braked while no controller ran"
+    );
+    let rec = f(&r, &["faults", "recovery_s"]);
+    assert!(
+        rec < 2.0,
+        "back under 5 mm within 2 s of the restart: {rec} s; {}",
+        r["faults"]
+    );
+}
+
+#[test]
+fn a_killed_plant_is_noticed_by_the_controller_within_its_stale_time() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("plantkill");
+    let out = dir.path().to_str().expect("utf-8");
+    let d = Proc::start("disturbance-proc", &["--rig", &rig]);
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--stale-exit-ms", "200"]);
+    let p = Proc::start("plant-proc", &["--rig", &rig, "--duration", "30", "--out", out]);
+    std::thread::sleep(Duration::from_millis(1500));
+    p.signal(libc::SIGKILL);
+    let _ = p.finish(LONG);
+    let started = std::time::Instant::now();
+    let c = c.finish(LONG);
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "noticed in {:?}",
+        started.elapsed()
+    );
+    assert!(!c.status.success());
+    assert!(
+        stderr(&c).contains("no state from plant-proc for 200 ms"),
+        "{}",
+        stderr(&c)
+    );
+    d.signal(libc::SIGINT);
+    let _ = d.finish(LONG);
+}
+
+#[test]
+fn a_bad_fault_is_refused_by_name_with_exit_code_2() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let file = dir.path().join("faults.toml");
+    std::fs::write(&file, "[[fault]]\nkind = \"drop\"\nstart-s = 1.0\nprobability = 1.5\n").expect("write");
+    let o = run("disturbance-proc", &["--faults", file.to_str().expect("utf-8")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("fault[0].probability = 1.5"), "{}", stderr(&o));
+    let o = run("disturbance-proc", &["--fault", "kind=wobble;start-s=1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("kind = \"wobble\": unknown"), "{}", stderr(&o));
+    let o = run("disturbance-proc", &["--fault", "kind=drop;start-s"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not key=value"), "{}", stderr(&o));
+}
