@@ -3,8 +3,9 @@
 # Scenarios: kill-controller, stop-controller, drop-5pct, delay-3, noise-1mm, payload-20pct,
 # cable-slack, nan-state, or all. Each runs the paper's robust fuzzy PID with the paper's
 # disturbance for 10 s (the fault at 2-8 s, or at 4 s for the short ones and the process
-# faults), with negative tension commands applied as slack cables (rig.negative-tensions = "slack")
-# and the controller starting bumplessly (controller.bumpless-start = true).
+# faults), in the realistic setting: feasible tensions (controller.tension = "feasible",
+# 1-150 N), a bumpless start, and a plant that refuses negative tensions
+# (rig.negative-tensions = "refuse").
 # Prints a table per scenario (tuner-proc fault-report) and writes DIR/faults.json;
 # DIR/<scenario>/ holds each run's report.json and logs.
 set -euo pipefail
@@ -27,7 +28,7 @@ done
 [ -n "$out" ] || out="runs/faults-$(date +%Y%m%d-%H%M%S)"
 mkdir -p "$out"
 build_rig
-printf '[rig]\nnegative-tensions = "slack"\n[controller]\nbumpless-start = true\n' > "$out/rig.toml"
+printf '[rig]\nnegative-tensions = "refuse"\n[controller]\ntension = "feasible"\nbumpless-start = true\n' > "$out/rig.toml"
 
 pids=()
 trap 'echo "fault-inject.sh: stopping" >&2; for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done; exit 130' INT TERM

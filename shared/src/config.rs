@@ -224,6 +224,8 @@ pub enum ControllerKind {
 pub enum TensionName {
     #[default]
     PseudoInverse,
+    /// Tensions within [tension-min-n, tension-max-n] (the null-space distribution).
+    Feasible,
 }
 
 /// The `[controller]` section: which controller, and the model it assumes.
@@ -234,6 +236,9 @@ pub struct ControllerSection {
     pub model_mass_kg: f64,
     pub model_gravity_m_s2: f64,
     pub tension: TensionName,
+    /// Bounds of the feasible distribution, newtons.
+    pub tension_min_n: f64,
+    pub tension_max_n: f64,
     /// Start with the integrator set so that the first command holds the end-effector's
     /// weight (false: the paper's start from a zero integrator, whose first commands ask
     /// cables to push).
@@ -247,6 +252,8 @@ impl Default for ControllerSection {
             model_mass_kg: 5.0,
             model_gravity_m_s2: 9.81,
             tension: TensionName::PseudoInverse,
+            tension_min_n: 1.0,
+            tension_max_n: 150.0,
             bumpless_start: false,
         }
     }
@@ -667,6 +674,18 @@ impl ConfigFile {
         };
         let tension = match c.tension {
             TensionName::PseudoInverse => TensionMethod::PseudoInverse,
+            TensionName::Feasible => {
+                let min_n = non_negative("controller.tension-min-n", c.tension_min_n)?;
+                let max_n = positive("controller.tension-max-n", c.tension_max_n)?;
+                if max_n <= min_n {
+                    return Err(ConfigError::invalid(
+                        "controller.tension-max-n",
+                        max_n,
+                        "must be above controller.tension-min-n",
+                    ));
+                }
+                TensionMethod::Feasible { min_n, max_n }
+            }
         };
         self.rig.validate()?;
         if self.rig.spin_us >= dt_s * 1e6 {

@@ -9,18 +9,24 @@ use crate::kinematics::Jacobian;
 use crate::{Vec3, Vec4};
 
 /// How the controller turns a desired force into tensions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum TensionMethod {
     /// The paper's pseudo-inverse of `-J^T`: exact force, tensions may be negative.
     #[default]
     PseudoInverse,
+    /// Tensions within `[min_n, max_n]` that produce the force, through the one-dimensional
+    /// null space of the 4-cable structure matrix (see [`feasible`]).
+    Feasible { min_n: f64, max_n: f64 },
 }
 
-/// Tensions for one step, and whether any came out negative.
+/// Tensions for one step, whether any came out negative, and how far the force they produce
+/// is from the requested one (0 unless no feasible tensions exist).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tensions {
     pub tensions_n: Vec4,
     pub any_negative: bool,
+    /// `|-J^T T - f|`, newtons.
+    pub force_error_n: f64,
 }
 
 /// `T = pinv(-J^T) f`, or `None` when `J` has lost rank (the end-effector in the anchor plane).
@@ -32,7 +38,98 @@ pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {
     Some(Tensions {
         tensions_n,
         any_negative,
+        force_error_n: 0.0,
     })
+}
+
+/// The null vector of `J^T` (4-cable, 3-DOF): `-J^T (T + lambda n) = -J^T T` for any lambda.
+/// Its entries are the signed 3x3 minors of `J` (Cramer), so `J^T n = 0` exactly in exact
+/// arithmetic.
+#[inline(always)]
+pub fn null_vector(j: &Jacobian) -> Vec4 {
+    let minor = |skip: usize| {
+        let r: [usize; 3] = match skip {
+            0 => [1, 2, 3],
+            1 => [0, 2, 3],
+            2 => [0, 1, 3],
+            _ => [0, 1, 2],
+        };
+        let m = |a: usize, b: usize| j[(r[a], b)];
+        m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1)) - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
+            + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0))
+    };
+    Vec4::new(minor(0), -minor(1), minor(2), -minor(3))
+}
+
+/// Tensions within `[min_n, max_n]` that produce `force_n`: `T = T_p + lambda n`, with `T_p`
+/// the pseudo-inverse solution and `n` the null vector. Each cable bounds lambda to an
+/// interval; where the intervals meet, the lambda closest to 0 is the minimum-norm feasible
+/// choice (`T_p` is orthogonal to `n`). Where they do not, no feasible tensions exist: the
+/// lambda that minimises the largest bound violation is taken, the tensions are clipped to
+/// the bounds, and the force error of the result is reported (`force_error_n > 0`).
+/// `None` where `J` has lost rank.
+#[inline(always)]
+pub fn feasible(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64) -> Option<Tensions> {
+    let tp = pseudo_inverse(j, force_n)?.tensions_n;
+    let n = null_vector(j);
+    let scale = n.norm();
+    if scale.is_nan() || scale <= 0.0 {
+        return None;
+    }
+    let n = n / scale;
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for i in 0..4 {
+        if n[i].abs() < 1e-12 {
+            continue;
+        }
+        let (a, b) = ((min_n - tp[i]) / n[i], (max_n - tp[i]) / n[i]);
+        let (a, b) = if n[i] > 0.0 { (a, b) } else { (b, a) };
+        lo = lo.max(a);
+        hi = hi.min(b);
+    }
+    let inside = |t: &Vec4| t.iter().all(|&v| v >= min_n - 1e-9 && v <= max_n + 1e-9);
+    let lambda = if lo <= hi {
+        0.0f64.clamp(lo, hi)
+    } else {
+        least_violation(&tp, &n, min_n, max_n, lo, hi)
+    };
+    let t = tp + n * lambda;
+    if lo <= hi && inside(&t) {
+        return Some(Tensions {
+            tensions_n: t,
+            any_negative: t.iter().any(|&v| v < 0.0),
+            force_error_n: 0.0,
+        });
+    }
+    let clipped = t.map(|v| v.clamp(min_n, max_n));
+    Some(Tensions {
+        tensions_n: clipped,
+        any_negative: clipped.iter().any(|&v| v < 0.0),
+        force_error_n: (cable_force(j, &clipped) - force_n).norm().max(f64::MIN_POSITIVE),
+    })
+}
+
+/// The lambda in `[hi, lo]` (the crossed interval) minimising the largest violation of the
+/// bounds by `tp + lambda n`: the violation is piecewise linear and convex in lambda, so a
+/// few golden-section steps find it.
+fn least_violation(tp: &Vec4, n: &Vec4, min_n: f64, max_n: f64, lo: f64, hi: f64) -> f64 {
+    let violation = |l: f64| {
+        (tp + n * l)
+            .iter()
+            .map(|&v| (min_n - v).max(v - max_n).max(0.0))
+            .fold(0.0, f64::max)
+    };
+    let (mut a, mut b) = (hi.min(lo), hi.max(lo));
+    const G: f64 = 0.618_033_988_749_895;
+    for _ in 0..60 {
+        let (c, d) = (b - G * (b - a), a + G * (b - a));
+        if violation(c) <= violation(d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    0.5 * (a + b)
 }
 
 /// `(J^T J)^-1 f` by the adjugate of the symmetric 3x3 `J^T J` (a general factorisation was a
@@ -82,6 +179,45 @@ mod tests {
             prop_assert!((back - f).norm() < 1e-9, "-J^T T = {back:?}, f = {f:?}");
             prop_assert_eq!(t.any_negative, t.tensions_n.iter().any(|&v| v < 0.0));
         }
+    }
+
+    proptest! {
+        #[test]
+        fn feasible_tensions_lie_within_the_bounds_and_reproduce_the_force_where_they_exist(
+            x in 0.2..3.8f64, y in 0.2..3.8f64, z in 0.2..2.7f64,
+            fx in -60.0..60.0f64, fy in -60.0..60.0f64, fz in -20.0..150.0f64,
+        ) {
+            let j = Frame::paper().jacobian(&Vec3::new(x, y, z)).expect("inside");
+            let f = Vec3::new(fx, fy, fz);
+            let (min, max) = (1.0, 150.0);
+            let t = feasible(&j, &f, min, max).expect("full rank");
+            prop_assert!(t.tensions_n.iter().all(|&v| (min - 1e-9..=max + 1e-9).contains(&v)), "{t:?}");
+            let n = null_vector(&j);
+            prop_assert!((j.transpose() * n).norm() < 1e-9 * n.norm().max(1.0));
+            if t.force_error_n == 0.0 {
+                prop_assert!((cable_force(&j, &t.tensions_n) - f).norm() < 1e-9, "{t:?}");
+            } else {
+                // None existed: no lambda puts every cable inside the bounds.
+                let tp = pseudo_inverse(&j, &f).expect("rank").tensions_n;
+                let nn = n / n.norm();
+                let found = (-4000..=4000).map(|k| k as f64 * 0.1).any(|l| {
+                    (tp + nn * l).iter().all(|&v| (min..=max).contains(&v))
+                });
+                prop_assert!(!found, "feasible tensions exist but were not found: {t:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn feasible_tensions_hold_a_sideways_push_that_the_pseudo_inverse_cannot() {
+        let j = Frame::paper().jacobian(&Vec3::new(2.0, 2.0, 1.5)).expect("inside");
+        let f = Vec3::new(20.0, 0.0, 5.0 * 9.81);
+        let t = feasible(&j, &f, 1.0, 150.0).expect("rank");
+        assert_eq!(t.force_error_n, 0.0);
+        assert!(t.tensions_n.iter().all(|&v| v >= 1.0));
+        // A force no pulling cable set can make (straight down) is infeasible and counted.
+        let down = feasible(&j, &Vec3::new(0.0, 0.0, -50.0), 1.0, 150.0).expect("rank");
+        assert!(down.force_error_n > 0.0);
     }
 
     #[test]

@@ -22,6 +22,7 @@ struct Row {
     mae_m: f64,
     max_error_m: f64,
     recovery_s: Option<f64>,
+    recovered: bool,
     deadline_misses: u64,
     rejected_samples: u64,
     safe_state_entries: u64,
@@ -41,6 +42,7 @@ fn row(name: &str, r: &Value) -> Result<Row, String> {
         mae_m: num(&r["tracking"], "mae_m")?,
         max_error_m: num(f, "max_error_m")?,
         recovery_s: f["recovery_s"].as_f64(),
+        recovered: f["recovered"].as_bool().unwrap_or(false),
         deadline_misses: int(r, "deadline_misses")?,
         rejected_samples: int(r, "rejected_tensions")?,
         safe_state_entries: int(f, "safe_state_entries")?,
@@ -74,6 +76,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         "scenario", "MAE mm", "max mm", "recov s", "misses", "rejected", "safe", "sent", "recvd", "lost", "NaN", "neg"
     );
     for r in &rows {
+        // "+": not recovered by the end of the run.
         let accounted = if r.ticks_sent == r.ticks_received + r.ticks_lost_counted {
             ""
         } else {
@@ -84,7 +87,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             r.name,
             r.mae_m * 1e3,
             r.max_error_m * 1e3,
-            r.recovery_s.map_or("-".into(), |v| format!("{v:.3}")),
+            r.recovery_s
+                .map_or("-".into(), |v| format!("{v:.3}{}", if r.recovered { "" } else { "+" })),
             r.deadline_misses,
             r.rejected_samples,
             r.safe_state_entries,

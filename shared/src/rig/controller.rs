@@ -5,7 +5,9 @@
 
 use super::RigError;
 use super::clock::monotonic_ns;
-use super::samples::{GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample};
+use super::samples::{
+    GainsSample, STATE_BRAKED, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
+};
 use super::services::{self, StopLine, Topic};
 use crate::Vec3;
 use crate::config::RigSection;
@@ -102,7 +104,11 @@ pub fn run(
             last_tick = Some(st.tick);
             let received = monotonic_ns();
             let (p, v) = (Vec3::from(st.position_m), Vec3::from(st.velocity_m_s));
-            if joining {
+            if st.flags & STATE_BRAKED != 0 && !joining {
+                // The plant's brakes hold it: integrating the growing error would wind the
+                // controller up; hold the weight instead, so the release is bumpless.
+                let _ = law.preload(st.t_s, &p, &v, &opts.scenario.weight_n(), st.period_s);
+            } else if joining {
                 // Started (or restarted) into a running plant: begin bumplessly, with the
                 // integrator set so that the first command holds the weight of the model.
                 match law.preload(st.t_s, &p, &v, &opts.scenario.weight_n(), st.period_s) {

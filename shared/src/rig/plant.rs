@@ -9,7 +9,7 @@ use super::misses::{Miss, MissBook};
 use super::report::FaultReport;
 use super::report::RunReport;
 use super::safety::Watchdog;
-use super::samples::{DisturbanceSample, STATE_END, StateSample, TENSION_OK, TensionSample};
+use super::samples::{DisturbanceSample, STATE_BRAKED, STATE_END, StateSample, TENSION_OK, TensionSample};
 use super::services::{self, StopLine, Topic};
 use super::{Mode, RigError};
 use crate::config::RigSection;
@@ -93,6 +93,66 @@ pub struct PlantRun {
 
 /// Error above which the end-effector counts as not (yet) recovered from a fault, metres.
 pub const RECOVERED_BELOW_M: f64 = 5e-3;
+
+/// The time back under [`RECOVERED_BELOW_M`] after each fault's end (a fault window's end, or
+/// the brakes' release): the longest is reported.
+struct Recovery {
+    /// Ends of the scheduled fault windows, in order.
+    ends: Vec<f64>,
+    next: usize,
+    /// The end still waiting for the error to come back under the limit.
+    pending: Option<f64>,
+    longest: Option<f64>,
+}
+
+impl Recovery {
+    fn new(schedule: &Schedule) -> Self {
+        let mut ends: Vec<f64> = schedule
+            .faults
+            .iter()
+            .map(|f| f.start_s + f.duration_s)
+            .filter(|e| e.is_finite())
+            .collect();
+        ends.sort_by(f64::total_cmp);
+        Self {
+            ends,
+            next: 0,
+            pending: None,
+            longest: None,
+        }
+    }
+
+    /// A fault ended at `t_s`, with the error `e` then.
+    fn event(&mut self, t_s: f64, e: f64) {
+        self.longest = Some(self.longest.unwrap_or(0.0));
+        if e > RECOVERED_BELOW_M && self.pending.is_none() {
+            self.pending = Some(t_s);
+        }
+    }
+
+    /// Tick at `t_s` with the error `e`.
+    fn tick(&mut self, t_s: f64, e: f64) {
+        while self.next < self.ends.len() && self.ends[self.next] <= t_s {
+            self.next += 1;
+            self.event(t_s, e);
+        }
+        if let Some(end) = self.pending
+            && e <= RECOVERED_BELOW_M
+        {
+            self.longest = Some(self.longest.unwrap_or(0.0).max(t_s - end));
+            self.pending = None;
+        }
+    }
+
+    /// The longest recovery (to the run's end `end_s` for one that never came), and whether
+    /// every fault was recovered from.
+    fn finish(&self, end_s: f64) -> (Option<f64>, bool) {
+        match self.pending {
+            Some(since) => (Some(self.longest.unwrap_or(0.0).max(end_s - since)), false),
+            None => (self.longest, true),
+        }
+    }
+}
 
 /// Tension samples kept for a delay fault, by `tick % DELAY_RING`.
 const DELAY_RING: usize = crate::fault::DELAY_MAX_TICKS as usize + 1;
@@ -186,15 +246,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let mass_kg = s.plant.mass_kg;
     let slack_negative = opts.rig.negative_tensions == crate::config::NegativeTensions::Slack;
     let mut faults = FaultReport::new(&schedule);
-    // When the last fault window ended or the brakes last released, and when the error was
-    // last above `RECOVERED_BELOW_M`.
-    let mut last_event_end_s = schedule
-        .faults
-        .iter()
-        .map(|f| f.start_s + f.duration_s)
-        .filter(|e| e.is_finite())
-        .reduce(f64::max);
-    let mut last_over_s: Option<f64> = None;
+    let mut recovery = Recovery::new(&schedule);
     let mut stopped_early = false;
     let t0 = monotonic_ns() + 2 * period_ns;
     let mut histograms = Recorder {
@@ -251,7 +303,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             tick: k,
             scheduled_ns: scheduled,
             sent_ns: sent,
-            flags: 0,
+            flags: if watchdog.braked() { STATE_BRAKED } else { 0 },
             t_s,
             period_s: dt,
             position_m: seen_p.into(),
@@ -346,9 +398,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         metrics.push(t_s, &error);
         let e = error.norm();
         faults.max_error_m = faults.max_error_m.max(e);
-        if e > RECOVERED_BELOW_M {
-            last_over_s = Some(t_s);
-        }
+        recovery.tick(t_s, e);
         let mut winches = if faulty {
             injector.actuated(t_s, tensions)
         } else {
@@ -374,7 +424,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             plant.state.velocity_m_s = Vec3::zeros();
         } else {
             if was_braked {
-                last_event_end_s = Some(last_event_end_s.map_or(t_s, |e| e.max(t_s)));
+                recovery.event(t_s, e);
             }
             negative += u64::from(winches.iter().any(|&v| v < 0.0));
             faults.nan_applied += u64::from(!winches.iter().all(|v| v.is_finite()));
@@ -428,7 +478,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     book.close();
     let lost = n.ticks.saturating_sub(on_time + n.late + faults.dropped) + n.states_missed;
     faults.finish(&watchdog, n.ticks, on_time + n.late, lost + faults.dropped, negative);
-    faults.recovery_s = last_event_end_s.map(|end| last_over_s.map_or(0.0, |over| (over - end).max(0.0)));
+    (faults.recovery_s, faults.recovered) = recovery.finish(n.ticks as f64 * dt);
     if let Some(log) = histograms.interval.take() {
         log.finish(monotonic_ns(), n)?;
     }

@@ -44,9 +44,12 @@ pub struct FaultReport {
     pub braked_ticks: u64,
     /// Largest error norm of the run, metres.
     pub max_error_m: f64,
-    /// From the end of the last fault (window end, or brake release) to the last tick with an
-    /// error above 5 mm, seconds (0: it stayed below; null: no fault ended).
+    /// The longest time from a fault's end (a fault window's end, or the brakes' release) to
+    /// the error's return under 5 mm, seconds (0: it was under; null: no fault ended).
     pub recovery_s: Option<f64>,
+    /// Whether the error came back under 5 mm after every fault (if not, `recovery_s` runs to
+    /// the end of the run).
+    pub recovered: bool,
     /// Ticks in which a non-finite tension reached the integrator.
     pub nan_applied: u64,
     /// Ticks in which a negative tension reached the integrator.
@@ -79,6 +82,7 @@ impl FaultReport {
             braked_ticks: 0,
             max_error_m: 0.0,
             recovery_s: None,
+            recovered: true,
             nan_applied: 0,
             negative_tension_applied: 0,
             ticks_sent: 0,

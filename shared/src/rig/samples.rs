@@ -7,6 +7,9 @@ use iceoryx2::prelude::*;
 
 /// `StateSample::flags`: the run has ended, no more ticks follow.
 pub const STATE_END: u64 = 1;
+/// `StateSample::flags`: the plant is in its safe state (winch brakes on); a controller holds
+/// its integrator at the weight so that the brakes' release is bumpless.
+pub const STATE_BRAKED: u64 = 2;
 
 /// Plant to controller, once per tick: what a winch-side sensor system would report.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
