@@ -51,12 +51,42 @@ impl Refusals {
     }
 }
 
+/// Why the plant braked (kept as a value on the 1 kHz path, written out as text).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BrakeCause {
+    /// The last sample of the quiet stretch was refused.
+    Refused(Refusal),
+    /// The plant itself woke past a tick's budget in the stretch (the machine stalled).
+    PlantLate,
+    /// No sample arrived in time.
+    NoSample,
+}
+
+impl BrakeCause {
+    pub fn text(self) -> String {
+        match self {
+            BrakeCause::Refused(r) => format!("no valid tension (last sample refused: {})", r.name()),
+            BrakeCause::PlantLate => {
+                "no valid tension (the plant itself woke past the budget: the machine stalled)".into()
+            }
+            BrakeCause::NoSample => "no valid tension (no sample arrived in time)".into(),
+        }
+    }
+}
+
+fn cause_text<S: serde::Serializer>(cause: &BrakeCause, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&cause.text())
+}
+
 /// One stay in the safe state.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SafeStateEntry {
     pub tick: u64,
     pub t_s: f64,
-    pub cause: String,
+    #[serde(serialize_with = "cause_text")]
+    pub cause: BrakeCause,
+    /// Ticks without a valid tension when the brakes engaged.
+    pub quiet_ticks: u64,
     /// The tick the brakes released (`None`: still braked at the end).
     pub left_tick: Option<u64>,
 }
@@ -157,16 +187,18 @@ impl Watchdog {
             self.braked = true;
             self.valid_run = 0;
             self.entry_count += 1;
-            let why = match self.last_refusal.take() {
-                Some(r) => format!("last sample refused: {}", r.name()),
-                None if self.plant_late => "the plant itself woke past the budget: the machine stalled".to_string(),
-                None => "no sample arrived in time".to_string(),
+            // No allocation here: the entry is a value, its text is written with the report.
+            let cause = match self.last_refusal.take() {
+                Some(r) => BrakeCause::Refused(r),
+                None if self.plant_late => BrakeCause::PlantLate,
+                None => BrakeCause::NoSample,
             };
             if self.entries.len() < ENTRY_CAPACITY {
                 self.entries.push(SafeStateEntry {
                     tick,
                     t_s,
-                    cause: format!("no valid tension for {} ticks ({why})", self.quiet),
+                    cause,
+                    quiet_ticks: self.quiet,
                     left_tick: None,
                 });
             }
@@ -241,7 +273,7 @@ mod tests {
         assert!(w.tick(19, 0.019, false, false));
         assert_eq!(w.entry_count, 1);
         assert!(
-            w.entries[0].cause.contains("no valid tension for 20 ticks"),
+            w.entries[0].quiet_ticks == 20 && w.entries[0].cause == BrakeCause::NoSample,
             "{:?}",
             w.entries
         );
