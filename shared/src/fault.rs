@@ -333,11 +333,6 @@ impl Injector {
         self.active(t_s).next().is_some()
     }
 
-    /// The start of the first fault, if there is one.
-    pub fn first_start_s(&self) -> Option<f64> {
-        self.faults.iter().flatten().map(|f| f.start_s).reduce(f64::min)
-    }
-
     /// The force of the force faults at `t_s`, newtons.
     #[inline]
     pub fn force_n(&self, t_s: f64) -> Vec3 {

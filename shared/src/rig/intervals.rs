@@ -42,7 +42,6 @@ pub struct IntervalLog {
     from_writer: Receiver<Box<StageHistograms>>,
     writer: Option<JoinHandle<Result<(), String>>>,
     interval_ns: u64,
-    run_start_ns: u64,
     started_ns: u64,
 }
 
@@ -85,7 +84,6 @@ impl IntervalLog {
             from_writer,
             writer: Some(writer),
             interval_ns: (interval_s * 1e9).round().max(1.0) as u64,
-            run_start_ns: now_ns,
             started_ns: now_ns,
         })
     }
@@ -141,11 +139,6 @@ impl IntervalLog {
             Some(Ok(Err(e))) => Err(RigError::Peer(format!("interval log: {e}"))),
             Some(Err(_)) => Err(RigError::Peer("the interval-log thread failed".into())),
         }
-    }
-
-    /// The run's start, CLOCK_MONOTONIC nanoseconds.
-    pub fn run_start_ns(&self) -> u64 {
-        self.run_start_ns
     }
 }
 
