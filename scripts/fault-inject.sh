@@ -3,7 +3,7 @@
 # Scenarios: kill-controller, stop-controller, drop-5pct, delay-3, noise-1mm, payload-20pct,
 # cable-slack, nan-state, or all. Each runs the paper's robust fuzzy PID with the paper's
 # disturbance for 10 s (the fault at 2-8 s, or at 4 s for the short ones and the process
-# faults), in the realistic setting: feasible tensions (controller.tension = "feasible",
+# faults), plant and controller placed as in the soak, in the realistic setting: feasible tensions (controller.tension = "feasible",
 # 1-150 N), a bumpless start, and a plant that refuses negative tensions
 # (rig.negative-tensions = "refuse").
 # Prints a table per scenario (tuner-proc fault-report) and writes DIR/faults.json;
@@ -28,7 +28,11 @@ done
 [ -n "$out" ] || out="runs/faults-$(date +%Y%m%d-%H%M%S)"
 mkdir -p "$out"
 build_rig
-printf '[rig]\nnegative-tensions = "refuse"\n[controller]\ntension = "feasible"\nbumpless-start = true\n' > "$out/rig.toml"
+# The soak's placement (plant and controller on the last CPU at SCHED_FIFO 80, where permitted):
+# a stall of the machine then stalls both, and the plant's wait for late ticks (rig.late-plant)
+# keeps the loop closed through it.
+rig_config "$out/rig.toml" "$(($(nproc) - 1))" "$(($(nproc) - 1))" 80
+printf 'negative-tensions = "refuse"\n[controller]\ntension = "feasible"\nbumpless-start = true\n' >> "$out/rig.toml"
 
 pids=()
 trap 'echo "fault-inject.sh: stopping" >&2; for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done; exit 130' INT TERM
@@ -47,7 +51,7 @@ run_scenario() {
   local cfg=(--config "$out/rig.toml")
   "$bin/disturbance-proc" --rig "$rig" "${cfg[@]}" --seed 1 "${fault[@]}" 2>"$dir/disturbance.log" & local dpid=$!
   "$bin/controller-proc" --rig "$rig" "${cfg[@]}" 2>"$dir/controller.log" & local cpid=$!
-  "$bin/plant-proc" --rig "$rig" "${cfg[@]}" --duration "$duration" --out "$dir" >"$dir/summary.txt" 2>"$dir/plant.log" & local ppid=$!
+  "$bin/plant-proc" --rig "$rig" "${cfg[@]}" --duration "$duration" --out "$dir" --trace >"$dir/summary.txt" 2>"$dir/plant.log" & local ppid=$!
   pids=("$dpid" "$cpid" "$ppid")
   case "$name" in
     kill-controller)

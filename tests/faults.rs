@@ -1,7 +1,7 @@
 //! Faults injected through disturbance-proc, and the plant's protection, with the real
 //! processes (each test on its own rig name). Lockstep runs make the checks exact.
 
-use cdpr_tests::{Proc, run, stderr, unique_rig};
+use cdpr_tests::{Proc, read_trace, run, stderr, unique_rig};
 use serde_json::Value;
 use std::path::Path;
 use std::time::Duration;
@@ -48,15 +48,46 @@ fn rig(test: &str, dir: &Path, seconds: &str, faults: &[&str], plant_args: &[&st
     assert!(p.status.success(), "plant: {}", stderr(&p));
     assert!(c.status.success(), "controller: {}", stderr(&c));
     assert!(d.status.success(), "disturbance: {}", stderr(&d));
-    let report =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report")).expect("json");
-    let trace = std::fs::read_to_string(dir.join("trace.csv"))
-        .expect("trace")
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
-        .collect();
-    Run { report, trace }
+    Run {
+        report: report(dir),
+        trace: read_trace(dir),
+    }
+}
+
+fn report(dir: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report")).expect("json")
+}
+
+/// The three processes of a real-time rig run of `seconds` in the realistic setting, started
+/// for a test that then acts on them.
+struct Realtime {
+    disturbance: Proc,
+    controller: Proc,
+    plant: Proc,
+    rig: String,
+    cfg: String,
+}
+
+fn start_realtime(test: &str, dir: &Path, seconds: &str, trace: bool) -> Realtime {
+    let rig = unique_rig(test);
+    let cfg = dir.join("rig.toml");
+    std::fs::write(&cfg, RIG).expect("config");
+    let cfg = cfg.to_str().expect("utf-8").to_string();
+    let out = dir.to_str().expect("utf-8");
+    let disturbance = Proc::start("disturbance-proc", &["--rig", &rig, "--config", &cfg]);
+    let controller = Proc::start("controller-proc", &["--rig", &rig, "--config", &cfg]);
+    let mut pargs = vec!["--rig", &rig, "--config", &cfg, "--duration", seconds, "--out", out];
+    if trace {
+        pargs.push("--trace");
+    }
+    let plant = Proc::start("plant-proc", &pargs);
+    Realtime {
+        disturbance,
+        controller,
+        plant,
+        rig,
+        cfg,
+    }
 }
 
 fn u(v: &Value, path: &[&str]) -> u64 {
@@ -260,42 +291,79 @@ fn a_limited_cable_never_pulls_harder_than_its_limit() {
 #[test]
 fn a_killed_controller_restarted_rejoins_the_running_plant_and_the_error_recovers() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let rig = unique_rig("kill");
-    let cfg = dir.path().join("rig.toml");
-    std::fs::write(&cfg, RIG).expect("config");
-    let cfg = cfg.to_str().expect("utf-8");
-    let out = dir.path().to_str().expect("utf-8");
-    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
-    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
-    let p = Proc::start(
-        "plant-proc",
-        &["--rig", &rig, "--config", cfg, "--duration", "10", "--out", out],
-    );
+    let Realtime {
+        disturbance: d,
+        controller: c,
+        plant: p,
+        rig,
+        cfg,
+    } = start_realtime("kill", dir.path(), "10", false);
     std::thread::sleep(Duration::from_millis(2000));
     c.signal(libc::SIGKILL);
     let killed = c.finish(LONG);
     assert!(!killed.status.success());
     std::thread::sleep(Duration::from_millis(50));
-    let c2 = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let c2 = Proc::start("controller-proc", &["--rig", &rig, "--config", &cfg]);
     let (p, c2, d) = (p.finish(LONG), c2.finish(LONG), d.finish(LONG));
     assert!(p.status.success(), "plant: {}", stderr(&p));
     assert!(c2.status.success(), "restarted controller: {}", stderr(&c2));
     assert!(stderr(&c2).contains("bumpless start"), "{}", stderr(&c2));
     assert!(d.status.success());
-    let r: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).expect("report")).expect("json");
+    let r = report(dir.path());
     accounted(&r);
     assert!(
         u(&r, &["faults", "safe_state_entries"]) >= 1,
         "the watchdog braked while no controller ran"
     );
     // Back under 5 mm before the run's end; how long it takes is reported (README: faults).
+    // With the paper's gains it is 1.7 s to 5 s: the y axis's sliding surface (c = 0.74 /s)
+    // sets it, and the error the outage left on that axis depends on where the circle was.
     assert_eq!(r["faults"]["recovered"], true, "{}", r["faults"]);
     assert!(
         f(&r, &["faults", "recovery_s"]) > 0.0,
         "the error left 5 mm and came back: {}",
         r["faults"]
     );
+}
+
+/// A plant-proc stalled by the machine (here: SIGSTOP for 100 ms) is the simulated world
+/// pausing: its catch-up ticks each wait for their own tension and apply it (rig.late-plant =
+/// "wait"), so the stall counts as misses of the plant's wake-up, not as a controller outage.
+#[test]
+fn a_stalled_plant_catches_up_with_closed_loop_ticks_not_held_tensions() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let Realtime {
+        disturbance: d,
+        controller: c,
+        plant: p,
+        ..
+    } = start_realtime("stall", dir.path(), "4", true);
+    std::thread::sleep(Duration::from_millis(2000));
+    p.signal(libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(100));
+    p.signal(libc::SIGCONT);
+    let (p, c, d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
+    assert!(p.status.success(), "plant: {}", stderr(&p));
+    assert!(c.status.success() && d.status.success());
+    let r = report(dir.path());
+    accounted(&r);
+    let trace = read_trace(dir.path());
+    // Columns: 12 on_time, 13 applied, 14 published_after_us.
+    let stalled: Vec<&Vec<f64>> = trace.iter().filter(|row| row[14] > 50_000.0).collect();
+    assert!(
+        stalled.len() >= 40,
+        "the stall made ticks late: {} of them",
+        stalled.len()
+    );
+    let applied = stalled.iter().filter(|row| row[13] == 1.0).count();
+    assert!(
+        applied * 10 >= stalled.len() * 9,
+        "the late ticks applied their own tensions: {applied} of {}",
+        stalled.len()
+    );
+    assert!(stalled.iter().all(|row| row[12] == 0.0), "a late tick is not on time");
+    assert!(u(&r, &["late_applied"]) >= applied as u64);
+    assert!(u(&r, &["misses_by_cause", "plant_wakeup"]) >= stalled.len() as u64);
 }
 
 #[test]

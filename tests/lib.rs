@@ -101,3 +101,13 @@ impl Drop for Proc {
         }
     }
 }
+
+/// The rows of a run directory's `trace.csv` (plant-proc `--trace`), as numbers.
+pub fn read_trace(dir: &std::path::Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(dir.join("trace.csv"))
+        .expect("trace.csv")
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+        .collect()
+}

@@ -114,7 +114,7 @@ fn main() -> ExitCode {
             let mut w = std::io::BufWriter::new(std::fs::File::create(&path)?);
             writeln!(
                 w,
-                "tick,x_m,y_m,z_m,fx_n,fy_n,fz_n,t1_n,t2_n,t3_n,t4_n,gains_version,on_time"
+                "tick,x_m,y_m,z_m,fx_n,fy_n,fz_n,t1_n,t2_n,t3_n,t4_n,gains_version,on_time,applied,published_after_us"
             )?;
             for r in &run.trace {
                 let p = r.position_m;
@@ -122,7 +122,7 @@ fn main() -> ExitCode {
                 let t = r.tensions_n;
                 writeln!(
                     w,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1}",
                     r.tick,
                     p[0],
                     p[1],
@@ -135,7 +135,9 @@ fn main() -> ExitCode {
                     t[2],
                     t[3],
                     r.gains_version,
-                    u8::from(r.on_time)
+                    u8::from(r.on_time),
+                    u8::from(r.applied),
+                    r.published_after_us
                 )?;
             }
             w.flush()

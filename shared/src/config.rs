@@ -346,6 +346,20 @@ pub enum NegativeTensions {
     Refuse,
 }
 
+/// `rig.late-plant`: what a tick does when plant-proc itself publishes it past the budget
+/// (the machine stalled the simulated world; on hardware this cannot happen).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LatePlant {
+    /// The tick waits for its own tension for one budget from its publication and applies it:
+    /// the simulated world pauses with the stall and the loop stays closed. The tick still
+    /// counts as a deadline miss (the plant's wake-up), measured from its schedule.
+    Wait,
+    /// The tick holds the last tension like any miss (the design's step 3 taken literally): the
+    /// world runs open-loop through the stall. Such ticks do not count towards the watchdog.
+    Hold,
+}
+
 /// The `[rig]` section: how the processes run (the period is `simulation.dt-s`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -380,6 +394,8 @@ pub struct RigSection {
     pub max_tension_n: f64,
     /// What the plant does with a negative commanded tension.
     pub negative_tensions: NegativeTensions,
+    /// What a tick does when the plant itself is late for it.
+    pub late_plant: LatePlant,
 }
 
 impl Default for RigSection {
@@ -399,6 +415,7 @@ impl Default for RigSection {
             recovery_ticks: 10,
             max_tension_n: 1000.0,
             negative_tensions: NegativeTensions::Apply,
+            late_plant: LatePlant::Wait,
         }
     }
 }

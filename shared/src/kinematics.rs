@@ -4,6 +4,10 @@
 //! end-effector at `P`. Cable `i` has length `l_i = |P - A_i|` (eq 2) and unit vector
 //! `u_i = (P - A_i) / l_i`; the Jacobian `J` (4x3) has the rows `u_i^T`, so that the cable
 //! rates are `J * Pdot` (eqs 5-7). Lengths in metres.
+//!
+//! Forward kinematics goes the other way, from four measured lengths back to `P`: a
+//! least-squares fit (Gauss-Newton on the residuals `|P - A_i| - l_i`, steps from `J^T J`),
+//! warm-started from the last estimate so that at 1 kHz it converges in a couple of steps.
 
 use crate::{Vec3, Vec4};
 use nalgebra::Matrix4x3;
@@ -13,6 +17,15 @@ pub type Jacobian = Matrix4x3<f64>;
 
 /// Closer than this to an anchor, a cable has no direction.
 pub const MIN_CABLE_LENGTH_M: f64 = 1e-9;
+
+/// Most Gauss-Newton steps [`Frame::forward_kinematics`] takes before it gives up.
+pub const FK_MAX_ITERATIONS: u32 = 10;
+
+/// [`Frame::forward_kinematics`] has converged once a step is shorter than this. Convergence
+/// is quadratic for exact lengths and, for lengths off by encoder quantisation, linear with a
+/// rate of about (residual / cable length), ~1e-4 here, so the position after such a step is
+/// within far less than a nanometre of the least-squares point.
+pub const FK_STEP_TOLERANCE_M: f64 = 1e-7;
 
 /// The robot's frame: where the four cables leave their pulleys.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,6 +76,43 @@ impl Frame {
     /// Cable rates `J * Pdot` (paper eq 6), metres per second.
     pub fn cable_rates(&self, p: &Vec3, v: &Vec3) -> Option<Vec4> {
         Some(self.jacobian(p)? * v)
+    }
+
+    /// The position whose cable lengths best fit `lengths_m` in the least-squares sense,
+    /// starting the search at `start_m` (the last estimate), metres.
+    ///
+    /// `None` when an input is not finite, or when the fit does not converge within
+    /// [`FK_MAX_ITERATIONS`] steps (the search met an anchor or a point where `J^T J` is
+    /// singular, or the start is too far off). With the anchors in one plane, the point mirrored
+    /// through that plane fits equally well: start the search below the anchors.
+    /// Allocates nothing: it runs on the 1 kHz path.
+    pub fn forward_kinematics(&self, lengths_m: &Vec4, start_m: &Vec3) -> Option<Vec3> {
+        self.forward_kinematics_steps(lengths_m, start_m).map(|(p, _)| p)
+    }
+
+    /// [`Frame::forward_kinematics`] and the number of Gauss-Newton steps it took.
+    pub(crate) fn forward_kinematics_steps(&self, lengths_m: &Vec4, start_m: &Vec3) -> Option<(Vec3, u32)> {
+        if !lengths_m.iter().chain(start_m.iter()).all(|v| v.is_finite()) {
+            return None;
+        }
+        let mut p = *start_m;
+        for step in 1..=FK_MAX_ITERATIONS {
+            let j = self.jacobian(&p)?;
+            let residual_m = self.cable_lengths(&p) - lengths_m;
+            let jt = j.transpose();
+            // Normal equations J^T J dp = -J^T r; J^T J is symmetric positive definite wherever
+            // the four cable directions span space, which Cholesky checks for free.
+            let dp = (jt * j).cholesky()?.solve(&(-(jt * residual_m)));
+            p += dp;
+            let dp_m = dp.norm();
+            if !dp_m.is_finite() {
+                return None;
+            }
+            if dp_m < FK_STEP_TOLERANCE_M {
+                return Some((p, step));
+            }
+        }
+        None
     }
 }
 
@@ -119,6 +169,62 @@ mod tests {
             for i in 0..4 {
                 prop_assert!((j.row(i).norm() - 1.0).abs() < 1e-12);
             }
+        }
+    }
+
+    /// An offset of at most 5 cm.
+    fn within_5_cm() -> impl Strategy<Value = Vec3> {
+        (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64).prop_map(|(x, y, z)| {
+            let d = Vec3::new(x, y, z);
+            0.05 * if d.norm() > 1.0 { d / d.norm() } else { d }
+        })
+    }
+
+    #[test]
+    fn forward_kinematics_of_non_finite_lengths_or_start_is_none() {
+        let f = Frame::paper();
+        let p = Vec3::new(1.0, 2.0, 1.5);
+        let l = f.cable_lengths(&p);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut lengths = l;
+            lengths[1] = bad;
+            assert_eq!(f.forward_kinematics(&lengths, &p), None);
+            assert_eq!(f.forward_kinematics(&l, &Vec3::new(1.0, bad, 1.5)), None);
+        }
+    }
+
+    #[test]
+    fn forward_kinematics_started_on_an_anchor_is_none() {
+        let f = Frame::paper();
+        let l = f.cable_lengths(&Vec3::new(2.0, 2.0, 1.5));
+        assert_eq!(f.forward_kinematics(&l, &f.anchors_m[0]), None);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x6b69_6e65),
+            ..ProptestConfig::default()
+        })]
+
+        #[test]
+        fn forward_kinematics_recovers_the_position_from_exact_lengths_started_within_5_cm(
+            p in workspace_point(),
+            offset in within_5_cm(),
+        ) {
+            let f = Frame::paper();
+            let estimate = f.forward_kinematics(&f.cable_lengths(&p), &(p + offset));
+            let estimate = estimate.expect("converges");
+            prop_assert!((estimate - p).norm() < 1e-9, "{p} estimated as {estimate}");
+        }
+
+        #[test]
+        fn forward_kinematics_recovers_the_position_from_exact_lengths_started_at_the_frame_centre(
+            p in workspace_point(),
+        ) {
+            let f = Frame::paper();
+            let estimate = f.forward_kinematics(&f.cable_lengths(&p), &Vec3::new(2.0, 2.0, 1.5));
+            let estimate = estimate.expect("converges");
+            prop_assert!((estimate - p).norm() < 1e-9, "{p} estimated as {estimate}");
         }
     }
 }

@@ -1,5 +1,10 @@
 //! CLOCK_MONOTONIC reads (vDSO: no system call) and absolute sleeps (`clock_nanosleep` with
-//! `TIMER_ABSTIME`, which does not drift the way a relative sleep in a loop does).
+//! `TIMER_ABSTIME`, which does not drift the way a relative sleep in a loop does), and a wait
+//! for a file descriptor with a deadline to the microsecond (`ppoll`, a high-resolution timer).
+//!
+//! Why not iceoryx2's `Listener::timed_wait`: on Linux it is a `recvfrom` under `SO_RCVTIMEO`,
+//! which the kernel rounds up to whole jiffies (4 ms at `CONFIG_HZ=250`), and it costs five
+//! system calls. A plant that waited 150 us for a tension that did not come slept 4-10 ms.
 
 /// Nanoseconds on CLOCK_MONOTONIC.
 #[inline]
@@ -48,6 +53,32 @@ pub fn wait_until_ns(deadline_ns: u64, spin_ns: u64) -> u64 {
     woke
 }
 
+/// Waits until `fd` is readable or CLOCK_MONOTONIC reads `deadline_ns`, whichever comes first
+/// (one `ppoll`; returns at once if the deadline has passed). True if `fd` is readable.
+#[inline]
+pub fn wait_readable_until_ns(fd: i32, deadline_ns: u64) -> bool {
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    loop {
+        let left = deadline_ns.saturating_sub(monotonic_ns());
+        let ts = libc::timespec {
+            tv_sec: (left / 1_000_000_000) as libc::time_t,
+            tv_nsec: (left % 1_000_000_000) as libc::c_long,
+        };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+        let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+        if rc >= 0 {
+            return rc > 0 && pfd.revents & libc::POLLIN != 0;
+        }
+        if std::io::Error::last_os_error().raw_os_error() != Some(libc::EINTR) {
+            return false;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -74,5 +105,32 @@ mod tests {
         let a = monotonic_ns();
         sleep_until_ns(a.saturating_sub(1_000_000));
         assert!(monotonic_ns() >= a);
+    }
+
+    fn pipe() -> (i32, i32) {
+        let mut fds = [0i32; 2];
+        // SAFETY: `fds` has room for the two descriptors.
+        assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
+        (fds[0], fds[1])
+    }
+
+    #[test]
+    fn a_wait_for_a_quiet_descriptor_returns_false_at_its_deadline_not_before() {
+        let (r, w) = pipe();
+        let start = monotonic_ns();
+        assert!(!wait_readable_until_ns(r, start + 200_000));
+        assert!(monotonic_ns() >= start + 200_000, "returned before its deadline");
+        // SAFETY: both ends are ours and open.
+        unsafe { (libc::close(r), libc::close(w)) };
+    }
+
+    #[test]
+    fn a_readable_descriptor_returns_at_once() {
+        let (r, w) = pipe();
+        // SAFETY: a one-byte write from a valid buffer to our pipe.
+        assert_eq!(unsafe { libc::write(w, [1u8].as_ptr().cast(), 1) }, 1);
+        assert!(wait_readable_until_ns(r, monotonic_ns() + 10_000_000_000));
+        // SAFETY: both ends are ours and open.
+        unsafe { (libc::close(r), libc::close(w)) };
     }
 }

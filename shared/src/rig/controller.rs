@@ -4,7 +4,7 @@
 //! new gains give, at that tick's state, the force the old ones gave).
 
 use super::RigError;
-use super::clock::monotonic_ns;
+use super::clock::{monotonic_ns, wait_readable_until_ns};
 use super::samples::{
     GainsSample, STATE_BRAKED, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
 };
@@ -13,6 +13,7 @@ use crate::Vec3;
 use crate::config::RigSection;
 use crate::controller::ControllerSpec;
 use crate::episode::Scenario;
+use iceoryx2::prelude::FileDescriptorBased;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -47,6 +48,9 @@ pub fn run(
     // Subscribe before publishing: the plant starts once it sees our tension publisher.
     let state_sub = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
     let state_listener = services::listener(&node, rig, Topic::State)?;
+    // SAFETY: the descriptor is only polled, never closed, and only while `state_listener`
+    // (which owns it and never changes it) lives: to the end of this function.
+    let state_fd = unsafe { state_listener.file_descriptor().native_handle() };
     let gains_sub = services::subscriber::<GainsSample>(&node, rig, Topic::Gains)?;
     let stop_line = StopLine::open(&node, rig)?;
     let tension_pub = services::publisher::<TensionSample>(&node, rig, Topic::Tension)?;
@@ -71,8 +75,11 @@ pub fn run(
             break;
         }
         if !opts.rig.busy_poll {
-            // Wakes on the plant's notification; the timeout lets us see stop requests.
-            let _ = state_listener.timed_wait(|_| {}, Duration::from_millis(50));
+            // Wakes on the plant's notification (one ppoll: see `clock`); the timeout lets us
+            // see stop requests.
+            if wait_readable_until_ns(state_fd, monotonic_ns() + 50_000_000) {
+                let _ = state_listener.try_wait(|_| {});
+            }
         }
         while let Ok(Some(g)) = gains_sub.receive() {
             let g = *g.payload();

@@ -3,7 +3,7 @@
 //! defined by disturbance-proc, and keeps the books (latency per stage, misses, losses,
 //! tracking). docs/ipc.md states the timing contract this implements.
 
-use super::clock::{monotonic_ns, wait_until_ns};
+use super::clock::{monotonic_ns, wait_readable_until_ns, wait_until_ns};
 use super::intervals::{IntervalLog, Totals};
 use super::misses::{Miss, MissBook};
 use super::report::FaultReport;
@@ -78,7 +78,12 @@ pub struct TraceRow {
     /// The tensions the winches applied in the tick (after actuator faults).
     pub tensions_n: [f64; 4],
     pub gains_version: u64,
+    /// The tick's tension arrived within its budget.
     pub on_time: bool,
+    /// The tick's own tension was applied (on time, or late while the plant caught up).
+    pub applied: bool,
+    /// The state's publication after the tick's schedule, microseconds (the plant's lateness).
+    pub published_after_us: f64,
 }
 
 /// A finished run.
@@ -168,6 +173,9 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let state_notifier = services::notifier(&node, rig, Topic::State)?;
     let tension_sub = services::subscriber::<TensionSample>(&node, rig, Topic::Tension)?;
     let tension_listener = services::listener(&node, rig, Topic::Tension)?;
+    // SAFETY: the descriptor is only polled, never closed, and only while `tension_listener`
+    // (which owns it and never changes it) lives: to the end of this function.
+    let tension_fd = unsafe { tension_listener.file_descriptor().native_handle() };
     let disturbance_sub = services::subscriber::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
     let stop_line = StopLine::open(&node, rig)?;
     let mut warnings = Vec::new();
@@ -245,6 +253,8 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let mut delayed: [Option<TensionSample>; DELAY_RING] = [None; DELAY_RING];
     let mass_kg = s.plant.mass_kg;
     let slack_negative = opts.rig.negative_tensions == crate::config::NegativeTensions::Slack;
+    let wait_when_late = opts.rig.late_plant == crate::config::LatePlant::Wait;
+    let mut late_applied = 0u64;
     let mut faults = FaultReport::new(&schedule);
     let mut recovery = Recovery::new(&schedule);
     let mut stopped_early = false;
@@ -318,8 +328,12 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             .notify()
             .map_err(|e| RigError::ipc("notifying state", e))?;
 
-        // Wait for this tick's tension until the budget (lockstep: until the timeout).
+        // Wait for this tick's tension until the budget (lockstep: until the timeout). A tick
+        // the plant itself published past the budget (the machine stalled it) waits one budget
+        // from its publication under `rig.late-plant = "wait"`: the simulated world pauses.
+        let plant_late = opts.mode == Mode::Realtime && sent > scheduled + budget_ns;
         let wait_until = match opts.mode {
+            Mode::Realtime if plant_late && wait_when_late => sent + budget_ns,
             Mode::Realtime => scheduled + budget_ns,
             Mode::Lockstep => sent + lockstep_wait_ns,
         };
@@ -352,12 +366,23 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             if answered || now >= wait_until {
                 break;
             }
-            // Wakes on the controller's notification; the timeout bounds the wait.
-            let _ = tension_listener.timed_wait(|_| {}, Duration::from_nanos(wait_until - now));
+            // Wakes on the controller's notification, or at the deadline to the microsecond
+            // (see `clock`: the listener's own timed wait sleeps whole jiffies).
+            if wait_readable_until_ns(tension_fd, wait_until) {
+                let _ = tension_listener.try_wait(|_| {});
+            }
         }
         match got {
             Some((t, arrival)) => {
-                on_time += 1;
+                if plant_late {
+                    // Applied, but past its deadline: a miss of the plant's own wake-up.
+                    n.misses += 1;
+                    n.late += 1;
+                    late_applied += 1;
+                    book.missed(k, scheduled, sent, budget_ns);
+                } else {
+                    on_time += 1;
+                }
                 histograms.record(Stage::StateTransport, t.received_ns as i64 - sent as i64);
                 histograms.record(Stage::ControllerCompute, t.sent_ns as i64 - t.received_ns as i64);
                 histograms.record(Stage::TensionTransport, arrival as i64 - t.sent_ns as i64);
@@ -392,7 +417,8 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             gains_version = t.gains_version;
         }
         let was_braked = watchdog.braked();
-        let braked = watchdog.tick(k, t_s, applied.is_some(), sent > scheduled + budget_ns);
+        // A late tick that waited had its chance: only one that held is excused.
+        let braked = watchdog.tick(k, t_s, applied.is_some(), plant_late && !wait_when_late);
 
         let error = s.trajectory.at(t_s).position_m - st.position_m;
         metrics.push(t_s, &error);
@@ -416,7 +442,9 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
                 force_n: force.into(),
                 tensions_n: winches.into(),
                 gains_version,
-                on_time: got.is_some(),
+                on_time: got.is_some() && !plant_late,
+                applied: got.is_some(),
+                published_after_us: sent.saturating_sub(scheduled) as f64 * 1e-3,
             });
         }
         if braked {
@@ -492,6 +520,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         deadline_misses: n.misses,
         misses_by_cause: book.by_cause(),
         late_tensions: n.late,
+        late_applied,
         rejected_tensions: n.rejected,
         stopped_early,
         latency_us: RunReport::latency(&histograms),

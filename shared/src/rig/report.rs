@@ -42,6 +42,9 @@ pub struct FaultReport {
     pub safe_state: Vec<SafeStateEntry>,
     /// Ticks the plant spent braked.
     pub braked_ticks: u64,
+    /// Ticks without a valid tension that plant-proc itself published past the budget (the
+    /// machine stalled it): they held the last tension but did not count towards the watchdog.
+    pub watchdog_excused_ticks: u64,
     /// Largest error norm of the run, metres.
     pub max_error_m: f64,
     /// The longest time from a fault's end (a fault window's end, or the brakes' release) to
@@ -80,6 +83,7 @@ impl FaultReport {
             safe_state_entries: 0,
             safe_state: Vec::new(),
             braked_ticks: 0,
+            watchdog_excused_ticks: 0,
             max_error_m: 0.0,
             recovery_s: None,
             recovered: true,
@@ -97,6 +101,7 @@ impl FaultReport {
         self.safe_state_entries = w.entry_count;
         self.safe_state = w.entries.clone();
         self.braked_ticks = w.braked_ticks;
+        self.watchdog_excused_ticks = w.excused_ticks;
         self.ticks_sent = sent;
         self.ticks_received = received;
         self.ticks_lost_counted = lost;
@@ -123,8 +128,12 @@ pub struct RunReport {
     pub deadline_misses: u64,
     /// Deadline misses by the stage they are attributed to (`rig::misses`).
     pub misses_by_cause: BTreeMap<&'static str, u64>,
-    /// Tensions that arrived after their budget (counted in the misses, not applied).
+    /// Tensions that arrived after their budget (counted in the misses): not applied, but for
+    /// `late_applied`.
     pub late_tensions: u64,
+    /// Late tensions applied because plant-proc itself was behind (`rig.late-plant = "wait"`:
+    /// the simulated world paused with the machine's stall).
+    pub late_applied: u64,
     /// Tension samples refused (status not OK, tick out of order, non-finite values).
     pub rejected_tensions: u64,
     pub stopped_early: bool,
@@ -177,7 +186,7 @@ impl RunReport {
     /// The readable summary.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "{} run: {} ticks of {} us, budget {} us; lost samples {}, deadline misses {} ({} late, {} rejected){}\n",
+            "{} run: {} ticks of {} us, budget {} us; lost samples {}, deadline misses {} ({} late{}, {} rejected){}\n",
             self.mode,
             self.ticks,
             self.period_us,
@@ -185,6 +194,11 @@ impl RunReport {
             self.lost_samples,
             self.deadline_misses,
             self.late_tensions,
+            if self.late_applied > 0 {
+                format!(", {} of them applied as the plant caught up", self.late_applied)
+            } else {
+                String::new()
+            },
             self.rejected_tensions,
             if self.stopped_early { ", stopped early" } else { "" }
         );

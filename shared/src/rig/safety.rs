@@ -6,7 +6,11 @@
 //!   as a slack cable (`"slack"`: zero tension, counted) or refused (`"refuse"`);
 //! - `rig.watchdog-ms` of simulated time (ticks at the period) without a valid tension applied
 //!   puts the plant into the safe state: the winch brakes hold the cable lengths, so the
-//!   end-effector stands still. The entry is recorded with its tick and cause;
+//!   end-effector stands still. The entry is recorded with its tick and cause. A tick the
+//!   plant itself published past its budget (the machine stalled plant-proc, the simulated
+//!   world) is not held against the controller: it holds the last tension like any miss but
+//!   does not count towards the watchdog, and is counted as excused. A controller that is
+//!   really gone still trips the watchdog on the on-time ticks;
 //! - the rule to leave it: `rig.recovery-ticks` consecutive ticks with a valid tension (the
 //!   controller is back and sane); the brakes release and the plant integrates again from
 //!   rest, with the controller's tension.
@@ -56,8 +60,6 @@ impl Refusals {
 pub enum BrakeCause {
     /// The last sample of the quiet stretch was refused.
     Refused(Refusal),
-    /// The plant itself woke past a tick's budget in the stretch (the machine stalled).
-    PlantLate,
     /// No sample arrived in time.
     NoSample,
 }
@@ -66,9 +68,6 @@ impl BrakeCause {
     pub fn text(self) -> String {
         match self {
             BrakeCause::Refused(r) => format!("no valid tension (last sample refused: {})", r.name()),
-            BrakeCause::PlantLate => {
-                "no valid tension (the plant itself woke past the budget: the machine stalled)".into()
-            }
             BrakeCause::NoSample => "no valid tension (no sample arrived in time)".into(),
         }
     }
@@ -107,13 +106,13 @@ pub struct Watchdog {
     valid_run: u32,
     braked: bool,
     last_refusal: Option<Refusal>,
-    /// A quiet tick since the last valid one had the plant itself late.
-    plant_late: bool,
     pub refusals: Refusals,
     pub entries: Vec<SafeStateEntry>,
     pub entry_count: u64,
     /// Ticks spent braked.
     pub braked_ticks: u64,
+    /// Ticks without a valid tension that the plant itself was late for, not counted.
+    pub excused_ticks: u64,
 }
 
 impl Watchdog {
@@ -127,11 +126,11 @@ impl Watchdog {
             valid_run: 0,
             braked: false,
             last_refusal: None,
-            plant_late: false,
             refusals: Refusals::default(),
             entries: Vec::with_capacity(ENTRY_CAPACITY),
             entry_count: 0,
             braked_ticks: 0,
+            excused_ticks: 0,
         }
     }
 
@@ -164,16 +163,16 @@ impl Watchdog {
     }
 
     /// The end of tick `tick` (time `t_s`), which had a valid tension applied or not;
-    /// `plant_late`: the plant itself woke past the tick's budget (the machine stalled), which
-    /// the entry's cause then says. Returns whether the plant is braked for the step that
-    /// follows.
+    /// `plant_late`: the plant itself published the tick past its budget (the machine stalled),
+    /// so the controller had no chance to answer it in time: such a tick is excused. Returns
+    /// whether the plant is braked for the step that follows.
     pub fn tick(&mut self, tick: u64, t_s: f64, valid: bool, plant_late: bool) -> bool {
         if valid {
             self.quiet = 0;
-            self.plant_late = false;
+        } else if plant_late {
+            self.excused_ticks += 1;
         } else {
             self.quiet += 1;
-            self.plant_late |= plant_late;
         }
         if self.braked {
             self.valid_run = if valid { self.valid_run + 1 } else { 0 };
@@ -190,7 +189,6 @@ impl Watchdog {
             // No allocation here: the entry is a value, its text is written with the report.
             let cause = match self.last_refusal.take() {
                 Some(r) => BrakeCause::Refused(r),
-                None if self.plant_late => BrakeCause::PlantLate,
                 None => BrakeCause::NoSample,
             };
             if self.entries.len() < ENTRY_CAPACITY {
@@ -291,5 +289,31 @@ mod tests {
         );
         assert_eq!(w.entries[0].left_tick, Some(39));
         assert_eq!(w.braked_ticks, 20);
+    }
+
+    #[test]
+    fn ticks_the_plant_itself_was_late_for_do_not_trip_the_watchdog() {
+        let mut w = watchdog(true);
+        // A 30 ms stall of the plant: its catch-up ticks are excused.
+        for k in 0..30 {
+            assert!(!w.tick(k, 0.0, false, true), "braked on an excused tick {k}");
+        }
+        assert_eq!(w.excused_ticks, 30);
+        // Excused ticks neither count nor reset the count: 19 quiet on-time ticks around a
+        // stall still brake on the 20th.
+        for k in 30..40 {
+            assert!(!w.tick(k, 0.0, false, false));
+        }
+        for k in 40..50 {
+            assert!(!w.tick(k, 0.0, false, true));
+        }
+        for k in 50..59 {
+            assert!(!w.tick(k, 0.0, false, false), "braked too early at tick {k}");
+        }
+        assert!(
+            w.tick(59, 0.0, false, false),
+            "a controller really gone still brakes the plant"
+        );
+        assert_eq!(w.entries[0].quiet_ticks, 20);
     }
 }

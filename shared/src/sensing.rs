@@ -1,0 +1,399 @@
+//! Winch-side sensing: what the controller knows of the end-effector when all it reads is the
+//! four cable-length encoders.
+//!
+//! [`Encoders`] round each length to a whole number of counts; [`PositionEstimator`] turns
+//! those lengths back into a position by forward kinematics ([`Frame::forward_kinematics`],
+//! the inverse of paper eq 2), warm-started from its last estimate, and into a velocity by
+//! low-pass filtering the finite difference of successive positions. Metres, seconds, m/s.
+//!
+//! Where the fit is good enough: with 0.1 mm counts (at most 0.05 mm off per cable) the position
+//! is within 0.2 mm of the truth for x, y in [0.5, 3.5] m and z in [0.3, 2.2] m in the paper's
+//! frame, worst case over every rounding, not only on average. Higher up the cables flatten and
+//! a length error moves the fit vertically by `length / (3 m - z)` times itself: above the frame
+//! centre that factor passes 4, so 0.05 mm per cable becomes more than 0.2 mm, from z = 2.27 m.
+//! The paper's circle (z = 1.5 m) is well inside.
+
+use crate::kinematics::Frame;
+use crate::{Vec3, Vec4};
+use std::f64::consts::PI;
+
+/// The velocity filter's cut-off when nothing else is asked for. At 1 kHz it lags by 3.2 ms, and
+/// 0.1 mm counts leave about 13 mm/s RMS (36 mm/s at worst) of noise on the paper's circle.
+pub const DEFAULT_VELOCITY_CUTOFF_HZ: f64 = 50.0;
+
+/// The four winch encoders: each reads its cable's length rounded to the nearest count.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Encoders {
+    /// One count, metres; zero reads lengths exactly.
+    pub resolution_m: f64,
+}
+
+impl Encoders {
+    /// The lengths as the encoders read them, metres.
+    pub fn quantise(&self, lengths_m: &Vec4) -> Vec4 {
+        if self.resolution_m == 0.0 {
+            return *lengths_m;
+        }
+        lengths_m.map(|l| (l / self.resolution_m).round() * self.resolution_m)
+    }
+}
+
+/// Why a [`PositionEstimator`] could not be built or reset.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum EstimatorError {
+    #[error("sample period {dt_s} s: must be finite and positive")]
+    BadPeriod { dt_s: f64 },
+    #[error("velocity cut-off {cutoff_hz} Hz: must be finite and positive")]
+    BadCutoff { cutoff_hz: f64 },
+    #[error("position {position_m:?} m is not finite")]
+    NonFinitePosition { position_m: Vec3 },
+}
+
+/// Position and velocity from cable lengths, one update per sample period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionEstimator {
+    frame: Frame,
+    dt_s: f64,
+    /// How much of a new raw velocity the filter takes: `1 - exp(-2 pi f_c dt)`, the exact
+    /// discretisation of a first-order lag, so the cut-off holds at any sample rate.
+    alpha: f64,
+    position_m: Vec3,
+    velocity_m_s: Vec3,
+    /// `None` until the first fit after [`PositionEstimator::new`] or a reset (the position is a
+    /// guess then, not something to difference against); otherwise the number of failed
+    /// updates since the last fit, so that the next difference spans the time it really took.
+    missed_since_fit: Option<u32>,
+}
+
+impl PositionEstimator {
+    /// An estimator that starts its first fit from `initial_position_m` and reports velocity
+    /// through a first-order low-pass at `velocity_cutoff_hz` (see
+    /// [`DEFAULT_VELOCITY_CUTOFF_HZ`]); `dt_s` is the sample period.
+    pub fn new(
+        frame: Frame,
+        initial_position_m: Vec3,
+        dt_s: f64,
+        velocity_cutoff_hz: f64,
+    ) -> Result<Self, EstimatorError> {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(EstimatorError::BadPeriod { dt_s });
+        }
+        if !(velocity_cutoff_hz.is_finite() && velocity_cutoff_hz > 0.0) {
+            return Err(EstimatorError::BadCutoff {
+                cutoff_hz: velocity_cutoff_hz,
+            });
+        }
+        let mut estimator = Self {
+            frame,
+            dt_s,
+            alpha: 1.0 - (-2.0 * PI * velocity_cutoff_hz * dt_s).exp(),
+            position_m: Vec3::zeros(),
+            velocity_m_s: Vec3::zeros(),
+            missed_since_fit: None,
+        };
+        estimator.reset(initial_position_m)?;
+        Ok(estimator)
+    }
+
+    /// Starts again from `position_m` at rest, as when the controller (re)joins: the next fit
+    /// starts there, and the velocity waits for a second fit to difference against.
+    pub fn reset(&mut self, position_m: Vec3) -> Result<(), EstimatorError> {
+        if !position_m.iter().all(|v| v.is_finite()) {
+            return Err(EstimatorError::NonFinitePosition { position_m });
+        }
+        self.position_m = position_m;
+        self.velocity_m_s = Vec3::zeros();
+        self.missed_since_fit = None;
+        Ok(())
+    }
+
+    /// Takes one sample of the four cable lengths (metres) and returns the new position (m) and
+    /// velocity (m/s). `None` when forward kinematics fails (lengths not finite, or no
+    /// convergence): the last estimate is then kept, and the next difference spans the gap.
+    pub fn update(&mut self, lengths_m: &Vec4) -> Option<(Vec3, Vec3)> {
+        let Some(p) = self.frame.forward_kinematics(lengths_m, &self.position_m) else {
+            if let Some(missed) = self.missed_since_fit.as_mut() {
+                *missed = missed.saturating_add(1);
+            }
+            return None;
+        };
+        if let Some(missed) = self.missed_since_fit {
+            let elapsed_s = (f64::from(missed) + 1.0) * self.dt_s;
+            let raw_m_s = (p - self.position_m) / elapsed_s;
+            self.velocity_m_s += (raw_m_s - self.velocity_m_s) * self.alpha;
+        }
+        self.position_m = p;
+        self.missed_since_fit = Some(0);
+        Some((p, self.velocity_m_s))
+    }
+
+    /// The last position estimate, metres (the start of the next fit).
+    pub fn position_m(&self) -> Vec3 {
+        self.position_m
+    }
+
+    /// The last velocity estimate, m/s.
+    pub fn velocity_m_s(&self) -> Vec3 {
+        self.velocity_m_s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::FK_MAX_ITERATIONS;
+    use crate::trajectory::Trajectory;
+    use proptest::prelude::*;
+
+    const DT_S: f64 = 1e-3;
+    /// The encoders the tests read with: 0.1 mm counts.
+    const ENCODERS: Encoders = Encoders { resolution_m: 1e-4 };
+    /// What the module promises for 0.1 mm counts inside the sensing workspace.
+    const QUANTISED_BOUND_M: f64 = 2e-4;
+    /// What forward kinematics promises from exact lengths (kinematics' tests).
+    const EXACT_BOUND_M: f64 = 1e-9;
+
+    /// x, y in [0.5, 3.5] m and z in [0.3, 2.2] m: where 0.1 mm counts give 0.2 mm (module docs).
+    fn sensing_workspace_point() -> impl Strategy<Value = Vec3> {
+        (0.5..=3.5f64, 0.5..=3.5f64, 0.3..=2.2f64).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    /// An offset of at most 5 cm.
+    fn within_5_cm() -> impl Strategy<Value = Vec3> {
+        (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64).prop_map(|(x, y, z)| {
+            let d = Vec3::new(x, y, z);
+            0.05 * if d.norm() > 1.0 { d / d.norm() } else { d }
+        })
+    }
+
+    fn estimator_at(p: Vec3) -> PositionEstimator {
+        PositionEstimator::new(Frame::paper(), p, DT_S, DEFAULT_VELOCITY_CUTOFF_HZ).expect("valid settings")
+    }
+
+    /// The worst velocity error a position error of at most `e_max_m` can cause after the filter
+    /// has settled. The error is `(alpha/dt) (e_k - alpha sum_n (1-alpha)^(n-1) e_(k-n))`
+    /// (the filtered difference, summed by parts), whose two terms are each at most `e_max`.
+    fn velocity_bound_m_s(e_max_m: f64) -> f64 {
+        let alpha = 1.0 - (-2.0 * PI * DEFAULT_VELOCITY_CUTOFF_HZ * DT_S).exp();
+        2.0 * alpha * e_max_m / DT_S
+    }
+
+    #[test]
+    fn encoders_round_each_length_to_the_nearest_count() {
+        let read = ENCODERS.quantise(&Vec4::new(1.23456, 1.23454, 2.0, 0.000_049));
+        let want = Vec4::new(1.2346, 1.2345, 2.0, 0.0);
+        assert!((read - want).amax() < 1e-12, "{read}");
+    }
+
+    #[test]
+    fn encoders_with_zero_resolution_read_exactly() {
+        let l = Vec4::new(1.23456789, 2.0, 2.71, 0.1);
+        assert_eq!(Encoders { resolution_m: 0.0 }.quantise(&l), l);
+    }
+
+    #[test]
+    fn the_worst_rounding_anywhere_in_the_sensing_workspace_moves_the_fit_less_than_0_2_mm() {
+        // Rounding puts each length anywhere within half a count; the fit is (to first order)
+        // linear in the length errors, so the worst case is at a corner of that box.
+        let f = Frame::paper();
+        let n = 13;
+        let at = |lo: f64, hi: f64, i: usize| lo + (hi - lo) * i as f64 / (n - 1) as f64;
+        let mut worst_m: f64 = 0.0;
+        for (i, j, k) in (0..n).flat_map(|i| (0..n).flat_map(move |j| (0..n).map(move |k| (i, j, k)))) {
+            let p = Vec3::new(at(0.5, 3.5, i), at(0.5, 3.5, j), at(0.3, 2.2, k));
+            let l = f.cable_lengths(&p);
+            for corner in 0..16 {
+                let e = Vec4::from_fn(|c, _| if corner >> c & 1 == 1 { 0.5 } else { -0.5 }) * ENCODERS.resolution_m;
+                let estimate = f.forward_kinematics(&(l + e), &p).expect("converges");
+                worst_m = worst_m.max((estimate - p).norm());
+            }
+        }
+        assert!(worst_m < QUANTISED_BOUND_M, "worst {worst_m} m");
+    }
+
+    #[test]
+    fn above_the_sensing_workspace_0_1_mm_counts_can_move_the_fit_more_than_0_2_mm() {
+        let f = Frame::paper();
+        let worst_m = (0..1000)
+            .map(|i| {
+                let p = Vec3::new(2.0, 2.0, 2.49 + 1e-5 * f64::from(i));
+                let estimate = f.forward_kinematics(&ENCODERS.quantise(&f.cable_lengths(&p)), &p);
+                (estimate.expect("converges") - p).norm()
+            })
+            .fold(0.0, f64::max);
+        assert!(worst_m > QUANTISED_BOUND_M, "worst {worst_m} m");
+    }
+
+    #[test]
+    fn the_estimated_velocity_converges_to_a_constant_velocity() {
+        let f = Frame::paper();
+        let (start_m, v_m_s) = (Vec3::new(1.0, 1.5, 1.0), Vec3::new(0.15, 0.15, 0.1));
+        let mut estimator = estimator_at(start_m);
+        // The difference of two fits is off by at most 2 nm over 1 ms, and the filter (unit DC
+        // gain, positive impulse response) cannot make that worse; 0.1 s is 27 time constants.
+        for k in 1..=1100 {
+            let p = start_m + v_m_s * (f64::from(k) * DT_S);
+            let (_, v) = estimator.update(&f.cable_lengths(&p)).expect("converges");
+            if k > 100 {
+                assert!((v - v_m_s).norm() < 2.0 * EXACT_BOUND_M / DT_S, "step {k}: {v}");
+            }
+        }
+    }
+
+    #[test]
+    fn with_0_1_mm_counts_the_velocity_error_stays_within_what_quantisation_explains() {
+        let f = Frame::paper();
+        let (start_m, v_m_s) = (Vec3::new(1.0, 1.5, 1.0), Vec3::new(0.15, 0.15, 0.1));
+        let mut estimator = estimator_at(start_m);
+        let mut sum_m_s = Vec3::zeros();
+        let window = 1000;
+        for k in 1..=100 + window {
+            let p = start_m + v_m_s * (f64::from(k) * DT_S);
+            let (_, v) = estimator
+                .update(&ENCODERS.quantise(&f.cable_lengths(&p)))
+                .expect("converges");
+            if k > 100 {
+                assert!(
+                    (v - v_m_s).norm() < velocity_bound_m_s(QUANTISED_BOUND_M),
+                    "step {k}: {v}"
+                );
+                sum_m_s += v;
+            }
+        }
+        // Over a window of N samples the raw differences telescope, (e_last - e_first) / (N dt),
+        // and the filter adds (v_last - v_first) / (alpha N): at most 6 e_max / (N dt) in all.
+        let mean_error_m_s = (sum_m_s / f64::from(window) - v_m_s).norm();
+        assert!(
+            mean_error_m_s < 6.0 * QUANTISED_BOUND_M / (f64::from(window) * DT_S),
+            "{mean_error_m_s}"
+        );
+    }
+
+    #[test]
+    fn the_warm_start_tracks_the_paper_circle_within_0_2_mm_with_0_1_mm_counts() {
+        let (f, circle) = (Frame::paper(), Trajectory::paper());
+        let mut estimator = estimator_at(circle.at(0.0).position_m);
+        // A first-order low-pass lags a ramp by (1 - alpha) dt / alpha (2.7 ms at 50 Hz) and the
+        // backward difference by dt / 2 more: 3.2 ms of the circle's v^2 / r = 0.08 m/s^2.
+        let lag_m_s = 0.08 * 3.2e-3;
+        for k in 1..=20_000 {
+            let truth = circle.at(f64::from(k) * DT_S);
+            let (p, v) = estimator
+                .update(&ENCODERS.quantise(&f.cable_lengths(&truth.position_m)))
+                .expect("converges");
+            assert!((p - truth.position_m).norm() < QUANTISED_BOUND_M, "step {k}: {p}");
+            if k > 100 {
+                let error_m_s = (v - truth.velocity_m_s).norm();
+                assert!(
+                    error_m_s < velocity_bound_m_s(QUANTISED_BOUND_M) + lag_m_s,
+                    "step {k}: {v}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn warm_started_at_1_khz_on_the_paper_circle_forward_kinematics_takes_two_steps() {
+        let (f, circle) = (Frame::paper(), Trajectory::paper());
+        for encoders in [Encoders::default(), ENCODERS] {
+            let mut estimate_m = circle.at(0.0).position_m;
+            for k in 1..=20_000 {
+                let lengths_m = encoders.quantise(&f.cable_lengths(&circle.at(f64::from(k) * DT_S).position_m));
+                let (p, steps) = f.forward_kinematics_steps(&lengths_m, &estimate_m).expect("converges");
+                assert!(steps <= 2, "step {k} took {steps} of {FK_MAX_ITERATIONS}");
+                estimate_m = p;
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_lengths_give_none_and_leave_the_estimate_unchanged() {
+        let f = Frame::paper();
+        let mut estimator = estimator_at(Vec3::new(1.0, 1.5, 1.0));
+        for k in 1..=10 {
+            let p = Vec3::new(1.0, 1.5, 1.0) + Vec3::new(0.2, 0.0, 0.0) * (f64::from(k) * DT_S);
+            estimator.update(&f.cable_lengths(&p)).expect("converges");
+        }
+        let before = estimator;
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(estimator.update(&Vec4::new(3.0, bad, 3.0, 3.0)), None);
+            assert_eq!(estimator.position_m(), before.position_m());
+            assert_eq!(estimator.velocity_m_s(), before.velocity_m_s());
+        }
+    }
+
+    #[test]
+    fn a_missed_sample_does_not_disturb_the_velocity() {
+        let f = Frame::paper();
+        let (start_m, v_m_s) = (Vec3::new(1.0, 1.5, 1.0), Vec3::new(0.15, 0.15, 0.1));
+        let mut estimator = estimator_at(start_m);
+        for k in 1..=200 {
+            let p = start_m + v_m_s * (f64::from(k) * DT_S);
+            if k == 150 {
+                assert_eq!(estimator.update(&Vec4::repeat(f64::NAN)), None);
+                continue;
+            }
+            let (_, v) = estimator.update(&f.cable_lengths(&p)).expect("converges");
+            if k > 100 {
+                assert!((v - v_m_s).norm() < 2.0 * EXACT_BOUND_M / DT_S, "step {k}: {v}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_first_update_after_a_reset_does_not_difference_against_the_guess() {
+        let f = Frame::paper();
+        let (start_m, v_m_s) = (Vec3::new(1.0, 1.5, 1.0), Vec3::new(0.15, 0.15, 0.1));
+        let mut estimator = estimator_at(start_m);
+        for k in 1..=50 {
+            estimator.update(&f.cable_lengths(&(start_m + v_m_s * (f64::from(k) * DT_S))));
+        }
+        assert!(estimator.velocity_m_s().norm() > 0.1);
+        let p = Vec3::new(2.0, 2.0, 1.5);
+        estimator.reset(p + Vec3::new(0.01, 0.0, 0.0)).expect("finite");
+        let (estimate_m, v) = estimator.update(&f.cable_lengths(&p)).expect("converges");
+        assert!((estimate_m - p).norm() < EXACT_BOUND_M);
+        assert_eq!(v, Vec3::zeros(), "a 1 cm guess would have read as 10 m/s");
+    }
+
+    #[test]
+    fn a_non_finite_reset_is_refused_and_changes_nothing() {
+        let mut estimator = estimator_at(Vec3::new(2.0, 2.0, 1.5));
+        let e = estimator.reset(Vec3::new(f64::NAN, 2.0, 1.5)).expect_err("not finite");
+        assert!(matches!(e, EstimatorError::NonFinitePosition { .. }), "{e}");
+        assert!(e.to_string().contains("NaN"), "{e}");
+        assert_eq!(estimator, estimator_at(Vec3::new(2.0, 2.0, 1.5)));
+    }
+
+    #[test]
+    fn an_estimator_with_a_bad_period_or_cut_off_is_refused_with_the_value() {
+        let (f, p) = (Frame::paper(), Vec3::new(2.0, 2.0, 1.5));
+        for dt_s in [0.0, -1e-3, f64::NAN] {
+            let e = PositionEstimator::new(f, p, dt_s, 50.0).expect_err("bad period");
+            assert!(matches!(e, EstimatorError::BadPeriod { .. }), "{e}");
+            assert!(e.to_string().contains(&dt_s.to_string()), "{e}");
+        }
+        for cutoff_hz in [0.0, f64::INFINITY] {
+            let e = PositionEstimator::new(f, p, DT_S, cutoff_hz).expect_err("bad cut-off");
+            assert!(e.to_string().contains(&cutoff_hz.to_string()), "{e}");
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x7365_6e73),
+            ..ProptestConfig::default()
+        })]
+
+        #[test]
+        fn forward_kinematics_from_lengths_read_to_0_1_mm_is_within_0_2_mm_over_the_sensing_workspace(
+            p in sensing_workspace_point(),
+            offset in within_5_cm(),
+        ) {
+            let f = Frame::paper();
+            let estimate = f.forward_kinematics(&ENCODERS.quantise(&f.cable_lengths(&p)), &(p + offset));
+            let estimate = estimate.expect("converges");
+            prop_assert!((estimate - p).norm() < QUANTISED_BOUND_M, "{p} estimated as {estimate}");
+        }
+    }
+}
