@@ -3,7 +3,10 @@
 #   scripts/profile-latency.sh [--duration S] [--load] [--out DIR]
 # 1. cyclictest (rt-tests, installed if missing) at the rig's period (1000 us), priority
 #    (SCHED_FIFO 80) and CPU (the last one, where plant-proc and controller-proc run);
-# 2. the rig for the same time with the same settings (scripts/rig.sh);
+# 2. the rig for the same time with the same settings (scripts/rig.sh), with a second
+#    cyclictest on the same CPU one SCHED_FIFO step above (so it never queues behind the rig):
+#    the machine's wake-up latency in the same minutes, which the comparison uses (this VM's
+#    host stalls come and go, so step 1 alone often sees other stalls than the rig);
 # 3. the bare iceoryx2 round trip, pinned the same way.
 # --load adds stress-ng (--cpu 2 --cpu-load 50) in the background of all three.
 # Prints the percentiles side by side (and what the rig adds beyond cyclictest's wake-up
@@ -44,7 +47,9 @@ fi
 echo "profile-latency.sh: 1/3 cyclictest, $duration s ($settings)" >&2
 cyclictest -m -p "$prio" -a "$cpu" -i "$period_us" -l "$(( duration * 1000000 / period_us ))" -q -h 20000 > "$out/cyclictest.txt"
 echo "profile-latency.sh: 2/3 the rig, $duration s" >&2
+cyclictest -m -p "$((prio + 1))" -a "$cpu" -i "$period_us" -l "$(( (duration + 3) * 1000000 / period_us ))" -q -h 20000 > "$out/cyclictest-during.txt" & during=$!
 scripts/rig.sh --duration "$duration" --config "$out/rig.toml" --out "$out/rig" > "$out/rig.txt"
+wait "$during"
 echo "profile-latency.sh: 3/3 the bare iceoryx2 round trip, $duration s" >&2
 taskset -c "$cpu" chrt -f "$prio" "$bin/examples/bare_roundtrip" "$duration" "$period_us" "$out/bare.hgrm" > "$out/bare.txt"
 "$bin/tuner-proc" latency-report "$out" --settings "$settings"

@@ -216,3 +216,51 @@ fn tuning_in_the_loop_scores_candidates_as_the_offline_simulation_does() {
             .exists()
     );
 }
+
+/// A cyclictest histogram with every sample at `us` microseconds.
+fn cyclictest_at(us: usize, samples: u64) -> String {
+    let mut text = String::from("# Histogram\n");
+    for v in 0..2000 {
+        text += &format!("{v:06} {:06}\n", if v == us { samples } else { 0 });
+    }
+    text + &format!("# Total: {samples:09}\n# Max Latencies: {us:05}\n# Histogram Overflows: 00000\n")
+}
+
+#[test]
+fn the_latency_report_holds_the_rig_against_cyclictest_taken_during_its_run() {
+    use cdpr::latency::{Stage, StageHistograms};
+    let dir = tempfile::tempdir().expect("temp dir");
+    let d = dir.path();
+    std::fs::create_dir_all(d.join("rig")).expect("rig dir");
+    // Alone, the machine looked slow (1000 us); during the rig it woke in 40 us.
+    std::fs::write(d.join("cyclictest.txt"), cyclictest_at(1000, 500)).expect("write");
+    std::fs::write(d.join("cyclictest-during.txt"), cyclictest_at(40, 500)).expect("write");
+    let mut h = StageHistograms::new();
+    for _ in 0..500 {
+        for s in Stage::ALL {
+            h.record(s, 100_000);
+        }
+    }
+    for s in Stage::ALL {
+        let file = std::fs::File::create(d.join("rig").join(format!("{}.hgrm", s.name()))).expect("hgrm");
+        h.write_hgrm(s, file).expect("write hgrm");
+    }
+    let bare = std::fs::File::create(d.join("bare.hgrm")).expect("bare");
+    h.write_hgrm(Stage::RoundTrip, bare).expect("write bare");
+    let o = run("tuner-proc", &["latency-report", d.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let p: Value = serde_json::from_str(&std::fs::read_to_string(d.join("profile.json")).expect("json")).expect("json");
+    assert_eq!(f(&p["cyclictest_us"], "p99"), 1000.0);
+    assert_eq!(f(&p["cyclictest_during_rig_us"], "p99"), 40.0);
+    let added = f(&p["rig_minus_cyclictest_us"], "p99");
+    assert!(
+        (added - 60.0).abs() < 1.0,
+        "100 us of the rig minus 40 us during it: {added}"
+    );
+    assert!(d.join("profile.png").exists());
+    // Without the during-run histogram the report names the missing file.
+    std::fs::remove_file(d.join("cyclictest-during.txt")).expect("rm");
+    let o = run("tuner-proc", &["latency-report", d.to_str().expect("utf-8")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cyclictest-during.txt"), "{}", stderr(&o));
+}

@@ -1,8 +1,10 @@
 //! `tuner-proc latency-report DIR`: the rig against the machine's own limit, from what
-//! `scripts/profile-latency.sh` leaves in DIR: cyclictest's histogram (`cyclictest.txt`), the
+//! `scripts/profile-latency.sh` leaves in DIR: cyclictest's histograms (`cyclictest.txt`, the
+//! machine alone; `cyclictest-during.txt`, taken during the rig's run on the rig's CPU), the
 //! rig's run (`rig/*.hgrm`) and the bare iceoryx2 round trip (`bare.hgrm`). Prints the
-//! percentiles side by side with what the rig adds beyond the machine's wake-up latency, and
-//! writes `profile.json` and `profile.png`.
+//! percentiles side by side with what the rig adds beyond the machine's wake-up latency in the
+//! same minutes (on this VM the host's stalls come and go within minutes, so a cyclictest taken
+//! before the rig sees other stalls than the rig), and writes `profile.json` and `profile.png`.
 
 use crate::Failure;
 use crate::plot;
@@ -50,6 +52,7 @@ const ROWS: [(&str, Pick); 6] = [
 pub fn run(args: &Args) -> Result<(), Failure> {
     let dir = &args.dir;
     let cyclictest = load(&dir.join("cyclictest.txt"), profile::parse_cyclictest)?;
+    let during = load(&dir.join("cyclictest-during.txt"), profile::parse_cyclictest)?;
     let stage = |name: &str| load(&dir.join("rig").join(format!("{name}.hgrm")), profile::parse_hgrm);
     let timer = stage("timer_wakeup")?;
     let wakeup = stage("plant_wakeup")?;
@@ -58,16 +61,26 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let bare = load(&dir.join("bare.hgrm"), profile::parse_hgrm)?;
 
     let c = &cyclictest.percentiles;
-    let added = |f: Pick| f(&s2a.percentiles) - f(c);
+    let cd = &during.percentiles;
+    let added = |f: Pick| f(&s2a.percentiles) - f(cd);
     let mut table = format!(
-        "{:<8} {:>12} {:>12} {:>12} {:>12} {:>12} {:>14} {:>12}\n",
-        "(us)", "cyclictest", "rig timer", "rig wake-up", "round trip", "sensor-act", "rig - cyclic", "bare rt"
+        "{:<8} {:>12} {:>12} {:>12} {:>12} {:>12} {:>12} {:>14} {:>12}\n",
+        "(us)",
+        "cyclictest",
+        "cyc. during",
+        "rig timer",
+        "rig wake-up",
+        "round trip",
+        "sensor-act",
+        "rig - during",
+        "bare rt"
     );
     for (name, f) in ROWS {
         table += &format!(
-            "{:<8} {:>12.1} {:>12.1} {:>12.1} {:>12.1} {:>12.1} {:>14.1} {:>12.1}\n",
+            "{:<8} {:>12.1} {:>12.1} {:>12.1} {:>12.1} {:>12.1} {:>12.1} {:>14.1} {:>12.1}\n",
             name,
             f(c),
+            f(cd),
             f(&timer.percentiles),
             f(&wakeup.percentiles),
             f(&round_trip.percentiles),
@@ -77,13 +90,17 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         );
     }
     table += &format!(
-        "samples: cyclictest {}, rig {}, bare {}\n",
-        c.count, s2a.percentiles.count, bare.percentiles.count
+        "samples: cyclictest {} alone and {} during the rig, rig {}, bare {}\n\
+         rig - during: the rig's sensor-to-actuator time minus cyclictest's wake-up latency on the\n\
+         rig's CPU in the same minutes (one SCHED_FIFO step above the rig, so it does not queue\n\
+         behind it)\n",
+        c.count, cd.count, s2a.percentiles.count, bare.percentiles.count
     );
     print!("{table}");
     let report = json!({
         "settings": args.settings,
         "cyclictest_us": percentiles(c),
+        "cyclictest_during_rig_us": percentiles(cd),
         "rig_us": {
             "timer_wakeup": percentiles(&timer.percentiles),
             "plant_wakeup": percentiles(&wakeup.percentiles),
@@ -102,7 +119,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     std::fs::write(dir.join("profile.txt"), &table)
         .map_err(|e| Failure::runtime(format!("cannot write profile.txt: {e}")))?;
     let curves = [
-        ("cyclictest wake-up".to_string(), &cyclictest.points[..]),
+        ("cyclictest wake-up, alone".to_string(), &cyclictest.points[..]),
+        ("cyclictest wake-up, during the rig".to_string(), &during.points[..]),
         ("rig sensor-to-actuator".to_string(), &s2a.points[..]),
         ("rig round trip".to_string(), &round_trip.points[..]),
         ("bare iceoryx2 round trip".to_string(), &bare.points[..]),
