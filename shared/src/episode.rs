@@ -10,7 +10,8 @@ use crate::dynamics::{Integrator, Plant, PlantParams, State};
 use crate::kinematics::Frame;
 use crate::law::{ControlLaw, LawError};
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::tension::TensionMethod;
+use crate::realism::{DelayLine, Realism, Sensor, Winches};
+use crate::tension::{TensionBooks, TensionMethod};
 use crate::trajectory::{Trajectory, Waypoint};
 use crate::{Vec3, Vec4};
 
@@ -34,6 +35,10 @@ pub struct Scenario {
     pub divergence_limit_m: f64,
     /// The controller starts holding the weight instead of from a zero integrator.
     pub bumpless_start: bool,
+    /// How far the plant and the sensing are from the paper's ideal ones.
+    pub realism: Realism,
+    /// Commanded tensions at this count as saturated (`controller.tension-max-n`), newtons.
+    pub tension_max_n: f64,
 }
 
 impl Scenario {
@@ -42,15 +47,13 @@ impl Scenario {
         self.steps as f64 * self.dt_s
     }
 
-    /// The plant this scenario starts with.
+    /// The plant this scenario starts with (carrying the realism's payload).
     pub fn plant(&self) -> Plant {
-        Plant::new(
-            self.frame,
-            self.plant,
-            self.integrator,
-            self.plant_substeps,
-            self.initial,
-        )
+        let params = PlantParams {
+            mass_kg: self.plant.mass_kg * self.realism.payload_factor,
+            ..self.plant
+        };
+        Plant::new(self.frame, params, self.integrator, self.plant_substeps, self.initial)
     }
 
     /// The control law this scenario runs, preloaded for its initial state if it starts
@@ -119,6 +122,8 @@ pub struct Outcome {
     pub metrics: Metrics,
     /// Steps in which any commanded tension was negative.
     pub negative_tension_steps: u64,
+    /// What the tensions did (applied negative, slack, saturated, infeasible).
+    pub tension: TensionBooks,
     pub steps_run: u64,
     pub diverged: Option<Divergence>,
 }
@@ -196,12 +201,22 @@ pub fn run_from(scenario: &Scenario, reference: &Reference) -> Outcome {
     runner.outcome()
 }
 
+/// The realism of a run that is not the paper's ideal plant: sensor, delay and winches.
+struct Real {
+    sensor: Sensor,
+    delay: DelayLine,
+    winches: Winches,
+}
+
 /// One episode in progress: the plant, the books, and the step to run next.
 struct Runner<'a> {
     scenario: &'a Scenario,
     plant: Plant,
     acc: MetricsAccumulator,
     negative: u64,
+    books: TensionBooks,
+    /// `None`: the paper's ideal plant, run on its exact path.
+    real: Option<Real>,
     diverged: Option<Divergence>,
     limit2: f64,
     k: u64,
@@ -209,11 +224,28 @@ struct Runner<'a> {
 
 impl<'a> Runner<'a> {
     fn new(scenario: &'a Scenario) -> Self {
+        let plant = scenario.plant();
+        let hold = scenario
+            .frame
+            .jacobian(&plant.state.position_m)
+            .and_then(|j| crate::tension::pseudo_inverse(&j, &scenario.weight_n()))
+            .map_or(Vec4::zeros(), |t| t.tensions_n);
+        let r = &scenario.realism;
+        // A sensor that cannot be built (a bad period or cut-off, which validation refuses)
+        // falls back to the truth.
+        let real = (!r.is_ideal()).then(|| Real {
+            sensor: Sensor::new(r, scenario.frame, plant.state.position_m, scenario.dt_s)
+                .unwrap_or_else(|_| Sensor::truth(scenario.frame, plant.state.position_m)),
+            delay: DelayLine::new(r.delay_ticks, hold),
+            winches: Winches::new(r, scenario.dt_s, hold),
+        });
         Self {
             scenario,
-            plant: scenario.plant(),
+            plant,
             acc: MetricsAccumulator::new(scenario.dt_s),
             negative: 0,
+            books: TensionBooks::default(),
+            real,
             diverged: None,
             limit2: scenario.divergence_limit_m * scenario.divergence_limit_m,
             k: 0,
@@ -236,25 +268,40 @@ impl<'a> Runner<'a> {
             Inputs::Live => (self.scenario.trajectory.at(t), self.scenario.disturbance.at(t)),
             Inputs::Table(steps) => steps[self.k as usize],
         };
-        let cmd = match law.step_towards(&desired, &position_m, &velocity_m_s, dt) {
+        let (seen_p, seen_v) = match &mut self.real {
+            None => (position_m, velocity_m_s),
+            Some(real) => real.sensor.measure(&position_m, &velocity_m_s),
+        };
+        let cmd = match law.step_towards(&desired, &seen_p, &seen_v, dt) {
             Ok(c) => c,
             Err(error) => {
                 self.diverged = Some(Divergence::Law { t_s: t, error });
                 return false;
             }
         };
-        self.acc.push(t, &cmd.error_m);
+        // The error is the true one, whatever the controller was shown.
+        let error_m = match self.real {
+            None => cmd.error_m,
+            Some(_) => desired.position_m - position_m,
+        };
+        self.acc.push(t, &error_m);
         self.negative += u64::from(cmd.tensions.any_negative);
+        let (applied, slack) = match &mut self.real {
+            None => (cmd.tensions.tensions_n, false),
+            Some(real) => real.winches.step(&real.delay.push(cmd.tensions.tensions_n)),
+        };
+        self.books
+            .count(&cmd.tensions, self.scenario.tension_max_n, &applied, slack);
         sink.record(&StepRecord {
             t_s: t,
             desired_m: cmd.desired.position_m,
             position_m,
-            error_m: cmd.error_m,
+            error_m,
             force_n: cmd.force_n,
-            tensions_n: cmd.tensions.tensions_n,
+            tensions_n: applied,
         });
         self.k += 1;
-        let e2 = cmd.error_m.norm_squared();
+        let e2 = error_m.norm_squared();
         if e2 > self.limit2 {
             self.diverged = Some(Divergence::ErrorLimit {
                 t_s: t,
@@ -262,10 +309,11 @@ impl<'a> Runner<'a> {
             });
             return false;
         }
-        // The law's Jacobian is the one at the plant's current position.
-        let stepped = self
-            .plant
-            .step_from(&cmd.jacobian, &cmd.tensions.tensions_n, &disturbance_n, dt);
+        let stepped = match self.real {
+            // The law's Jacobian is the one at the plant's true position.
+            None => self.plant.step_from(&cmd.jacobian, &applied, &disturbance_n, dt),
+            Some(_) => self.plant.step(&applied, &disturbance_n, dt),
+        };
         if stepped.is_err() {
             self.diverged = Some(Divergence::Plant { t_s: t });
             return false;
@@ -277,6 +325,7 @@ impl<'a> Runner<'a> {
         Outcome {
             metrics: self.acc.finish(),
             negative_tension_steps: self.negative,
+            tension: self.books,
             steps_run: self.k,
             diverged: self.diverged,
         }

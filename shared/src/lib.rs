@@ -23,6 +23,7 @@ pub mod metrics;
 pub mod optimiser;
 pub mod paper;
 pub mod profile;
+pub mod realism;
 pub mod rig;
 pub mod sensing;
 pub mod tension;

@@ -29,6 +29,34 @@ pub struct Tensions {
     pub force_error_n: f64,
 }
 
+/// What a run's tensions did, counted per step: the `tension` section of a report.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct TensionBooks {
+    /// Steps in which a negative tension reached the end-effector (cables that push).
+    pub negative_applied: u64,
+    /// Steps in which a cable was commanded to push and went slack instead.
+    pub slack_steps: u64,
+    /// Steps in which a commanded tension reached the upper limit.
+    pub saturated_steps: u64,
+    /// Steps in which no feasible tensions existed for the requested force.
+    pub infeasible_steps: u64,
+    /// The largest distance between the requested force and the one the tensions produce, N.
+    pub max_force_error_n: f64,
+}
+
+impl TensionBooks {
+    /// One step: the distribution's `commanded` tensions against the upper limit `max_n`, and
+    /// what the winches `applied` (`slack`: a cable went slack instead of pushing).
+    #[inline]
+    pub fn count(&mut self, commanded: &Tensions, max_n: f64, applied: &Vec4, slack: bool) {
+        self.negative_applied += u64::from(applied.iter().any(|&v| v < 0.0));
+        self.slack_steps += u64::from(slack);
+        self.saturated_steps += u64::from(commanded.tensions_n.iter().any(|&v| v >= max_n - 1e-9));
+        self.infeasible_steps += u64::from(commanded.force_error_n > 0.0);
+        self.max_force_error_n = self.max_force_error_n.max(commanded.force_error_n);
+    }
+}
+
 /// `T = pinv(-J^T) f`, or `None` when `J` has lost rank (the end-effector in the anchor plane).
 #[inline(always)]
 pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {

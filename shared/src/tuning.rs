@@ -13,6 +13,7 @@ use crate::episode::{self, Outcome, Reference, Scenario};
 use crate::gains::Gains;
 use crate::optimiser::Bounds;
 use crate::paper::Case;
+use crate::realism::Realism;
 
 /// Which tracking metric is minimised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -31,6 +32,11 @@ pub struct ObjectiveSettings {
     pub disturbed: bool,
     /// Added per step in which any commanded tension is negative.
     pub negative_tension_penalty: f64,
+    /// Added times the share of steps with a commanded tension at its upper limit.
+    pub saturation_penalty: f64,
+    /// Seeded realisations of the scenario's realism (sensor noise, payload within +-20%)
+    /// each candidate is scored on, the scores averaged; 0: the scenario as it is.
+    pub realisations: u32,
 }
 
 impl Default for ObjectiveSettings {
@@ -39,6 +45,8 @@ impl Default for ObjectiveSettings {
             metric: Metric::Itae,
             disturbed: false,
             negative_tension_penalty: 0.0,
+            saturation_penalty: 0.0,
+            realisations: 0,
         }
     }
 }
@@ -59,7 +67,9 @@ impl ObjectiveSettings {
             Metric::Rmse => m.rmse_m,
             Metric::Mae => m.mae_m,
         };
-        value + self.negative_tension_penalty * outcome.negative_tension_steps as f64
+        value
+            + self.negative_tension_penalty * outcome.negative_tension_steps as f64
+            + self.saturation_penalty * outcome.tension.saturated_steps as f64 / steps.max(1) as f64
     }
 }
 
@@ -141,6 +151,8 @@ pub struct Objective {
     pub settings: ObjectiveSettings,
     /// The scenario's waypoints and disturbances, computed once for every candidate.
     reference: Reference,
+    /// The realisations each candidate runs on (none: the scenario's own realism only).
+    realisations: Vec<Realism>,
 }
 
 impl Objective {
@@ -149,16 +161,30 @@ impl Objective {
         Self {
             phase,
             reference: Reference::new(&scenario),
+            realisations: (0..settings.realisations)
+                .map(|i| scenario.realism.realisation(i))
+                .collect(),
             scenario,
             fixed,
             settings,
         }
     }
 
-    /// The score of candidate `x` (lower is better).
+    /// The score of candidate `x` (lower is better): the mean over the realisations.
     pub fn score(&self, x: &[f64]) -> f64 {
         let s = self.scenario_for(x);
-        self.settings.score(&episode::run_from(&s, &self.reference), s.steps)
+        if self.realisations.is_empty() {
+            return self.settings.score(&episode::run_from(&s, &self.reference), s.steps);
+        }
+        let total: f64 = self
+            .realisations
+            .iter()
+            .map(|&realism| {
+                let r = Scenario { realism, ..s };
+                self.settings.score(&episode::run_from(&r, &self.reference), r.steps)
+            })
+            .sum();
+        total / self.realisations.len() as f64
     }
 
     /// The scenario that candidate `x` is scored on.

@@ -5,6 +5,7 @@ mod evaluate;
 mod fault_report;
 mod in_the_loop;
 mod latency_report;
+mod plants;
 mod plot;
 mod push;
 mod report;
@@ -44,6 +45,8 @@ enum Command {
     Tune(tune::Args),
     /// Compare the Dragonfly Algorithm with particle swarm and differential evolution.
     Compare(compare::Args),
+    /// Gain sets on the paper's ideal plant and on the realistic one, side by side.
+    Plants(plants::Args),
     /// Send gains to a running controller.
     Push(push::Args),
     /// The table and faults.json of scripts/fault-inject.sh's scenarios.
@@ -93,6 +96,7 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => evaluate::run(&args),
         Command::Tune(args) => tune::run(&args),
         Command::Compare(args) => compare::run(&args),
+        Command::Plants(args) => plants::run(&args),
         Command::Push(args) => push::run(&args),
         Command::SoakReport(args) => soak_report::run(&args),
         Command::LatencyReport(args) => latency_report::run(&args),

@@ -18,6 +18,8 @@ pub struct EpisodeJson {
     pub rmse_m: f64,
     pub mae_m: f64,
     pub negative_tension_steps: u64,
+    /// What the tensions did: applied negative, slack, saturated, infeasible.
+    pub tension: cdpr::tension::TensionBooks,
     pub steps: u64,
     pub diverged: Option<String>,
     pub per_axis: AxisJson,
@@ -31,6 +33,7 @@ impl From<&Outcome> for EpisodeJson {
             rmse_m: m.rmse_m,
             mae_m: m.mae_m,
             negative_tension_steps: o.negative_tension_steps,
+            tension: o.tension,
             steps: o.steps_run,
             diverged: o.diverged.map(|d| describe(&d)),
             per_axis: AxisJson {

@@ -72,6 +72,15 @@ pub struct Args {
     /// Added to the objective per step with a negative tension.
     #[arg(long, default_value_t = 0.0)]
     negative_tension_penalty: f64,
+    /// Added to the objective times the share of steps with a tension at its upper limit
+    /// (controller.tension-max-n).
+    #[arg(long, default_value_t = 0.0)]
+    saturation_penalty: f64,
+    /// Score each candidate on this many seeded realisations of the configured realism
+    /// ([realism]: sensor noise seeds, payloads within +-20%) and average (0: the
+    /// configuration as it is).
+    #[arg(long, default_value_t = 0)]
+    realisations: u32,
     #[arg(long, value_enum, default_value = "faithful")]
     variant: VariantArg,
     /// Score each candidate by a lockstep run of the real rig processes (slow: small budgets).
@@ -120,14 +129,16 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             message: "--agents, --iterations and --threads must be at least 1".into(),
         });
     }
-    if !(args.negative_tension_penalty.is_finite() && args.negative_tension_penalty >= 0.0) {
-        return Err(Failure {
-            code: 2,
-            message: format!(
-                "--negative-tension-penalty = {}: must be zero or positive",
-                args.negative_tension_penalty
-            ),
-        });
+    for (name, v) in [
+        ("--negative-tension-penalty", args.negative_tension_penalty),
+        ("--saturation-penalty", args.saturation_penalty),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(Failure {
+                code: 2,
+                message: format!("{name} = {v}: must be zero or positive"),
+            });
+        }
     }
     let base = load_scenario(args.config.as_deref(), args.gains.as_deref())?;
     // The PID baseline has no fuzzy gains: tuning then starts from the paper's.
@@ -144,6 +155,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         },
         disturbed: args.disturbed,
         negative_tension_penalty: args.negative_tension_penalty,
+        saturation_penalty: args.saturation_penalty,
+        realisations: args.realisations,
     };
     let phases: &[Phase] = match args.phase {
         PhaseArg::One => &[Phase::FuzzyGains],

@@ -1,0 +1,179 @@
+//! `tuner-proc plants`: gain sets evaluated on the paper's ideal plant and on the realistic one
+//! (issue "A rig that could drive real cables"): ITAE, RMSE, MAE, saturated and slack steps,
+//! on the ideal plant once and on the realistic plant as the median over seeded realisations
+//! (sensor noise, payload within +-20%). The case is the paper's disturbed robust fuzzy PID.
+
+use crate::Failure;
+use crate::report::print_json;
+use cdpr::config::load_scenario;
+use cdpr::episode::{self, Outcome, Scenario};
+use cdpr::gains::Gains;
+use cdpr::paper::Case;
+use cdpr::realism::Realism;
+use cdpr::tension::TensionMethod;
+use serde::Serialize;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Gain sets to compare, as NAME=FILE (gains files); the paper's gains are always the first.
+    #[arg(long = "gains", value_name = "NAME=FILE")]
+    gains: Vec<String>,
+    /// The ideal plant's configuration (default: the paper's); the realistic plant is it with
+    /// `[realism] setting = "realistic"` unless it sets a realism of its own, and feasible
+    /// tensions.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Realisations of the realistic plant (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    seeds: u32,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+struct Score {
+    itae: f64,
+    rmse_m: f64,
+    mae_m: f64,
+    saturated_steps: f64,
+    slack_steps: f64,
+    diverged: bool,
+}
+
+impl Score {
+    fn of(o: &Outcome) -> Self {
+        Score {
+            itae: o.metrics.itae,
+            rmse_m: o.metrics.rmse_m,
+            mae_m: o.metrics.mae_m,
+            saturated_steps: o.tension.saturated_steps as f64,
+            slack_steps: o.tension.slack_steps as f64,
+            diverged: o.diverged.is_some(),
+        }
+    }
+
+    /// The median of each figure over the scores (any divergence marks the median diverged).
+    fn median(all: &[Score]) -> Self {
+        let med = |f: fn(&Score) -> f64| {
+            let mut v: Vec<f64> = all.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                0.5 * (v[n / 2 - 1] + v[n / 2])
+            }
+        };
+        Score {
+            itae: med(|s| s.itae),
+            rmse_m: med(|s| s.rmse_m),
+            mae_m: med(|s| s.mae_m),
+            saturated_steps: med(|s| s.saturated_steps),
+            slack_steps: med(|s| s.slack_steps),
+            diverged: all.iter().any(|s| s.diverged),
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Row {
+    gains: String,
+    ideal: Score,
+    realistic: Score,
+    realistic_seeds: Vec<Score>,
+}
+
+pub fn run(args: &Args) -> Result<(), Failure> {
+    if args.seeds == 0 {
+        return Err(Failure {
+            code: 2,
+            message: "--seeds must be at least 1".into(),
+        });
+    }
+    let base = load_scenario(args.config.as_deref(), None)?;
+    let ideal = Case::RobustFuzzyPidDisturbed.scenario(&Scenario {
+        realism: Realism::IDEAL,
+        ..base
+    });
+    let realistic = Scenario {
+        realism: if base.realism.is_ideal() {
+            Realism::realistic()
+        } else {
+            base.realism
+        },
+        tension: match base.tension {
+            TensionMethod::PseudoInverse => TensionMethod::Feasible {
+                min_n: 1.0,
+                max_n: base.tension_max_n,
+            },
+            feasible => feasible,
+        },
+        bumpless_start: true,
+        ..ideal
+    };
+    let mut sets = vec![("paper".to_string(), Gains::paper())];
+    for spec in &args.gains {
+        let (name, file) = spec.split_once('=').ok_or_else(|| Failure {
+            code: 2,
+            message: format!("--gains {spec:?}: expected NAME=FILE"),
+        })?;
+        let with_file = load_scenario(args.config.as_deref(), Some(std::path::Path::new(file)))?;
+        sets.push((
+            name.to_string(),
+            with_file.controller.fuzzy_gains().unwrap_or_else(Gains::paper),
+        ));
+    }
+    let mut rows = Vec::new();
+    for (name, gains) in sets {
+        let with = |s: &Scenario| Scenario {
+            controller: s.controller.with_gains(gains),
+            ..*s
+        };
+        let on_ideal = Score::of(&episode::run(&with(&ideal), &mut ()));
+        let seeds: Vec<Score> = (0..args.seeds)
+            .map(|i| {
+                let s = Scenario {
+                    realism: realistic.realism.realisation(i),
+                    ..with(&realistic)
+                };
+                Score::of(&episode::run(&s, &mut ()))
+            })
+            .collect();
+        rows.push(Row {
+            gains: name,
+            ideal: on_ideal,
+            realistic: Score::median(&seeds),
+            realistic_seeds: seeds,
+        });
+    }
+    if args.json {
+        print_json(&serde_json::json!({ "seeds": args.seeds, "rows": rows }));
+        return Ok(());
+    }
+    println!(
+        "robust fuzzy PID, the paper's disturbance; realistic plant: median of {} realisations",
+        args.seeds
+    );
+    println!(
+        "{:<14} {:<10} {:>10} {:>11} {:>9} {:>10} {:>8}",
+        "gains", "plant", "ITAE", "RMSE mm", "MAE mm", "saturated", "slack"
+    );
+    for r in &rows {
+        for (plant, s) in [("ideal", &r.ideal), ("realistic", &r.realistic)] {
+            println!(
+                "{:<14} {:<10} {:>10.6} {:>11.4} {:>9.3} {:>10} {:>8}{}",
+                r.gains,
+                plant,
+                s.itae,
+                s.rmse_m * 1e3,
+                s.mae_m * 1e3,
+                s.saturated_steps,
+                s.slack_steps,
+                if s.diverged { "  diverged" } else { "" }
+            );
+        }
+    }
+    Ok(())
+}
