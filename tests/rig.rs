@@ -52,6 +52,58 @@ fn lockstep_reproduces_the_offline_evaluation() {
     }
 }
 
+/// The realistic setting (encoders, winch lag and rate limit, the loop delay, pull-only
+/// cables, feasible tensions) runs the same library code in the rig's processes as offline:
+/// lockstep reproduces `evaluate` with it too, tension books included.
+#[test]
+fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("lockreal");
+    let cfg = dir.path().join("real.toml");
+    // Without length noise: the paper's gains diverge on noisy encoders (README: realism).
+    std::fs::write(
+        &cfg,
+        "[simulation]\nduration-s = 5.0\n[realism]\nsetting = \"realistic\"\nlength-noise-m = 0.0\n\
+         [controller]\ntension = \"feasible\"\nbumpless-start = true\n",
+    )
+    .expect("config");
+    let cfg = cfg.to_str().expect("utf-8");
+    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let out = dir.path().to_str().expect("utf-8");
+    let p = Proc::start(
+        "plant-proc",
+        &["--rig", &rig, "--config", cfg, "--mode", "lockstep", "--out", out],
+    )
+    .finish(LONG);
+    let (c, d) = (c.finish(LONG), d.finish(LONG));
+    for (name, o) in [("plant", &p), ("controller", &c), ("disturbance", &d)] {
+        assert!(o.status.success(), "{name} failed: {}", stderr(o));
+    }
+    let r = report(dir.path());
+    assert_eq!(r["ticks"], 5000);
+    let offline = run("tuner-proc", &["evaluate", "--json", "--config", cfg]);
+    let e: Value = serde_json::from_str(&stdout(&offline)).expect("json");
+    let ideal = run("tuner-proc", &["evaluate", "--json"]);
+    let ideal: Value = serde_json::from_str(&stdout(&ideal)).expect("json");
+    assert_ne!(e["itae"], ideal["itae"], "the realistic setting changes the run");
+    for key in ["itae", "rmse_m", "mae_m"] {
+        let (rig_v, off_v) = (f(&r["tracking"], key), f(&e, key));
+        assert!(
+            ((rig_v - off_v) / off_v).abs() < 1e-9,
+            "{key}: rig {rig_v} vs offline {off_v}"
+        );
+    }
+    assert_eq!(r["tension"]["negative_applied"], 0, "{}", r["tension"]);
+    for key in ["negative_applied", "slack_steps", "saturated_steps", "infeasible_steps"] {
+        assert_eq!(
+            r["tension"][key], e["tension"][key],
+            "{key}: {} vs {}",
+            r["tension"], e["tension"]
+        );
+    }
+}
+
 #[test]
 fn a_realtime_run_accounts_for_every_tick_and_writes_its_histograms() {
     let dir = tempfile::tempdir().expect("temp dir");

@@ -50,6 +50,7 @@ fn echo(rig: &str) -> Result<(), Box<dyn std::error::Error>> {
                 states_missed: 0,
                 tensions_n: [0.0; 4],
                 force_n: [0.0; 3],
+                force_error_n: 0.0,
             })?;
             notifier.notify()?;
         }

@@ -843,7 +843,7 @@ impl ConfigFile {
             return Err(ConfigError::invalid(
                 "rig.spin-us",
                 self.rig.spin_us,
-                format!("must be shorter than the period ({} us)", dt_s * 1e6),
+                format!("must be shorter than the period (simulation.dt-s = {} us)", dt_s * 1e6),
             ));
         }
 
@@ -1039,6 +1039,8 @@ mod tests {
                 "plant.mass-kg", "plant.substeps", "simulation.dt-s", "simulation.duration-s",
                 "rig.budget-us", "rig.spin-us", "rig.watchdog-ms", "rig.max-tension-n",
                 "rig.plant-cpu", "rig.fifo-priority", "fuzzy.sigma", "trajectory.radius-m",
+                "realism.actuator-lag-s", "realism.tension-rate-n-s", "realism.delay-ticks",
+                "realism.payload-factor", "realism.velocity-cutoff-hz", "realism.length-noise-m",
             ]),
             value in prop_oneof![
                 prop::num::f64::ANY.prop_map(|v| format!("{v:?}")),
@@ -1058,6 +1060,23 @@ mod tests {
 
     fn validate(text: &str) -> Result<Scenario, ConfigError> {
         ConfigFile::from_toml_str(text, Path::new("test.toml"))?.validate()
+    }
+
+    #[test]
+    fn the_realistic_setting_is_a_preset_whose_fields_can_be_overridden() {
+        assert!(validate("").expect("defaults").realism.is_ideal());
+        let r = validate("[realism]\nsetting = \"realistic\"\n")
+            .expect("realistic")
+            .realism;
+        assert_eq!(r, Realism::realistic());
+        let r = validate("[realism]\nsetting = \"realistic\"\ndelay-ticks = 3\nsensing = \"truth\"\n")
+            .expect("overridden")
+            .realism;
+        assert_eq!((r.delay_ticks, r.sensing, r.pull_only), (3, Sensing::Truth, true));
+        let e = validate("[realism]\ndelay-ticks = 99\n").expect_err("too long a delay");
+        assert!(e.to_string().contains("realism.delay-ticks"), "{e}");
+        let e = validate("[realism]\nsetting = \"real\"\n").expect_err("unknown preset");
+        assert!(e.to_string().contains("setting"), "{e}");
     }
 
     #[test]

@@ -365,4 +365,56 @@ mod tests {
             "{outcomes:?}"
         );
     }
+
+    #[test]
+    fn pull_only_cables_never_apply_a_negative_tension_and_count_the_slack_steps() {
+        // The paper's start asks cables to push (its integrator starts at zero).
+        let ideal = run(&base(), &mut ());
+        assert!(ideal.tension.negative_applied > 0, "{:?}", ideal.tension);
+        let mut s = base();
+        s.realism.pull_only = true;
+        let mut steps = Vec::new();
+        let o = run(&s, &mut steps);
+        assert_eq!(o.tension.negative_applied, 0, "{:?}", o.tension);
+        assert!(o.tension.slack_steps > 0);
+        assert!(steps.iter().all(|r| r.tensions_n.iter().all(|&t| t >= 0.0)));
+    }
+
+    #[test]
+    fn the_realistic_plant_changes_the_run_and_repeats_for_a_seed() {
+        let mut s = base();
+        s.realism = Realism::realistic();
+        s.tension = TensionMethod::Feasible {
+            min_n: 1.0,
+            max_n: 150.0,
+        };
+        s.bumpless_start = true;
+        let a = run(&s, &mut ());
+        assert_eq!(a, run(&s, &mut ()), "the same seed, the same run");
+        assert_ne!(a.metrics, run(&base(), &mut ()).metrics);
+        let mut other = s;
+        other.realism.seed = 99;
+        assert_ne!(a.metrics, run(&other, &mut ()).metrics, "another noise seed");
+        let reference = Reference::new(&s);
+        assert_eq!(run_from(&s, &reference), a, "a table-fed realistic run is the live one");
+    }
+
+    #[test]
+    fn a_delay_of_one_tick_applies_each_tension_one_step_later() {
+        let mut s = base();
+        s.realism.delay_ticks = 1;
+        s.steps = 50;
+        let (mut ideal, mut delayed) = (Vec::new(), Vec::new());
+        run(&base(), &mut ideal);
+        run(&s, &mut delayed);
+        // The first step of each run is computed from the same state: the delayed run applies
+        // the weight-holding tensions instead, and the computed one a tick later.
+        let mut law = s.law();
+        let first = law
+            .step(0.0, &s.initial.position_m, &s.initial.velocity_m_s, s.dt_s)
+            .expect("command");
+        assert_eq!(ideal[0].tensions_n, first.tensions.tensions_n);
+        assert_ne!(delayed[0].tensions_n, first.tensions.tensions_n);
+        assert_eq!(delayed[1].tensions_n, first.tensions.tensions_n);
+    }
 }

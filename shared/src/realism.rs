@@ -159,8 +159,18 @@ impl Winches {
             } else {
                 commanded_n[i]
             };
-            let change = (self.alpha * (target - self.tensions_n[i])).clamp(-self.max_step_n, self.max_step_n);
-            self.tensions_n[i] += change;
+            let now = self.tensions_n[i];
+            // Without a lag the target is taken exactly (not `now + (target - now)`).
+            let wanted = if self.alpha == 1.0 {
+                target
+            } else {
+                now + self.alpha * (target - now)
+            };
+            self.tensions_n[i] = if (wanted - now).abs() <= self.max_step_n {
+                wanted
+            } else {
+                now + self.max_step_n.copysign(wanted - now)
+            };
         }
         (self.tensions_n, slack)
     }
@@ -266,10 +276,32 @@ impl Sensor {
             return (*position_m, *velocity_m_s);
         }
         let lengths = self.read(position_m);
-        if let Some(seen) = self.estimator.as_mut().and_then(|e| e.update(&lengths)) {
+        self.estimate(&lengths)
+    }
+
+    /// Whether the controller estimates the state from the encoders (else it sees the truth).
+    pub fn uses_encoders(&self) -> bool {
+        self.estimator.is_some()
+    }
+
+    /// The controller's side: position and velocity estimated from the encoders' `lengths_m`
+    /// (the last estimate when the fit fails). Only for an encoder sensor.
+    #[inline]
+    pub fn estimate(&mut self, lengths_m: &Vec4) -> (Vec3, Vec3) {
+        if let Some(seen) = self.estimator.as_mut().and_then(|e| e.update(lengths_m)) {
             self.last = seen;
         }
         self.last
+    }
+
+    /// Starts the estimate again from `position_m` at rest (a controller joining a running
+    /// plant).
+    pub fn restart(&mut self, position_m: Vec3) {
+        if let Some(e) = self.estimator.as_mut()
+            && e.reset(position_m).is_ok()
+        {
+            self.last = (position_m, Vec3::zeros());
+        }
     }
 }
 

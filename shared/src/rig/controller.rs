@@ -9,10 +9,11 @@ use super::samples::{
     GainsSample, STATE_BRAKED, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
 };
 use super::services::{self, StopLine, Topic};
-use crate::Vec3;
 use crate::config::RigSection;
 use crate::controller::ControllerSpec;
 use crate::episode::Scenario;
+use crate::realism::Sensor;
+use crate::{Vec3, Vec4};
 use iceoryx2::prelude::FileDescriptorBased;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -56,6 +57,12 @@ pub fn run(
     let tension_pub = services::publisher::<TensionSample>(&node, rig, Topic::Tension)?;
     let tension_notifier = services::notifier(&node, rig, Topic::Tension)?;
 
+    let sc = &opts.scenario;
+    // With encoders, the state comes from the published cable lengths (realism.sensing). A
+    // sensor that cannot be built (a bad period or cut-off, which validation refuses) is the
+    // truth, as in the offline episode.
+    let mut sensor = Sensor::new(&sc.realism, sc.frame, sc.initial.position_m, sc.dt_s)
+        .unwrap_or_else(|_| Sensor::truth(sc.frame, sc.initial.position_m));
     let mut spec: ControllerSpec = opts.scenario.controller;
     let mut law = opts.scenario.law();
     let mut stats = ControllerStats::default();
@@ -110,7 +117,14 @@ pub fn run(
             let joining = last_tick.is_none() && st.tick > 0;
             last_tick = Some(st.tick);
             let received = monotonic_ns();
-            let (p, v) = (Vec3::from(st.position_m), Vec3::from(st.velocity_m_s));
+            let (p, v) = if sensor.uses_encoders() {
+                if joining {
+                    sensor.restart(sc.initial.position_m);
+                }
+                sensor.estimate(&Vec4::from(st.cable_lengths_m))
+            } else {
+                (Vec3::from(st.position_m), Vec3::from(st.velocity_m_s))
+            };
             if st.flags & STATE_BRAKED != 0 && !joining {
                 // The plant's brakes hold it: integrating the growing error would wind the
                 // controller up; hold the weight instead, so the release is bumpless.
@@ -126,9 +140,14 @@ pub fn run(
                     )),
                 }
             }
-            let (status, tensions, force) = match law.step(st.t_s, &p, &v, st.period_s) {
-                Ok(cmd) => (TENSION_OK, cmd.tensions.tensions_n.into(), cmd.force_n.into()),
-                Err(_) => (TENSION_NO_COMMAND, [0.0; 4], [0.0; 3]),
+            let (status, tensions, force, force_error_n) = match law.step(st.t_s, &p, &v, st.period_s) {
+                Ok(cmd) => (
+                    TENSION_OK,
+                    cmd.tensions.tensions_n.into(),
+                    cmd.force_n.into(),
+                    cmd.tensions.force_error_n,
+                ),
+                Err(_) => (TENSION_NO_COMMAND, [0.0; 4], [0.0; 3], 0.0),
             };
             let out = TensionSample {
                 tick: st.tick,
@@ -140,6 +159,7 @@ pub fn run(
                 states_missed: stats.states_missed,
                 tensions_n: tensions,
                 force_n: force,
+                force_error_n,
             };
             tension_pub
                 .send_copy(out)

@@ -18,7 +18,8 @@ use crate::episode::Scenario;
 use crate::fault::{Injector, Schedule};
 use crate::latency::{Stage, StageHistograms};
 use crate::metrics::MetricsAccumulator;
-use crate::tension;
+use crate::realism::{DelayLine, Sensor, Winches};
+use crate::tension::{self, TensionBooks, Tensions};
 use crate::{Vec3, Vec4};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
@@ -246,12 +247,22 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         .and_then(|j| tension::pseudo_inverse(&j, &hold_n))
         .map_or(Vec4::zeros(), |t| t.tensions_n);
     let mut force = hold_n;
+    // The realism (realism.*): the encoders the plant publishes, the loop's delay and the
+    // winches' own dynamics, the same code as the offline episode's.
+    let mut sensor = Sensor::new(&s.realism, s.frame, plant.state.position_m, dt)
+        .unwrap_or_else(|_| Sensor::truth(s.frame, plant.state.position_m));
+    let mut loop_delay = DelayLine::new(s.realism.delay_ticks, tensions);
+    let mut winch_model = Winches::new(&s.realism, dt, tensions);
+    let mut books = TensionBooks::default();
+    let mut force_error_n = 0.0;
+    let mut last_lengths: Option<Vec4> = None;
     let mut gains_version = 0;
     let (mut on_time, mut negative) = (0u64, 0u64);
     let mut injector = Injector::new(&schedule);
     let mut watchdog = Watchdog::new(&opts.rig, dt);
     let mut delayed: [Option<TensionSample>; DELAY_RING] = [None; DELAY_RING];
-    let mass_kg = s.plant.mass_kg;
+    // The plant's own mass (with the realism's payload); a payload fault scales it.
+    let mass_kg = plant.params.mass_kg;
     let slack_negative = opts.rig.negative_tensions == crate::config::NegativeTensions::Slack;
     let wait_when_late = opts.rig.late_plant == crate::config::LatePlant::Wait;
     let mut late_applied = 0u64;
@@ -303,11 +314,16 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         } else {
             (st.position_m, st.velocity_m_s)
         };
-        let lengths = s.frame.cable_lengths(&st.position_m);
-        let rates = s
-            .frame
-            .cable_rates(&st.position_m, &st.velocity_m_s)
-            .unwrap_or_else(Vec4::zeros);
+        let lengths = sensor.read(&st.position_m);
+        let rates = match last_lengths {
+            // Encoders give rates as their counts' differences.
+            Some(last) if sensor.uses_encoders() => (lengths - last) / dt,
+            _ => s
+                .frame
+                .cable_rates(&st.position_m, &st.velocity_m_s)
+                .unwrap_or_else(Vec4::zeros),
+        };
+        last_lengths = Some(lengths);
         let sent = monotonic_ns();
         let sample = StateSample {
             tick: k,
@@ -414,6 +430,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         if let Some(t) = applied {
             tensions = Vec4::from(t.tensions_n);
             force = Vec3::from(t.force_n);
+            force_error_n = t.force_error_n;
             gains_version = t.gains_version;
         }
         let was_braked = watchdog.braked();
@@ -425,10 +442,11 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         let e = error.norm();
         faults.max_error_m = faults.max_error_m.max(e);
         recovery.tick(t_s, e);
+        let (modelled, slack) = winch_model.step(&loop_delay.push(tensions));
         let mut winches = if faulty {
-            injector.actuated(t_s, tensions)
+            injector.actuated(t_s, modelled)
         } else {
-            tensions
+            modelled
         };
         if slack_negative && winches.iter().any(|&v| v < 0.0) {
             // A cable cannot push: it goes slack.
@@ -455,6 +473,12 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
                 recovery.event(t_s, e);
             }
             negative += u64::from(winches.iter().any(|&v| v < 0.0));
+            let commanded = Tensions {
+                tensions_n: tensions,
+                any_negative: tensions.iter().any(|&v| v < 0.0),
+                force_error_n,
+            };
+            books.count(&commanded, s.tension_max_n, &winches, slack);
             faults.nan_applied += u64::from(!winches.iter().all(|v| v.is_finite()));
             let mut d = disturbance.at(t_s);
             if faulty {
@@ -526,6 +550,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         latency_us: RunReport::latency(&histograms),
         tracking: RunReport::tracking(&metrics.finish()),
         negative_tension_steps: negative,
+        tension: books,
         faults,
         warnings,
     };

@@ -141,6 +141,9 @@ pub struct RunReport {
     pub tracking: TrackingJson,
     /// Ticks in which a negative tension was applied.
     pub negative_tension_steps: u64,
+    /// What the tensions did: applied negative, slack, saturated (at controller.tension-max-n),
+    /// infeasible (no feasible tensions for the force), and the largest force error.
+    pub tension: crate::tension::TensionBooks,
     pub faults: FaultReport,
     pub warnings: Vec<String>,
 }

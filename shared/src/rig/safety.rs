@@ -225,6 +225,7 @@ mod tests {
             states_missed: 0,
             tensions_n: t,
             force_n: [0.0; 3],
+            force_error_n: 0.0,
         }
     }
 

@@ -42,7 +42,7 @@ pub const TENSION_NO_COMMAND: u64 = 1;
 /// Controller to plant, once per state sample: the cable tensions to apply from now on.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("cdpr::TensionSample.v1")]
+#[type_name("cdpr::TensionSample.v2")]
 pub struct TensionSample {
     /// The tick of the state sample these tensions answer.
     pub tick: u64,
@@ -61,6 +61,9 @@ pub struct TensionSample {
     pub tensions_n: [f64; 4],
     /// The task-space force the tensions were computed from.
     pub force_n: [f64; 3],
+    /// How far the force the tensions produce is from `force_n` (0 unless the distribution
+    /// found no feasible tensions), newtons.
+    pub force_error_n: f64,
 }
 
 /// `DisturbanceSample::kind`: no external force.
@@ -344,7 +347,7 @@ mod tests {
             let mut w = crate::rig::safety::Watchdog::new(&rig, 1e-3);
             let sample = TensionSample {
                 tick: 0, state_sent_ns: 0, received_ns: 0, sent_ns: 0, gains_version: 0,
-                status, states_missed: 0, tensions_n: t, force_n: f,
+                status, states_missed: 0, tensions_n: t, force_n: f, force_error_n: 0.0,
             };
             let valid = status == TENSION_OK
                 && t.iter().chain(&f).all(|v| v.is_finite())
