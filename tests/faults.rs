@@ -8,8 +8,9 @@ use std::time::Duration;
 
 const LONG: Duration = Duration::from_secs(90);
 
-/// The realistic setting: the controller distributes feasible tensions (1-150 N) and starts
-/// holding the weight, and the plant refuses any negative tension, as a real winch would.
+/// The protective setting: the controller distributes feasible tensions (1-150 N) and starts
+/// holding the weight, and the plant refuses any negative tension, as a real winch would (the
+/// plant itself is the paper's: `[realism]` is left ideal).
 const RIG: &str =
     "[rig]\nnegative-tensions = \"refuse\"\n[controller]\ntension = \"feasible\"\nbumpless-start = true\n";
 
@@ -20,9 +21,14 @@ struct Run {
 
 /// A rig run of `seconds` with `faults` (`--fault` values) and extra plant arguments.
 fn rig(test: &str, dir: &Path, seconds: &str, faults: &[&str], plant_args: &[&str]) -> Run {
+    rig_with(RIG, test, dir, seconds, faults, plant_args)
+}
+
+/// [`rig`] with another configuration text.
+fn rig_with(config: &str, test: &str, dir: &Path, seconds: &str, faults: &[&str], plant_args: &[&str]) -> Run {
     let rig = unique_rig(test);
     let cfg = dir.join("rig.toml");
-    std::fs::write(&cfg, RIG).expect("config");
+    std::fs::write(&cfg, config).expect("config");
     let cfg = cfg.to_str().expect("utf-8");
     let mut dargs = vec!["--rig", &rig, "--config", cfg, "--seed", "1"];
     for f in faults {
@@ -58,7 +64,7 @@ fn report(dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report")).expect("json")
 }
 
-/// The three processes of a real-time rig run of `seconds` in the realistic setting, started
+/// The three processes of a real-time rig run of `seconds` in the protective setting, started
 /// for a test that then acts on them.
 struct Realtime {
     disturbance: Proc,
@@ -270,6 +276,34 @@ fn payload_noise_bias_and_force_faults_change_the_run_and_stay_bounded() {
             faulty.report["tracking"]
         );
     }
+}
+
+/// With winch encoders the controller reads the cable lengths, so a sensor fault must act on
+/// them: a 1 cm bias moves the run, a NaN is ridden out by the estimator's last fit.
+#[test]
+fn with_encoders_sensor_faults_reach_the_controller_through_the_lengths() {
+    let config = format!("{RIG}[realism]\nsensing = \"encoders\"\n");
+    let run = |name: &str, faults: &[&str]| {
+        let dir = tempfile::tempdir().expect("temp dir");
+        rig_with(&config, name, dir.path(), "1.5", faults, &["--mode", "lockstep"])
+    };
+    let plain = run("enc-base", &[]);
+    let biased = run("enc-bias", &["kind=bias;start-s=0.5;bias-m=[0.01, 0.0, 0.0]"]);
+    let nan = run("enc-nan", &["kind=nan;start-s=0.5;duration-s=0.01"]);
+    for r in [&plain, &biased, &nan] {
+        accounted(&r.report);
+    }
+    assert_eq!(biased.trace[499][1..4], plain.trace[499][1..4], "same before the fault");
+    // The controller thinks it is 1 cm off in x and moves the end-effector back by about that.
+    let shift = biased.trace[1499][1] - plain.trace[1499][1];
+    assert!(shift < -0.005, "the bias reached the controller: x moved by {shift} m");
+    assert_eq!(u(&nan.report, &["faults", "nan_applied"]), 0);
+    assert_eq!(
+        u(&nan.report, &["faults", "refused", "no_command"]),
+        0,
+        "the estimator kept its last fit through the NaN lengths: {}",
+        nan.report["faults"]
+    );
 }
 
 #[test]

@@ -314,7 +314,13 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         } else {
             (st.position_m, st.velocity_m_s)
         };
-        let lengths = sensor.read(&st.position_m);
+        // Sensor faults act on what the controller reads: the encoders' lengths when it reads
+        // them, else the position and velocity.
+        let lengths = sensor.read(if sensor.uses_encoders() {
+            &seen_p
+        } else {
+            &st.position_m
+        });
         let rates = match last_lengths {
             // Encoders give rates as their counts' differences.
             Some(last) if sensor.uses_encoders() => (lengths - last) / dt,
@@ -528,7 +534,8 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         std::thread::sleep(Duration::from_micros(100));
     }
     book.close();
-    let lost = n.ticks.saturating_sub(on_time + n.late + faults.dropped) + n.states_missed;
+    // A state the controller never saw is a tick whose tension never came: counted once, here.
+    let lost = n.ticks.saturating_sub(on_time + n.late + faults.dropped);
     faults.finish(&watchdog, n.ticks, on_time + n.late, lost + faults.dropped, negative);
     (faults.recovery_s, faults.recovered) = recovery.finish(n.ticks as f64 * dt);
     if let Some(log) = histograms.interval.take() {

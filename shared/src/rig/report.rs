@@ -123,7 +123,7 @@ pub struct RunReport {
     pub period_us: f64,
     pub budget_us: f64,
     pub ticks: u64,
-    /// Ticks whose tension never arrived, plus state samples the controller never saw.
+    /// Ticks whose tension never arrived (states the controller never saw among them).
     pub lost_samples: u64,
     pub deadline_misses: u64,
     /// Deadline misses by the stage they are attributed to (`rig::misses`).
