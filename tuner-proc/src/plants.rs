@@ -59,12 +59,7 @@ impl Score {
         let med = |f: fn(&Score) -> f64| {
             let mut v: Vec<f64> = all.iter().map(f).collect();
             v.sort_by(f64::total_cmp);
-            let n = v.len();
-            if n % 2 == 1 {
-                v[n / 2]
-            } else {
-                0.5 * (v[n / 2 - 1] + v[n / 2])
-            }
+            crate::compare::quantile(&v, 0.5)
         };
         Score {
             itae: med(|s| s.itae),
