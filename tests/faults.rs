@@ -64,8 +64,8 @@ fn report(dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report")).expect("json")
 }
 
-/// The three processes of a real-time rig run of `seconds` in the protective setting, started
-/// for a test that then acts on them.
+/// The three processes of a real-time rig run of `seconds` in the protective setting and the
+/// soak's placement, started for a test that then acts on them.
 struct Realtime {
     disturbance: Proc,
     controller: Proc,
@@ -77,7 +77,16 @@ struct Realtime {
 fn start_realtime(test: &str, dir: &Path, seconds: &str, trace: bool) -> Realtime {
     let rig = unique_rig(test);
     let cfg = dir.join("rig.toml");
-    std::fs::write(&cfg, RIG).expect("config");
+    // The soak's placement (scripts/soak.sh, fault-inject.sh): plant and controller on the
+    // last CPU at SCHED_FIFO 80 where permitted (a refusal is a warning), so that a stall of
+    // the machine stalls both and is not a controller outage the watchdog brakes for.
+    let cpu = std::thread::available_parallelism().map_or(0, |n| n.get() - 1);
+    let placed = RIG.replacen(
+        "[rig]\n",
+        &format!("[rig]\nplant-cpu = {cpu}\ncontroller-cpu = {cpu}\nfifo-priority = 80\n"),
+        1,
+    );
+    std::fs::write(&cfg, placed).expect("config");
     let cfg = cfg.to_str().expect("utf-8").to_string();
     let out = dir.to_str().expect("utf-8");
     let disturbance = Proc::start("disturbance-proc", &["--rig", &rig, "--config", &cfg]);
@@ -349,15 +358,13 @@ fn a_killed_controller_restarted_rejoins_the_running_plant_and_the_error_recover
         u(&r, &["faults", "safe_state_entries"]) >= 1,
         "the watchdog braked while no controller ran"
     );
-    // Back under 5 mm before the run's end; how long it takes is reported (README: faults).
-    // With the paper's gains it is 1.7 s to 5 s: the y axis's sliding surface (c = 0.74 /s)
-    // sets it, and the error the outage left on that axis depends on where the circle was.
+    // The restarted controller plans its way back to the path (controller.rejoin-s = 1 s)
+    // instead of stepping onto it: back under 5 mm within 2 s of the brakes' release.
     assert_eq!(r["faults"]["recovered"], true, "{}", r["faults"]);
-    assert!(
-        f(&r, &["faults", "recovery_s"]) > 0.0,
-        "the error left 5 mm and came back: {}",
-        r["faults"]
-    );
+    let rec = f(&r, &["faults", "recovery_s"]);
+    eprintln!("recovery after the restart: {rec:.3} s; faults: {}", r["faults"]);
+    assert!(rec > 0.0, "the error left 5 mm and came back: {}", r["faults"]);
+    assert!(rec < 2.0, "back under 5 mm within 2 s of the release: {}", r["faults"]);
 }
 
 /// A plant-proc stalled by the machine (here: SIGSTOP for 100 ms) is the simulated world

@@ -244,6 +244,9 @@ pub struct ControllerSection {
     /// weight (false: the paper's start from a zero integrator, whose first commands ask
     /// cables to push).
     pub bumpless_start: bool,
+    /// Seconds the way back to the path takes after the brakes held the end-effector or the
+    /// controller started into a running plant (see `cdpr::rejoin`; 0: step back onto it).
+    pub rejoin_s: f64,
 }
 
 impl Default for ControllerSection {
@@ -256,6 +259,7 @@ impl Default for ControllerSection {
             tension_min_n: 1.0,
             tension_max_n: 150.0,
             bumpless_start: false,
+            rejoin_s: 1.0,
         }
     }
 }
@@ -861,6 +865,7 @@ impl ConfigFile {
             tension,
             divergence_limit_m,
             bumpless_start: c.bumpless_start,
+            rejoin_s: non_negative("controller.rejoin-s", c.rejoin_s)?,
             realism: self.realism.validate()?,
             tension_max_n: positive("controller.tension-max-n", c.tension_max_n)?,
         })

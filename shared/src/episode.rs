@@ -35,6 +35,9 @@ pub struct Scenario {
     pub divergence_limit_m: f64,
     /// The controller starts holding the weight instead of from a zero integrator.
     pub bumpless_start: bool,
+    /// Seconds the controller's way back to the path takes after a brake or a late start
+    /// (see `cdpr::rejoin`; 0: step back onto the path).
+    pub rejoin_s: f64,
     /// How far the plant and the sensing are from the paper's ideal ones.
     pub realism: Realism,
     /// Commanded tensions at this count as saturated (`controller.tension-max-n`), newtons.
@@ -60,6 +63,7 @@ impl Scenario {
     /// bumplessly.
     pub fn law(&self) -> ControlLaw {
         let mut law = ControlLaw::new(self.frame, self.trajectory, &self.controller, self.tension);
+        law.rejoin_s = self.rejoin_s;
         if self.bumpless_start {
             let State {
                 position_m,

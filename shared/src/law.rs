@@ -8,6 +8,7 @@
 use crate::Vec3;
 use crate::controller::{AnyController, ControlInput, Controller, ControllerSpec};
 use crate::kinematics::{Frame, Jacobian};
+use crate::rejoin::Rejoin;
 use crate::tension::{self, TensionMethod, Tensions};
 use crate::trajectory::{Trajectory, Waypoint};
 
@@ -40,6 +41,10 @@ pub struct ControlLaw {
     pub trajectory: Trajectory,
     pub controller: AnyController,
     pub tension: TensionMethod,
+    /// Seconds a way back to the path takes after [`ControlLaw::rejoin`] (0: the reference
+    /// steps straight back onto the path, as in the paper).
+    pub rejoin_s: f64,
+    rejoin: Option<Rejoin>,
 }
 
 impl ControlLaw {
@@ -49,6 +54,31 @@ impl ControlLaw {
             trajectory,
             controller: spec.build(),
             tension,
+            rejoin_s: 0.0,
+            rejoin: None,
+        }
+    }
+
+    /// The reference at `t_s`: the path, or the way back to it after a rejoin.
+    #[inline(always)]
+    fn desired(&mut self, t_s: f64) -> Waypoint {
+        let path = self.trajectory.at(t_s);
+        match self.rejoin {
+            Some(r) if t_s < r.end_s() => r.reference(t_s, &path),
+            Some(_) => {
+                self.rejoin = None;
+                path
+            }
+            None => path,
+        }
+    }
+
+    /// Plans the way back to the path from the state measured at `t_s` (the end-effector was
+    /// held off it, or this controller starts into a running plant): see [`crate::rejoin`].
+    /// A state that is not finite plans nothing and keeps the way planned before.
+    pub fn rejoin(&mut self, t_s: f64, position_m: &Vec3, velocity_m_s: &Vec3) {
+        if position_m.iter().chain(velocity_m_s.iter()).all(|v| v.is_finite()) {
+            self.rejoin = Rejoin::new(t_s, self.rejoin_s, &self.trajectory.at(t_s), position_m, velocity_m_s);
         }
     }
 
@@ -69,7 +99,7 @@ impl ControlLaw {
     /// The command for the state measured at `t_s`; `dt_s` is the control period.
     #[inline(always)]
     pub fn step(&mut self, t_s: f64, position_m: &Vec3, velocity_m_s: &Vec3, dt_s: f64) -> Result<Command, LawError> {
-        let desired = self.trajectory.at(t_s);
+        let desired = self.desired(t_s);
         self.step_towards(&desired, position_m, velocity_m_s, dt_s)
     }
 
@@ -115,7 +145,60 @@ impl ControlLaw {
         hold_n: &Vec3,
         dt_s: f64,
     ) -> Result<bool, LawError> {
-        let input = Self::input(&self.trajectory.at(t_s), position_m, velocity_m_s)?;
+        let desired = self.desired(t_s);
+        let input = Self::input(&desired, position_m, velocity_m_s)?;
         Ok(self.controller.preload(&input, hold_n, dt_s))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::Vec3;
+    use crate::config::ConfigFile;
+    use crate::episode::Scenario;
+
+    /// The paper's run, with the plant braked (held still, the controller preloaded to hold
+    /// the weight, as controller-proc does) from `brake_s` for `outage_s`; then the time from
+    /// the release until the error against the path is back under 5 mm.
+    fn recovery_after_a_brake(scenario: &Scenario, brake_s: f64, outage_s: f64) -> f64 {
+        let s = scenario;
+        let mut law = s.law();
+        let mut plant = s.plant();
+        let (brake, release) = ((brake_s / s.dt_s) as u64, ((brake_s + outage_s) / s.dt_s) as u64);
+        for k in 0..s.steps {
+            let t = k as f64 * s.dt_s;
+            let (p, v) = (plant.state.position_m, plant.state.velocity_m_s);
+            let e = (s.trajectory.at(t).position_m - p).norm();
+            if k > release && e <= 5e-3 {
+                return t - release as f64 * s.dt_s;
+            }
+            if (brake..release).contains(&k) {
+                law.rejoin(t, &p, &v);
+                law.preload(t, &p, &v, &s.weight_n(), s.dt_s).expect("finite state");
+                plant.state.velocity_m_s = Vec3::zeros();
+                continue;
+            }
+            let cmd = law.step(t, &p, &v, s.dt_s).expect("a command");
+            plant
+                .step(&cmd.tensions.tensions_n, &s.disturbance.at(t), s.dt_s)
+                .expect("plant steps");
+        }
+        f64::INFINITY
+    }
+
+    #[test]
+    fn after_a_brake_the_way_back_brings_the_error_under_5_mm_within_2_s_where_a_step_does_not() {
+        let mut s = ConfigFile::default().validate().expect("defaults");
+        s.steps = 12_000;
+        // Half a second held: the path moves on 0.13 m meanwhile.
+        for brake_s in [1.0, 1.7, 3.1, 4.0, 6.2, 8.5] {
+            s.rejoin_s = 1.0;
+            let planned = recovery_after_a_brake(&s, brake_s, 0.5);
+            s.rejoin_s = 0.0;
+            let stepped = recovery_after_a_brake(&s, brake_s, 0.5);
+            eprintln!("brake at {brake_s} s: {planned:.3} s with a way back, {stepped:.3} s stepping back");
+            assert!(planned < 2.0, "brake at {brake_s} s: {planned} s with a way back");
+            assert!(stepped > planned, "brake at {brake_s} s: {stepped} s stepping back");
+        }
     }
 }

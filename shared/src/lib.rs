@@ -24,6 +24,7 @@ pub mod optimiser;
 pub mod paper;
 pub mod profile;
 pub mod realism;
+pub mod rejoin;
 pub mod rig;
 pub mod sensing;
 pub mod tension;

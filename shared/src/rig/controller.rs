@@ -125,6 +125,11 @@ pub fn run(
             } else {
                 (Vec3::from(st.position_m), Vec3::from(st.velocity_m_s))
             };
+            if st.flags & STATE_BRAKED != 0 || joining {
+                // Held off the path (or starting into a running plant, wherever it is): plan
+                // the way back from here rather than step onto the path, which has moved on.
+                law.rejoin(st.t_s, &p, &v);
+            }
             if st.flags & STATE_BRAKED != 0 && !joining {
                 // The plant's brakes hold it: integrating the growing error would wind the
                 // controller up; hold the weight instead, so the release is bumpless.
