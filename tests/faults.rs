@@ -14,6 +14,11 @@ const LONG: Duration = Duration::from_secs(90);
 const RIG: &str =
     "[rig]\nnegative-tensions = \"refuse\"\n[controller]\ntension = \"feasible\"\nbumpless-start = true\n";
 
+/// [`RIG`] on the paper's ideal plant, whose winches apply each command as it comes: the
+/// link's faults (a held or a delayed sample) then show in the applied tensions exactly, not
+/// blurred by the realistic winches' lag.
+const IDEAL_WINCHES: &str = "[rig]\nnegative-tensions = \"refuse\"\n[controller]\ntension = \"feasible\"\nbumpless-start = true\n[realism]\nsetting = \"ideal\"\n";
+
 struct Run {
     report: Value,
     trace: Vec<Vec<f64>>,
@@ -169,7 +174,8 @@ fn nan_state_never_reaches_the_integrator_and_the_watchdog_brakes_after_20_ms_no
 #[test]
 fn dropped_tensions_are_counted_held_over_and_tracking_survives() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let run = rig(
+    let run = rig_with(
+        IDEAL_WINCHES,
         "drop",
         dir.path(),
         "3",
@@ -190,7 +196,8 @@ fn dropped_tensions_are_counted_held_over_and_tracking_survives() {
 fn delayed_tensions_arrive_three_ticks_late() {
     let dir = tempfile::tempdir().expect("temp dir");
     let baseline = tempfile::tempdir().expect("temp dir");
-    let faulty = rig(
+    let faulty = rig_with(
+        IDEAL_WINCHES,
         "delay",
         dir.path(),
         "2",
@@ -199,7 +206,14 @@ fn delayed_tensions_arrive_three_ticks_late() {
     );
     accounted(&faulty.report);
     assert_eq!(u(&faulty.report, &["faults", "delayed"]), 1000);
-    let plain = rig("delay-base", baseline.path(), "2", &[], &["--mode", "lockstep"]);
+    let plain = rig_with(
+        IDEAL_WINCHES,
+        "delay-base",
+        baseline.path(),
+        "2",
+        &[],
+        &["--mode", "lockstep"],
+    );
     // The runs are identical up to tick 500, where the delay starts: ticks 500-502 hold the
     // tensions of tick 499, and tick 503 applies those computed for tick 500.
     let k = 500;
@@ -288,7 +302,7 @@ fn payload_noise_bias_and_force_faults_change_the_run_and_stay_bounded() {
 }
 
 /// With winch encoders the controller reads the cable lengths, so a sensor fault must act on
-/// them: a 1 cm bias moves the run, a NaN is ridden out by the estimator's last fit.
+/// them: a 1 cm bias moves the run, NaN lengths are no state (nothing is commanded from them).
 #[test]
 fn with_encoders_sensor_faults_reach_the_controller_through_the_lengths() {
     let config = format!("{RIG}[realism]\nsensing = \"encoders\"\n");
@@ -307,12 +321,15 @@ fn with_encoders_sensor_faults_reach_the_controller_through_the_lengths() {
     let shift = biased.trace[1499][1] - plain.trace[1499][1];
     assert!(shift < -0.005, "the bias reached the controller: x moved by {shift} m");
     assert_eq!(u(&nan.report, &["faults", "nan_applied"]), 0);
+    // Each of the 10 unreadable samples is no state: no command from it, as for a NaN state
+    // with the true-state sensing; 10 ms is under the watchdog's 20 ms, so no brake.
     assert_eq!(
         u(&nan.report, &["faults", "refused", "no_command"]),
-        0,
-        "the estimator kept its last fit through the NaN lengths: {}",
+        10,
+        "no command from NaN lengths: {}",
         nan.report["faults"]
     );
+    assert_eq!(u(&nan.report, &["faults", "safe_state_entries"]), 0);
 }
 
 #[test]

@@ -279,7 +279,13 @@ fn live_gains_take_effect_without_a_jump() {
     // half the weight (25 N). The fuzzy PID, without the sliding term's chattering, shows it.
     std::fs::write(&gains, "ko = [121.125, 132.02415, 118.6035]\n").expect("write");
     let cfg = dir.path().join("fuzzy.toml");
-    std::fs::write(&cfg, "[controller]\nkind = \"fuzzy-pid\"\n").expect("write");
+    // On the ideal plant (the true state): the encoders' noise would make the force change by
+    // tens of newtons from tick to tick and hide a jump of the switch's size.
+    std::fs::write(
+        &cfg,
+        "[controller]\nkind = \"fuzzy-pid\"\n[realism]\nsetting = \"ideal\"\n",
+    )
+    .expect("write");
     let cfg = cfg.to_str().expect("utf-8");
     let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
     let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
@@ -354,8 +360,13 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
     }
     use iceoryx2::port::update_connections::UpdateConnections;
     state_pub.update_connections().expect("connect");
+    // The defaults: the controller estimates the state from the winches' cable lengths, which
+    // the bridge publishes as a drive's encoders would; the same library code is the reference.
     let scenario = cdpr::config::ConfigFile::default().validate().expect("defaults");
     let mut reference = scenario.law();
+    let mut sensor = cdpr::realism::Sensor::new(&scenario.realism, scenario.frame, scenario.initial.position_m, 1e-3)
+        .expect("sensor");
+    assert!(sensor.uses_encoders(), "the default controller reads encoders");
     let states = [
         (Vec3::new(2.6, 2.0, 1.5), Vec3::zeros()),
         (Vec3::new(2.59, 2.01, 1.49), Vec3::new(0.0, 0.2, -0.01)),
@@ -371,8 +382,8 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
             period_s: 1e-3,
             position_m: (*p).into(),
             velocity_m_s: (*v).into(),
-            cable_lengths_m: [0.0; 4],
-            cable_rates_m_s: [0.0; 4],
+            cable_lengths_m: scenario.frame.cable_lengths(p).into(),
+            cable_rates_m_s: scenario.frame.cable_rates(p, v).expect("rates").into(),
         };
         state_pub.send_copy(sample).expect("send");
         notifier.notify().expect("notify");
@@ -383,7 +394,8 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
             assert!(start.elapsed() < Duration::from_secs(20), "no tension for tick {k}");
             std::thread::sleep(Duration::from_micros(100));
         };
-        let expected = reference.step(k as f64 * 1e-3, p, v, 1e-3).expect("law");
+        let (seen_p, seen_v) = sensor.estimate(&scenario.frame.cable_lengths(p));
+        let expected = reference.step(k as f64 * 1e-3, &seen_p, &seen_v, 1e-3).expect("law");
         assert_eq!(t.tick, k as u64);
         assert_eq!(t.tensions_n, <[f64; 4]>::from(expected.tensions.tensions_n), "tick {k}");
     }

@@ -50,11 +50,30 @@ fn reproduce_matches_the_paper_mae_and_its_robustness_claims() {
 }
 
 #[test]
-fn evaluate_without_config_is_the_robust_disturbed_case_of_reproduce() {
-    let e = json(&["evaluate", "--json"]);
+fn evaluate_runs_the_realistic_defaults_and_the_papers_setup_is_reproduces_robust_disturbed_case() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let paper = dir.path().join("paper.toml");
+    let printed = run("tuner-proc", &["print-config", "--paper"]);
+    assert!(printed.status.success(), "{}", stderr(&printed));
+    std::fs::write(&paper, stdout(&printed)).expect("write");
+    let on_paper = json(&["evaluate", "--json", "--config", paper.to_str().expect("utf-8")]);
     let r = json(&["reproduce", "--json"]);
-    assert_eq!(f(&e, "itae"), f(case(&r, "robust_fuzzy_pid_disturbed"), "itae"));
-    assert_eq!(e["per_axis"]["mae_m"].as_array().map(Vec::len), Some(3));
+    assert_eq!(f(&on_paper, "itae"), f(case(&r, "robust_fuzzy_pid_disturbed"), "itae"));
+    // Without a configuration: the realistic plant, on which no cable is ever asked to push.
+    let defaults = json(&["evaluate", "--json"]);
+    assert_eq!(defaults["tension"]["negative_applied"], 0, "{}", defaults["tension"]);
+    assert_eq!(defaults["tension"]["slack_steps"], 0, "{}", defaults["tension"]);
+    assert_eq!(defaults["negative_tension_steps"], 0);
+    assert_ne!(
+        f(&defaults, "itae"),
+        f(&on_paper, "itae"),
+        "the defaults are not the paper's plant"
+    );
+    assert!(
+        f(&defaults, "mae_m") < 0.02,
+        "the paper's gains track on it: {defaults}"
+    );
+    assert_eq!(defaults["per_axis"]["mae_m"].as_array().map(Vec::len), Some(3));
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! Speed of the simulation: one 20 s episode of the paper's robust fuzzy PID with the paper's
-//! disturbance (the goal: at most 2 ms on one core here), and one controller step.
+//! disturbance on the paper's plant (the goal: at most 2 ms on one core here) and on
+//! the realistic one (the defaults), and one controller step.
 
 use cdpr::Vec3;
 use cdpr::config::ConfigFile;
@@ -8,9 +9,14 @@ use cdpr::episode;
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 
 fn benches(c: &mut Criterion) {
-    let scenario = ConfigFile::default().validate().expect("the defaults are valid");
+    let scenario = ConfigFile::paper().validate().expect("the paper's setup is valid");
     c.bench_function("episode_20s_robust_fuzzy_pid_disturbed", |b| {
         b.iter(|| episode::run(black_box(&scenario), &mut ()))
+    });
+    // The defaults: the realistic plant (encoders and forward kinematics, winches, delay).
+    let realistic = ConfigFile::default().validate().expect("the defaults are valid");
+    c.bench_function("episode_20s_realistic", |b| {
+        b.iter(|| episode::run(black_box(&realistic), &mut ()))
     });
 
     // The tuner's path: the waypoints and disturbances from a table made once per scenario.

@@ -223,9 +223,11 @@ pub enum ControllerKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TensionName {
-    #[default]
+    /// The paper's `pinv(-J^T) f`, which asks cables to push at times.
     PseudoInverse,
-    /// Tensions within [tension-min-n, tension-max-n] (the null-space distribution).
+    /// Tensions within [tension-min-n, tension-max-n] (the null-space distribution): the
+    /// default, as real cables only pull.
+    #[default]
     Feasible,
 }
 
@@ -255,10 +257,10 @@ impl Default for ControllerSection {
             kind: ControllerKind::RobustFuzzyPid,
             model_mass_kg: 5.0,
             model_gravity_m_s2: 9.81,
-            tension: TensionName::PseudoInverse,
+            tension: TensionName::Feasible,
             tension_min_n: 1.0,
             tension_max_n: 150.0,
-            bumpless_start: false,
+            bumpless_start: true,
             rejoin_s: 1.0,
         }
     }
@@ -343,10 +345,11 @@ impl Default for FuzzySection {
 #[serde(rename_all = "kebab-case")]
 pub enum RealismSetting {
     /// The paper's plant: cables push, ideal winches, the true state, no delay.
-    #[default]
     Ideal,
     /// Pull-only cables, 0.1 mm encoders with 0.05 mm of noise, 5 ms winch lag at most
-    /// 2000 N/s, a one-tick delay (`cdpr::realism::Realism::realistic`).
+    /// 20 kN/s, a one-tick delay (`cdpr::realism::Realism::realistic`). The default: a rig's
+    /// results should mean something for a real robot.
+    #[default]
     Realistic,
 }
 
@@ -605,7 +608,8 @@ impl RigSection {
     }
 }
 
-/// A whole configuration file as read, before validation.
+/// A whole configuration file as read, before validation. Its defaults are the realistic
+/// setting; [`ConfigFile::paper`] is the paper's own setup.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct ConfigFile {
@@ -711,6 +715,17 @@ fn parse_file<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, ConfigErro
 }
 
 impl ConfigFile {
+    /// The paper's own setup: its ideal plant (cables that push, the true state, no delay),
+    /// the pseudo-inverse distribution and the start from a zero integrator; everything else
+    /// as the defaults (which are the paper's values).
+    pub fn paper() -> Self {
+        let mut file = Self::default();
+        file.realism.setting = RealismSetting::Ideal;
+        file.controller.tension = TensionName::PseudoInverse;
+        file.controller.bumpless_start = false;
+        file
+    }
+
     /// Reads a configuration file (no validation yet).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         parse_file(path)
@@ -1069,7 +1084,14 @@ mod tests {
 
     #[test]
     fn the_realistic_setting_is_a_preset_whose_fields_can_be_overridden() {
-        assert!(validate("").expect("defaults").realism.is_ideal());
+        assert_eq!(validate("").expect("defaults").realism, Realism::realistic());
+        assert!(ConfigFile::paper().validate().expect("the paper's").realism.is_ideal());
+        assert!(
+            validate("[realism]\nsetting = \"ideal\"\n")
+                .expect("ideal")
+                .realism
+                .is_ideal()
+        );
         let r = validate("[realism]\nsetting = \"realistic\"\n")
             .expect("realistic")
             .realism;

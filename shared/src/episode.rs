@@ -61,6 +61,17 @@ impl Scenario {
 
     /// The control law this scenario runs, preloaded for its initial state if it starts
     /// bumplessly.
+    /// This scenario on the paper's plant, as its Table 3 was run: the ideal plant, the
+    /// pseudo-inverse distribution and a start from a zero integrator (`ConfigFile::paper`).
+    pub fn on_papers_plant(&self) -> Scenario {
+        Scenario {
+            realism: Realism::IDEAL,
+            tension: TensionMethod::PseudoInverse,
+            bumpless_start: false,
+            ..*self
+        }
+    }
+
     pub fn law(&self) -> ControlLaw {
         let mut law = ControlLaw::new(self.frame, self.trajectory, &self.controller, self.tension);
         law.rejoin_s = self.rejoin_s;
@@ -341,8 +352,9 @@ mod tests {
     use super::*;
     use crate::config::ConfigFile;
 
+    /// The paper's setup (the defaults are the realistic one).
     fn base() -> Scenario {
-        ConfigFile::default().validate().expect("defaults")
+        ConfigFile::paper().validate().expect("the paper's setup")
     }
 
     #[test]

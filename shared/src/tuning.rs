@@ -202,8 +202,9 @@ mod tests {
     use super::*;
     use crate::config::ConfigFile;
 
+    /// The paper's setup (the defaults are the realistic one).
     fn base() -> Scenario {
-        ConfigFile::default().validate().expect("defaults")
+        ConfigFile::paper().validate().expect("the paper's setup")
     }
 
     #[test]

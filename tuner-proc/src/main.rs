@@ -55,8 +55,13 @@ enum Command {
     LatencyReport(latency_report::Args),
     /// Summarise a soak's run directory (scripts/soak.sh): soak.json, soak.txt and plots.
     SoakReport(soak_report::Args),
-    /// Print the default configuration (every key, the paper's values) as TOML.
-    PrintConfig,
+    /// Print the default configuration (every key; the realistic setting) as TOML.
+    PrintConfig {
+        /// The paper's own setup instead: its ideal plant, the pseudo-inverse distribution and
+        /// the start from a zero integrator (what Table 3 was run on).
+        #[arg(long)]
+        paper: bool,
+    },
 }
 
 /// A failure and the exit code it warrants: 2 for bad input, 1 for anything else.
@@ -101,8 +106,13 @@ fn main() -> ExitCode {
         Command::SoakReport(args) => soak_report::run(&args),
         Command::LatencyReport(args) => latency_report::run(&args),
         Command::FaultReport(args) => fault_report::run(&args),
-        Command::PrintConfig => {
-            print!("{}", cdpr::config::ConfigFile::default().to_toml());
+        Command::PrintConfig { paper } => {
+            let file = if paper {
+                cdpr::config::ConfigFile::paper()
+            } else {
+                cdpr::config::ConfigFile::default()
+            };
+            print!("{}", file.to_toml());
             Ok(())
         }
     };

@@ -88,10 +88,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         });
     }
     let base = load_scenario(args.config.as_deref(), None)?;
-    let ideal = Case::RobustFuzzyPidDisturbed.scenario(&Scenario {
-        realism: Realism::IDEAL,
-        ..base
-    });
+    let ideal = Case::RobustFuzzyPidDisturbed.scenario(&base.on_papers_plant());
     let realistic = Scenario {
         realism: if base.realism.is_ideal() {
             Realism::realistic()

@@ -30,9 +30,10 @@ struct ReproduceJson {
     cases: Vec<CaseJson>,
 }
 
-/// Runs the four cases on the configured scenario (the paper's by default).
+/// Runs the four cases on the configured scenario, always on the paper's plant (ideal
+/// plant, pseudo-inverse, zero start: `Scenario::on_papers_plant`), as Table 3 was run.
 pub fn run(config: Option<&Path>, gains: Option<&Path>, json: bool) -> Result<(), Failure> {
-    let base = load_scenario(config, gains)?;
+    let base = load_scenario(config, gains)?.on_papers_plant();
     let outcomes: Vec<(Case, Outcome)> = Case::ALL
         .iter()
         .map(|&c| (c, episode::run(&c.scenario(&base), &mut ())))

@@ -121,7 +121,15 @@ pub fn run(
                 if joining {
                     sensor.restart(sc.initial.position_m);
                 }
-                sensor.estimate(&Vec4::from(st.cable_lengths_m))
+                let lengths = Vec4::from(st.cable_lengths_m);
+                if lengths.iter().all(|l| l.is_finite()) {
+                    sensor.estimate(&lengths)
+                } else {
+                    // An unreadable encoder sample is no state: nothing is commanded from it
+                    // (the plant's watchdog decides what follows), as for a state with NaN in
+                    // it, rather than commanding from the last fit.
+                    (Vec3::repeat(f64::NAN), Vec3::repeat(f64::NAN))
+                }
             } else {
                 (Vec3::from(st.position_m), Vec3::from(st.velocity_m_s))
             };
