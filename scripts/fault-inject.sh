@@ -1,23 +1,26 @@
 #!/usr/bin/env bash
-# Fault scenarios on the rig: scripts/fault-inject.sh [--out DIR] [--duration S] SCENARIO...
+# Fault scenarios on the rig: scripts/fault-inject.sh [--out DIR] [--duration S] [--plant paper|realistic] SCENARIO...
 # Scenarios: kill-controller, stop-controller, drop-5pct, delay-3, noise-1mm, payload-20pct,
 # cable-slack, nan-state, or all. Each runs the paper's robust fuzzy PID with the paper's
 # disturbance for 10 s (the fault at 2-8 s, or at 4 s for the short ones and the process
-# faults), plant and controller placed as in the soak, in the realistic setting: feasible tensions (controller.tension = "feasible",
-# 1-150 N), a bumpless start, and a plant that refuses negative tensions
-# (rig.negative-tensions = "refuse").
+# faults), plant and controller placed as in the soak, with feasible tensions (1-150 N), a
+# bumpless start and a plant that refuses negative tensions (rig.negative-tensions = "refuse").
+# --plant paper (the default): on the paper's plant (the true state, ideal winches), where each
+# fault's effect stands alone; --plant realistic: on the rig's defaults (encoders, winch lag,
+# loop delay), where sensor faults reach the controller through the cable lengths.
 # Prints a table per scenario (tuner-proc fault-report) and writes DIR/faults.json;
 # DIR/<scenario>/ holds each run's report.json and logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
-out=""; duration=10; wanted=()
+out=""; duration=10; plant=paper; wanted=()
 all=(kill-controller stop-controller drop-5pct delay-3 noise-1mm payload-20pct cable-slack nan-state)
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;
     --duration) duration="$2"; shift 2 ;;
-    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
+    --plant) plant="$2"; shift 2 ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
     all) wanted+=("${all[@]}"); shift ;;
     -*) echo "fault-inject.sh: unknown option: $1 (see --help)" >&2; exit 2 ;;
     *) case " ${all[*]} " in *" $1 "*) wanted+=("$1") ;; *) echo "fault-inject.sh: unknown scenario '$1'; one of: ${all[*]} all" >&2; exit 2 ;; esac; shift ;;
@@ -25,6 +28,7 @@ while [ $# -gt 0 ]; do
 done
 [ ${#wanted[@]} -gt 0 ] || { echo "fault-inject.sh: name a scenario (or all); see --help" >&2; exit 2; }
 [[ "$duration" =~ ^[0-9]+$ ]] && [ "$duration" -ge 6 ] || { echo "fault-inject.sh: --duration must be a whole number of seconds, at least 6" >&2; exit 2; }
+case "$plant" in paper) setting=ideal ;; realistic) setting=realistic ;; *) echo "fault-inject.sh: --plant must be paper or realistic, not '$plant'" >&2; exit 2 ;; esac
 [ -n "$out" ] || out="runs/faults-$(date +%Y%m%d-%H%M%S)"
 mkdir -p "$out"
 build_rig
@@ -32,7 +36,7 @@ build_rig
 # a stall of the machine then stalls both, and the plant's wait for late ticks (rig.late-plant)
 # keeps the loop closed through it.
 rig_config "$out/rig.toml" "$(($(nproc) - 1))" "$(($(nproc) - 1))" 80
-printf 'negative-tensions = "refuse"\n[controller]\ntension = "feasible"\nbumpless-start = true\n' >> "$out/rig.toml"
+printf 'negative-tensions = "refuse"\n[controller]\ntension = "feasible"\nbumpless-start = true\n[realism]\nsetting = "%s"\n' "$setting" >> "$out/rig.toml"
 
 pids=()
 trap 'echo "fault-inject.sh: stopping" >&2; for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done; exit 130' INT TERM

@@ -73,12 +73,13 @@ impl ControlLaw {
         }
     }
 
-    /// Plans the way back to the path from the state measured at `t_s` (the end-effector was
-    /// held off it, or this controller starts into a running plant): see [`crate::rejoin`].
-    /// A state that is not finite plans nothing and keeps the way planned before.
-    pub fn rejoin(&mut self, t_s: f64, position_m: &Vec3, velocity_m_s: &Vec3) {
-        if position_m.iter().chain(velocity_m_s.iter()).all(|v| v.is_finite()) {
-            self.rejoin = Rejoin::new(t_s, self.rejoin_s, &self.trajectory.at(t_s), position_m, velocity_m_s);
+    /// Plans the way back to the path from the position measured at `t_s` (the end-effector
+    /// was held off it, or this controller starts into a running plant): see
+    /// [`crate::rejoin`]. A position that is not finite plans nothing and keeps the way planned
+    /// before.
+    pub fn rejoin(&mut self, t_s: f64, position_m: &Vec3) {
+        if position_m.iter().all(|v| v.is_finite()) {
+            self.rejoin = Rejoin::new(t_s, self.rejoin_s, &self.trajectory.at(t_s), position_m);
         }
     }
 
@@ -156,24 +157,30 @@ mod tests {
     use crate::Vec3;
     use crate::config::ConfigFile;
     use crate::episode::Scenario;
+    use crate::realism::Realism;
 
-    /// The paper's run, with the plant braked (held still, the controller preloaded to hold
-    /// the weight, as controller-proc does) from `brake_s` for `outage_s`; then the time from
-    /// the release until the error against the path is back under 5 mm.
-    fn recovery_after_a_brake(scenario: &Scenario, brake_s: f64, outage_s: f64) -> f64 {
+    /// The run of `scenario`'s law with the plant braked (held still, the controller preloaded
+    /// to hold the weight and rejoining, as controller-proc does) from `brake_s` for
+    /// `outage_s`: the time from the release until the error against the path is back under
+    /// 5 mm, and the largest error from the brake on.
+    fn after_a_brake(scenario: &Scenario, brake_s: f64, outage_s: f64) -> (f64, f64) {
         let s = scenario;
         let mut law = s.law();
         let mut plant = s.plant();
         let (brake, release) = ((brake_s / s.dt_s) as u64, ((brake_s + outage_s) / s.dt_s) as u64);
+        let mut largest_m = 0.0f64;
         for k in 0..s.steps {
             let t = k as f64 * s.dt_s;
             let (p, v) = (plant.state.position_m, plant.state.velocity_m_s);
             let e = (s.trajectory.at(t).position_m - p).norm();
+            if k >= brake {
+                largest_m = largest_m.max(e);
+            }
             if k > release && e <= 5e-3 {
-                return t - release as f64 * s.dt_s;
+                return (t - release as f64 * s.dt_s, largest_m);
             }
             if (brake..release).contains(&k) {
-                law.rejoin(t, &p, &v);
+                law.rejoin(t, &p);
                 law.preload(t, &p, &v, &s.weight_n(), s.dt_s).expect("finite state");
                 plant.state.velocity_m_s = Vec3::zeros();
                 continue;
@@ -183,22 +190,37 @@ mod tests {
                 .step(&cmd.tensions.tensions_n, &s.disturbance.at(t), s.dt_s)
                 .expect("plant steps");
         }
-        f64::INFINITY
+        (f64::INFINITY, largest_m)
     }
 
     #[test]
     fn after_a_brake_the_way_back_brings_the_error_under_5_mm_within_2_s_where_a_step_does_not() {
+        // The defaults' law (feasible tensions, bumpless start) on a plant without the realistic
+        // winches and sensing, which this loop does not model.
         let mut s = ConfigFile::default().validate().expect("defaults");
+        s.realism = Realism::IDEAL;
         s.steps = 12_000;
-        // Half a second held: the path moves on 0.13 m meanwhile.
+        // Held for 0.1 s and for 0.5 s: the path moves on 25 mm and 125 mm meanwhile.
         for brake_s in [1.0, 1.7, 3.1, 4.0, 6.2, 8.5] {
-            s.rejoin_s = 1.0;
-            let planned = recovery_after_a_brake(&s, brake_s, 0.5);
-            s.rejoin_s = 0.0;
-            let stepped = recovery_after_a_brake(&s, brake_s, 0.5);
-            eprintln!("brake at {brake_s} s: {planned:.3} s with a way back, {stepped:.3} s stepping back");
-            assert!(planned < 2.0, "brake at {brake_s} s: {planned} s with a way back");
-            assert!(stepped > planned, "brake at {brake_s} s: {stepped} s stepping back");
+            for outage_s in [0.1, 0.5] {
+                s.rejoin_s = 1.0;
+                let (planned, planned_m) = after_a_brake(&s, brake_s, outage_s);
+                s.rejoin_s = 0.0;
+                let (stepped, stepped_m) = after_a_brake(&s, brake_s, outage_s);
+                let at = format!("brake at {brake_s} s for {outage_s} s");
+                eprintln!(
+                    "{at}: {planned:.3} s and {:.1} mm with a way back, {stepped:.3} s and {:.1} mm stepping back",
+                    planned_m * 1e3,
+                    stepped_m * 1e3
+                );
+                assert!(planned < 2.0, "{at}: {planned} s with a way back");
+                assert!(stepped > planned, "{at}: {stepped} s stepping back");
+                // The way back costs hardly a larger error than stepping onto the path.
+                assert!(
+                    planned_m <= 1.05 * stepped_m,
+                    "{at}: {planned_m} m against {stepped_m} m"
+                );
+            }
         }
     }
 }

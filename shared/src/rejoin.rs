@@ -4,16 +4,20 @@
 //! plant, the end-effector is wherever it stopped while the path has moved on (0.25 m/s on the
 //! paper's circle). Stepping the reference back onto the path leaves the controller an error
 //! of that whole distance, which the paper's sliding surface lets decay only at its slope `c`
-//! (`c_y = 0.74 /s`: a 1.35 s time constant, so 4 s and more back under 5 mm). A machine
+//! (`c_y = 0.74 /s`: a 1.35 s time constant, so 2-4 s and more back under 5 mm). A machine
 //! tool's controller does what this module does instead: it plans a way back.
 //!
 //! From the rejoin time `t0`, the reference is the path plus an offset that starts at the
-//! measured state's difference from the path (position and velocity) and fades to zero over
-//! `T` seconds along quintic Hermite blends, so the reference is continuous in position,
-//! velocity and acceleration at both ends:
+//! measured position's difference from the path and fades to zero over `T` seconds along a
+//! quintic blend, so the offset's position, velocity and acceleration are continuous at both
+//! ends:
 //!
-//! `offset(t) = dp * h0(s) + dv * T * h1(s)`, `s = (t - t0) / T`, with
-//! `h0(s) = 1 - 10 s^3 + 15 s^4 - 6 s^5` and `h1(s) = s - 6 s^3 + 8 s^4 - 3 s^5`.
+//! `offset(t) = dp * h(s)`, `s = (t - t0) / T`, `h(s) = 1 - 10 s^3 + 15 s^4 - 6 s^5`.
+//!
+//! The reference moves with the path from the start; the difference between the path's
+//! velocity and the end-effector's is left to the controller, as at the paper's own start
+//! from rest. (Blending it in as well makes the reference lag the path further: measured
+//! offline after a 0.1 s brake, the largest error doubles from 35 to 70 mm.)
 //!
 //! Once `t >= t0 + T` the reference is the path itself. The offline episode never rejoins (it
 //! starts on the path), so the paper's experiment is unchanged.
@@ -28,20 +32,17 @@ pub struct Rejoin {
     duration_s: f64,
     /// Measured position minus the path's, at the start.
     offset_m: Vec3,
-    /// Measured velocity minus the path's, at the start.
-    rate_m_s: Vec3,
 }
 
 impl Rejoin {
-    /// A way from the state (`position_m`, `velocity_m_s`) measured at `start_s` back to
-    /// `path` (the path's waypoint at `start_s`) within `duration_s`; `None` for a duration
-    /// that is not positive and finite (no blend: the reference steps back onto the path).
-    pub fn new(start_s: f64, duration_s: f64, path: &Waypoint, position_m: &Vec3, velocity_m_s: &Vec3) -> Option<Self> {
+    /// A way from `position_m`, measured at `start_s`, back to `path` (the path's waypoint at
+    /// `start_s`) within `duration_s`; `None` for a duration that is not positive and finite
+    /// (no blend: the reference steps back onto the path).
+    pub fn new(start_s: f64, duration_s: f64, path: &Waypoint, position_m: &Vec3) -> Option<Self> {
         (duration_s > 0.0 && duration_s.is_finite()).then(|| Self {
             start_s,
             duration_s,
             offset_m: position_m - path.position_m,
-            rate_m_s: velocity_m_s - path.velocity_m_s,
         })
     }
 
@@ -56,19 +57,13 @@ impl Rejoin {
         let big_t = self.duration_s;
         let s = ((t_s - self.start_s) / big_t).clamp(0.0, 1.0);
         let (s2, s3) = (s * s, s * s * s);
-        let (s4, s5) = (s3 * s, s3 * s2);
-        let h0 = 1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5;
-        let h0d = -30.0 * s2 + 60.0 * s3 - 30.0 * s4;
-        let h0dd = -60.0 * s + 180.0 * s2 - 120.0 * s3;
-        let h1 = s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5;
-        let h1d = 1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4;
-        let h1dd = -36.0 * s + 96.0 * s2 - 60.0 * s3;
+        let h = 1.0 - 10.0 * s3 + 15.0 * s3 * s - 6.0 * s3 * s2;
+        let hd = -30.0 * s2 + 60.0 * s3 - 30.0 * s3 * s;
+        let hdd = -60.0 * s + 180.0 * s2 - 120.0 * s3;
         Waypoint {
-            position_m: path.position_m + self.offset_m * h0 + self.rate_m_s * (big_t * h1),
-            velocity_m_s: path.velocity_m_s + self.offset_m * (h0d / big_t) + self.rate_m_s * h1d,
-            acceleration_m_s2: path.acceleration_m_s2
-                + self.offset_m * (h0dd / (big_t * big_t))
-                + self.rate_m_s * (h1dd / big_t),
+            position_m: path.position_m + self.offset_m * h,
+            velocity_m_s: path.velocity_m_s + self.offset_m * (hd / big_t),
+            acceleration_m_s2: path.acceleration_m_s2 + self.offset_m * (hdd / (big_t * big_t)),
         }
     }
 }
@@ -86,13 +81,12 @@ mod tests {
     }
 
     #[test]
-    fn the_reference_starts_at_the_measured_state_and_ends_on_the_path() {
+    fn the_reference_starts_at_the_measured_position_moving_with_the_path_and_ends_on_it() {
         let p = Vec3::new(2.1, 2.4, 1.49);
-        let v = Vec3::new(0.0, 0.02, 0.0);
-        let r = Rejoin::new(3.0, 1.0, &path(), &p, &v).expect("a positive duration");
+        let r = Rejoin::new(3.0, 1.0, &path(), &p).expect("a positive duration");
         let at_start = r.reference(3.0, &path());
         assert!((at_start.position_m - p).norm() < 1e-12);
-        assert!((at_start.velocity_m_s - v).norm() < 1e-12);
+        assert!((at_start.velocity_m_s - path().velocity_m_s).norm() < 1e-12);
         assert!((at_start.acceleration_m_s2 - path().acceleration_m_s2).norm() < 1e-12);
         for t in [4.0, 4.5, 100.0] {
             let w = r.reference(t, &path());
@@ -114,8 +108,7 @@ mod tests {
             acceleration_m_s2: Vec3::zeros(),
             ..path()
         };
-        let r = Rejoin::new(0.0, 0.8, &still, &Vec3::new(2.2, 2.3, 1.4), &Vec3::new(0.1, -0.2, 0.05))
-            .expect("a positive duration");
+        let r = Rejoin::new(0.0, 0.8, &still, &Vec3::new(2.2, 2.3, 1.4)).expect("a positive duration");
         let h = 1e-6;
         for t in [0.05, 0.2, 0.4, 0.63, 0.79] {
             let (a, b, c) = (
@@ -133,10 +126,7 @@ mod tests {
     #[test]
     fn no_positive_duration_means_no_blend() {
         for d in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-            assert!(
-                Rejoin::new(0.0, d, &path(), &Vec3::zeros(), &Vec3::zeros()).is_none(),
-                "{d}"
-            );
+            assert!(Rejoin::new(0.0, d, &path(), &Vec3::zeros()).is_none(), "{d}");
         }
     }
 }

@@ -136,7 +136,7 @@ pub fn run(
             if st.flags & STATE_BRAKED != 0 || joining {
                 // Held off the path (or starting into a running plant, wherever it is): plan
                 // the way back from here rather than step onto the path, which has moved on.
-                law.rejoin(st.t_s, &p, &v);
+                law.rejoin(st.t_s, &p);
             }
             if st.flags & STATE_BRAKED != 0 && !joining {
                 // The plant's brakes hold it: integrating the growing error would wind the
