@@ -30,6 +30,8 @@ fn run_rig(
     (p, c.finish(LONG), d.finish(LONG))
 }
 
+/// On the defaults (the realistic plant, encoder noise included): the rig's processes run
+/// what `evaluate` runs offline, and no cable is ever made to push.
 #[test]
 fn lockstep_reproduces_the_offline_evaluation() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -50,6 +52,9 @@ fn lockstep_reproduces_the_offline_evaluation() {
             "{key}: rig {rig_v} vs offline {off_v}"
         );
     }
+    assert_eq!(r["tension"], e["tension"], "the same tension books");
+    assert_eq!(r["tension"]["negative_applied"], 0, "{}", r["tension"]);
+    assert_eq!(r["faults"]["negative_tension_applied"], 0);
 }
 
 /// The realistic setting (encoders, winch lag and rate limit, the loop delay, pull-only

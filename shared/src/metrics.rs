@@ -88,9 +88,29 @@ impl MetricsAccumulator {
     }
 }
 
+/// The `q` quantile (0 to 1) of `sorted` (ascending, not empty), interpolated linearly
+/// between the two nearest values: `q = 0.5` is the median, the mean of the middle two for an
+/// even count.
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quantiles_interpolate_between_the_nearest_values() {
+        assert_eq!(quantile(&[1.0, 2.0, 3.0], 0.5), 2.0);
+        assert_eq!(quantile(&[1.0, 2.0, 3.0, 10.0], 0.5), 2.5);
+        assert_eq!(quantile(&[1.0, 2.0, 3.0, 5.0, 9.0], 0.25), 2.0);
+        assert_eq!(quantile(&[1.0, 2.0, 3.0, 5.0, 9.0], 0.75), 5.0);
+        assert_eq!(quantile(&[4.0, 8.0], 0.25), 5.0);
+        assert_eq!(quantile(&[7.0], 0.9), 7.0);
+        assert_eq!(quantile(&[1.0, 2.0], 1.5), 2.0, "q is clamped to [0, 1]");
+    }
 
     #[test]
     fn a_constant_error_gives_known_metrics() {

@@ -111,12 +111,6 @@ const ALGORITHMS: [(&str, Algorithm); 4] = [
     }),
 ];
 
-pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
-    let pos = q * (sorted.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
-}
-
 pub fn run(args: &Args) -> Result<(), Failure> {
     if args.seeds == 0 || args.agents < 4 || args.iterations == 0 {
         return Err(Failure {
@@ -171,10 +165,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         algorithms.push(AlgorithmJson {
             name,
             evaluations_per_run: evaluations,
-            median: quantile(&sorted, 0.5),
+            median: cdpr::metrics::quantile(&sorted, 0.5),
             min: sorted[0],
             max: sorted[sorted.len() - 1],
-            iqr: quantile(&sorted, 0.75) - quantile(&sorted, 0.25),
+            iqr: cdpr::metrics::quantile(&sorted, 0.75) - cdpr::metrics::quantile(&sorted, 0.25),
             best,
         });
     }

@@ -59,7 +59,7 @@ impl Score {
         let med = |f: fn(&Score) -> f64| {
             let mut v: Vec<f64> = all.iter().map(f).collect();
             v.sort_by(f64::total_cmp);
-            crate::compare::quantile(&v, 0.5)
+            cdpr::metrics::quantile(&v, 0.5)
         };
         Score {
             itae: med(|s| s.itae),

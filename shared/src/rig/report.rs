@@ -237,6 +237,11 @@ impl RunReport {
             "tracking: ITAE {:.6}, RMSE {:.4e} m, MAE {:.5} m; steps with a negative tension {}\n",
             self.tracking.itae, self.tracking.rmse_m, self.tracking.mae_m, self.negative_tension_steps
         );
+        let t = &self.tension;
+        s += &format!(
+            "tensions applied: negative {}, slack steps {}, saturated steps {}, infeasible steps {} (largest force error {:.1} N)\n",
+            t.negative_applied, t.slack_steps, t.saturated_steps, t.infeasible_steps, t.max_force_error_n
+        );
         let f = &self.faults;
         if !f.schedule.is_empty() || f.safe_state_entries > 0 || f.refused.total() > 0 {
             s += &format!(
