@@ -229,6 +229,8 @@ pub enum TensionName {
     /// default, as real cables only pull.
     #[default]
     Feasible,
+    /// The same at the middle of the null-space coefficient's feasible interval.
+    FeasibleMidpoint,
 }
 
 /// The `[controller]` section: which controller, and the model it assumes.
@@ -844,7 +846,7 @@ impl ConfigFile {
         };
         let tension = match c.tension {
             TensionName::PseudoInverse => TensionMethod::PseudoInverse,
-            TensionName::Feasible => {
+            TensionName::Feasible | TensionName::FeasibleMidpoint => {
                 let min_n = non_negative("controller.tension-min-n", c.tension_min_n)?;
                 let max_n = positive("controller.tension-max-n", c.tension_max_n)?;
                 if max_n <= min_n {
@@ -854,7 +856,11 @@ impl ConfigFile {
                         "must be above controller.tension-min-n",
                     ));
                 }
-                TensionMethod::Feasible { min_n, max_n }
+                if c.tension == TensionName::Feasible {
+                    TensionMethod::Feasible { min_n, max_n }
+                } else {
+                    TensionMethod::FeasibleMidpoint { min_n, max_n }
+                }
             }
         };
         self.rig.validate()?;
@@ -1080,6 +1086,32 @@ mod tests {
 
     fn validate(text: &str) -> Result<Scenario, ConfigError> {
         ConfigFile::from_toml_str(text, Path::new("test.toml"))?.validate()
+    }
+
+    #[test]
+    fn the_tension_distribution_is_named_in_the_controller_section() {
+        let bounds = |text: &str| validate(text).expect("valid").tension;
+        assert_eq!(
+            bounds(""),
+            TensionMethod::Feasible {
+                min_n: 1.0,
+                max_n: 150.0
+            }
+        );
+        assert_eq!(
+            bounds("[controller]\ntension = \"feasible-midpoint\"\ntension-min-n = 2.0\n"),
+            TensionMethod::FeasibleMidpoint {
+                min_n: 2.0,
+                max_n: 150.0
+            }
+        );
+        assert_eq!(
+            bounds("[controller]\ntension = \"pseudo-inverse\"\n"),
+            TensionMethod::PseudoInverse
+        );
+        let e = validate("[controller]\ntension = \"feasible-midpoint\"\ntension-max-n = 0.5\n")
+            .expect_err("max below min");
+        assert!(e.to_string().contains("controller.tension-max-n"), "{e}");
     }
 
     #[test]

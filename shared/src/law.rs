@@ -123,6 +123,7 @@ impl ControlLaw {
         let tensions = match self.tension {
             TensionMethod::PseudoInverse => tension::pseudo_inverse(&j, &force_n),
             TensionMethod::Feasible { min_n, max_n } => tension::feasible(&j, &force_n, min_n, max_n),
+            TensionMethod::FeasibleMidpoint { min_n, max_n } => tension::feasible_midpoint(&j, &force_n, min_n, max_n),
         }
         .ok_or(LawError::Singular {
             position_m: *position_m,

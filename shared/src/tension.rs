@@ -17,6 +17,17 @@ pub enum TensionMethod {
     /// Tensions within `[min_n, max_n]` that produce the force, through the one-dimensional
     /// null space of the 4-cable structure matrix (see [`feasible`]).
     Feasible { min_n: f64, max_n: f64 },
+    /// [`TensionMethod::Feasible`] at the middle of the null-space coefficient's feasible
+    /// interval (see [`feasible_midpoint`]): away from the interval's ends, where the minimum
+    /// norm often sits with a cable at `min_n`, at the price of higher tensions.
+    FeasibleMidpoint { min_n: f64, max_n: f64 },
+}
+
+/// Where in the feasible interval of the null-space coefficient the tensions are taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Choice {
+    MinimumNorm,
+    Midpoint,
 }
 
 /// Tensions for one step, whether any came out negative, and how far the force they produce
@@ -98,6 +109,19 @@ pub fn null_vector(j: &Jacobian) -> Vec4 {
 /// `None` where `J` has lost rank.
 #[inline(always)]
 pub fn feasible(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64) -> Option<Tensions> {
+    feasible_choosing(j, force_n, min_n, max_n, Choice::MinimumNorm)
+}
+
+/// [`feasible`] with lambda at the middle of its feasible interval instead of the point
+/// closest to 0 (the interval's ends are where some cable reaches a bound). Infeasible steps
+/// are handled as in [`feasible`].
+#[inline(always)]
+pub fn feasible_midpoint(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64) -> Option<Tensions> {
+    feasible_choosing(j, force_n, min_n, max_n, Choice::Midpoint)
+}
+
+#[inline(always)]
+fn feasible_choosing(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64, choice: Choice) -> Option<Tensions> {
     let tp = pseudo_inverse(j, force_n)?.tensions_n;
     let n = null_vector(j);
     let scale = n.norm();
@@ -117,7 +141,10 @@ pub fn feasible(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64) -> Option<
     }
     let inside = |t: &Vec4| t.iter().all(|&v| v >= min_n - 1e-9 && v <= max_n + 1e-9);
     let lambda = if lo <= hi {
-        0.0f64.clamp(lo, hi)
+        match choice {
+            Choice::MinimumNorm => 0.0f64.clamp(lo, hi),
+            Choice::Midpoint => 0.5 * (lo + hi),
+        }
     } else {
         least_violation(&tp, &n, min_n, max_n, lo, hi)
     };
@@ -220,6 +247,15 @@ mod tests {
             let (min, max) = (1.0, 150.0);
             let t = feasible(&j, &f, min, max).expect("full rank");
             prop_assert!(t.tensions_n.iter().all(|&v| (min - 1e-9..=max + 1e-9).contains(&v)), "{t:?}");
+            // The midpoint choice: feasible exactly where the minimum norm is, within the
+            // bounds, the same force, and a norm no smaller (the minimum norm is the smallest).
+            let m = feasible_midpoint(&j, &f, min, max).expect("full rank");
+            prop_assert_eq!(m.force_error_n == 0.0, t.force_error_n == 0.0);
+            prop_assert!(m.tensions_n.iter().all(|&v| (min - 1e-9..=max + 1e-9).contains(&v)), "{m:?}");
+            if m.force_error_n == 0.0 {
+                prop_assert!((cable_force(&j, &m.tensions_n) - f).norm() < 1e-9, "{m:?}");
+                prop_assert!(m.tensions_n.norm() >= t.tensions_n.norm() - 1e-9, "{m:?} against {t:?}");
+            }
             let n = null_vector(&j);
             prop_assert!((j.transpose() * n).norm() < 1e-9 * n.norm().max(1.0));
             if t.force_error_n == 0.0 {
