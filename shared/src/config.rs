@@ -1,5 +1,7 @@
-//! Configuration: TOML read into serde structs whose defaults are the paper's setup, then a
-//! validation step into a checked [`Scenario`].
+//! Configuration: TOML read into serde structs whose defaults are the paper's setup on the
+//! realistic plant (pull-only cables, encoders, winch dynamics, the loop delay, feasible
+//! tensions, a bumpless start; [`ConfigFile::paper`] is the paper's own), then a validation
+//! step into a checked [`Scenario`].
 //!
 //! Every key is kebab-case and optional (a partial file works; unknown keys are refused so a
 //! typo does not pass silently). Validation names the offending field and value:
@@ -718,13 +720,15 @@ fn parse_file<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, ConfigErro
 
 impl ConfigFile {
     /// The paper's own setup: its ideal plant (cables that push, the true state, no delay),
-    /// the pseudo-inverse distribution and the start from a zero integrator; everything else
-    /// as the defaults (which are the paper's values).
+    /// the pseudo-inverse distribution, the start from a zero integrator and no planned way
+    /// back after a brake (the paper has none); everything else as the defaults (the paper's
+    /// values).
     pub fn paper() -> Self {
         let mut file = Self::default();
         file.realism.setting = RealismSetting::Ideal;
         file.controller.tension = TensionName::PseudoInverse;
         file.controller.bumpless_start = false;
+        file.controller.rejoin_s = 0.0;
         file
     }
 
@@ -1016,7 +1020,7 @@ fn vec3_non_negative(field: &str, a: &[f64; 3]) -> Result<Vec3, ConfigError> {
     vec3_with(field, a, non_negative)
 }
 
-/// The scenario of a configuration file (the paper's defaults without one) with a gains file
+/// The scenario of a configuration file (the defaults without one) with a gains file
 /// (if any) put over its `[gains]`: what every process loads from `--config` and `--gains`.
 pub fn load_scenario(config: Option<&Path>, gains: Option<&Path>) -> Result<Scenario, ConfigError> {
     Ok(load(config, gains)?.0)

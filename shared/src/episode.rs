@@ -59,19 +59,21 @@ impl Scenario {
         Plant::new(self.frame, params, self.integrator, self.plant_substeps, self.initial)
     }
 
-    /// The control law this scenario runs, preloaded for its initial state if it starts
-    /// bumplessly.
     /// This scenario on the paper's plant, as its Table 3 was run: the ideal plant, the
-    /// pseudo-inverse distribution and a start from a zero integrator (`ConfigFile::paper`).
+    /// pseudo-inverse distribution, a start from a zero integrator and no planned way back
+    /// after a brake (`ConfigFile::paper`).
     pub fn on_papers_plant(&self) -> Scenario {
         Scenario {
             realism: Realism::IDEAL,
             tension: TensionMethod::PseudoInverse,
             bumpless_start: false,
+            rejoin_s: 0.0,
             ..*self
         }
     }
 
+    /// The control law this scenario runs, preloaded for its initial state if it starts
+    /// bumplessly.
     pub fn law(&self) -> ControlLaw {
         let mut law = ControlLaw::new(self.frame, self.trajectory, &self.controller, self.tension);
         law.rejoin_s = self.rejoin_s;

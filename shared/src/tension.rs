@@ -143,7 +143,9 @@ fn feasible_choosing(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64, choic
     let lambda = if lo <= hi {
         match choice {
             Choice::MinimumNorm => 0.0f64.clamp(lo, hi),
-            Choice::Midpoint => 0.5 * (lo + hi),
+            // An unbounded side (no cable limits lambda one way) has no middle.
+            Choice::Midpoint if lo.is_finite() && hi.is_finite() => 0.5 * (lo + hi),
+            Choice::Midpoint => 0.0f64.clamp(lo, hi),
         }
     } else {
         least_violation(&tp, &n, min_n, max_n, lo, hi)

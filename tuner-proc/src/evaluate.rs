@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Configuration file (TOML); without it, the paper's setup.
+    /// Configuration file (TOML); without it, the defaults: the paper's setup on the realistic
+    /// plant (`print-config --paper` writes the paper's own).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Gains file (TOML) put over the configuration's gains.

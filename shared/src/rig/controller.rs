@@ -67,6 +67,9 @@ pub fn run(
     let mut law = opts.scenario.law();
     let mut stats = ControllerStats::default();
     let mut last_tick: Option<u64> = None;
+    // Whether a usable (finite) state has been commanded from: until then each sample may be
+    // this controller's start, a join if the plant is already running.
+    let mut started = false;
     let mut gains_version = 0u64;
     let mut pending: Option<GainsSample> = None;
     let mut last_state_ns = monotonic_ns();
@@ -114,25 +117,32 @@ pub fn run(
             {
                 stats.states_missed += st.tick - last - 1;
             }
-            let joining = last_tick.is_none() && st.tick > 0;
+            let into_running = !started && st.tick > 0;
             last_tick = Some(st.tick);
             let received = monotonic_ns();
             let (p, v) = if sensor.uses_encoders() {
-                if joining {
+                if into_running {
                     sensor.restart(sc.initial.position_m);
                 }
                 let lengths = Vec4::from(st.cable_lengths_m);
+                let seen = sensor.estimate(&lengths);
                 if lengths.iter().all(|l| l.is_finite()) {
-                    sensor.estimate(&lengths)
+                    seen
                 } else {
                     // An unreadable encoder sample is no state: nothing is commanded from it
                     // (the plant's watchdog decides what follows), as for a state with NaN in
-                    // it, rather than commanding from the last fit.
+                    // it, rather than commanding from the last fit. The estimator counted the
+                    // miss, so its next velocity spans the gap.
                     (Vec3::repeat(f64::NAN), Vec3::repeat(f64::NAN))
                 }
             } else {
                 (Vec3::from(st.position_m), Vec3::from(st.velocity_m_s))
             };
+            let usable = p.iter().chain(v.iter()).all(|x| x.is_finite());
+            // A join starts from the first usable state, so a bad first sample does not cost
+            // the bumpless start or the way back.
+            let joining = into_running && usable;
+            started |= usable;
             if st.flags & STATE_BRAKED != 0 || joining {
                 // Held off the path (or starting into a running plant, wherever it is): plan
                 // the way back from here rather than step onto the path, which has moved on.
