@@ -16,15 +16,22 @@ fn f(v: &Value, key: &str) -> f64 {
     v[key].as_f64().unwrap_or_else(|| panic!("{key} not a number in {v}"))
 }
 
-/// Starts disturbance-proc and controller-proc on `rig`, then the plant with `plant_args`.
+/// Starts disturbance-proc and controller-proc on `rig` (all three with `config` if given),
+/// then the plant with `plant_args`, and waits for the three.
 fn run_rig(
     rig: &str,
+    config: Option<&str>,
     out: &Path,
     plant_args: &[&str],
 ) -> (std::process::Output, std::process::Output, std::process::Output) {
-    let d = Proc::start("disturbance-proc", &["--rig", rig]);
-    let c = Proc::start("controller-proc", &["--rig", rig]);
-    let mut args = vec!["--rig", rig, "--out", out.to_str().expect("utf-8")];
+    let mut peer = vec!["--rig", rig];
+    if let Some(cfg) = config {
+        peer.extend(["--config", cfg]);
+    }
+    let d = Proc::start("disturbance-proc", &peer);
+    let c = Proc::start("controller-proc", &peer);
+    let mut args = peer.clone();
+    args.extend(["--out", out.to_str().expect("utf-8")]);
     args.extend_from_slice(plant_args);
     let p = Proc::start("plant-proc", &args).finish(LONG);
     (p, c.finish(LONG), d.finish(LONG))
@@ -36,7 +43,7 @@ fn run_rig(
 fn lockstep_reproduces_the_offline_evaluation() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("lockstep");
-    let (p, c, d) = run_rig(&rig, dir.path(), &["--mode", "lockstep"]);
+    let (p, c, d) = run_rig(&rig, None, dir.path(), &["--mode", "lockstep"]);
     for (name, o) in [("plant", &p), ("controller", &c), ("disturbance", &d)] {
         assert!(o.status.success(), "{name} failed: {}", stderr(o));
     }
@@ -65,7 +72,7 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("lockreal");
     let cfg = dir.path().join("real.toml");
-    // Without length noise: the paper's gains diverge on noisy encoders (README: realism).
+    // Without length noise, so that the run differs from the defaults' by more than the noise.
     std::fs::write(
         &cfg,
         "[simulation]\nduration-s = 5.0\n[realism]\nsetting = \"realistic\"\nlength-noise-m = 0.0\n\
@@ -73,15 +80,7 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
     )
     .expect("config");
     let cfg = cfg.to_str().expect("utf-8");
-    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
-    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
-    let out = dir.path().to_str().expect("utf-8");
-    let p = Proc::start(
-        "plant-proc",
-        &["--rig", &rig, "--config", cfg, "--mode", "lockstep", "--out", out],
-    )
-    .finish(LONG);
-    let (c, d) = (c.finish(LONG), d.finish(LONG));
+    let (p, c, d) = run_rig(&rig, Some(cfg), dir.path(), &["--mode", "lockstep"]);
     for (name, o) in [("plant", &p), ("controller", &c), ("disturbance", &d)] {
         assert!(o.status.success(), "{name} failed: {}", stderr(o));
     }
@@ -89,9 +88,9 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
     assert_eq!(r["ticks"], 5000);
     let offline = run("tuner-proc", &["evaluate", "--json", "--config", cfg]);
     let e: Value = serde_json::from_str(&stdout(&offline)).expect("json");
-    let ideal = run("tuner-proc", &["evaluate", "--json"]);
-    let ideal: Value = serde_json::from_str(&stdout(&ideal)).expect("json");
-    assert_ne!(e["itae"], ideal["itae"], "the realistic setting changes the run");
+    let defaults = run("tuner-proc", &["evaluate", "--json"]);
+    let defaults: Value = serde_json::from_str(&stdout(&defaults)).expect("json");
+    assert_ne!(e["itae"], defaults["itae"], "the configuration changes the run");
     for key in ["itae", "rmse_m", "mae_m"] {
         let (rig_v, off_v) = (f(&r["tracking"], key), f(&e, key));
         assert!(
@@ -113,7 +112,7 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
 fn a_realtime_run_accounts_for_every_tick_and_writes_its_histograms() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("realtime");
-    let (p, c, d) = run_rig(&rig, dir.path(), &["--duration", "2"]);
+    let (p, c, d) = run_rig(&rig, None, dir.path(), &["--duration", "2"]);
     assert!(p.status.success(), "plant: {}", stderr(&p));
     assert!(
         c.status.success() && d.status.success(),
@@ -155,26 +154,8 @@ fn a_run_with_interval_logs_attributes_every_miss_and_the_soak_report_reads_it()
     let cfg = dir.path().join("rig.toml");
     std::fs::write(&cfg, "[rig]\nbudget-us = 300.0\n").expect("config");
     let cfg = cfg.to_str().expect("utf-8");
-    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
-    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let (p, c, d) = run_rig(&rig, Some(cfg), dir.path(), &["--duration", "3", "--intervals", "1"]);
     let out = dir.path().to_str().expect("utf-8");
-    let p = Proc::start(
-        "plant-proc",
-        &[
-            "--rig",
-            &rig,
-            "--config",
-            cfg,
-            "--duration",
-            "3",
-            "--intervals",
-            "1",
-            "--out",
-            out,
-        ],
-    )
-    .finish(LONG);
-    let (c, d) = (c.finish(LONG), d.finish(LONG));
     assert!(
         p.status.success() && c.status.success() && d.status.success(),
         "{}",
