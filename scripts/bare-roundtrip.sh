@@ -4,5 +4,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
-cargo build --release --locked -q -p cdpr-shared --example bare_roundtrip
+cargo build --release --locked -q -p cdpr-rig --example bare_roundtrip
 IOX2_LOG_LEVEL="${IOX2_LOG_LEVEL:-Error}" exec target/release/examples/bare_roundtrip "${1:-10}" "${2:-1000}"

@@ -29,7 +29,7 @@ done
 mkdir -p "$out/rig"
 pkgs=(rt-tests); [ "$load" -eq 1 ] && pkgs+=(stress-ng)
 build_rig "${pkgs[@]}"
-cargo build --release --locked -q -p cdpr-shared --example bare_roundtrip
+cargo build --release --locked -q -p cdpr-rig --example bare_roundtrip
 cpu=$(( $(nproc) - 1 )); prio=80; period_us=1000
 settings="period $period_us us, SCHED_FIFO $prio, CPU $cpu (plant-proc and controller-proc), $duration s each"
 [ "$load" -eq 1 ] && settings="$settings, background load stress-ng --cpu 2 --cpu-load 50"

@@ -327,9 +327,9 @@ fn live_gains_take_effect_without_a_jump() {
 
 #[test]
 fn an_independent_plant_side_drives_the_unchanged_controller() {
-    use cdpr::Vec3;
-    use cdpr::rig::samples::{STATE_END, StateSample, TensionSample};
-    use cdpr::rig::services::{self, Topic};
+    use cdpr_ipc::samples::{STATE_END, StateSample, TensionSample};
+    use cdpr_ipc::services::{self, Topic};
+    use cdpr_model::Vec3;
     use iceoryx2::prelude::PortFactory;
     let rig = unique_rig("bridge");
     let c = Proc::start("controller-proc", &["--rig", &rig]);
@@ -348,10 +348,11 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
     state_pub.update_connections().expect("connect");
     // The defaults: the controller estimates the state from the winches' cable lengths, which
     // the bridge publishes as a drive's encoders would; the same library code is the reference.
-    let scenario = cdpr::config::ConfigFile::default().validate().expect("defaults");
+    let scenario = cdpr_config::ConfigFile::default().validate().expect("defaults");
     let mut reference = scenario.law();
-    let mut sensor = cdpr::realism::Sensor::new(&scenario.realism, scenario.frame, scenario.initial.position_m, 1e-3)
-        .expect("sensor");
+    let mut sensor =
+        cdpr_model::realism::Sensor::new(&scenario.realism, scenario.frame, scenario.initial.position_m, 1e-3)
+            .expect("sensor");
     assert!(sensor.uses_encoders(), "the default controller reads encoders");
     let states = [
         (Vec3::new(2.6, 2.0, 1.5), Vec3::zeros()),

@@ -1,9 +1,9 @@
 //! controller-proc: the robust fuzzy PID (or any configured controller) of the library, run on
 //! every state sample the plant (or a bridge to real winch drives) publishes.
 
-use cdpr::config::load;
-use cdpr::rig::controller::{self, ControllerOptions};
-use cdpr::rig::realtime;
+use cdpr_config::load;
+use cdpr_rig::controller::{self, ControllerOptions};
+use cdpr_rig::realtime;
 use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;

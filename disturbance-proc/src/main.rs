@@ -1,14 +1,14 @@
 //! disturbance-proc: defines the external force on the end-effector for the running rig (the
 //! paper's `d(t) = (4, 2, 4) sin(10 t)` N by default) and the faults injected into it (a
-//! scenario file and/or `--fault` options; see `cdpr::fault`), and keeps them published until
+//! scenario file and/or `--fault` options; see `cdpr_model::fault`), and keeps them published until
 //! the run ends.
 
-use cdpr::Vec3;
-use cdpr::config::load;
-use cdpr::disturbance::Disturbance;
-use cdpr::fault::{MAX_FAULTS, Schedule};
-use cdpr::rig::samples::{DisturbanceSample, STATE_END, StateSample};
-use cdpr::rig::services::{self, StopLine, Topic};
+use cdpr_config::load;
+use cdpr_ipc::samples::{DisturbanceSample, STATE_END, StateSample};
+use cdpr_ipc::services::{self, StopLine, Topic};
+use cdpr_model::Vec3;
+use cdpr_model::disturbance::Disturbance;
+use cdpr_model::fault::{MAX_FAULTS, Schedule};
 use clap::Parser;
 use iceoryx2::port::update_connections::UpdateConnections;
 use std::path::PathBuf;
@@ -39,7 +39,7 @@ struct Args {
     /// Start time in simulated seconds.
     #[arg(long)]
     start: Option<f64>,
-    /// A fault scenario file (TOML: `seed`, `[[fault]]` tables; see the docs of cdpr::fault).
+    /// A fault scenario file (TOML: `seed`, `[[fault]]` tables; see the docs of cdpr_model::fault).
     #[arg(long, value_name = "FILE")]
     faults: Option<PathBuf>,
     /// One more fault, its keys as in a scenario file separated by ';', e.g.
@@ -54,7 +54,7 @@ struct Args {
 /// The fault schedule of the scenario file and the `--fault` options.
 fn faults(args: &Args) -> Result<Schedule, String> {
     let mut schedule = match &args.faults {
-        Some(path) => Schedule::load(path).map_err(|e| e.to_string())?,
+        Some(path) => cdpr_config::faults::load_schedule(path).map_err(|e| e.to_string())?,
         None => Schedule::default(),
     };
     for (i, spec) in args.fault.iter().enumerate() {
@@ -70,7 +70,8 @@ fn faults(args: &Args) -> Result<Schedule, String> {
                 toml += &format!("{key} = {value}\n");
             }
         }
-        let one = Schedule::from_toml_str(&toml, &format!("--fault {spec:?}")).map_err(|e| e.to_string())?;
+        let one = cdpr_config::faults::schedule_from_toml_str(&toml, &format!("--fault {spec:?}"))
+            .map_err(|e| e.to_string())?;
         schedule.faults.extend(one.faults);
         if schedule.faults.len() > MAX_FAULTS {
             return Err(format!(
@@ -157,14 +158,14 @@ fn resolve(args: &Args, configured: Disturbance) -> Result<Disturbance, String> 
     })
 }
 
-fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool) -> Result<(), cdpr::rig::RigError> {
+fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool) -> Result<(), cdpr_rig::RigError> {
     let node = services::node("disturbance")?;
     let publisher = services::publisher::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
     let state = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
     let stop_line = StopLine::open(&node, rig)?;
     publisher
-        .send_copy(DisturbanceSample::with_faults(1, d, schedule))
-        .map_err(|e| cdpr::rig::RigError::Ipc(format!("sending the disturbance: {e:?}")))?;
+        .send_copy(cdpr_rig::convert::disturbance_sample(1, d, schedule))
+        .map_err(|e| cdpr_rig::RigError::from(cdpr_ipc::IpcError::new("sending the disturbance", e)))?;
     eprintln!(
         "disturbance-proc: publishing {d:?} and {} faults on {}",
         schedule.faults.len(),

@@ -2,9 +2,9 @@
 //! tick, applies the controller's tensions and disturbance-proc's forces, and writes the run's
 //! report (report.json, one .hgrm per stage) into the run directory.
 
-use cdpr::config::load;
-use cdpr::rig::plant::{self, IntervalOptions, PlantOptions};
-use cdpr::rig::{Mode, realtime, report};
+use cdpr_config::load;
+use cdpr_rig::plant::{self, IntervalOptions, PlantOptions};
+use cdpr_rig::{Mode, realtime, report};
 use clap::Parser;
 use std::io::Write;
 use std::path::PathBuf;

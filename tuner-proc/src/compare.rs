@@ -3,13 +3,13 @@
 
 use crate::Failure;
 use crate::report::print_json;
-use cdpr::config::load_scenario;
-use cdpr::gains::Gains;
-use cdpr::optimiser::{
+use cdpr_config::load_scenario;
+use cdpr_model::gains::Gains;
+use cdpr_tuner::optimiser::{
     BatchEvaluator, DaSchedule, DaSettings, DaVariant, DeSettings, Progress, PsoSettings, RunResult,
     differential_evolution, dragonfly, particle_swarm,
 };
-use cdpr::tuning::{Objective, ObjectiveSettings, Phase};
+use cdpr_tuner::tuning::{Objective, ObjectiveSettings, Phase};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -54,7 +54,7 @@ struct CompareJson {
 }
 
 type Algorithm =
-    fn(usize, usize, u64, &cdpr::optimiser::Bounds, &mut BatchEvaluator, &mut dyn FnMut(&Progress)) -> RunResult;
+    fn(usize, usize, u64, &cdpr_tuner::optimiser::Bounds, &mut BatchEvaluator, &mut dyn FnMut(&Progress)) -> RunResult;
 
 const ALGORITHMS: [(&str, Algorithm); 4] = [
     ("DA (faithful)", |a, i, seed, b, e, p| {
@@ -165,10 +165,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         algorithms.push(AlgorithmJson {
             name,
             evaluations_per_run: evaluations,
-            median: cdpr::metrics::quantile(&sorted, 0.5),
+            median: cdpr_model::metrics::quantile(&sorted, 0.5),
             min: sorted[0],
             max: sorted[sorted.len() - 1],
-            iqr: cdpr::metrics::quantile(&sorted, 0.75) - cdpr::metrics::quantile(&sorted, 0.25),
+            iqr: cdpr_model::metrics::quantile(&sorted, 0.75) - cdpr_model::metrics::quantile(&sorted, 0.25),
             best,
         });
     }

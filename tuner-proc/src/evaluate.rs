@@ -1,10 +1,10 @@
 //! `tuner-proc evaluate`: one episode of the configured controller, its metrics, and on request
 //! the time series as CSV and the paper's figures 6-11 equivalents as PNG.
 
+use crate::Failure;
 use crate::report::{EpisodeJson, describe, print_json};
-use crate::{Failure, plot};
-use cdpr::config::load_scenario;
-use cdpr::episode::{self, StepRecord};
+use cdpr_config::load_scenario;
+use cdpr_model::episode::{self, StepRecord};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -41,7 +41,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         write_csv(path, &series).map_err(|e| Failure::runtime(format!("cannot write {}: {e}", path.display())))?;
     }
     if let Some(dir) = &args.plot {
-        plot::episode_figures(dir, scenario.controller.name(), &series)
+        cdpr_report::plot::episode_figures(dir, scenario.controller.name(), &series)
             .map_err(|e| Failure::runtime(format!("cannot draw plots in {}: {e}", dir.display())))?;
     }
     if args.json {

@@ -4,8 +4,8 @@
 //! budgets, to check the offline tuner against the rig; lockstep makes both agree exactly.
 
 use crate::Failure;
-use cdpr::config::{ConfigFile, ControllerKind, DisturbanceKind, GainsFile};
-use cdpr::tuning::{Metric, Objective};
+use cdpr_config::{ConfigFile, ControllerKind, DisturbanceKind, GainsFile};
+use cdpr_tuner::tuning::{Metric, Objective};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 

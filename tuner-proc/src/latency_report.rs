@@ -7,9 +7,9 @@
 //! before the rig sees other stalls than the rig), and writes `profile.json` and `profile.png`.
 
 use crate::Failure;
-use crate::plot;
-use cdpr::latency::Percentiles;
-use cdpr::profile::{self, Distribution};
+
+use cdpr_report::profile::{self, Distribution};
+use cdpr_rig::latency::Percentiles;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 
@@ -125,7 +125,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         ("rig round trip".to_string(), &round_trip.points[..]),
         ("bare iceoryx2 round trip".to_string(), &bare.points[..]),
     ];
-    plot::percentile_curves(&dir.join("profile.png"), "latency by percentile", &curves)
+    cdpr_report::plot::percentile_curves(&dir.join("profile.png"), "latency by percentile", &curves)
         .map_err(|e| Failure::runtime(format!("cannot draw profile.png: {e}")))?;
     println!("profile: {}/profile.json, profile.txt, profile.png", dir.display());
     Ok(())

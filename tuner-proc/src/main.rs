@@ -6,7 +6,6 @@ mod fault_report;
 mod in_the_loop;
 mod latency_report;
 mod plants;
-mod plot;
 mod push;
 mod report;
 mod reproduce;
@@ -70,8 +69,8 @@ pub struct Failure {
     pub message: String,
 }
 
-impl From<cdpr::config::ConfigError> for Failure {
-    fn from(e: cdpr::config::ConfigError) -> Self {
+impl From<cdpr_config::ConfigError> for Failure {
+    fn from(e: cdpr_config::ConfigError) -> Self {
         Failure {
             code: 2,
             message: e.to_string(),
@@ -108,9 +107,9 @@ fn main() -> ExitCode {
         Command::FaultReport(args) => fault_report::run(&args),
         Command::PrintConfig { paper } => {
             let file = if paper {
-                cdpr::config::ConfigFile::paper()
+                cdpr_config::ConfigFile::paper()
             } else {
-                cdpr::config::ConfigFile::default()
+                cdpr_config::ConfigFile::default()
             };
             print!("{}", file.to_toml());
             Ok(())

@@ -5,12 +5,12 @@
 
 use crate::Failure;
 use crate::report::print_json;
-use cdpr::config::load_scenario;
-use cdpr::episode::{self, Outcome, Scenario};
-use cdpr::gains::Gains;
-use cdpr::paper::Case;
-use cdpr::realism::Realism;
-use cdpr::tension::TensionMethod;
+use cdpr_config::load_scenario;
+use cdpr_model::episode::{self, Outcome, Scenario};
+use cdpr_model::gains::Gains;
+use cdpr_model::paper::Case;
+use cdpr_model::realism::Realism;
+use cdpr_model::tension::TensionMethod;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -59,7 +59,7 @@ impl Score {
         let med = |f: fn(&Score) -> f64| {
             let mut v: Vec<f64> = all.iter().map(f).collect();
             v.sort_by(f64::total_cmp);
-            cdpr::metrics::quantile(&v, 0.5)
+            cdpr_model::metrics::quantile(&v, 0.5)
         };
         Score {
             itae: med(|s| s.itae),

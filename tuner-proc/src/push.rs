@@ -2,10 +2,10 @@
 //! report them in use (applied at a tick boundary, bumplessly).
 
 use crate::Failure;
-use cdpr::config::{GainsFile, load};
-use cdpr::rig::clock::monotonic_ns;
-use cdpr::rig::samples::{GainsSample, TensionSample};
-use cdpr::rig::services::{self, Topic};
+use cdpr_config::{GainsFile, load};
+use cdpr_ipc::samples::{GainsSample, TensionSample};
+use cdpr_ipc::services::{self, Topic};
+use cdpr_rig::clock::monotonic_ns;
 use iceoryx2::port::update_connections::UpdateConnections;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -35,13 +35,13 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         message: "the configured controller is the PID baseline: it takes no fuzzy gains".into(),
     })?;
     let gains = GainsFile::load(&args.file)?.resolve(&base)?;
-    let ipc = |e: cdpr::rig::RigError| Failure::runtime(e.to_string());
+    let ipc = |e: cdpr_ipc::IpcError| Failure::runtime(e.to_string());
     let node = services::node("tuner-push").map_err(ipc)?;
     let publisher = services::publisher::<GainsSample>(&node, &rig.name, Topic::Gains).map_err(ipc)?;
     let tensions = services::subscriber::<TensionSample>(&node, &rig.name, Topic::Tension).map_err(ipc)?;
     let version = monotonic_ns().max(1);
     publisher
-        .send_copy(GainsSample::from_gains(version, &gains))
+        .send_copy(cdpr_rig::convert::gains_sample(version, &gains))
         .map_err(|e| Failure::runtime(format!("sending gains: {e:?}")))?;
     let started = Instant::now();
     let limit = Duration::from_secs_f64(args.timeout.max(0.0));

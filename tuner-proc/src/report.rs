@@ -1,6 +1,6 @@
 //! JSON shapes of tuner-proc's output, and the readable forms of the same figures.
 
-use cdpr::episode::{Divergence, Outcome};
+use cdpr_model::episode::{Divergence, Outcome};
 use serde::Serialize;
 
 /// Per-axis metrics (x, y, z).
@@ -19,7 +19,7 @@ pub struct EpisodeJson {
     pub mae_m: f64,
     pub negative_tension_steps: u64,
     /// What the tensions did: applied negative, slack, saturated, infeasible.
-    pub tension: cdpr::tension::TensionBooks,
+    pub tension: cdpr_model::tension::TensionBooks,
     pub steps: u64,
     pub diverged: Option<String>,
     pub per_axis: AxisJson,

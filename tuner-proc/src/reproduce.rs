@@ -2,9 +2,9 @@
 
 use crate::Failure;
 use crate::report::{describe, print_json};
-use cdpr::config::load_scenario;
-use cdpr::episode::{self, Outcome};
-use cdpr::paper::Case;
+use cdpr_config::load_scenario;
+use cdpr_model::episode::{self, Outcome};
+use cdpr_model::paper::Case;
 use serde::Serialize;
 use std::path::Path;
 

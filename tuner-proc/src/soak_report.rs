@@ -3,9 +3,9 @@
 //! `memory.png`.
 
 use crate::Failure;
-use crate::plot;
-use cdpr::rig::intervals::CSV_STAGES;
-use cdpr::rig::soak::{self, SoakSummary};
+
+use cdpr_report::soak::{self, SoakSummary};
+use cdpr_rig::intervals::CSV_STAGES;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
@@ -49,7 +49,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     for (i, stage) in CSV_STAGES.iter().enumerate() {
         if matches!(
             stage,
-            cdpr::latency::Stage::SensorToActuator | cdpr::latency::Stage::TimerWakeup
+            cdpr_rig::latency::Stage::SensorToActuator | cdpr_rig::latency::Stage::TimerWakeup
         ) {
             latency.push((
                 format!("{} p99", stage.name()),
@@ -76,7 +76,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         ("memory.png", "resident memory per process", "RSS (MiB)", memory, false),
     ];
     for (name, title, y, series, log) in figures {
-        plot::over_time(&dir.join(name), title, y, &series, log)
+        cdpr_report::plot::over_time(&dir.join(name), title, y, &series, log)
             .map_err(|e| Failure::runtime(format!("cannot draw {name}: {e}")))?;
     }
     println!(

@@ -1,14 +1,14 @@
 //! `tuner-proc tune`: the paper's two Dragonfly phases, in parallel over a rayon pool, with a
 //! progress bar, a results table, a gains file and convergence curves (CSV and PNG).
 
+use crate::Failure;
 use crate::report::print_json;
-use crate::{Failure, plot};
-use cdpr::config::{GainsFile, load_scenario};
-use cdpr::episode::{self, Scenario};
-use cdpr::gains::Gains;
-use cdpr::optimiser::{DaSchedule, DaSettings, DaVariant, Progress, RunResult, dragonfly};
-use cdpr::paper::Case;
-use cdpr::tuning::{Metric, Objective, ObjectiveSettings, Phase};
+use cdpr_config::{GainsFile, load_scenario};
+use cdpr_model::episode::{self, Scenario};
+use cdpr_model::gains::Gains;
+use cdpr_model::paper::Case;
+use cdpr_tuner::optimiser::{DaSchedule, DaSettings, DaVariant, Progress, RunResult, dragonfly};
+use cdpr_tuner::tuning::{Metric, Objective, ObjectiveSettings, Phase};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -181,8 +181,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         };
         let in_loop = if args.in_the_loop {
             let file = match &args.config {
-                Some(p) => cdpr::config::ConfigFile::load(p)?,
-                None => cdpr::config::ConfigFile::default(),
+                Some(p) => cdpr_config::ConfigFile::load(p)?,
+                None => cdpr_config::ConfigFile::default(),
             };
             let work = args
                 .out
@@ -314,7 +314,7 @@ fn write_outputs(out: &Path, gains: &Gains, runs: &[PhaseRun]) -> Result<(), Fai
         .iter()
         .map(|r| (format!("phase {}", phase_number(r.phase)), r.result.curve.as_slice()))
         .collect();
-    plot::convergence(&png, &curves).map_err(|e| fail(&png, &e))?;
+    cdpr_report::plot::convergence(&png, &curves).map_err(|e| fail(&png, &e))?;
     Ok(())
 }
 

@@ -1,0 +1,139 @@
+//! The sample layouts that cross process boundaries: fixed-size, `#[repr(C)]`, with stable
+//! type names so separately built binaries (or a bridge to real winch drives) agree on them.
+//! docs/ipc.md documents every field. Times are CLOCK_MONOTONIC nanoseconds, lengths metres,
+//! forces newtons.
+
+use iceoryx2::prelude::*;
+
+/// `StateSample::flags`: the run has ended, no more ticks follow.
+pub const STATE_END: u64 = 1;
+/// `StateSample::flags`: the plant is in its safe state (winch brakes on); a controller holds
+/// its integrator at the weight so that the brakes' release is bumpless.
+pub const STATE_BRAKED: u64 = 2;
+
+/// Plant to controller, once per tick: what a winch-side sensor system would report.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("cdpr::StateSample.v1")]
+pub struct StateSample {
+    /// Tick number k, from 0, continuous.
+    pub tick: u64,
+    /// When tick k was scheduled (`t_0 + k h`), ns.
+    pub scheduled_ns: u64,
+    /// When the plant sent this sample, ns.
+    pub sent_ns: u64,
+    /// [`STATE_END`] on the sample that ends a run.
+    pub flags: u64,
+    /// Simulated time of the tick, `k h`, seconds.
+    pub t_s: f64,
+    /// Control period h, seconds.
+    pub period_s: f64,
+    pub position_m: [f64; 3],
+    pub velocity_m_s: [f64; 3],
+    pub cable_lengths_m: [f64; 4],
+    pub cable_rates_m_s: [f64; 4],
+}
+
+/// `TensionSample::status`: the tensions are valid.
+pub const TENSION_OK: u64 = 0;
+/// `TensionSample::status`: the controller could not compute tensions from this state.
+pub const TENSION_NO_COMMAND: u64 = 1;
+
+/// Controller to plant, once per state sample: the cable tensions to apply from now on.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("cdpr::TensionSample.v2")]
+pub struct TensionSample {
+    /// The tick of the state sample these tensions answer.
+    pub tick: u64,
+    /// That state sample's `sent_ns`, echoed.
+    pub state_sent_ns: u64,
+    /// When the controller took the state sample, ns.
+    pub received_ns: u64,
+    /// When the controller sent this sample, ns.
+    pub sent_ns: u64,
+    /// Version of the gains in use ([`GainsSample::version`], 0: the configured ones).
+    pub gains_version: u64,
+    /// [`TENSION_OK`] or [`TENSION_NO_COMMAND`].
+    pub status: u64,
+    /// State samples the controller never saw (gaps in tick numbers), cumulative.
+    pub states_missed: u64,
+    pub tensions_n: [f64; 4],
+    /// The task-space force the tensions were computed from.
+    pub force_n: [f64; 3],
+    /// How far the force the tensions produce is from `force_n` (0 unless the distribution
+    /// found no feasible tensions), newtons.
+    pub force_error_n: f64,
+}
+
+/// Fault slots in a [`DisturbanceSample`].
+pub const FAULT_SLOTS: usize = 16;
+
+/// `FaultSlot::kind` codes: 1 + the index of a fault kind's name here (0: an unused slot).
+pub const FAULT_KINDS: [&str; 12] = [
+    "sinusoid", "step", "impulse", "payload", "noise", "bias", "stuck", "nan", "drop", "delay", "slack", "limit",
+];
+
+/// `DisturbanceSample::kind`: no external force.
+pub const DISTURBANCE_NONE: u64 = 0;
+/// `DisturbanceSample::kind`: `amplitude sin(omega (t - start))` from `start` on.
+pub const DISTURBANCE_SINUSOID: u64 = 1;
+
+/// disturbance-proc to plant: the external force on the end-effector, as a function of the
+/// simulated time, and the schedule of injected faults, so that the plant evaluates both at
+/// each tick (lockstep runs stay exact).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("cdpr::DisturbanceSample.v2")]
+pub struct DisturbanceSample {
+    /// Increases with every new definition.
+    pub seq: u64,
+    pub kind: u64,
+    pub amplitude_n: [f64; 3],
+    pub omega_rad_s: f64,
+    pub start_s: f64,
+    /// Seed of the faults' random draws (noise, drops).
+    pub fault_seed: u64,
+    /// Faults in use in `faults` (at most [`FAULT_SLOTS`]).
+    pub fault_count: u64,
+    pub faults: [FaultSlot; FAULT_SLOTS],
+}
+
+/// One fault of [`DisturbanceSample::faults`]: `kind` is 1 + the index of its name in
+/// [`FAULT_KINDS`] (0: unused slot); `params` by kind: sinusoid `[ax, ay, az, omega]`,
+/// step/impulse `[fx, fy, fz, -]`, payload `[factor]`, noise `[sigma]`, bias `[bx, by, bz]`,
+/// drop `[probability]`, delay `[ticks]`, slack `[cable]`, limit `[cable, max]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("cdpr::FaultSlot.v1")]
+pub struct FaultSlot {
+    pub kind: u64,
+    pub start_s: f64,
+    /// Infinite: until the run ends.
+    pub duration_s: f64,
+    pub params: [f64; 4],
+}
+
+/// tuner-proc to controller: new gains, applied at the next tick, bumplessly.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("cdpr::GainsSample.v1")]
+pub struct GainsSample {
+    /// Non-zero, different for every push.
+    pub version: u64,
+    pub kp: [f64; 3],
+    pub ki: [f64; 3],
+    pub kd: [f64; 3],
+    pub ko: [f64; 3],
+    pub c: [f64; 3],
+    pub ks: [f64; 3],
+}
+
+/// Any process to all: stop the run (Ctrl-C in one process stops them all).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("cdpr::StopSample.v1")]
+pub struct StopSample {
+    /// Process id of the sender.
+    pub pid: u64,
+}

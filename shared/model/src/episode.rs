@@ -1,0 +1,487 @@
+//! The episode runner: a scenario in, metrics (and optionally the time series) out, no I/O.
+//!
+//! One step k (`t_k = k dt`, k = 0 .. steps-1), as in the paper's experiment (design notes):
+//! the control law computes the tensions from the state at `t_k`, the error is recorded, then
+//! the plant integrates one step with those tensions and `d(t_k)` held.
+
+use crate::controller::ControllerSpec;
+use crate::disturbance::Disturbance;
+use crate::dynamics::{Integrator, Plant, PlantParams, State};
+use crate::kinematics::Frame;
+use crate::law::{ControlLaw, LawError};
+use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::realism::{DelayLine, Realism, Sensor, Winches};
+use crate::tension::{TensionBooks, TensionMethod};
+use crate::trajectory::{Trajectory, Waypoint};
+use crate::{Vec3, Vec4};
+
+/// Everything one run needs: robot, plant, path, start, disturbance and controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scenario {
+    pub frame: Frame,
+    pub plant: PlantParams,
+    pub integrator: Integrator,
+    pub plant_substeps: u32,
+    /// Control period, seconds.
+    pub dt_s: f64,
+    /// Control steps in the run.
+    pub steps: u64,
+    pub trajectory: Trajectory,
+    pub initial: State,
+    pub disturbance: Disturbance,
+    pub controller: ControllerSpec,
+    pub tension: TensionMethod,
+    /// A run whose error norm exceeds this has diverged and stops, metres.
+    pub divergence_limit_m: f64,
+    /// The controller starts holding the weight instead of from a zero integrator.
+    pub bumpless_start: bool,
+    /// Seconds the controller's way back to the path takes after a brake or a late start
+    /// (see `cdpr_model::rejoin`; 0: step back onto the path).
+    pub rejoin_s: f64,
+    /// How far the plant and the sensing are from the paper's ideal ones.
+    pub realism: Realism,
+    /// Commanded tensions at this count as saturated (`controller.tension-max-n`), newtons.
+    pub tension_max_n: f64,
+}
+
+impl Scenario {
+    /// The paper's experiment (section 7) as its Table 3 was run: the robust fuzzy PID with the
+    /// paper's gains and fuzzy system on the ideal plant, the circle from rest at
+    /// (2.6, 2.0, 1.5) m, the paper's disturbance, 20 s at 1 kHz, the pseudo-inverse
+    /// distribution. `cdpr_config::ConfigFile::paper()` validates to this (a test holds them
+    /// together).
+    pub fn paper() -> Self {
+        let plant = PlantParams::paper();
+        Scenario {
+            frame: Frame::paper(),
+            plant,
+            integrator: Integrator::SemiImplicitEuler,
+            plant_substeps: 1,
+            dt_s: 1e-3,
+            steps: 20_000,
+            trajectory: Trajectory::paper(),
+            initial: State {
+                position_m: Vec3::new(2.6, 2.0, 1.5),
+                velocity_m_s: Vec3::zeros(),
+            },
+            disturbance: Disturbance::paper(),
+            controller: ControllerSpec::RobustFuzzyPid {
+                gains: crate::gains::Gains::paper(),
+                fuzzy: crate::fuzzy::FuzzySystem::default(),
+                model_mass_kg: plant.mass_kg,
+            },
+            tension: TensionMethod::PseudoInverse,
+            divergence_limit_m: 2.0,
+            bumpless_start: false,
+            rejoin_s: 0.0,
+            realism: Realism::IDEAL,
+            tension_max_n: 150.0,
+        }
+    }
+
+    /// This scenario in the realistic setting, the rig's default (`cdpr_config`'s defaults
+    /// validate to `Scenario::paper().realistic()`): the realistic plant, feasible tensions in
+    /// [1, 150] N, a bumpless start and a 1 s way back to the path after a brake.
+    pub fn realistic(&self) -> Scenario {
+        Scenario {
+            realism: Realism::realistic(),
+            tension: TensionMethod::Feasible {
+                min_n: 1.0,
+                max_n: 150.0,
+            },
+            bumpless_start: true,
+            rejoin_s: 1.0,
+            ..*self
+        }
+    }
+
+    /// Run length, seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.steps as f64 * self.dt_s
+    }
+
+    /// The plant this scenario starts with (carrying the realism's payload).
+    pub fn plant(&self) -> Plant {
+        let params = PlantParams {
+            mass_kg: self.plant.mass_kg * self.realism.payload_factor,
+            ..self.plant
+        };
+        Plant::new(self.frame, params, self.integrator, self.plant_substeps, self.initial)
+    }
+
+    /// This scenario on the paper's plant, as its Table 3 was run: the ideal plant, the
+    /// pseudo-inverse distribution, a start from a zero integrator and no planned way back
+    /// after a brake (`cdpr_config::ConfigFile::paper`).
+    pub fn on_papers_plant(&self) -> Scenario {
+        Scenario {
+            realism: Realism::IDEAL,
+            tension: TensionMethod::PseudoInverse,
+            bumpless_start: false,
+            rejoin_s: 0.0,
+            ..*self
+        }
+    }
+
+    /// The control law this scenario runs, preloaded for its initial state if it starts
+    /// bumplessly.
+    pub fn law(&self) -> ControlLaw {
+        let mut law = ControlLaw::new(self.frame, self.trajectory, &self.controller, self.tension);
+        law.rejoin_s = self.rejoin_s;
+        if self.bumpless_start {
+            let State {
+                position_m,
+                velocity_m_s,
+            } = self.initial;
+            // A state the law cannot use simply starts from zero; the run then reports it.
+            let _ = law.preload(0.0, &position_m, &velocity_m_s, &self.weight_n(), self.dt_s);
+        }
+        law
+    }
+
+    /// The end-effector's weight as a force holding it up, newtons.
+    pub fn weight_n(&self) -> Vec3 {
+        Vec3::new(0.0, 0.0, self.plant.mass_kg * self.plant.gravity_m_s2)
+    }
+}
+
+/// One recorded step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepRecord {
+    pub t_s: f64,
+    pub desired_m: Vec3,
+    pub position_m: Vec3,
+    pub error_m: Vec3,
+    pub force_n: Vec3,
+    pub tensions_n: Vec4,
+}
+
+/// Where the runner puts each step; `()` keeps nothing.
+pub trait StepSink {
+    fn record(&mut self, step: &StepRecord);
+}
+
+impl StepSink for () {
+    #[inline]
+    fn record(&mut self, _: &StepRecord) {}
+}
+
+impl StepSink for Vec<StepRecord> {
+    fn record(&mut self, step: &StepRecord) {
+        self.push(*step);
+    }
+}
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Divergence {
+    /// The error norm passed the scenario's limit.
+    ErrorLimit { t_s: f64, error_m: f64 },
+    /// The control law could not compute a command (non-finite state, lost rank).
+    Law { t_s: f64, error: LawError },
+    /// The plant could not be integrated (end-effector on an anchor).
+    Plant { t_s: f64 },
+}
+
+/// What a run produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// Over the steps that ran.
+    pub metrics: Metrics,
+    /// Steps in which any commanded tension was negative.
+    pub negative_tension_steps: u64,
+    /// What the tensions did (applied negative, slack, saturated, infeasible).
+    pub tension: TensionBooks,
+    pub steps_run: u64,
+    pub diverged: Option<Divergence>,
+}
+
+/// Runs `scenario` from its initial state, recording each step into `sink`.
+pub fn run(scenario: &Scenario, sink: &mut impl StepSink) -> Outcome {
+    run_with(scenario, &mut scenario.law(), sink)
+}
+
+/// Runs `scenario` with a given control law (e.g. one whose controller was preloaded).
+pub fn run_with(scenario: &Scenario, law: &mut ControlLaw, sink: &mut impl StepSink) -> Outcome {
+    let mut runner = Runner::new(scenario);
+    while runner.advance(law, &Inputs::Live, sink) {}
+    runner.outcome()
+}
+
+/// The time-dependent inputs of a run, step by step: the desired waypoint and the disturbance
+/// at each `t_k`. They depend only on the trajectory, the disturbance, the period and the
+/// number of steps, so a tuner that runs thousands of candidates on one scenario computes
+/// them once; a run fed from the table computes exactly what [`run`] computes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    trajectory: Trajectory,
+    disturbance: Disturbance,
+    dt_s: f64,
+    steps: Vec<(Waypoint, Vec3)>,
+}
+
+impl Reference {
+    /// The table for `scenario`'s steps.
+    pub fn new(scenario: &Scenario) -> Self {
+        let steps = (0..scenario.steps)
+            .map(|k| {
+                let t = k as f64 * scenario.dt_s;
+                (scenario.trajectory.at(t), scenario.disturbance.at(t))
+            })
+            .collect();
+        Self {
+            trajectory: scenario.trajectory,
+            disturbance: scenario.disturbance,
+            dt_s: scenario.dt_s,
+            steps,
+        }
+    }
+
+    /// Whether this table holds `scenario`'s inputs.
+    pub fn fits(&self, scenario: &Scenario) -> bool {
+        self.trajectory == scenario.trajectory
+            && self.disturbance == scenario.disturbance
+            && self.dt_s == scenario.dt_s
+            && self.steps.len() as u64 == scenario.steps
+    }
+}
+
+/// Where a run takes its waypoints and disturbances from.
+enum Inputs<'a> {
+    /// Computed at each step.
+    Live,
+    /// Read from a table that [`Reference::fits`] the scenario.
+    Table(&'a [(Waypoint, Vec3)]),
+}
+
+/// Runs `scenario` with its waypoints and disturbances read from `reference` (computed live if
+/// the table does not fit the scenario): exactly what [`run`] gives, without recomputing the
+/// inputs that every run of the scenario shares.
+pub fn run_from(scenario: &Scenario, reference: &Reference) -> Outcome {
+    let inputs = if reference.fits(scenario) {
+        Inputs::Table(&reference.steps)
+    } else {
+        Inputs::Live
+    };
+    let mut law = scenario.law();
+    let mut runner = Runner::new(scenario);
+    while runner.advance(&mut law, &inputs, &mut ()) {}
+    runner.outcome()
+}
+
+/// The realism of a run that is not the paper's ideal plant: sensor, delay and winches.
+struct Real {
+    sensor: Sensor,
+    delay: DelayLine,
+    winches: Winches,
+}
+
+/// One episode in progress: the plant, the books, and the step to run next.
+struct Runner<'a> {
+    scenario: &'a Scenario,
+    plant: Plant,
+    acc: MetricsAccumulator,
+    negative: u64,
+    books: TensionBooks,
+    /// `None`: the paper's ideal plant, run on its exact path.
+    real: Option<Real>,
+    diverged: Option<Divergence>,
+    limit2: f64,
+    k: u64,
+}
+
+impl<'a> Runner<'a> {
+    fn new(scenario: &'a Scenario) -> Self {
+        let plant = scenario.plant();
+        let hold = scenario
+            .frame
+            .jacobian(&plant.state.position_m)
+            .and_then(|j| crate::tension::pseudo_inverse(&j, &scenario.weight_n()))
+            .map_or(Vec4::zeros(), |t| t.tensions_n);
+        let r = &scenario.realism;
+        // A sensor that cannot be built (a bad period or cut-off, which validation refuses)
+        // falls back to the truth.
+        let real = (!r.is_ideal()).then(|| Real {
+            sensor: Sensor::new(r, scenario.frame, plant.state.position_m, scenario.dt_s)
+                .unwrap_or_else(|_| Sensor::truth(scenario.frame, plant.state.position_m)),
+            delay: DelayLine::new(r.delay_ticks, hold),
+            winches: Winches::new(r, scenario.dt_s, hold),
+        });
+        Self {
+            scenario,
+            plant,
+            acc: MetricsAccumulator::new(scenario.dt_s),
+            negative: 0,
+            books: TensionBooks::default(),
+            real,
+            diverged: None,
+            limit2: scenario.divergence_limit_m * scenario.divergence_limit_m,
+            k: 0,
+        }
+    }
+
+    /// Runs step k; false once the run is over (all steps done, or diverged).
+    #[inline(always)]
+    fn advance(&mut self, law: &mut ControlLaw, inputs: &Inputs, sink: &mut impl StepSink) -> bool {
+        if self.k >= self.scenario.steps || self.diverged.is_some() {
+            return false;
+        }
+        let dt = self.scenario.dt_s;
+        let t = self.k as f64 * dt;
+        let State {
+            position_m,
+            velocity_m_s,
+        } = self.plant.state;
+        let (desired, disturbance_n) = match inputs {
+            Inputs::Live => (self.scenario.trajectory.at(t), self.scenario.disturbance.at(t)),
+            Inputs::Table(steps) => steps[self.k as usize],
+        };
+        let (seen_p, seen_v) = match &mut self.real {
+            None => (position_m, velocity_m_s),
+            Some(real) => real.sensor.measure(&position_m, &velocity_m_s),
+        };
+        let cmd = match law.step_towards(&desired, &seen_p, &seen_v, dt) {
+            Ok(c) => c,
+            Err(error) => {
+                self.diverged = Some(Divergence::Law { t_s: t, error });
+                return false;
+            }
+        };
+        // The error is the true one, whatever the controller was shown.
+        let error_m = match self.real {
+            None => cmd.error_m,
+            Some(_) => desired.position_m - position_m,
+        };
+        self.acc.push(t, &error_m);
+        self.negative += u64::from(cmd.tensions.any_negative);
+        let (applied, slack) = match &mut self.real {
+            None => (cmd.tensions.tensions_n, false),
+            Some(real) => real.winches.step(&real.delay.push(cmd.tensions.tensions_n)),
+        };
+        self.books
+            .count(&cmd.tensions, self.scenario.tension_max_n, &applied, slack);
+        sink.record(&StepRecord {
+            t_s: t,
+            desired_m: cmd.desired.position_m,
+            position_m,
+            error_m,
+            force_n: cmd.force_n,
+            tensions_n: applied,
+        });
+        self.k += 1;
+        let e2 = error_m.norm_squared();
+        if e2 > self.limit2 {
+            self.diverged = Some(Divergence::ErrorLimit {
+                t_s: t,
+                error_m: e2.sqrt(),
+            });
+            return false;
+        }
+        let stepped = match self.real {
+            // The law's Jacobian is the one at the plant's true position.
+            None => self.plant.step_from(&cmd.jacobian, &applied, &disturbance_n, dt),
+            Some(_) => self.plant.step(&applied, &disturbance_n, dt),
+        };
+        if stepped.is_err() {
+            self.diverged = Some(Divergence::Plant { t_s: t });
+            return false;
+        }
+        true
+    }
+
+    fn outcome(&self) -> Outcome {
+        Outcome {
+            metrics: self.acc.finish(),
+            negative_tension_steps: self.negative,
+            tension: self.books,
+            steps_run: self.k,
+            diverged: self.diverged,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's setup (the defaults are the realistic one).
+    fn base() -> Scenario {
+        Scenario::paper()
+    }
+
+    #[test]
+    fn runs_from_a_table_equal_live_runs() {
+        let s = base();
+        // Stopped early: the paper's run has errors of a few millimetres.
+        let mut diverging = s;
+        diverging.divergence_limit_m = 0.002;
+        let mut other_path = s;
+        other_path.trajectory = Trajectory::PointToPoint {
+            from_m: s.initial.position_m,
+            to_m: Vec3::new(2.0, 2.2, 1.2),
+            duration_s: 5.0,
+        };
+        let reference = Reference::new(&s);
+        assert!(reference.fits(&diverging) && !reference.fits(&other_path));
+        let outcomes = [s, diverging, other_path].map(|scenario| {
+            let outcome = run_from(&scenario, &reference);
+            assert_eq!(outcome, run(&scenario, &mut ()));
+            outcome
+        });
+        assert!(
+            outcomes[1].diverged.is_some() && outcomes[1].steps_run < outcomes[0].steps_run,
+            "{outcomes:?}"
+        );
+    }
+
+    #[test]
+    fn pull_only_cables_never_apply_a_negative_tension_and_count_the_slack_steps() {
+        // The paper's start asks cables to push (its integrator starts at zero).
+        let ideal = run(&base(), &mut ());
+        assert!(ideal.tension.negative_applied > 0, "{:?}", ideal.tension);
+        let mut s = base();
+        s.realism.pull_only = true;
+        let mut steps = Vec::new();
+        let o = run(&s, &mut steps);
+        assert_eq!(o.tension.negative_applied, 0, "{:?}", o.tension);
+        assert!(o.tension.slack_steps > 0);
+        assert!(steps.iter().all(|r| r.tensions_n.iter().all(|&t| t >= 0.0)));
+    }
+
+    #[test]
+    fn the_realistic_plant_changes_the_run_and_repeats_for_a_seed() {
+        let mut s = base();
+        s.realism = Realism::realistic();
+        s.tension = TensionMethod::Feasible {
+            min_n: 1.0,
+            max_n: 150.0,
+        };
+        s.bumpless_start = true;
+        let a = run(&s, &mut ());
+        assert_eq!(a, run(&s, &mut ()), "the same seed, the same run");
+        assert_ne!(a.metrics, run(&base(), &mut ()).metrics);
+        let mut other = s;
+        other.realism.seed = 99;
+        assert_ne!(a.metrics, run(&other, &mut ()).metrics, "another noise seed");
+        let reference = Reference::new(&s);
+        assert_eq!(run_from(&s, &reference), a, "a table-fed realistic run is the live one");
+    }
+
+    #[test]
+    fn a_delay_of_one_tick_applies_each_tension_one_step_later() {
+        let mut s = base();
+        s.realism.delay_ticks = 1;
+        s.steps = 50;
+        let (mut ideal, mut delayed) = (Vec::new(), Vec::new());
+        run(&base(), &mut ideal);
+        run(&s, &mut delayed);
+        // The first step of each run is computed from the same state: the delayed run applies
+        // the weight-holding tensions instead, and the computed one a tick later.
+        let mut law = s.law();
+        let first = law
+            .step(0.0, &s.initial.position_m, &s.initial.velocity_m_s, s.dt_s)
+            .expect("command");
+        assert_eq!(ideal[0].tensions_n, first.tensions.tensions_n);
+        assert_ne!(delayed[0].tensions_n, first.tensions.tensions_n);
+        assert_eq!(delayed[1].tensions_n, first.tensions.tensions_n);
+    }
+}

@@ -1,0 +1,413 @@
+//! plant-proc's protection, the way drive watchdogs work (EtherCAT's process-data watchdog,
+//! for example):
+//! - a tension sample whose status is not OK, or with a NaN, infinite or over-limit
+//!   (`rig.max-tension-n`) value is refused and counted by reason, never applied; a negative
+//!   value is applied (`rig.negative-tensions = "apply"`, the paper's ideal cables), applied
+//!   as a slack cable (`"slack"`: zero tension, counted) or refused (`"refuse"`);
+//! - `rig.watchdog-ms` of simulated time (ticks at the period) without a valid tension applied
+//!   puts the plant into the safe state: the winch brakes hold the cable lengths, so the
+//!   end-effector stands still. The entry is recorded with its tick and cause. A tick the
+//!   plant itself published past its budget (the machine stalled plant-proc, the simulated
+//!   world) is not held against the controller: it holds the last tension like any miss but
+//!   does not count towards the watchdog, and is counted as excused. A controller that is
+//!   really gone still trips the watchdog on the on-time ticks;
+//! - the rule to leave it: `rig.recovery-ticks` consecutive ticks with a valid tension (the
+//!   controller is back and sane); the brakes release and the plant integrates again from
+//!   rest, with the controller's tension.
+
+use crate::{Vec3, Vec4};
+use serde::{Deserialize, Serialize};
+
+/// `rig.negative-tensions`: what the plant does with a negative commanded tension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NegativeTensions {
+    /// Applied as commanded: the paper's ideal cables push.
+    Apply,
+    /// The cable goes slack: zero tension is applied (and the step is counted).
+    Slack,
+    /// The whole sample is refused like one with a NaN (for controllers whose tension
+    /// distribution never asks a cable to push).
+    Refuse,
+}
+
+/// `rig.late-plant`: what a tick does when the plant itself publishes it past the budget
+/// (the machine stalled the simulated world; on hardware this cannot happen).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LatePlant {
+    /// The tick waits for its own tension for one budget from its publication and applies it:
+    /// the simulated world pauses with the stall and the loop stays closed. The tick still
+    /// counts as a deadline miss (the plant's wake-up), measured from its schedule.
+    Wait,
+    /// The tick holds the last tension like any miss (the design's step 3 taken literally): the
+    /// world runs open-loop through the stall. Such ticks do not count towards the watchdog.
+    Hold,
+}
+
+/// The plant's protection settings (the `[rig]` section's watchdog keys).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetySettings {
+    /// This long without a valid tension brakes the plant, milliseconds of simulated time.
+    pub watchdog_ms: f64,
+    /// Consecutive valid tensions that release the brakes.
+    pub recovery_ticks: u32,
+    /// Tensions above this are refused, newtons.
+    pub max_tension_n: f64,
+    pub negative_tensions: NegativeTensions,
+    pub late_plant: LatePlant,
+}
+
+impl Default for SafetySettings {
+    fn default() -> Self {
+        Self {
+            watchdog_ms: 20.0,
+            recovery_ticks: 10,
+            max_tension_n: 1000.0,
+            negative_tensions: NegativeTensions::Apply,
+            late_plant: LatePlant::Wait,
+        }
+    }
+}
+
+/// A tension command as the plant side receives it: from controller-proc's sample, or from the
+/// controller side of the offline episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TensionCommand {
+    /// The tick of the state it answers.
+    pub tick: u64,
+    /// The controller computed tensions (false: it had no command for that state).
+    pub ok: bool,
+    pub tensions_n: Vec4,
+    /// The task-space force the tensions were computed from, newtons.
+    pub force_n: Vec3,
+    /// How far the tensions' force is from `force_n`, newtons.
+    pub force_error_n: f64,
+    /// The gains version in use (0: the configured gains).
+    pub gains_version: u64,
+}
+
+/// Why a tension sample was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Refusal {
+    /// The controller said it has no command (e.g. it saw a NaN state).
+    NoCommand,
+    NotFinite,
+    Negative,
+    OverLimit,
+}
+
+impl Refusal {
+    pub fn name(self) -> &'static str {
+        match self {
+            Refusal::NoCommand => "no command",
+            Refusal::NotFinite => "a value not finite",
+            Refusal::Negative => "a negative tension",
+            Refusal::OverLimit => "a tension over the limit",
+        }
+    }
+}
+
+/// Refusals by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct Refusals {
+    pub no_command: u64,
+    pub not_finite: u64,
+    pub negative: u64,
+    pub over_limit: u64,
+}
+
+impl Refusals {
+    pub fn total(&self) -> u64 {
+        self.no_command + self.not_finite + self.negative + self.over_limit
+    }
+}
+
+/// Why the plant braked (kept as a value on the 1 kHz path, written out as text).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BrakeCause {
+    /// The last sample of the quiet stretch was refused.
+    Refused(Refusal),
+    /// No sample arrived in time.
+    NoSample,
+}
+
+impl BrakeCause {
+    pub fn text(self) -> String {
+        match self {
+            BrakeCause::Refused(r) => format!("no valid tension (last sample refused: {})", r.name()),
+            BrakeCause::NoSample => "no valid tension (no sample arrived in time)".into(),
+        }
+    }
+}
+
+fn cause_text<S: serde::Serializer>(cause: &BrakeCause, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(&cause.text())
+}
+
+/// One stay in the safe state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SafeStateEntry {
+    pub tick: u64,
+    pub t_s: f64,
+    #[serde(serialize_with = "cause_text")]
+    pub cause: BrakeCause,
+    /// Ticks without a valid tension when the brakes engaged.
+    pub quiet_ticks: u64,
+    /// The tick the brakes released (`None`: still braked at the end).
+    pub left_tick: Option<u64>,
+}
+
+/// Entries kept (more are counted).
+const ENTRY_CAPACITY: usize = 1000;
+
+/// The watchdog and the safe state.
+#[derive(Debug, Clone)]
+pub struct Watchdog {
+    limit_ticks: u64,
+    recovery_ticks: u32,
+    max_n: f64,
+    refuse_negative: bool,
+    /// Ticks since the last valid tension was applied.
+    quiet: u64,
+    /// Consecutive ticks with a valid tension while braked.
+    valid_run: u32,
+    braked: bool,
+    last_refusal: Option<Refusal>,
+    pub refusals: Refusals,
+    pub entries: Vec<SafeStateEntry>,
+    pub entry_count: u64,
+    /// Ticks spent braked.
+    pub braked_ticks: u64,
+    /// Ticks without a valid tension that the plant itself was late for, not counted.
+    pub excused_ticks: u64,
+}
+
+impl Watchdog {
+    pub fn new(rig: &SafetySettings, period_s: f64) -> Self {
+        Self {
+            limit_ticks: ((rig.watchdog_ms * 1e-3 / period_s).round() as u64).max(1),
+            recovery_ticks: rig.recovery_ticks.max(1),
+            max_n: rig.max_tension_n,
+            refuse_negative: rig.negative_tensions == NegativeTensions::Refuse,
+            quiet: 0,
+            valid_run: 0,
+            braked: false,
+            last_refusal: None,
+            refusals: Refusals::default(),
+            entries: Vec::with_capacity(ENTRY_CAPACITY),
+            entry_count: 0,
+            braked_ticks: 0,
+            excused_ticks: 0,
+        }
+    }
+
+    /// Checks a tension command's values; a refusal is counted.
+    pub fn check(&mut self, t: &TensionCommand) -> Result<(), Refusal> {
+        let refusal = if !t.ok {
+            Some(Refusal::NoCommand)
+        } else if !t.tensions_n.iter().chain(&t.force_n).all(|v| v.is_finite()) {
+            Some(Refusal::NotFinite)
+        } else if self.refuse_negative && t.tensions_n.iter().any(|&v| v < 0.0) {
+            Some(Refusal::Negative)
+        } else if t.tensions_n.iter().any(|&v| v > self.max_n) {
+            Some(Refusal::OverLimit)
+        } else {
+            None
+        };
+        match refusal {
+            None => Ok(()),
+            Some(r) => {
+                match r {
+                    Refusal::NoCommand => self.refusals.no_command += 1,
+                    Refusal::NotFinite => self.refusals.not_finite += 1,
+                    Refusal::Negative => self.refusals.negative += 1,
+                    Refusal::OverLimit => self.refusals.over_limit += 1,
+                }
+                self.last_refusal = Some(r);
+                Err(r)
+            }
+        }
+    }
+
+    /// The end of tick `tick` (time `t_s`), which had a valid tension applied or not;
+    /// `plant_late`: the plant itself published the tick past its budget (the machine stalled),
+    /// so the controller had no chance to answer it in time: such a tick is excused. Returns
+    /// whether the plant is braked for the step that follows.
+    pub fn tick(&mut self, tick: u64, t_s: f64, valid: bool, plant_late: bool) -> bool {
+        if valid {
+            self.quiet = 0;
+        } else if plant_late {
+            self.excused_ticks += 1;
+        } else {
+            self.quiet += 1;
+        }
+        if self.braked {
+            self.valid_run = if valid { self.valid_run + 1 } else { 0 };
+            if self.valid_run >= self.recovery_ticks {
+                self.braked = false;
+                if let Some(e) = self.entries.last_mut().filter(|e| e.left_tick.is_none()) {
+                    e.left_tick = Some(tick);
+                }
+            }
+        } else if self.quiet >= self.limit_ticks {
+            self.braked = true;
+            self.valid_run = 0;
+            self.entry_count += 1;
+            // No allocation here: the entry is a value, its text is written with the report.
+            let cause = match self.last_refusal.take() {
+                Some(r) => BrakeCause::Refused(r),
+                None => BrakeCause::NoSample,
+            };
+            if self.entries.len() < ENTRY_CAPACITY {
+                self.entries.push(SafeStateEntry {
+                    tick,
+                    t_s,
+                    cause,
+                    quiet_ticks: self.quiet,
+                    left_tick: None,
+                });
+            }
+        }
+        self.braked_ticks += u64::from(self.braked);
+        self.braked
+    }
+
+    pub fn braked(&self) -> bool {
+        self.braked
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t: [f64; 4]) -> TensionCommand {
+        TensionCommand {
+            tick: 0,
+            ok: true,
+            tensions_n: Vec4::from(t),
+            force_n: Vec3::zeros(),
+            force_error_n: 0.0,
+            gains_version: 0,
+        }
+    }
+
+    fn watchdog(refuse_negative: bool) -> Watchdog {
+        let rig = SafetySettings {
+            negative_tensions: if refuse_negative {
+                NegativeTensions::Refuse
+            } else {
+                NegativeTensions::Apply
+            },
+            ..SafetySettings::default()
+        };
+        Watchdog::new(&rig, 1e-3)
+    }
+
+    #[test]
+    fn bad_tensions_are_refused_by_reason() {
+        let mut w = watchdog(true);
+        assert_eq!(w.check(&sample([1.0, 2.0, 3.0, 4.0])), Ok(()));
+        assert_eq!(w.check(&sample([f64::NAN, 2.0, 3.0, 4.0])), Err(Refusal::NotFinite));
+        assert_eq!(
+            w.check(&sample([1.0, f64::INFINITY, 3.0, 4.0])),
+            Err(Refusal::NotFinite)
+        );
+        assert_eq!(w.check(&sample([1.0, -2.0, 3.0, 4.0])), Err(Refusal::Negative));
+        assert_eq!(w.check(&sample([1.0, 2.0, 3000.0, 4.0])), Err(Refusal::OverLimit));
+        let mut no = sample([1.0; 4]);
+        no.ok = false;
+        assert_eq!(w.check(&no), Err(Refusal::NoCommand));
+        assert_eq!(w.refusals.total(), 5);
+        assert_eq!(watchdog(false).check(&sample([1.0, -2.0, 3.0, 4.0])), Ok(()));
+    }
+
+    #[test]
+    fn the_watchdog_fires_after_its_time_not_before_and_releases_after_the_recovery_run() {
+        let mut w = watchdog(true);
+        // 20 ms at 1 kHz: 19 quiet ticks keep the plant running, the 20th brakes it.
+        for k in 0..19 {
+            assert!(
+                !w.tick(k, k as f64 * 1e-3, false, false),
+                "braked too early at tick {k}"
+            );
+        }
+        assert!(w.tick(19, 0.019, false, false));
+        assert_eq!(w.entry_count, 1);
+        assert!(
+            w.entries[0].quiet_ticks == 20 && w.entries[0].cause == BrakeCause::NoSample,
+            "{:?}",
+            w.entries
+        );
+        // Nine valid ticks are not enough; a bad one restarts the count.
+        for k in 20..29 {
+            assert!(w.tick(k, 0.0, true, false));
+        }
+        assert!(w.tick(29, 0.0, false, true));
+        for k in 30..39 {
+            assert!(w.tick(k, 0.0, true, false));
+        }
+        assert!(
+            !w.tick(39, 0.0, true, false),
+            "ten valid ticks in a row release the brakes"
+        );
+        assert_eq!(w.entries[0].left_tick, Some(39));
+        assert_eq!(w.braked_ticks, 20);
+    }
+
+    #[test]
+    fn ticks_the_plant_itself_was_late_for_do_not_trip_the_watchdog() {
+        let mut w = watchdog(true);
+        // A 30 ms stall of the plant: its catch-up ticks are excused.
+        for k in 0..30 {
+            assert!(!w.tick(k, 0.0, false, true), "braked on an excused tick {k}");
+        }
+        assert_eq!(w.excused_ticks, 30);
+        // Excused ticks neither count nor reset the count: 19 quiet on-time ticks around a
+        // stall still brake on the 20th.
+        for k in 30..40 {
+            assert!(!w.tick(k, 0.0, false, false));
+        }
+        for k in 40..50 {
+            assert!(!w.tick(k, 0.0, false, true));
+        }
+        for k in 50..59 {
+            assert!(!w.tick(k, 0.0, false, false), "braked too early at tick {k}");
+        }
+        assert!(
+            w.tick(59, 0.0, false, false),
+            "a controller really gone still brakes the plant"
+        );
+        assert_eq!(w.entries[0].quiet_ticks, 20);
+    }
+
+    fn any_f64() -> impl proptest::strategy::Strategy<Value = f64> {
+        use proptest::prelude::*;
+        prop_oneof![prop::num::f64::ANY, -10.0..10.0f64, Just(0.0), Just(1.0), Just(3.0)]
+    }
+
+    proptest::proptest! {
+        /// Random tension commands (what a broken or hostile peer could send): the watchdog
+        /// accepts exactly the finite, non-negative, within-limit ones with a command.
+        #[test]
+        fn random_tension_commands_are_refused_unless_valid(
+            t in proptest::array::uniform4(any_f64()),
+            f in proptest::array::uniform3(any_f64()),
+            ok in proptest::bool::ANY,
+        ) {
+            let settings = SafetySettings {
+                negative_tensions: NegativeTensions::Refuse,
+                ..Default::default()
+            };
+            let mut w = Watchdog::new(&settings, 1e-3);
+            let command = TensionCommand {
+                tick: 0, ok, tensions_n: Vec4::from(t), force_n: Vec3::from(f), force_error_n: 0.0, gains_version: 0,
+            };
+            let valid = ok
+                && t.iter().chain(&f).all(|v| v.is_finite())
+                && t.iter().all(|&v| (0.0..=settings.max_tension_n).contains(&v));
+            proptest::prop_assert_eq!(w.check(&command).is_ok(), valid);
+        }
+    }
+}

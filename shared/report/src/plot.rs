@@ -1,0 +1,304 @@
+//! PNG figures drawn with plotters: the paper's figures 6-11 equivalents (desired and actual
+//! path, error per axis) and the cable tensions.
+
+use cdpr_model::episode::StepRecord;
+use plotters::prelude::*;
+use std::error::Error;
+use std::path::Path;
+
+type PlotResult = Result<(), Box<dyn Error>>;
+
+const AXIS_COLOURS: [RGBColor; 4] = [
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(31, 119, 180),
+    RGBColor(148, 103, 189),
+];
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if !lo.is_finite() || !hi.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// Writes `path.png`, `errors.png` and `tensions.png` for one episode into `dir`.
+pub fn episode_figures(dir: &Path, title: &str, series: &[StepRecord]) -> PlotResult {
+    std::fs::create_dir_all(dir)?;
+    path_figure(&dir.join("path.png"), title, series)?;
+    time_figure(
+        &dir.join("errors.png"),
+        &format!("{title}: tracking error per axis"),
+        "error (mm)",
+        series,
+        3,
+        |r, i| r.error_m[i] * 1e3,
+        &["x", "y", "z"],
+    )?;
+    time_figure(
+        &dir.join("tensions.png"),
+        &format!("{title}: cable tensions"),
+        "tension (N)",
+        series,
+        4,
+        |r, i| r.tensions_n[i],
+        &["T1", "T2", "T3", "T4"],
+    )?;
+    Ok(())
+}
+
+fn path_figure(file: &Path, title: &str, series: &[StepRecord]) -> PlotResult {
+    let root = BitMapBackend::new(file, (1200, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (left, right) = root.split_horizontally(600);
+    // Top view: the circle in the x-y plane.
+    let (x0, x1) = range(series.iter().flat_map(|r| [r.desired_m.x, r.position_m.x]));
+    let (y0, y1) = range(series.iter().flat_map(|r| [r.desired_m.y, r.position_m.y]));
+    let mut chart = ChartBuilder::on(&left)
+        .caption(format!("{title}: path seen from above"), ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").draw()?;
+    chart
+        .draw_series(LineSeries::new(
+            series.iter().map(|r| (r.desired_m.x, r.desired_m.y)),
+            BLACK.stroke_width(2),
+        ))?
+        .label("desired")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+    chart
+        .draw_series(LineSeries::new(
+            series.iter().map(|r| (r.position_m.x, r.position_m.y)),
+            AXIS_COLOURS[0],
+        ))?
+        .label("actual")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], AXIS_COLOURS[0]));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    // Height over time.
+    let (t0, t1) = range(series.iter().map(|r| r.t_s));
+    let (z0, z1) = range(series.iter().flat_map(|r| [r.desired_m.z, r.position_m.z]));
+    let mut chart = ChartBuilder::on(&right)
+        .caption("height", ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, z0..z1)?;
+    chart.configure_mesh().x_desc("t (s)").y_desc("z (m)").draw()?;
+    chart.draw_series(LineSeries::new(
+        series.iter().map(|r| (r.t_s, r.desired_m.z)),
+        BLACK.stroke_width(2),
+    ))?;
+    chart.draw_series(LineSeries::new(
+        series.iter().map(|r| (r.t_s, r.position_m.z)),
+        AXIS_COLOURS[0],
+    ))?;
+    root.present()?;
+    Ok(())
+}
+
+fn time_figure(
+    file: &Path,
+    title: &str,
+    y_desc: &str,
+    series: &[StepRecord],
+    n: usize,
+    value: impl Fn(&StepRecord, usize) -> f64,
+    names: &[&str],
+) -> PlotResult {
+    let root = BitMapBackend::new(file, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (t0, t1) = range(series.iter().map(|r| r.t_s));
+    let (v0, v1) = range(
+        series
+            .iter()
+            .flat_map(|r| (0..n).map(|i| value(r, i)).collect::<Vec<_>>()),
+    );
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, v0..v1)?;
+    chart.configure_mesh().x_desc("t (s)").y_desc(y_desc).draw()?;
+    for i in 0..n {
+        let c = AXIS_COLOURS[i % AXIS_COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(series.iter().map(|r| (r.t_s, value(r, i))), c))?
+            .label(names[i])
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Best objective per iteration, one line per named curve, log-scaled objective.
+pub fn convergence(file: &Path, curves: &[(String, &[f64])]) -> PlotResult {
+    let root = BitMapBackend::new(file, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let n = curves.iter().map(|(_, c)| c.len()).max().unwrap_or(1).max(2);
+    let (lo, hi) = curves
+        .iter()
+        .flat_map(|(_, c)| c.iter().copied())
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (lo, hi) = if lo.is_finite() {
+        (lo * 0.9, hi * 1.1)
+    } else {
+        (1e-3, 1.0)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Dragonfly Algorithm: best objective per iteration", ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(1..n, (lo..hi).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc("best objective")
+        .draw()?;
+    for (i, (name, curve)) in curves.iter().enumerate() {
+        let c = AXIS_COLOURS[i % AXIS_COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(
+                curve.iter().enumerate().map(|(k, &v)| (k + 1, v)),
+                c.stroke_width(2),
+            ))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Latency distributions as HdrHistogram's plotter draws them: latency against percentile on a
+/// log axis of `1/(1 - percentile)` (1 = p0, 10 = p90, 100 = p99, ...).
+pub fn percentile_curves(file: &Path, title: &str, curves: &[(String, &[(f64, f64)])]) -> PlotResult {
+    let root = BitMapBackend::new(file, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let x = |q: f64| 1.0 / (1.0 - q.min(0.999_999));
+    let x_max = curves
+        .iter()
+        .flat_map(|(_, c)| c.iter().map(|p| x(p.0)))
+        .fold(10.0f64, f64::max);
+    let (lo, hi) = curves
+        .iter()
+        .flat_map(|(_, c)| c.iter().map(|p| p.1))
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (lo, hi) = if lo.is_finite() {
+        (lo * 0.8, hi * 1.25)
+    } else {
+        (1.0, 1000.0)
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((1.0..x_max * 1.5).log_scale(), (lo..hi).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("percentile (1/(1-p): 10 = p90, 100 = p99, 1000 = p99.9)")
+        .y_desc("latency (us)")
+        .draw()?;
+    lines(
+        &mut chart,
+        curves.iter().map(|(name, curve)| {
+            (
+                name.as_str(),
+                curve.iter().filter(|p| p.1 > 0.0).map(|&(q, v)| (x(q), v)),
+            )
+        }),
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+/// Named series over time (seconds), optionally on a log-scaled value axis.
+pub fn over_time(
+    file: &Path,
+    title: &str,
+    y_desc: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+    log_y: bool,
+) -> PlotResult {
+    let root = BitMapBackend::new(file, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let t_max = series
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|p| p.0))
+        .fold(1.0f64, f64::max);
+    let values = || series.iter().flat_map(|(_, s)| s.iter().map(|p| p.1));
+    let mut chart = ChartBuilder::on(&root);
+    chart
+        .caption(title, ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(80);
+    let named = series.iter().map(|(n, s)| (n.as_str(), s.iter().copied()));
+    if log_y {
+        let (lo, hi) = values()
+            .filter(|v| *v > 0.0)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        let (lo, hi) = if lo.is_finite() {
+            (lo * 0.8, hi * 1.25)
+        } else {
+            (1.0, 1000.0)
+        };
+        let mut chart = chart.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale())?;
+        chart.configure_mesh().x_desc("time (s)").y_desc(y_desc).draw()?;
+        lines(&mut chart, named.map(|(n, s)| (n, s.filter(|p| p.1 > 0.0))))?;
+    } else {
+        let (lo, hi) = range(values());
+        let mut chart = chart.build_cartesian_2d(0.0..t_max, lo..hi)?;
+        chart.configure_mesh().x_desc("time (s)").y_desc(y_desc).draw()?;
+        lines(&mut chart, named)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Draws each named series as a line in its colour, with a legend.
+fn lines<'a, X, Y, S>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    series: impl Iterator<Item = (&'a str, S)>,
+) -> PlotResult
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+    S: Iterator<Item = (f64, f64)>,
+{
+    for (i, (name, points)) in series.enumerate() {
+        let c = AXIS_COLOURS[i % AXIS_COLOURS.len()];
+        chart
+            .draw_series(LineSeries::new(points, c.stroke_width(2)))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}

@@ -1,0 +1,59 @@
+//! cdpr-rig's runtime: the processes' loops over iceoryx2 shared memory, around the model's
+//! one tick of the plant side and of the controller side.
+//!
+//! `clock` holds the monotonic clock and absolute sleeps, `realtime` pinning, SCHED_FIFO and
+//! locked memory, `plant` and `controller` the two loops of the timing contract
+//! (docs/ipc.md), `convert` the crossing between the contract's samples and the model's types,
+//! `latency` the per-stage histograms, `misses` the attribution of deadline misses to stages,
+//! `intervals` the interval logs of long runs, `report` what a run leaves behind. The maths
+//! stays in `cdpr_model`; these modules only keep the clock and move its inputs and outputs.
+
+pub mod clock;
+pub mod controller;
+pub mod convert;
+pub mod intervals;
+pub mod latency;
+pub mod misses;
+pub mod plant;
+pub mod realtime;
+pub mod report;
+
+/// How the plant paces the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Absolute-deadline ticks at the period; late tensions are deadline misses.
+    Realtime,
+    /// No sleeping: each tick steps as soon as its tension arrives (deterministic).
+    Lockstep,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Realtime => "realtime",
+            Mode::Lockstep => "lockstep",
+        }
+    }
+}
+
+/// Why a rig process could not go on.
+#[derive(Debug, thiserror::Error)]
+pub enum RigError {
+    #[error(transparent)]
+    Ipc(#[from] cdpr_ipc::IpcError),
+    #[error("{0}")]
+    Timeout(String),
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{0}")]
+    Peer(String),
+}
+
+impl RigError {
+    pub(crate) fn ipc(what: &str, e: impl std::fmt::Debug) -> Self {
+        RigError::Ipc(cdpr_ipc::IpcError::new(what, e))
+    }
+}

@@ -1,0 +1,268 @@
+//! What a rig run leaves behind: `report.json` and one .hgrm percentile file per stage in the
+//! run directory, and the same summary as a table.
+
+use super::RigError;
+use crate::latency::{Percentiles, Stage, StageHistograms};
+use crate::misses::Miss;
+use cdpr_model::fault::Schedule;
+use cdpr_model::metrics::Metrics;
+use cdpr_model::safety::{Refusals, SafeStateEntry, Watchdog};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Writes `misses.csv` (tick, time, cause of each logged deadline miss) into `dir`.
+pub fn write_misses(dir: &Path, misses: &[Miss], dt_s: f64) -> Result<(), RigError> {
+    let path = dir.join("misses.csv");
+    let mut text = String::from("tick,t_s,cause\n");
+    for m in misses {
+        text += &format!("{},{:.3},{}\n", m.tick, m.tick as f64 * dt_s, m.cause.name());
+    }
+    std::fs::write(&path, text).map_err(|source| RigError::Write { path, source })
+}
+
+/// What faults did to a run, and how the plant's protection answered (`report.json`'s
+/// `faults`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultReport {
+    /// The injected faults, as defined.
+    pub schedule: Vec<String>,
+    /// Tension samples a drop fault discarded.
+    pub dropped: u64,
+    /// Tension samples a delay fault held back.
+    pub delayed: u64,
+    /// Disturbance definitions refused as malformed during the run.
+    pub malformed_definitions: u64,
+    /// Ticks in which a negative commanded tension was applied as a slack cable
+    /// (`rig.negative-tensions = "slack"`).
+    pub slack_steps: u64,
+    /// Tension samples refused by the plant, by reason.
+    pub refused: Refusals,
+    pub safe_state_entries: u64,
+    pub safe_state: Vec<SafeStateEntry>,
+    /// Ticks the plant spent braked.
+    pub braked_ticks: u64,
+    /// Ticks without a valid tension that plant-proc itself published past the budget (the
+    /// machine stalled it): they held the last tension but did not count towards the watchdog.
+    pub watchdog_excused_ticks: u64,
+    /// Largest error norm of the run, metres.
+    pub max_error_m: f64,
+    /// The longest time from a fault's end (a fault window's end, or the brakes' release) to
+    /// the error's return under 5 mm, seconds (0: it was under; null: no fault ended).
+    pub recovery_s: Option<f64>,
+    /// Whether the error came back under 5 mm after every fault (if not, `recovery_s` runs to
+    /// the end of the run).
+    pub recovered: bool,
+    /// Ticks in which a non-finite tension reached the integrator.
+    pub nan_applied: u64,
+    /// Ticks in which a negative tension reached the integrator.
+    pub negative_tension_applied: u64,
+    /// State samples sent (one per tick).
+    pub ticks_sent: u64,
+    /// Ticks whose tension arrived (on time or late).
+    pub ticks_received: u64,
+    /// Ticks whose tension was lost, counted: dropped by a fault, never answered, or states the
+    /// controller never saw. `ticks_sent = ticks_received + ticks_lost_counted` when every
+    /// tick is accounted for.
+    pub ticks_lost_counted: u64,
+}
+
+impl FaultReport {
+    pub fn new(schedule: &Schedule) -> Self {
+        Self {
+            schedule: schedule
+                .faults
+                .iter()
+                .map(|f| format!("{:?} from {} s for {} s", f.kind, f.start_s, f.duration_s))
+                .collect(),
+            dropped: 0,
+            delayed: 0,
+            malformed_definitions: 0,
+            slack_steps: 0,
+            refused: Refusals::default(),
+            safe_state_entries: 0,
+            safe_state: Vec::new(),
+            braked_ticks: 0,
+            watchdog_excused_ticks: 0,
+            max_error_m: 0.0,
+            recovery_s: None,
+            recovered: true,
+            nan_applied: 0,
+            negative_tension_applied: 0,
+            ticks_sent: 0,
+            ticks_received: 0,
+            ticks_lost_counted: 0,
+        }
+    }
+
+    /// Fills in the watchdog's books and the tick accounting at the end of a run.
+    pub fn finish(&mut self, w: &Watchdog, sent: u64, received: u64, lost: u64, negative_applied: u64) {
+        self.refused = w.refusals;
+        self.safe_state_entries = w.entry_count;
+        self.safe_state = w.entries.clone();
+        self.braked_ticks = w.braked_ticks;
+        self.watchdog_excused_ticks = w.excused_ticks;
+        self.ticks_sent = sent;
+        self.ticks_received = received;
+        self.ticks_lost_counted = lost;
+        self.negative_tension_applied = negative_applied;
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TrackingJson {
+    pub itae: f64,
+    pub rmse_m: f64,
+    pub mae_m: f64,
+}
+
+/// `report.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    pub mode: &'static str,
+    pub period_us: f64,
+    pub budget_us: f64,
+    pub ticks: u64,
+    /// Ticks whose tension never arrived (states the controller never saw among them).
+    pub lost_samples: u64,
+    pub deadline_misses: u64,
+    /// Deadline misses by the stage they are attributed to (`rig::misses`).
+    pub misses_by_cause: BTreeMap<&'static str, u64>,
+    /// Tensions that arrived after their budget (counted in the misses): not applied, but for
+    /// `late_applied`.
+    pub late_tensions: u64,
+    /// Late tensions applied because plant-proc itself was behind (`rig.late-plant = "wait"`:
+    /// the simulated world paused with the machine's stall).
+    pub late_applied: u64,
+    /// Tension samples refused (status not OK, tick out of order, non-finite values).
+    pub rejected_tensions: u64,
+    pub stopped_early: bool,
+    pub latency_us: BTreeMap<&'static str, Percentiles>,
+    pub tracking: TrackingJson,
+    /// Ticks in which a negative tension was applied.
+    pub negative_tension_steps: u64,
+    /// What the tensions did: applied negative, slack, saturated (at controller.tension-max-n),
+    /// infeasible (no feasible tensions for the force), and the largest force error.
+    pub tension: cdpr_model::tension::TensionBooks,
+    pub faults: FaultReport,
+    pub warnings: Vec<String>,
+}
+
+impl RunReport {
+    pub fn latency(h: &StageHistograms) -> BTreeMap<&'static str, Percentiles> {
+        Stage::ALL.iter().map(|&s| (s.name(), h.percentiles(s))).collect()
+    }
+
+    pub fn tracking(m: &Metrics) -> TrackingJson {
+        TrackingJson {
+            itae: m.itae,
+            rmse_m: m.rmse_m,
+            mae_m: m.mae_m,
+        }
+    }
+
+    /// The report as pretty JSON.
+    pub fn to_json(&self) -> String {
+        // Plain numbers, strings and maps with string keys: serialising cannot fail.
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Writes `report.json` and `<stage>.hgrm` files into `dir`.
+    pub fn write(&self, dir: &Path, histograms: &StageHistograms) -> Result<(), RigError> {
+        let io = |path: &Path, source| RigError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+        let json = dir.join("report.json");
+        std::fs::write(&json, self.to_json() + "\n").map_err(|e| io(&json, e))?;
+        for stage in Stage::ALL {
+            let path = dir.join(format!("{}.hgrm", stage.name()));
+            let file = std::fs::File::create(&path).map_err(|e| io(&path, e))?;
+            histograms
+                .write_hgrm(stage, std::io::BufWriter::new(file))
+                .map_err(|e| io(&path, e))?;
+        }
+        Ok(())
+    }
+
+    /// The readable summary.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{} run: {} ticks of {} us, budget {} us; lost samples {}, deadline misses {} ({} late{}, {} rejected){}\n",
+            self.mode,
+            self.ticks,
+            self.period_us,
+            self.budget_us,
+            self.lost_samples,
+            self.deadline_misses,
+            self.late_tensions,
+            if self.late_applied > 0 {
+                format!(", {} of them applied as the plant caught up", self.late_applied)
+            } else {
+                String::new()
+            },
+            self.rejected_tensions,
+            if self.stopped_early { ", stopped early" } else { "" }
+        );
+        if self.deadline_misses > 0 {
+            let causes: Vec<String> = self
+                .misses_by_cause
+                .iter()
+                .filter(|(_, n)| **n > 0)
+                .map(|(c, n)| format!("{c} {n}"))
+                .collect();
+            s += &format!("misses by cause: {}\n", causes.join(", "));
+        }
+        s += &format!(
+            "{:<20} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}\n",
+            "latency (us)", "p50", "p90", "p99", "p99.9", "p99.99", "max", "count"
+        );
+        for stage in Stage::ALL {
+            if let Some(l) = self.latency_us.get(stage.name()) {
+                s += &format!(
+                    "{:<20} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}\n",
+                    stage.name(),
+                    l.p50,
+                    l.p90,
+                    l.p99,
+                    l.p999,
+                    l.p9999,
+                    l.max,
+                    l.count
+                );
+            }
+        }
+        s += &format!(
+            "tracking: ITAE {:.6}, RMSE {:.4e} m, MAE {:.5} m; steps with a negative tension {}\n",
+            self.tracking.itae, self.tracking.rmse_m, self.tracking.mae_m, self.negative_tension_steps
+        );
+        let t = &self.tension;
+        s += &format!(
+            "tensions applied: negative {}, slack steps {}, saturated steps {}, infeasible steps {} (largest force error {:.1} N)\n",
+            t.negative_applied, t.slack_steps, t.saturated_steps, t.infeasible_steps, t.max_force_error_n
+        );
+        let f = &self.faults;
+        if !f.schedule.is_empty() || f.safe_state_entries > 0 || f.refused.total() > 0 {
+            s += &format!(
+                "faults: {} injected; dropped {}, delayed {}, refused {} (no command {}, not finite {}, negative {}, over limit {}); safe-state entries {} ({} ticks braked); max error {:.4} m, recovery {}\n",
+                f.schedule.len(),
+                f.dropped,
+                f.delayed,
+                f.refused.total(),
+                f.refused.no_command,
+                f.refused.not_finite,
+                f.refused.negative,
+                f.refused.over_limit,
+                f.safe_state_entries,
+                f.braked_ticks,
+                f.max_error_m,
+                f.recovery_s.map_or("-".to_string(), |r| format!("{r:.3} s")),
+            );
+        }
+        for w in &self.warnings {
+            s += &format!("warning: {w}\n");
+        }
+        s
+    }
+}
