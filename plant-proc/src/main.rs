@@ -1,35 +1,20 @@
 //! plant-proc: the simulated CDPR of the rig. Owns the loop clock, publishes the state every
 //! tick, applies the controller's tensions and disturbance-proc's forces, and writes the run's
-//! report (report.json, one .hgrm per stage) into the run directory.
+//! report (report.json, one .hgrm per stage, misses.csv, trace.csv) into the run directory.
 
-use cdpr_config::load;
+use cdpr_rig::Mode;
+use cdpr_rig::cli::{self, Failure, RigArgs};
 use cdpr_rig::plant::{self, IntervalOptions, PlantOptions};
-use cdpr_rig::{Mode, realtime, report};
 use clap::Parser;
-use std::io::Write;
 use std::path::PathBuf;
-use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum ModeArg {
-    Realtime,
-    Lockstep,
-}
 
 #[derive(Parser)]
 #[command(version, about = "cdpr-rig plant: the simulated robot, owner of the 1 kHz clock")]
 struct Args {
-    #[arg(long)]
-    config: Option<PathBuf>,
-    #[arg(long)]
-    gains: Option<PathBuf>,
-    /// Rig instance name (overrides rig.name): services are cdpr/<name>/...
-    #[arg(long)]
-    rig: Option<String>,
+    #[command(flatten)]
+    rig: RigArgs,
     #[arg(long, value_enum, default_value = "realtime")]
-    mode: ModeArg,
+    mode: Mode,
     /// Run length in seconds (default: simulation.duration-s).
     #[arg(long)]
     duration: Option<f64>,
@@ -51,111 +36,35 @@ struct Args {
     json: bool,
 }
 
-fn main() -> ExitCode {
-    let args = Args::parse();
-    let (scenario, mut rig) = match load(args.config.as_deref(), args.gains.as_deref()) {
-        Ok(v) => v,
-        Err(e) => return fail(2, &e.to_string()),
-    };
-    if let Some(name) = args.rig {
-        rig.name = name;
-    }
-    if let Err(e) = rig.validate() {
-        return fail(2, &e.to_string());
-    }
-    let ticks = match args.duration {
-        Some(d) if d.is_finite() && d > 0.0 => (d / scenario.dt_s).round() as u64,
-        Some(d) => return fail(2, &format!("--duration = {d}: must be positive")),
-        None => scenario.steps,
-    };
-    for w in realtime::apply(rig.plant_cpu, rig.fifo_priority, rig.lock_memory) {
-        eprintln!("plant-proc: warning: {w}; going on without it");
-    }
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    if let Err(e) = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed)) {
-        return fail(1, &format!("cannot install the Ctrl-C handler: {e}"));
-    }
-    let intervals = match args.intervals {
-        Some(s) if s.is_finite() && s >= 0.01 => Some(IntervalOptions {
-            dir: args.out.clone(),
-            seconds: s,
-            progress: true,
-        }),
-        Some(s) => return fail(2, &format!("--intervals = {s}: must be at least 0.01 s")),
-        None => None,
-    };
-    let mode = match args.mode {
-        ModeArg::Realtime => Mode::Realtime,
-        ModeArg::Lockstep => Mode::Lockstep,
-    };
+fn main() -> std::process::ExitCode {
+    cli::exit("plant-proc", run(Args::parse()))
+}
+
+fn run(args: Args) -> Result<(), Failure> {
+    let (scenario, rig) = args.rig.load()?;
+    let ticks = cli::ticks(args.duration, &scenario)?;
+    let intervals = args
+        .intervals
+        .map(|s| IntervalOptions::every(s, &args.out))
+        .transpose()?;
+    cli::realtime("plant-proc", rig.plant_cpu, &rig);
+    let stop = cli::ctrl_c()?;
     let opts = PlantOptions {
         scenario,
         rig,
-        mode,
+        mode: args.mode,
         ticks,
         wait_for_disturbance: !args.no_disturbance_proc,
         trace: args.trace,
         intervals,
     };
-    let run = match plant::run(&opts, &stop) {
-        Ok(r) => r,
-        Err(e) => return fail(1, &e.to_string()),
-    };
-    if let Err(e) = run.report.write(&args.out, &run.histograms) {
-        return fail(1, &e.to_string());
-    }
-    if let Err(e) = report::write_misses(&args.out, &run.misses, opts.scenario.dt_s) {
-        return fail(1, &e.to_string());
-    }
-    if args.trace {
-        let path = args.out.join("trace.csv");
-        let write = || -> std::io::Result<()> {
-            let mut w = std::io::BufWriter::new(std::fs::File::create(&path)?);
-            writeln!(
-                w,
-                "tick,x_m,y_m,z_m,fx_n,fy_n,fz_n,t1_n,t2_n,t3_n,t4_n,gains_version,on_time,applied,published_after_us"
-            )?;
-            for r in &run.trace {
-                let p = r.position_m;
-                let f = r.force_n;
-                let t = r.tensions_n;
-                writeln!(
-                    w,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1}",
-                    r.tick,
-                    p[0],
-                    p[1],
-                    p[2],
-                    f[0],
-                    f[1],
-                    f[2],
-                    t[0],
-                    t[1],
-                    t[2],
-                    t[3],
-                    r.gains_version,
-                    u8::from(r.on_time),
-                    u8::from(r.applied),
-                    r.published_after_us
-                )?;
-            }
-            w.flush()
-        };
-        if let Err(e) = write() {
-            return fail(1, &format!("cannot write {}: {e}", path.display()));
-        }
-    }
+    let run = plant::run(&opts, &stop)?;
+    run.write(&args.out, opts.scenario.dt_s)?;
     if args.json {
         println!("{}", run.report.to_json());
     } else {
         print!("{}", run.report.table());
         println!("run directory: {}", args.out.display());
     }
-    ExitCode::SUCCESS
-}
-
-fn fail(code: u8, message: &str) -> ExitCode {
-    eprintln!("plant-proc: {message}");
-    ExitCode::from(code)
+    Ok(())
 }

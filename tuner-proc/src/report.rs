@@ -53,6 +53,7 @@ pub fn describe(d: &Divergence) -> String {
         }
         Divergence::Law { t_s, error } => format!("control law failed at t = {t_s:.3} s: {error}"),
         Divergence::Plant { t_s } => format!("the end-effector reached an anchor at t = {t_s:.3} s"),
+        Divergence::Unusable { error } => format!("the scenario's sensor cannot be built: {error}"),
     }
 }
 

@@ -5,12 +5,17 @@
 //! the plant integrates one step with those tensions and `d(t_k)` held.
 
 use crate::controller::ControllerSpec;
+use crate::controller_side::{ControllerSide, StateInput};
 use crate::disturbance::Disturbance;
 use crate::dynamics::{Integrator, Plant, PlantParams, State};
+use crate::fault::Schedule;
 use crate::kinematics::Frame;
 use crate::law::{ControlLaw, LawError};
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::realism::{DelayLine, Realism, Sensor, Winches};
+use crate::plant_side::{PlantSide, Receipt, TickInputs};
+use crate::realism::Realism;
+use crate::safety::{SafetySettings, TensionCommand};
+use crate::sensing::EstimatorError;
 use crate::tension::{TensionBooks, TensionMethod};
 use crate::trajectory::{Trajectory, Waypoint};
 use crate::{Vec3, Vec4};
@@ -180,6 +185,9 @@ pub enum Divergence {
     Law { t_s: f64, error: LawError },
     /// The plant could not be integrated (end-effector on an anchor).
     Plant { t_s: f64 },
+    /// The scenario's sensor or estimator could not be built (validation refuses such a
+    /// scenario); nothing ran.
+    Unusable { error: EstimatorError },
 }
 
 /// What a run produced.
@@ -195,16 +203,27 @@ pub struct Outcome {
     pub diverged: Option<Divergence>,
 }
 
-/// Runs `scenario` from its initial state, recording each step into `sink`.
-pub fn run(scenario: &Scenario, sink: &mut impl StepSink) -> Outcome {
-    run_with(scenario, &mut scenario.law(), sink)
+impl Outcome {
+    fn unusable(error: EstimatorError) -> Self {
+        Outcome {
+            metrics: MetricsAccumulator::new(1.0).finish(),
+            negative_tension_steps: 0,
+            tension: TensionBooks::default(),
+            steps_run: 0,
+            diverged: Some(Divergence::Unusable { error }),
+        }
+    }
 }
 
-/// Runs `scenario` with a given control law (e.g. one whose controller was preloaded).
-pub fn run_with(scenario: &Scenario, law: &mut ControlLaw, sink: &mut impl StepSink) -> Outcome {
-    let mut runner = Runner::new(scenario);
-    while runner.advance(law, &Inputs::Live, sink) {}
-    runner.outcome()
+/// Runs `scenario` from its initial state, recording each step into `sink`.
+pub fn run(scenario: &Scenario, sink: &mut impl StepSink) -> Outcome {
+    match Runner::new(scenario, &Inputs::Live) {
+        Ok(mut runner) => {
+            while runner.advance(sink) {}
+            runner.outcome()
+        }
+        Err(error) => Outcome::unusable(error),
+    }
 }
 
 /// The time-dependent inputs of a run, step by step: the desired waypoint and the disturbance
@@ -262,137 +281,121 @@ pub fn run_from(scenario: &Scenario, reference: &Reference) -> Outcome {
     } else {
         Inputs::Live
     };
-    let mut law = scenario.law();
-    let mut runner = Runner::new(scenario);
-    while runner.advance(&mut law, &inputs, &mut ()) {}
-    runner.outcome()
+    match Runner::new(scenario, &inputs) {
+        Ok(mut runner) => {
+            while runner.advance(&mut ()) {}
+            runner.outcome()
+        }
+        Err(error) => Outcome::unusable(error),
+    }
 }
 
-/// The realism of a run that is not the paper's ideal plant: sensor, delay and winches.
-struct Real {
-    sensor: Sensor,
-    delay: DelayLine,
-    winches: Winches,
-}
-
-/// One episode in progress: the plant, the books, and the step to run next.
+/// One episode in progress: the plant side and the controller side of the one tick that the
+/// rig's processes also run (`plant_side`, `controller_side`), joined without transport, and
+/// the step to run next.
 struct Runner<'a> {
     scenario: &'a Scenario,
-    plant: Plant,
-    acc: MetricsAccumulator,
-    negative: u64,
-    books: TensionBooks,
-    /// `None`: the paper's ideal plant, run on its exact path.
-    real: Option<Real>,
+    inputs: &'a Inputs<'a>,
+    plant: PlantSide,
+    controller: ControllerSide,
     diverged: Option<Divergence>,
     limit2: f64,
     k: u64,
 }
 
 impl<'a> Runner<'a> {
-    fn new(scenario: &'a Scenario) -> Self {
-        let plant = scenario.plant();
-        let hold = scenario
-            .frame
-            .jacobian(&plant.state.position_m)
-            .and_then(|j| crate::tension::pseudo_inverse(&j, &scenario.weight_n()))
-            .map_or(Vec4::zeros(), |t| t.tensions_n);
-        let r = &scenario.realism;
-        // A sensor that cannot be built (a bad period or cut-off, which validation refuses)
-        // falls back to the truth.
-        let real = (!r.is_ideal()).then(|| Real {
-            sensor: Sensor::new(r, scenario.frame, plant.state.position_m, scenario.dt_s)
-                .unwrap_or_else(|_| Sensor::truth(scenario.frame, plant.state.position_m)),
-            delay: DelayLine::new(r.delay_ticks, hold),
-            winches: Winches::new(r, scenario.dt_s, hold),
-        });
-        Self {
+    fn new(scenario: &'a Scenario, inputs: &'a Inputs<'a>) -> Result<Self, EstimatorError> {
+        Ok(Self {
             scenario,
-            plant,
-            acc: MetricsAccumulator::new(scenario.dt_s),
-            negative: 0,
-            books: TensionBooks::default(),
-            real,
+            inputs,
+            // Nothing the law asks for is refused offline: the paper's plant applies it.
+            plant: PlantSide::new(scenario, &SafetySettings::UNGUARDED, &Schedule::default())?,
+            controller: ControllerSide::new(scenario)?,
             diverged: None,
             limit2: scenario.divergence_limit_m * scenario.divergence_limit_m,
             k: 0,
-        }
+        })
     }
 
     /// Runs step k; false once the run is over (all steps done, or diverged).
     #[inline(always)]
-    fn advance(&mut self, law: &mut ControlLaw, inputs: &Inputs, sink: &mut impl StepSink) -> bool {
+    fn advance(&mut self, sink: &mut impl StepSink) -> bool {
         if self.k >= self.scenario.steps || self.diverged.is_some() {
             return false;
         }
+        let k = self.k;
         let dt = self.scenario.dt_s;
-        let t = self.k as f64 * dt;
-        let State {
-            position_m,
-            velocity_m_s,
-        } = self.plant.state;
-        let (desired, disturbance_n) = match inputs {
-            Inputs::Live => (self.scenario.trajectory.at(t), self.scenario.disturbance.at(t)),
-            Inputs::Table(steps) => steps[self.k as usize],
+        let (path, disturbance_n) = match self.inputs {
+            Inputs::Live => {
+                let t = k as f64 * dt;
+                (self.scenario.trajectory.at(t), self.scenario.disturbance.at(t))
+            }
+            Inputs::Table(steps) => steps[k as usize],
         };
-        let (seen_p, seen_v) = match &mut self.real {
-            None => (position_m, velocity_m_s),
-            Some(real) => real.sensor.measure(&position_m, &velocity_m_s),
+        let position_m = self.plant.plant().state.position_m;
+        let sensed = self.plant.sense(k);
+        let state = StateInput {
+            tick: k,
+            t_s: sensed.t_s,
+            period_s: dt,
+            braked: sensed.braked,
+            position_m: sensed.position_m,
+            velocity_m_s: sensed.velocity_m_s,
+            lengths_m: sensed.lengths_m,
         };
-        let cmd = match law.step_towards(&desired, &seen_p, &seen_v, dt) {
+        let answer = self.controller.step(&state, Some(&path));
+        let cmd = match answer.command {
             Ok(c) => c,
             Err(error) => {
-                self.diverged = Some(Divergence::Law { t_s: t, error });
+                self.diverged = Some(Divergence::Law { t_s: sensed.t_s, error });
                 return false;
             }
         };
-        // The error is the true one, whatever the controller was shown.
-        let error_m = match self.real {
-            None => cmd.error_m,
-            Some(_) => desired.position_m - position_m,
+        let command = TensionCommand {
+            tick: k,
+            ok: true,
+            tensions_n: cmd.tensions.tensions_n,
+            force_n: cmd.force_n,
+            force_error_n: cmd.tensions.force_error_n,
+            gains_version: answer.gains_version,
         };
-        self.acc.push(t, &error_m);
-        self.negative += u64::from(cmd.tensions.any_negative);
-        let (applied, slack) = match &mut self.real {
-            None => (cmd.tensions.tensions_n, false),
-            Some(real) => real.winches.step(&real.delay.push(cmd.tensions.tensions_n)),
+        let accepted = (self.plant.receive(k, &command) == Receipt::Accepted).then_some(command);
+        let inputs = TickInputs {
+            desired_m: path.position_m,
+            disturbance_n,
         };
-        self.books
-            .count(&cmd.tensions, self.scenario.tension_max_n, &applied, slack);
+        // The law's Jacobian is at the position it was shown: the true one when shown exactly.
+        let jacobian = sensed.exact.then_some(&cmd.jacobian);
+        let out = self.plant.step(k, accepted, false, &inputs, jacobian);
         sink.record(&StepRecord {
-            t_s: t,
+            t_s: sensed.t_s,
             desired_m: cmd.desired.position_m,
             position_m,
-            error_m,
+            error_m: out.error_m,
             force_n: cmd.force_n,
-            tensions_n: applied,
+            tensions_n: out.applied_n,
         });
         self.k += 1;
-        let e2 = error_m.norm_squared();
-        if e2 > self.limit2 {
+        if out.error2_m2 > self.limit2 {
             self.diverged = Some(Divergence::ErrorLimit {
-                t_s: t,
-                error_m: e2.sqrt(),
+                t_s: sensed.t_s,
+                error_m: out.error2_m2.sqrt(),
             });
             return false;
         }
-        let stepped = match self.real {
-            // The law's Jacobian is the one at the plant's true position.
-            None => self.plant.step_from(&cmd.jacobian, &applied, &disturbance_n, dt),
-            Some(_) => self.plant.step(&applied, &disturbance_n, dt),
-        };
-        if stepped.is_err() {
-            self.diverged = Some(Divergence::Plant { t_s: t });
+        if out.failed.is_some() {
+            self.diverged = Some(Divergence::Plant { t_s: sensed.t_s });
             return false;
         }
         true
     }
 
     fn outcome(&self) -> Outcome {
+        let books = self.plant.books();
         Outcome {
-            metrics: self.acc.finish(),
-            negative_tension_steps: self.negative,
-            tension: self.books,
+            metrics: self.plant.metrics(),
+            negative_tension_steps: books.commanded_negative_steps,
+            tension: books.tension,
             steps_run: self.k,
             diverged: self.diverged,
         }

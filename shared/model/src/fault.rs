@@ -144,6 +144,12 @@ impl ScheduleSpec {
 
 impl FileFault {
     fn validate(&self, origin: &str, index: usize) -> Result<Fault, FaultError> {
+        self.validate_as(&self.kind, origin, index)
+    }
+
+    /// The fault of kind `kind` with this file fault's values (the kind passed apart, so a
+    /// sample's fault is checked without building a `String`).
+    fn validate_as(&self, kind: &str, origin: &str, index: usize) -> Result<Fault, FaultError> {
         let invalid = |field: &'static str, value: String, problem: &str| FaultError::Invalid {
             origin: origin.into(),
             index,
@@ -155,33 +161,21 @@ impl FileFault {
             match v {
                 Some(x) if x.is_finite() => Ok(x),
                 Some(x) => Err(invalid(field, x.to_string(), "must be finite")),
-                None => Err(invalid(
-                    field,
-                    "missing".into(),
-                    &format!("needed by kind {:?}", self.kind),
-                )),
+                None => Err(invalid(field, "missing".into(), &format!("needed by kind {kind:?}"))),
             }
         };
         let need3 = |field: &'static str, v: Option<[f64; 3]>| -> Result<Vec3, FaultError> {
             match v {
                 Some(a) if a.iter().all(|x| x.is_finite()) => Ok(Vec3::from(a)),
                 Some(a) => Err(invalid(field, format!("{a:?}"), "must be three finite numbers")),
-                None => Err(invalid(
-                    field,
-                    "missing".into(),
-                    &format!("needed by kind {:?}", self.kind),
-                )),
+                None => Err(invalid(field, "missing".into(), &format!("needed by kind {kind:?}"))),
             }
         };
         let cable = || -> Result<usize, FaultError> {
             match self.cable {
                 Some(c @ 0..=3) => Ok(c as usize),
                 Some(c) => Err(invalid("cable", c.to_string(), "must be 0, 1, 2 or 3")),
-                None => Err(invalid(
-                    "cable",
-                    "missing".into(),
-                    &format!("needed by kind {:?}", self.kind),
-                )),
+                None => Err(invalid("cable", "missing".into(), &format!("needed by kind {kind:?}"))),
             }
         };
         if !(self.start_s.is_finite() && self.start_s >= 0.0) {
@@ -192,7 +186,7 @@ impl FileFault {
             Some(d) if d > 0.0 && !d.is_nan() => d,
             Some(d) => return Err(invalid("duration-s", d.to_string(), "must be positive")),
         };
-        let kind = match self.kind.as_str() {
+        let kind = match kind {
             "sinusoid" => FaultKind::Sinusoid {
                 amplitude_n: need3("amplitude-n", self.amplitude_n)?,
                 omega_rad_s: need("omega-rad-s", self.omega_rad_s)?,
@@ -265,7 +259,7 @@ impl Fault {
         let v3 = Some([p[0], p[1], p[2]]);
         let int = |x: f64| (x.fract() == 0.0 && x.abs() < 1e6).then_some(x as i64);
         let file = FileFault {
-            kind: kind.to_string(),
+            kind: String::new(),
             start_s,
             duration_s: (!duration_s.is_infinite()).then_some(duration_s),
             amplitude_n: v3,
@@ -279,7 +273,7 @@ impl Fault {
             cable: int(p[0]),
             max_n: Some(p[1]),
         };
-        file.validate("fault sample", 0)
+        file.validate_as(kind, "fault sample", 0)
     }
 }
 
@@ -301,9 +295,15 @@ impl Injector {
         for (slot, f) in faults.iter_mut().zip(&schedule.faults) {
             *slot = Some(*f);
         }
+        Self::from_slots(schedule.seed, &faults)
+    }
+
+    /// An injector for faults held in fixed slots (a definition decoded on the 1 kHz path,
+    /// without allocating).
+    pub fn from_slots(seed: u64, faults: &[Option<Fault>; MAX_FAULTS]) -> Self {
         Self {
-            faults,
-            rng: rand::SeedableRng::seed_from_u64(schedule.seed),
+            faults: *faults,
+            rng: rand::SeedableRng::seed_from_u64(seed),
             stuck: [None; MAX_FAULTS],
         }
     }

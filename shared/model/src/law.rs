@@ -63,6 +63,12 @@ impl ControlLaw {
     #[inline(always)]
     fn desired(&mut self, t_s: f64) -> Waypoint {
         let path = self.trajectory.at(t_s);
+        self.desired_on(t_s, path)
+    }
+
+    /// The reference at `t_s` given the path's waypoint there.
+    #[inline(always)]
+    fn desired_on(&mut self, t_s: f64, path: Waypoint) -> Waypoint {
         match self.rejoin {
             Some(r) if t_s < r.end_s() => r.reference(t_s, &path),
             Some(_) => {
@@ -104,8 +110,27 @@ impl ControlLaw {
         self.step_towards(&desired, position_m, velocity_m_s, dt_s)
     }
 
-    /// [`ControlLaw::step`] given the trajectory's waypoint at `t_s` (e.g. from a table made
-    /// once for many runs): the same command.
+    /// [`ControlLaw::step`] given the path's waypoint at `t_s` when the caller has it (from a
+    /// table made once for many runs): the same command, the way back after a rejoin included.
+    #[inline(always)]
+    pub fn step_on(
+        &mut self,
+        t_s: f64,
+        path: Option<&Waypoint>,
+        position_m: &Vec3,
+        velocity_m_s: &Vec3,
+        dt_s: f64,
+    ) -> Result<Command, LawError> {
+        let path = match path {
+            Some(w) => *w,
+            None => self.trajectory.at(t_s),
+        };
+        let desired = self.desired_on(t_s, path);
+        self.step_towards(&desired, position_m, velocity_m_s, dt_s)
+    }
+
+    /// The command towards the reference `desired` (no way back applied): what
+    /// [`ControlLaw::step`] computes once the reference is known.
     #[inline(always)]
     pub fn step_towards(
         &mut self,

@@ -11,6 +11,7 @@
 //! the cable force is `-J^T T` with `T >= 0`, and `m Pddot = -J^T T + m (0, 0, -g) + d`.
 
 pub mod controller;
+pub mod controller_side;
 pub mod disturbance;
 pub mod dynamics;
 pub mod episode;
@@ -21,7 +22,9 @@ pub mod kinematics;
 pub mod law;
 pub mod metrics;
 pub mod paper;
+pub mod plant_side;
 pub mod realism;
+pub mod recovery;
 pub mod rejoin;
 pub mod safety;
 pub mod sensing;

@@ -58,6 +58,18 @@ pub struct SafetySettings {
     pub late_plant: LatePlant,
 }
 
+impl SafetySettings {
+    /// Nothing refused for its size: the offline episode's, whose plant (the paper's) applies
+    /// whatever the law asks. Values that are not finite are still refused.
+    pub const UNGUARDED: SafetySettings = SafetySettings {
+        watchdog_ms: 20.0,
+        recovery_ticks: 10,
+        max_tension_n: f64::INFINITY,
+        negative_tensions: NegativeTensions::Apply,
+        late_plant: LatePlant::Wait,
+    };
+}
+
 impl Default for SafetySettings {
     fn default() -> Self {
         Self {

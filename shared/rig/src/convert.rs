@@ -111,6 +111,17 @@ pub fn schedule(s: &DisturbanceSample) -> Option<Schedule> {
     })
 }
 
+/// The faults of a definition in fixed slots, if every slot in use is well formed: what the
+/// plant decodes mid-run, on the 1 kHz path, without allocating.
+pub fn fault_slots(s: &DisturbanceSample) -> Option<(u64, [Option<Fault>; MAX_FAULTS])> {
+    let n = usize::try_from(s.fault_count).ok().filter(|&n| n <= MAX_FAULTS)?;
+    let mut out = [None; MAX_FAULTS];
+    for (slot, f) in out.iter_mut().zip(&s.faults[..n]) {
+        *slot = Some(fault(f)?);
+    }
+    Some((s.fault_seed, out))
+}
+
 fn fault_slot(f: &Fault) -> FaultSlot {
     use FaultKind as K;
     let v = |a: Vec3, w: f64| [a.x, a.y, a.z, w];
@@ -173,7 +184,11 @@ mod tests {
             ],
         };
         let s = disturbance_sample(4, &Disturbance::paper(), &schedule);
-        assert_eq!(super::schedule(&s), Some(schedule));
+        assert_eq!(super::schedule(&s), Some(schedule.clone()));
+        let (seed, slots) = fault_slots(&s).expect("well formed");
+        assert_eq!(seed, 9);
+        assert_eq!(slots[..2], [Some(schedule.faults[0]), Some(schedule.faults[1])]);
+        assert!(slots[2..].iter().all(Option::is_none));
         assert_eq!(disturbance(&s), Some(Disturbance::paper()));
     }
 

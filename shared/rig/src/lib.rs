@@ -1,16 +1,19 @@
 //! cdpr-rig's runtime: the processes' loops over iceoryx2 shared memory, around the model's
 //! one tick of the plant side and of the controller side.
 //!
-//! `clock` holds the monotonic clock and absolute sleeps, `realtime` pinning, SCHED_FIFO and
+//! `cli` holds what every binary does around its work (arguments, loading, Ctrl-C, exit),
+//! `clock` the monotonic clock and absolute sleeps, `realtime` pinning, SCHED_FIFO and
 //! locked memory, `plant` and `controller` the two loops of the timing contract
-//! (docs/ipc.md), `convert` the crossing between the contract's samples and the model's types,
+//! (docs/ipc.md), `injector` disturbance-proc's work, `convert` the crossing between the contract's samples and the model's types,
 //! `latency` the per-stage histograms, `misses` the attribution of deadline misses to stages,
 //! `intervals` the interval logs of long runs, `report` what a run leaves behind. The maths
 //! stays in `cdpr_model`; these modules only keep the clock and move its inputs and outputs.
 
+pub mod cli;
 pub mod clock;
 pub mod controller;
 pub mod convert;
+pub mod injector;
 pub mod intervals;
 pub mod latency;
 pub mod misses;
@@ -19,7 +22,7 @@ pub mod realtime;
 pub mod report;
 
 /// How the plant paces the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Mode {
     /// Absolute-deadline ticks at the period; late tensions are deadline misses.
     Realtime,

@@ -1,27 +1,28 @@
-//! plant-proc's loop: owns the clock, publishes the state, waits for that tick's tension until
-//! the budget, holds the last good tension on a miss, integrates, applies the disturbance
-//! defined by disturbance-proc, and keeps the books (latency per stage, misses, losses,
-//! tracking). docs/ipc.md states the timing contract this implements.
+//! plant-proc's loop: the clock and the transport around the model's plant side
+//! (`cdpr_model::plant_side`, the same tick the offline episode runs). It owns the clock,
+//! publishes the state, waits for that tick's tension until the budget, hands what arrived to
+//! the plant side (which holds the last good tension on a miss, brakes, integrates, applies the
+//! disturbance and the faults defined by disturbance-proc), and keeps the transport's books
+//! (latency per stage, misses, losses). docs/ipc.md states the timing contract this implements.
 
 use crate::clock::{monotonic_ns, wait_readable_until_ns, wait_until_ns};
 use crate::convert;
 use crate::intervals::{IntervalLog, Totals};
 use crate::latency::{Stage, StageHistograms};
 use crate::misses::{Miss, MissBook};
-use crate::report::FaultReport;
-use crate::report::RunReport;
+use crate::report::{FaultReport, RunReport};
 use crate::{Mode, RigError};
-use cdpr_config::RigSection;
+use cdpr_config::{LatePlant, RigSection};
 use cdpr_ipc::samples::{DisturbanceSample, STATE_BRAKED, STATE_END, StateSample, TENSION_OK, TensionSample};
-use cdpr_ipc::services::{self, StopLine, Topic};
+use cdpr_ipc::services::{self, Service, StopLine, Topic};
 use cdpr_model::disturbance::Disturbance;
 use cdpr_model::episode::Scenario;
-use cdpr_model::fault::{Injector, Schedule};
-use cdpr_model::metrics::MetricsAccumulator;
-use cdpr_model::realism::{DelayLine, Sensor, Winches};
-use cdpr_model::safety::Watchdog;
-use cdpr_model::tension::{self, TensionBooks, Tensions};
-use cdpr_model::{Vec3, Vec4};
+use cdpr_model::fault::Schedule;
+use cdpr_model::plant_side::{PlantSide, Receipt, Sensed, TickInputs};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -52,6 +53,22 @@ pub struct IntervalOptions {
     pub progress: bool,
 }
 
+impl IntervalOptions {
+    /// Interval logs every `seconds` (at least 0.01 s) into `dir`, with progress lines.
+    pub fn every(seconds: f64, dir: &std::path::Path) -> Result<Self, crate::cli::Failure> {
+        if !(seconds.is_finite() && seconds >= 0.01) {
+            return Err(crate::cli::Failure::usage(format!(
+                "--intervals = {seconds}: must be at least 0.01 s"
+            )));
+        }
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            seconds,
+            progress: true,
+        })
+    }
+}
+
 /// Misses logged tick by tick (more are counted, not logged).
 pub const MISS_LOG_CAPACITY: usize = 100_000;
 
@@ -68,6 +85,19 @@ impl Recorder {
         if let Some(log) = &mut self.interval {
             log.record(stage, ns);
         }
+    }
+}
+
+impl PlantRun {
+    /// Writes the run directory: report.json, one .hgrm per stage, misses.csv, and trace.csv
+    /// if a trace was kept.
+    pub fn write(&self, dir: &std::path::Path, dt_s: f64) -> Result<(), RigError> {
+        self.report.write(dir, &self.histograms)?;
+        crate::report::write_misses(dir, &self.misses, dt_s)?;
+        if !self.trace.is_empty() {
+            crate::report::write_trace(dir, &self.trace)?;
+        }
+        Ok(())
     }
 }
 
@@ -98,110 +128,71 @@ pub struct PlantRun {
     pub misses: Vec<Miss>,
 }
 
-/// Error above which the end-effector counts as not (yet) recovered from a fault, metres.
-pub const RECOVERED_BELOW_M: f64 = 5e-3;
-
-/// The time back under [`RECOVERED_BELOW_M`] after each fault's end (a fault window's end, or
-/// the brakes' release): the longest is reported.
-struct Recovery {
-    /// Ends of the scheduled fault windows, in order.
-    ends: Vec<f64>,
-    next: usize,
-    /// The end still waiting for the error to come back under the limit.
-    pending: Option<f64>,
-    longest: Option<f64>,
+/// The plant's ends of the rig's services.
+struct Ports {
+    state_pub: Publisher<Service, StateSample, ()>,
+    state_notifier: Notifier<Service>,
+    tension_sub: Subscriber<Service, TensionSample, ()>,
+    tension_listener: Listener<Service>,
+    disturbance_sub: Subscriber<Service, DisturbanceSample, ()>,
+    stop_line: StopLine,
+    /// Whether a controller is there: someone publishes tensions and subscribes to states.
+    tension_publishers: Box<dyn Fn() -> bool>,
 }
 
-impl Recovery {
-    fn new(schedule: &Schedule) -> Self {
-        let mut ends: Vec<f64> = schedule
-            .faults
-            .iter()
-            .map(|f| f.start_s + f.duration_s)
-            .filter(|e| e.is_finite())
-            .collect();
-        ends.sort_by(f64::total_cmp);
-        Self {
-            ends,
-            next: 0,
-            pending: None,
-            longest: None,
-        }
+impl Ports {
+    fn open(rig: &str) -> Result<(Node<Service>, Self), RigError> {
+        let node = services::node("plant")?;
+        let state_service = services::pubsub::<StateSample>(&node, rig, Topic::State)?;
+        let tension_service = services::pubsub::<TensionSample>(&node, rig, Topic::Tension)?;
+        let ports = Ports {
+            state_pub: services::publisher::<StateSample>(&node, rig, Topic::State)?,
+            state_notifier: services::notifier(&node, rig, Topic::State)?,
+            tension_sub: services::subscriber::<TensionSample>(&node, rig, Topic::Tension)?,
+            tension_listener: services::listener(&node, rig, Topic::Tension)?,
+            disturbance_sub: services::subscriber::<DisturbanceSample>(&node, rig, Topic::Disturbance)?,
+            stop_line: StopLine::open(&node, rig)?,
+            tension_publishers: Box::new(move || {
+                tension_service.dynamic_config().number_of_publishers() > 0
+                    && state_service.dynamic_config().number_of_subscribers() > 0
+            }),
+        };
+        Ok((node, ports))
     }
 
-    /// A fault ended at `t_s`, with the error `e` then.
-    fn event(&mut self, t_s: f64, e: f64) {
-        self.longest = Some(self.longest.unwrap_or(0.0));
-        if e > RECOVERED_BELOW_M && self.pending.is_none() {
-            self.pending = Some(t_s);
-        }
-    }
-
-    /// Tick at `t_s` with the error `e`.
-    fn tick(&mut self, t_s: f64, e: f64) {
-        while self.next < self.ends.len() && self.ends[self.next] <= t_s {
-            self.next += 1;
-            self.event(t_s, e);
-        }
-        if let Some(end) = self.pending
-            && e <= RECOVERED_BELOW_M
-        {
-            self.longest = Some(self.longest.unwrap_or(0.0).max(t_s - end));
-            self.pending = None;
-        }
-    }
-
-    /// The longest recovery (to the run's end `end_s` for one that never came), and whether
-    /// every fault was recovered from.
-    fn finish(&self, end_s: f64) -> (Option<f64>, bool) {
-        match self.pending {
-            Some(since) => (Some(self.longest.unwrap_or(0.0).max(end_s - since)), false),
-            None => (self.longest, true),
-        }
+    fn send(&self, sample: StateSample) -> Result<(), RigError> {
+        self.state_pub
+            .send_copy(sample)
+            .map_err(|e| RigError::ipc("sending state", e))?;
+        self.state_notifier
+            .notify()
+            .map_err(|e| RigError::ipc("notifying state", e))?;
+        Ok(())
     }
 }
 
-/// Tension samples kept for a delay fault, by `tick % DELAY_RING`.
-const DELAY_RING: usize = cdpr_model::fault::DELAY_MAX_TICKS as usize + 1;
-
-/// Runs the plant until `ticks` are done, `stop` is set, or another process asks to stop.
-pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError> {
+/// Waits for a controller (and the disturbance definition) before the first tick counts.
+fn wait_for_peers(
+    opts: &PlantOptions,
+    ports: &Ports,
+    stop: &AtomicBool,
+    warnings: &mut Vec<String>,
+) -> Result<(Disturbance, Schedule), RigError> {
     let rig = opts.rig.name.as_str();
-    let s = &opts.scenario;
-    let node = services::node("plant")?;
-    let state_service = services::pubsub::<StateSample>(&node, rig, Topic::State)?;
-    let tension_service = services::pubsub::<TensionSample>(&node, rig, Topic::Tension)?;
-    let state_pub = services::publisher::<StateSample>(&node, rig, Topic::State)?;
-    let state_notifier = services::notifier(&node, rig, Topic::State)?;
-    let tension_sub = services::subscriber::<TensionSample>(&node, rig, Topic::Tension)?;
-    let tension_listener = services::listener(&node, rig, Topic::Tension)?;
-    // SAFETY: the descriptor is only polled, never closed, and only while `tension_listener`
-    // (which owns it and never changes it) lives: to the end of this function.
-    let tension_fd = unsafe { tension_listener.file_descriptor().native_handle() };
-    let disturbance_sub = services::subscriber::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
-    let stop_line = StopLine::open(&node, rig)?;
-    let mut warnings = Vec::new();
-    // Ticks, misses, late, rejected and states missed, as the interval logs report them.
-    let mut n = Totals::default();
-
-    // Wait for a controller (and the disturbance definition) before the first tick counts.
-    let mut disturbance = Disturbance::None;
-    let mut schedule = Schedule::default();
-    let mut have_disturbance = false;
+    let mut definition = None;
     let give_up = monotonic_ns() + (opts.rig.startup_timeout_s * 1e9) as u64;
     loop {
-        if stop.load(Ordering::Relaxed) || stop_line.requested() {
+        if stop.load(Ordering::Relaxed) || ports.stop_line.requested() {
             return Err(RigError::Peer("stopped before the first tick".into()));
         }
-        while let Ok(Some(d)) = disturbance_sub.receive() {
+        while let Ok(Some(d)) = ports.disturbance_sub.receive() {
             match (convert::disturbance(d.payload()), convert::schedule(d.payload())) {
-                (Some(v), Some(f)) => (disturbance, schedule, have_disturbance) = (v, f, true),
+                (Some(v), Some(f)) => definition = Some((v, f)),
                 _ => warnings.push("refused a malformed disturbance definition".into()),
             }
         }
-        let controller = tension_service.dynamic_config().number_of_publishers() > 0
-            && state_service.dynamic_config().number_of_subscribers() > 0;
-        if controller && (have_disturbance || !opts.wait_for_disturbance) {
+        let controller = (ports.tension_publishers)();
+        if controller && (definition.is_some() || !opts.wait_for_disturbance) {
             break;
         }
         if monotonic_ns() > give_up {
@@ -223,349 +214,369 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    state_pub
+    ports
+        .state_pub
         .update_connections()
         .map_err(|e| RigError::ipc("connecting the state publisher", e))?;
+    Ok(definition.unwrap_or((Disturbance::None, Schedule::default())))
+}
 
-    let dt = s.dt_s;
-    let period_ns = (dt * 1e9).round() as u64;
-    let budget_ns = (opts.rig.budget_us * 1e3).round() as u64;
-    let spin_ns = (opts.rig.spin_us * 1e3).round() as u64;
-    let lockstep_wait_ns = (opts.rig.lockstep_timeout_s * 1e9) as u64;
-    let mut plant = s.plant();
-    let mut book = MissBook::new(if opts.mode == Mode::Realtime {
-        MISS_LOG_CAPACITY
-    } else {
-        0
-    });
-    let mut metrics = MetricsAccumulator::new(dt);
-    let mut trace = Vec::with_capacity(if opts.trace { opts.ticks as usize } else { 0 });
-    // Until the first tension arrives, hold the weight (what a winch brake would do).
-    let hold_n = s.weight_n();
-    let mut tensions = s
-        .frame
-        .jacobian(&plant.state.position_m)
-        .and_then(|j| tension::pseudo_inverse(&j, &hold_n))
-        .map_or(Vec4::zeros(), |t| t.tensions_n);
-    let mut force = hold_n;
-    // The realism (realism.*): the encoders the plant publishes, the loop's delay and the
-    // winches' own dynamics, the same code as the offline episode's.
-    let mut sensor = Sensor::new(&s.realism, s.frame, plant.state.position_m, dt)
-        .unwrap_or_else(|_| Sensor::truth(s.frame, plant.state.position_m));
-    let mut loop_delay = DelayLine::new(s.realism.delay_ticks, tensions);
-    let mut winch_model = Winches::new(&s.realism, dt, tensions);
-    let mut books = TensionBooks::default();
-    let mut force_error_n = 0.0;
-    let mut last_lengths: Option<Vec4> = None;
-    let mut gains_version = 0;
-    let (mut on_time, mut negative) = (0u64, 0u64);
-    let mut injector = Injector::new(&schedule);
-    let mut watchdog = Watchdog::new(&opts.rig.safety(), dt);
-    let mut delayed: [Option<TensionSample>; DELAY_RING] = [None; DELAY_RING];
-    // The plant's own mass (with the realism's payload); a payload fault scales it.
-    let mass_kg = plant.params.mass_kg;
-    let slack_negative = opts.rig.negative_tensions == cdpr_config::NegativeTensions::Slack;
-    let wait_when_late = opts.rig.late_plant == cdpr_config::LatePlant::Wait;
-    let mut late_applied = 0u64;
-    let mut faults = FaultReport::new(&schedule);
-    let mut recovery = Recovery::new(&schedule);
-    let mut stopped_early = false;
-    let t0 = monotonic_ns() + 2 * period_ns;
-    let mut histograms = Recorder {
-        all: StageHistograms::new(),
-        interval: match &opts.intervals {
-            Some(i) => Some(IntervalLog::start(&i.dir, i.seconds, i.progress, t0)?),
-            None => None,
-        },
-    };
+/// The tick's own tension, as it arrived.
+#[derive(Clone, Copy)]
+struct Arrived {
+    sample: TensionSample,
+    arrival_ns: u64,
+}
 
-    for k in 0..opts.ticks {
-        if stop.load(Ordering::Relaxed) || stop_line.requested() {
-            stopped_early = true;
-            break;
-        }
-        while let Ok(Some(d)) = disturbance_sub.receive() {
-            match (convert::disturbance(d.payload()), convert::schedule(d.payload())) {
-                (Some(v), Some(f)) => (disturbance, injector) = (v, Injector::new(&f)),
-                _ => faults.malformed_definitions += 1,
-            }
-        }
-        let scheduled = match opts.mode {
-            Mode::Realtime => {
-                let at = t0 + k * period_ns;
-                let woke = wait_until_ns(at, spin_ns);
-                histograms.record(Stage::TimerWakeup, woke as i64 - at.saturating_sub(spin_ns) as i64);
-                at
-            }
-            Mode::Lockstep => monotonic_ns(),
-        };
-        let woke = monotonic_ns();
-        histograms.record(Stage::PlantWakeup, woke as i64 - scheduled as i64);
+/// The loop in progress: the plant side, the ports, the clock and the transport's books.
+struct PlantLoop<'a> {
+    opts: &'a PlantOptions,
+    ports: Ports,
+    tension_fd: i32,
+    side: PlantSide,
+    disturbance: Disturbance,
+    /// The schedule the run started with (the report lists it).
+    schedule: Schedule,
+    /// Ticks, misses, late, rejected and states missed, as the interval logs report them.
+    n: Totals,
+    on_time: u64,
+    late_applied: u64,
+    malformed_definitions: u64,
+    book: MissBook,
+    histograms: Recorder,
+    trace: Vec<TraceRow>,
+    warnings: Vec<String>,
+    t0: u64,
+    period_ns: u64,
+    budget_ns: u64,
+    spin_ns: u64,
+    lockstep_wait_ns: u64,
+}
 
-        let st = plant.state;
-        let t_s = k as f64 * dt;
-        let faulty = injector.any_active(t_s);
-        plant.params.mass_kg = if faulty {
-            mass_kg * injector.mass_factor(t_s)
-        } else {
-            mass_kg
-        };
-        let (seen_p, seen_v) = if faulty {
-            injector.sensed(t_s, st.position_m, st.velocity_m_s)
-        } else {
-            (st.position_m, st.velocity_m_s)
-        };
-        // Sensor faults act on what the controller reads: the encoders' lengths when it reads
-        // them, else the position and velocity.
-        let lengths = sensor.read(if sensor.uses_encoders() {
-            &seen_p
-        } else {
-            &st.position_m
-        });
-        let rates = match last_lengths {
-            // Encoders give rates as their counts' differences.
-            Some(last) if sensor.uses_encoders() => (lengths - last) / dt,
-            _ => s
-                .frame
-                .cable_rates(&st.position_m, &st.velocity_m_s)
-                .unwrap_or_else(Vec4::zeros),
-        };
-        last_lengths = Some(lengths);
-        let sent = monotonic_ns();
-        let sample = StateSample {
-            tick: k,
-            scheduled_ns: scheduled,
-            sent_ns: sent,
-            flags: if watchdog.braked() { STATE_BRAKED } else { 0 },
-            t_s,
-            period_s: dt,
-            position_m: seen_p.into(),
-            velocity_m_s: seen_v.into(),
-            cable_lengths_m: lengths.into(),
-            cable_rates_m_s: rates.into(),
-        };
-        state_pub
-            .send_copy(sample)
-            .map_err(|e| RigError::ipc("sending state", e))?;
-        state_notifier
-            .notify()
-            .map_err(|e| RigError::ipc("notifying state", e))?;
-
+impl PlantLoop<'_> {
+    /// One tick k; `Ok(false)` when the run cannot go on (the plant could not be integrated).
+    fn tick(&mut self, k: u64) -> Result<bool, RigError> {
+        self.take_definitions();
+        let scheduled = self.wake(k);
+        let sensed = self.side.sense(k);
+        let sent = self.publish(&sensed, scheduled)?;
+        let realtime = self.opts.mode == Mode::Realtime;
+        let plant_late = realtime && sent > scheduled + self.budget_ns;
+        let wait_when_late = self.opts.rig.late_plant == LatePlant::Wait;
         // Wait for this tick's tension until the budget (lockstep: until the timeout). A tick
         // the plant itself published past the budget (the machine stalled it) waits one budget
         // from its publication under `rig.late-plant = "wait"`: the simulated world pauses.
-        let plant_late = opts.mode == Mode::Realtime && sent > scheduled + budget_ns;
-        let wait_until = match opts.mode {
-            Mode::Realtime if plant_late && wait_when_late => sent + budget_ns,
-            Mode::Realtime => scheduled + budget_ns,
-            Mode::Lockstep => sent + lockstep_wait_ns,
+        let wait_until = match self.opts.mode {
+            Mode::Realtime if plant_late && wait_when_late => sent + self.budget_ns,
+            Mode::Realtime => scheduled + self.budget_ns,
+            Mode::Lockstep => sent + self.lockstep_wait_ns,
         };
-        let mut got: Option<(TensionSample, u64)> = None;
-        // A sample for this tick arrived (applied, refused or dropped by a fault).
-        let mut answered = false;
-        loop {
-            while let Ok(Some(ts)) = tension_sub.receive() {
-                let t = *ts.payload();
-                let arrival = monotonic_ns();
-                n.states_missed = n.states_missed.max(t.states_missed);
-                answered |= t.tick == k;
-                if t.tick > k || watchdog.check(&convert::command(&t)).is_err() {
-                    n.rejected += 1;
-                } else if t.tick == k {
-                    if faulty && injector.drops_tension(t_s) {
-                        faults.dropped += 1;
-                    } else {
-                        got = Some((t, arrival));
-                    }
-                } else {
-                    // A late answer to an earlier tick: measured from its own schedule, not applied.
-                    n.late += 1;
-                    let its_schedule = t0 + t.tick * period_ns;
-                    histograms.record(Stage::SensorToActuator, arrival as i64 - its_schedule as i64);
-                    book.answered(t.tick, t.received_ns, t.sent_ns, arrival);
-                }
-            }
-            let now = monotonic_ns();
-            if answered || now >= wait_until {
-                break;
-            }
-            // Wakes on the controller's notification, or at the deadline to the microsecond
-            // (see `clock`: the listener's own timed wait sleeps whole jiffies).
-            if wait_readable_until_ns(tension_fd, wait_until) {
-                let _ = tension_listener.try_wait(|_| {});
-            }
-        }
-        match got {
-            Some((t, arrival)) => {
-                if plant_late {
-                    // Applied, but past its deadline: a miss of the plant's own wake-up.
-                    n.misses += 1;
-                    n.late += 1;
-                    late_applied += 1;
-                    book.missed(k, scheduled, sent, budget_ns);
-                } else {
-                    on_time += 1;
-                }
-                histograms.record(Stage::StateTransport, t.received_ns as i64 - sent as i64);
-                histograms.record(Stage::ControllerCompute, t.sent_ns as i64 - t.received_ns as i64);
-                histograms.record(Stage::TensionTransport, arrival as i64 - t.sent_ns as i64);
-                histograms.record(Stage::RoundTrip, arrival as i64 - sent as i64);
-                histograms.record(Stage::SensorToActuator, arrival as i64 - scheduled as i64);
-            }
-            None if opts.mode == Mode::Lockstep && !answered => {
-                return Err(RigError::Timeout(format!(
-                    "lockstep: no tension for tick {k} within {} s; is controller-proc running on rig {rig:?}?",
-                    opts.rig.lockstep_timeout_s
-                )));
-            }
-            None if opts.mode == Mode::Lockstep => {}
-            None => {
-                n.misses += 1;
-                book.missed(k, scheduled, sent, budget_ns);
-            }
-        }
-        // A delay fault hands on the sample of `delay` ticks ago instead of this one.
-        let delay = if faulty { injector.delay_ticks(t_s) } else { 0 };
-        let applied = if delay == 0 {
-            got.map(|g| g.0)
-        } else {
-            delayed[k as usize % DELAY_RING] = got.map(|g| g.0);
-            faults.delayed += u64::from(got.is_some());
-            k.checked_sub(u64::from(delay))
-                .and_then(|old| delayed[old as usize % DELAY_RING].filter(|t| t.tick == old))
+        let (got, answered) = self.await_tension(k, wait_until);
+        self.book_arrival(k, scheduled, sent, plant_late, got, answered)?;
+        let t_s = sensed.t_s;
+        let inputs = TickInputs {
+            desired_m: self.opts.scenario.trajectory.at(t_s).position_m,
+            disturbance_n: self.disturbance.at(t_s),
         };
-        if let Some(t) = applied {
-            tensions = Vec4::from(t.tensions_n);
-            force = Vec3::from(t.force_n);
-            force_error_n = t.force_error_n;
-            gains_version = t.gains_version;
-        }
-        let was_braked = watchdog.braked();
+        let command = got.map(|g| convert::command(&g.sample));
         // A late tick that waited had its chance: only one that held is excused.
-        let braked = watchdog.tick(k, t_s, applied.is_some(), plant_late && !wait_when_late);
-
-        let error = s.trajectory.at(t_s).position_m - st.position_m;
-        metrics.push(t_s, &error);
-        let e = error.norm();
-        faults.max_error_m = faults.max_error_m.max(e);
-        recovery.tick(t_s, e);
-        let (modelled, slack) = winch_model.step(&loop_delay.push(tensions));
-        let mut winches = if faulty {
-            injector.actuated(t_s, modelled)
-        } else {
-            modelled
-        };
-        if slack_negative && winches.iter().any(|&v| v < 0.0) {
-            // A cable cannot push: it goes slack.
-            winches = winches.map(|v| v.max(0.0));
-            faults.slack_steps += 1;
-        }
-        if opts.trace {
-            trace.push(TraceRow {
+        let out = self.side.step(k, command, plant_late && !wait_when_late, &inputs, None);
+        if self.opts.trace {
+            self.trace.push(TraceRow {
                 tick: k,
-                position_m: st.position_m.into(),
-                force_n: force.into(),
-                tensions_n: winches.into(),
-                gains_version,
+                position_m: self.side.plant().state.position_m.into(),
+                force_n: out.held.force_n.into(),
+                tensions_n: out.applied_n.into(),
+                gains_version: out.held.gains_version,
                 on_time: got.is_some() && !plant_late,
                 applied: got.is_some(),
                 published_after_us: sent.saturating_sub(scheduled) as f64 * 1e-3,
             });
         }
-        if braked {
-            // The brakes hold the cable lengths: the end-effector stands still.
-            plant.state.velocity_m_s = Vec3::zeros();
-        } else {
-            if was_braked {
-                recovery.event(t_s, e);
-            }
-            negative += u64::from(winches.iter().any(|&v| v < 0.0));
-            let commanded = Tensions {
-                tensions_n: tensions,
-                any_negative: tensions.iter().any(|&v| v < 0.0),
-                force_error_n,
-            };
-            books.count(&commanded, s.tension_max_n, &winches, slack);
-            faults.nan_applied += u64::from(!winches.iter().all(|v| v.is_finite()));
-            let mut d = disturbance.at(t_s);
-            if faulty {
-                d += injector.force_n(t_s);
-            }
-            if let Err(e) = plant.step(&winches, &d, dt) {
-                warnings.push(format!("tick {k}: {e}; run stopped"));
-                n.ticks = k + 1;
-                stopped_early = true;
-                break;
-            }
+        self.n.ticks = k + 1;
+        if let Some(e) = out.failed {
+            self.warnings.push(format!("tick {k}: {e}; run stopped"));
+            return Ok(false);
         }
-        n.ticks = k + 1;
-        if let Some(log) = &mut histograms.interval {
-            log.tick(monotonic_ns(), n);
+        if let Some(log) = &mut self.histograms.interval {
+            log.tick(monotonic_ns(), self.n);
         }
-    }
-    // Tell the controller (and disturbance-proc) that the run is over.
-    let end = StateSample {
-        tick: n.ticks,
-        scheduled_ns: 0,
-        sent_ns: monotonic_ns(),
-        flags: STATE_END,
-        t_s: n.ticks as f64 * dt,
-        period_s: dt,
-        position_m: plant.state.position_m.into(),
-        velocity_m_s: plant.state.velocity_m_s.into(),
-        cable_lengths_m: [0.0; 4],
-        cable_rates_m_s: [0.0; 4],
-    };
-    let _ = state_pub.send_copy(end);
-    let _ = state_notifier.notify();
-    if stopped_early {
-        stop_line.request();
+        Ok(true)
     }
 
-    // Late tensions still in flight get a moment to arrive, so their misses are attributed.
-    let drain_until = monotonic_ns() + budget_ns;
-    while monotonic_ns() < drain_until && on_time + n.late < n.ticks {
-        while let Ok(Some(ts)) = tension_sub.receive() {
-            let t = *ts.payload();
-            if t.status == TENSION_OK && t.tick < n.ticks {
-                n.late += 1;
-                book.answered(t.tick, t.received_ns, t.sent_ns, monotonic_ns());
+    /// A definition that arrived mid-run applies from this tick, decoded without allocating.
+    fn take_definitions(&mut self) {
+        while let Ok(Some(d)) = self.ports.disturbance_sub.receive() {
+            match (convert::disturbance(d.payload()), convert::fault_slots(d.payload())) {
+                (Some(v), Some((seed, faults))) => {
+                    self.disturbance = v;
+                    self.side.redefine_faults(seed, &faults);
+                }
+                _ => self.malformed_definitions += 1,
             }
         }
-        std::thread::sleep(Duration::from_micros(100));
     }
-    book.close();
-    // A state the controller never saw is a tick whose tension never came: counted once, here.
-    let lost = n.ticks.saturating_sub(on_time + n.late + faults.dropped);
-    faults.finish(&watchdog, n.ticks, on_time + n.late, lost + faults.dropped, negative);
-    (faults.recovery_s, faults.recovered) = recovery.finish(n.ticks as f64 * dt);
-    if let Some(log) = histograms.interval.take() {
-        log.finish(monotonic_ns(), n)?;
+
+    /// Sleeps until tick k's schedule (realtime) and records the wake-up: the tick's schedule.
+    fn wake(&mut self, k: u64) -> u64 {
+        let scheduled = match self.opts.mode {
+            Mode::Realtime => {
+                let at = self.t0 + k * self.period_ns;
+                let woke = wait_until_ns(at, self.spin_ns);
+                let slept_until = at.saturating_sub(self.spin_ns);
+                self.histograms
+                    .record(Stage::TimerWakeup, woke as i64 - slept_until as i64);
+                at
+            }
+            Mode::Lockstep => monotonic_ns(),
+        };
+        let woke = monotonic_ns();
+        self.histograms
+            .record(Stage::PlantWakeup, woke as i64 - scheduled as i64);
+        scheduled
     }
-    let histograms = histograms.all;
-    let report = RunReport {
-        mode: opts.mode.name(),
-        period_us: dt * 1e6,
-        budget_us: opts.rig.budget_us,
-        ticks: n.ticks,
-        lost_samples: lost,
-        deadline_misses: n.misses,
-        misses_by_cause: book.by_cause(),
-        late_tensions: n.late,
-        late_applied,
-        rejected_tensions: n.rejected,
-        stopped_early,
-        latency_us: RunReport::latency(&histograms),
-        tracking: RunReport::tracking(&metrics.finish()),
-        negative_tension_steps: negative,
-        tension: books,
-        faults,
+
+    /// Publishes what the controller is shown of the tick; returns when it was sent.
+    fn publish(&mut self, s: &Sensed, scheduled: u64) -> Result<u64, RigError> {
+        let sent = monotonic_ns();
+        self.ports.send(StateSample {
+            tick: s.tick,
+            scheduled_ns: scheduled,
+            sent_ns: sent,
+            flags: if s.braked { STATE_BRAKED } else { 0 },
+            t_s: s.t_s,
+            period_s: self.opts.scenario.dt_s,
+            position_m: s.position_m.into(),
+            velocity_m_s: s.velocity_m_s.into(),
+            cable_lengths_m: s.lengths_m.into(),
+            cable_rates_m_s: s.rates_m_s.into(),
+        })?;
+        Ok(sent)
+    }
+
+    /// Takes tension samples until tick k's arrives (applied, refused or dropped: answered) or
+    /// `wait_until` passes; the tick's own valid one is returned.
+    fn await_tension(&mut self, k: u64, wait_until: u64) -> (Option<Arrived>, bool) {
+        let mut got = None;
+        let mut answered = false;
+        loop {
+            while let Ok(Some(ts)) = self.ports.tension_sub.receive() {
+                let t = *ts.payload();
+                let arrival_ns = monotonic_ns();
+                self.n.states_missed = self.n.states_missed.max(t.states_missed);
+                answered |= t.tick == k;
+                match self.side.receive(k, &convert::command(&t)) {
+                    Receipt::Accepted => got = Some(Arrived { sample: t, arrival_ns }),
+                    Receipt::Dropped => {}
+                    Receipt::Early | Receipt::Refused(_) => self.n.rejected += 1,
+                    Receipt::Late => {
+                        // A late answer to an earlier tick: measured from its own schedule.
+                        self.n.late += 1;
+                        let its_schedule = self.t0 + t.tick * self.period_ns;
+                        self.histograms
+                            .record(Stage::SensorToActuator, arrival_ns as i64 - its_schedule as i64);
+                        self.book.answered(t.tick, t.received_ns, t.sent_ns, arrival_ns);
+                    }
+                }
+            }
+            if answered || monotonic_ns() >= wait_until {
+                return (got, answered);
+            }
+            // Wakes on the controller's notification, or at the deadline to the microsecond
+            // (see `clock`: the listener's own timed wait sleeps whole jiffies).
+            if wait_readable_until_ns(self.tension_fd, wait_until) {
+                let _ = self.ports.tension_listener.try_wait(|_| {});
+            }
+        }
+    }
+
+    /// The transport's books of tick k: stage latencies, misses, the lockstep timeout.
+    fn book_arrival(
+        &mut self,
+        k: u64,
+        scheduled: u64,
+        sent: u64,
+        plant_late: bool,
+        got: Option<Arrived>,
+        answered: bool,
+    ) -> Result<(), RigError> {
+        let lockstep = self.opts.mode == Mode::Lockstep;
+        match got {
+            Some(Arrived { sample: t, arrival_ns }) => {
+                if plant_late {
+                    // Applied, but past its deadline: a miss of the plant's own wake-up.
+                    self.n.misses += 1;
+                    self.n.late += 1;
+                    self.late_applied += 1;
+                    self.book.missed(k, scheduled, sent, self.budget_ns);
+                } else {
+                    self.on_time += 1;
+                }
+                let h = &mut self.histograms;
+                h.record(Stage::StateTransport, t.received_ns as i64 - sent as i64);
+                h.record(Stage::ControllerCompute, t.sent_ns as i64 - t.received_ns as i64);
+                h.record(Stage::TensionTransport, arrival_ns as i64 - t.sent_ns as i64);
+                h.record(Stage::RoundTrip, arrival_ns as i64 - sent as i64);
+                h.record(Stage::SensorToActuator, arrival_ns as i64 - scheduled as i64);
+            }
+            None if lockstep && !answered => {
+                return Err(RigError::Timeout(format!(
+                    "lockstep: no tension for tick {k} within {} s; is controller-proc running on rig {:?}?",
+                    self.opts.rig.lockstep_timeout_s, self.opts.rig.name
+                )));
+            }
+            None if lockstep => {}
+            None => {
+                self.n.misses += 1;
+                self.book.missed(k, scheduled, sent, self.budget_ns);
+            }
+        }
+        Ok(())
+    }
+
+    /// Ends the run: tells the peers, lets late tensions still in flight arrive (so their
+    /// misses are attributed), and writes the books into the report.
+    fn finish(mut self, stopped_early: bool) -> Result<PlantRun, RigError> {
+        let dt = self.opts.scenario.dt_s;
+        let state = self.side.plant().state;
+        // Tell the controller (and disturbance-proc) that the run is over.
+        let _ = self.ports.send(StateSample {
+            tick: self.n.ticks,
+            scheduled_ns: 0,
+            sent_ns: monotonic_ns(),
+            flags: STATE_END,
+            t_s: self.n.ticks as f64 * dt,
+            period_s: dt,
+            position_m: state.position_m.into(),
+            velocity_m_s: state.velocity_m_s.into(),
+            cable_lengths_m: [0.0; 4],
+            cable_rates_m_s: [0.0; 4],
+        });
+        if stopped_early {
+            self.ports.stop_line.request();
+        }
+        let drain_until = monotonic_ns() + self.budget_ns;
+        while monotonic_ns() < drain_until && self.on_time + self.n.late < self.n.ticks {
+            while let Ok(Some(ts)) = self.ports.tension_sub.receive() {
+                let t = *ts.payload();
+                if t.status == TENSION_OK && t.tick < self.n.ticks {
+                    self.n.late += 1;
+                    self.book.answered(t.tick, t.received_ns, t.sent_ns, monotonic_ns());
+                }
+            }
+            std::thread::sleep(Duration::from_micros(100));
+        }
+        self.book.close();
+        if let Some(log) = self.histograms.interval.take() {
+            log.finish(monotonic_ns(), self.n)?;
+        }
+        let report = self.report(stopped_early);
+        Ok(PlantRun {
+            report,
+            histograms: self.histograms.all,
+            trace: self.trace,
+            misses: self.book.log().to_vec(),
+        })
+    }
+
+    fn report(&mut self, stopped_early: bool) -> RunReport {
+        let n = self.n;
+        let books = *self.side.books();
+        // A state the controller never saw is a tick whose tension never came: counted once.
+        let received = self.on_time + n.late;
+        let lost = n.ticks.saturating_sub(received + books.dropped);
+        let mut faults = FaultReport::new(&self.schedule);
+        faults.dropped = books.dropped;
+        faults.delayed = books.delayed;
+        faults.malformed_definitions = self.malformed_definitions;
+        faults.slack_steps = books.policy_slack_steps;
+        faults.max_error_m = books.max_error_m();
+        faults.nan_applied = books.nan_applied;
+        faults.finish(
+            self.side.watchdog(),
+            n.ticks,
+            received,
+            lost + books.dropped,
+            books.tension.negative_applied,
+        );
+        (faults.recovery_s, faults.recovered) = self.side.recovery(n.ticks as f64 * self.opts.scenario.dt_s);
+        RunReport {
+            mode: self.opts.mode.name(),
+            period_us: self.opts.scenario.dt_s * 1e6,
+            budget_us: self.opts.rig.budget_us,
+            ticks: n.ticks,
+            lost_samples: lost,
+            deadline_misses: n.misses,
+            misses_by_cause: self.book.by_cause(),
+            late_tensions: n.late,
+            late_applied: self.late_applied,
+            rejected_tensions: n.rejected,
+            stopped_early,
+            latency_us: RunReport::latency(&self.histograms.all),
+            tracking: RunReport::tracking(&self.side.metrics()),
+            negative_tension_steps: books.tension.negative_applied,
+            tension: books.tension,
+            faults,
+            warnings: std::mem::take(&mut self.warnings),
+        }
+    }
+}
+
+/// Runs the plant until `ticks` are done, `stop` is set, or another process asks to stop.
+pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError> {
+    let (_node, ports) = Ports::open(&opts.rig.name)?;
+    // SAFETY: the descriptor is only polled, never closed, and only while the listener (which
+    // owns it and never changes it) lives: as long as the loop that holds both.
+    let tension_fd = unsafe { ports.tension_listener.file_descriptor().native_handle() };
+    let mut warnings = Vec::new();
+    let (disturbance, schedule) = wait_for_peers(opts, &ports, stop, &mut warnings)?;
+    let s = &opts.scenario;
+    let side = PlantSide::new(s, &opts.rig.safety(), &schedule)
+        .map_err(|e| RigError::Peer(format!("the plant's sensor cannot be built: {e}")))?
+        .publishing_lengths();
+    let period_ns = (s.dt_s * 1e9).round() as u64;
+    let t0 = monotonic_ns() + 2 * period_ns;
+    let mut l = PlantLoop {
+        opts,
+        ports,
+        tension_fd,
+        side,
+        disturbance,
+        schedule,
+        n: Totals::default(),
+        on_time: 0,
+        late_applied: 0,
+        malformed_definitions: 0,
+        book: MissBook::new(if opts.mode == Mode::Realtime {
+            MISS_LOG_CAPACITY
+        } else {
+            0
+        }),
+        histograms: Recorder {
+            all: StageHistograms::new(),
+            interval: match &opts.intervals {
+                Some(i) => Some(IntervalLog::start(&i.dir, i.seconds, i.progress, t0)?),
+                None => None,
+            },
+        },
+        trace: Vec::with_capacity(if opts.trace { opts.ticks as usize } else { 0 }),
         warnings,
+        t0,
+        period_ns,
+        budget_ns: (opts.rig.budget_us * 1e3).round() as u64,
+        spin_ns: (opts.rig.spin_us * 1e3).round() as u64,
+        lockstep_wait_ns: (opts.rig.lockstep_timeout_s * 1e9) as u64,
     };
-    Ok(PlantRun {
-        report,
-        histograms,
-        trace,
-        misses: book.log().to_vec(),
-    })
+    let mut stopped_early = false;
+    for k in 0..opts.ticks {
+        if stop.load(Ordering::Relaxed) || l.ports.stop_line.requested() {
+            stopped_early = true;
+            break;
+        }
+        if !l.tick(k)? {
+            stopped_early = true;
+            break;
+        }
+    }
+    l.finish(stopped_early)
 }

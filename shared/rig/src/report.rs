@@ -4,6 +4,7 @@
 use super::RigError;
 use crate::latency::{Percentiles, Stage, StageHistograms};
 use crate::misses::Miss;
+use crate::plant::TraceRow;
 use cdpr_model::fault::Schedule;
 use cdpr_model::metrics::Metrics;
 use cdpr_model::safety::{Refusals, SafeStateEntry, Watchdog};
@@ -19,6 +20,47 @@ pub fn write_misses(dir: &Path, misses: &[Miss], dt_s: f64) -> Result<(), RigErr
         text += &format!("{},{:.3},{}\n", m.tick, m.tick as f64 * dt_s, m.cause.name());
     }
     std::fs::write(&path, text).map_err(|source| RigError::Write { path, source })
+}
+
+/// Writes `trace.csv` (one row per tick: position, force, applied tensions, gains version,
+/// timeliness) into `dir`.
+pub fn write_trace(dir: &Path, trace: &[TraceRow]) -> Result<(), RigError> {
+    use std::io::Write;
+    let path = dir.join("trace.csv");
+    let write = || -> std::io::Result<()> {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(&path)?);
+        writeln!(
+            w,
+            "tick,x_m,y_m,z_m,fx_n,fy_n,fz_n,t1_n,t2_n,t3_n,t4_n,gains_version,on_time,applied,published_after_us"
+        )?;
+        for r in trace {
+            let (p, f, t) = (r.position_m, r.force_n, r.tensions_n);
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1}",
+                r.tick,
+                p[0],
+                p[1],
+                p[2],
+                f[0],
+                f[1],
+                f[2],
+                t[0],
+                t[1],
+                t[2],
+                t[3],
+                r.gains_version,
+                u8::from(r.on_time),
+                u8::from(r.applied),
+                r.published_after_us
+            )?;
+        }
+        w.flush()
+    };
+    write().map_err(|source| RigError::Write {
+        path: path.clone(),
+        source,
+    })
 }
 
 /// What faults did to a run, and how the plant's protection answered (`report.json`'s

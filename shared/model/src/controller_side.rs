@@ -1,0 +1,227 @@
+//! The controller side of one tick, with no clock and no transport: what controller-proc does
+//! with each state sample, and what the offline episode and the tuner run in-process.
+//!
+//! For each state (tick k): gaps in the tick numbers are counted as states missed; the state
+//! is taken as shown (the true state) or estimated from the encoders' cable lengths (an
+//! unreadable length is no state: no command follows); a controller that starts into a running
+//! plant joins it bumplessly (its integrator set so that the first command holds the weight)
+//! and plans a way back to the path (`crate::rejoin`); while the plant is braked the
+//! integrator holds the weight, so the release is bumpless; the control law computes the
+//! command; after the tick, gains offered meanwhile take over bumplessly (the integrator reset
+//! so that the new gains give, at this state, the force the old ones gave).
+//!
+//! Events are counted in [`ControllerEvents`], values only: nothing here formats or allocates.
+
+use crate::controller::ControllerSpec;
+use crate::episode::Scenario;
+use crate::gains::{GainError, Gains};
+use crate::law::{Command, ControlLaw, LawError};
+use crate::realism::Sensor;
+use crate::sensing::EstimatorError;
+use crate::trajectory::Waypoint;
+use crate::{Vec3, Vec4};
+
+/// One state as the controller receives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateInput {
+    pub tick: u64,
+    /// Simulated time of the tick, seconds.
+    pub t_s: f64,
+    /// The control period, seconds.
+    pub period_s: f64,
+    /// The plant is held by its brakes.
+    pub braked: bool,
+    pub position_m: Vec3,
+    pub velocity_m_s: Vec3,
+    /// The encoders' cable lengths (read only by an encoder controller), metres.
+    pub lengths_m: Vec4,
+}
+
+/// The controller's answer to one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Answer {
+    /// The command, or why there is none.
+    pub command: Result<Command, LawError>,
+    /// The gains version the command was computed with (0: the configured gains).
+    pub gains_version: u64,
+    /// States never seen so far (gaps in the tick numbers).
+    pub states_missed: u64,
+}
+
+/// How a controller joined a running plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Join {
+    pub tick: u64,
+    /// Its integrator was set to hold the weight (else it started from zero).
+    pub bumpless: bool,
+}
+
+/// What the controller side did, counted.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControllerEvents {
+    pub commands: u64,
+    pub no_command: u64,
+    pub states_missed: u64,
+    pub gains_applied: u64,
+    pub gains_rejected: u64,
+    /// The last rejected gains: their version and the first bad value.
+    pub last_rejected: Option<(u64, GainError)>,
+    /// The last gains applied: their version and the tick after which they took over.
+    pub last_applied: Option<(u64, u64)>,
+    /// Gain switches the controller could not make bumpless (a zero ki or ko).
+    pub switches_not_bumpless: u64,
+    /// The join into a running plant, if this controller started into one.
+    pub joined: Option<Join>,
+}
+
+/// The controller side of the loop (see the module's text).
+#[derive(Debug, Clone)]
+pub struct ControllerSide {
+    law: ControlLaw,
+    spec: ControllerSpec,
+    sensor: Sensor,
+    initial_m: Vec3,
+    weight_n: Vec3,
+    /// Whether a usable (finite) state has been commanded from: until then each state may be
+    /// this controller's start, a join if the plant is already running.
+    started: bool,
+    last_tick: Option<u64>,
+    gains_version: u64,
+    pending: Option<(u64, Gains)>,
+    events: ControllerEvents,
+}
+
+impl ControllerSide {
+    /// The controller of `scenario`, its estimator (if it reads encoders) started at the
+    /// scenario's initial position, its integrator preloaded if the scenario starts bumplessly.
+    pub fn new(scenario: &Scenario) -> Result<Self, EstimatorError> {
+        let initial_m = scenario.initial.position_m;
+        Ok(Self {
+            law: scenario.law(),
+            spec: scenario.controller,
+            sensor: Sensor::new(&scenario.realism, scenario.frame, initial_m, scenario.dt_s)?,
+            initial_m,
+            weight_n: scenario.weight_n(),
+            started: false,
+            last_tick: None,
+            gains_version: 0,
+            pending: None,
+            events: ControllerEvents::default(),
+        })
+    }
+
+    /// The command for `state`; `path`: the path's waypoint at the state's time, if the caller
+    /// has it (a table made once per scenario), else it is computed.
+    #[inline(always)]
+    pub fn step(&mut self, state: &StateInput, path: Option<&Waypoint>) -> Answer {
+        if let Some(last) = self.last_tick
+            && state.tick > last + 1
+        {
+            self.events.states_missed += state.tick - last - 1;
+        }
+        let into_running = !self.started && state.tick > 0;
+        self.last_tick = Some(state.tick);
+        let (p, v) = self.seen(state, into_running);
+        let usable = p.iter().chain(v.iter()).all(|x| x.is_finite());
+        // A join starts from the first usable state, so a bad first sample does not cost the
+        // bumpless start or the way back.
+        let joining = into_running && usable;
+        self.started |= usable;
+        if state.braked || joining {
+            // Held off the path (or starting into a running plant, wherever it is): plan the
+            // way back from here rather than step onto the path, which has moved on.
+            self.law.rejoin(state.t_s, &p);
+            // The brakes hold the plant: integrating the growing error would wind the
+            // controller up; hold the weight instead, so the release is bumpless. A join
+            // begins the same way: its first command holds the weight of the model.
+            let bumpless = matches!(
+                self.law.preload(state.t_s, &p, &v, &self.weight_n, state.period_s),
+                Ok(true)
+            );
+            if joining {
+                self.events.joined = Some(Join {
+                    tick: state.tick,
+                    bumpless,
+                });
+            }
+        }
+        let command = self.law.step_on(state.t_s, path, &p, &v, state.period_s);
+        let answer = Answer {
+            command,
+            gains_version: self.gains_version,
+            states_missed: self.events.states_missed,
+        };
+        match &answer.command {
+            Ok(cmd) => {
+                self.events.commands += 1;
+                self.take_pending_gains(state, &p, &v, &cmd.force_n);
+            }
+            Err(_) => self.events.no_command += 1,
+        }
+        answer
+    }
+
+    /// The position and velocity the controller goes by.
+    #[inline(always)]
+    fn seen(&mut self, state: &StateInput, into_running: bool) -> (Vec3, Vec3) {
+        if !self.sensor.uses_encoders() {
+            return (state.position_m, state.velocity_m_s);
+        }
+        if into_running {
+            self.sensor.restart(self.initial_m);
+        }
+        let seen = self.sensor.estimate(&state.lengths_m);
+        if state.lengths_m.iter().all(|l| l.is_finite()) {
+            seen
+        } else {
+            // An unreadable encoder sample is no state: nothing is commanded from it (the
+            // plant's watchdog decides what follows), rather than commanding from the last fit.
+            // The estimator counted the miss, so its next velocity spans the gap.
+            (Vec3::repeat(f64::NAN), Vec3::repeat(f64::NAN))
+        }
+    }
+
+    /// New gains of `version`, to take over after the next tick that gives a command. Gains
+    /// that fail [`Gains::check`] are refused (and counted); a version already in use is
+    /// ignored.
+    pub fn offer_gains(&mut self, version: u64, gains: Gains) -> Result<(), GainError> {
+        if let Err(e) = gains.check() {
+            self.events.gains_rejected += 1;
+            self.events.last_rejected = Some((version, e));
+            return Err(e);
+        }
+        if version != self.gains_version {
+            self.pending = Some((version, gains));
+        }
+        Ok(())
+    }
+
+    /// Gains offered meanwhile take over after this tick, starting from the force just
+    /// commanded.
+    fn take_pending_gains(&mut self, state: &StateInput, p: &Vec3, v: &Vec3, force_n: &Vec3) {
+        let Some((version, gains)) = self.pending.take() else {
+            return;
+        };
+        self.spec = self.spec.with_gains(gains);
+        self.law.controller = self.spec.build();
+        if !matches!(self.law.preload(state.t_s, p, v, force_n, state.period_s), Ok(true)) {
+            self.events.switches_not_bumpless += 1;
+        }
+        self.gains_version = version;
+        self.events.gains_applied += 1;
+        self.events.last_applied = Some((version, state.tick));
+    }
+
+    pub fn events(&self) -> &ControllerEvents {
+        &self.events
+    }
+
+    pub fn gains_version(&self) -> u64 {
+        self.gains_version
+    }
+
+    /// The control law (its controller, trajectory and tension method).
+    pub fn law(&self) -> &ControlLaw {
+        &self.law
+    }
+}

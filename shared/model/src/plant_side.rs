@@ -1,0 +1,398 @@
+//! The plant side of one tick, with no clock and no transport: what plant-proc does between
+//! its clock and its samples, and what the offline episode and the tuner run in-process.
+//!
+//! Each tick k (time `t_k = k dt`):
+//! 1. [`PlantSide::sense`]: the injected faults of the tick are looked up (a payload fault
+//!    changes the simulated mass, sensor faults what the controller is shown), and the state is
+//!    read as the controller will see it (the true state, or the encoders' cable lengths);
+//! 2. [`PlantSide::receive`], for each tension command that arrives: the watchdog checks its
+//!    values, a drop fault may discard it, and it is sorted as this tick's, early or late;
+//! 3. [`PlantSide::step`]: a delay fault hands on an older command; the last good command is
+//!    held; the watchdog brakes the plant after too long without one and releases it after a
+//!    run of good ones; the error against the path is booked (metrics, recovery); the loop's
+//!    delay and the winches turn the command into applied tensions, actuator faults and the
+//!    negative-tension policy act on them; then the plant is held by its brakes or integrated
+//!    with the disturbance of the tick.
+//!
+//! The time-dependent inputs (the path's position and the disturbance at `t_k`) come in as
+//! values, so a tuner computes them once per scenario (`episode::Reference`).
+
+use crate::dynamics::{Plant, PlantError};
+use crate::episode::Scenario;
+use crate::fault::{DELAY_MAX_TICKS, Fault, Injector, MAX_FAULTS, Schedule};
+use crate::kinematics::{Frame, Jacobian};
+use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::realism::{DelayLine, Sensor, Winches};
+use crate::recovery::Recovery;
+use crate::safety::{NegativeTensions, Refusal, SafetySettings, TensionCommand, Watchdog};
+use crate::sensing::EstimatorError;
+use crate::tension::{self, TensionBooks, Tensions};
+use crate::{Vec3, Vec4};
+
+/// Tension commands kept for a delay fault, by `tick % DELAY_RING`.
+const DELAY_RING: usize = DELAY_MAX_TICKS as usize + 1;
+
+/// What the controller is shown of tick k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensed {
+    pub tick: u64,
+    pub t_s: f64,
+    /// Position and velocity as shown (after sensor faults), metres and m/s.
+    pub position_m: Vec3,
+    pub velocity_m_s: Vec3,
+    /// The encoders' cable lengths (zero unless the controller reads encoders or the lengths
+    /// are published), metres.
+    pub lengths_m: Vec4,
+    /// Cable rates (zero unless published), m/s.
+    pub rates_m_s: Vec4,
+    /// The plant is held by its brakes.
+    pub braked: bool,
+    /// What is shown is the true state, bit for bit (no encoders, no sensor fault).
+    pub exact: bool,
+}
+
+/// The time-dependent inputs of tick k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickInputs {
+    /// The path's position at `t_k`, which the error is measured against, metres.
+    pub desired_m: Vec3,
+    /// The external disturbance at `t_k` (faults' forces are added by the plant side), newtons.
+    pub disturbance_n: Vec3,
+}
+
+/// Where a tension command that arrived during tick k belongs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Receipt {
+    /// Tick k's own, valid: to be applied.
+    Accepted,
+    /// Refused by the watchdog (counted by reason).
+    Refused(Refusal),
+    /// Tick k's own, valid, but discarded by a drop fault.
+    Dropped,
+    /// For a tick not yet published: no controller can answer a state it has not seen.
+    Early,
+    /// A valid answer to an earlier tick: too late to apply.
+    Late,
+}
+
+/// What tick k did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickOutcome {
+    /// `P_d - P` at `t_k` (the true error, whatever the controller was shown), metres.
+    pub error_m: Vec3,
+    /// Its squared norm, m^2.
+    pub error2_m2: f64,
+    /// The tensions the cables carried during the tick, newtons.
+    pub applied_n: Vec4,
+    /// The command the tick held (the last good one), to trace.
+    pub held: TensionCommand,
+    /// The plant was held by its brakes for the step.
+    pub braked: bool,
+    /// The plant could not be integrated (the end-effector on an anchor); the run ends.
+    pub failed: Option<PlantError>,
+}
+
+/// The plant side's books of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantBooks {
+    /// What the applied and commanded tensions did (counted while not braked).
+    pub tension: TensionBooks,
+    /// Steps whose commanded tensions had a negative one (counted while not braked).
+    pub commanded_negative_steps: u64,
+    /// Commands a drop fault discarded.
+    pub dropped: u64,
+    /// Commands a delay fault held back.
+    pub delayed: u64,
+    /// Steps in which a negative tension was applied as a slack cable by the negative-tension
+    /// policy (`rig.negative-tensions = "slack"`).
+    pub policy_slack_steps: u64,
+    /// Steps in which a non-finite tension reached the integrator.
+    pub nan_applied: u64,
+    /// The largest squared error norm of the run, m^2.
+    pub max_error2_m2: f64,
+}
+
+impl PlantBooks {
+    /// The largest error norm of the run, metres.
+    pub fn max_error_m(&self) -> f64 {
+        self.max_error2_m2.sqrt()
+    }
+}
+
+/// The loop's delay and the winches of a plant that is not the paper's ideal one.
+#[derive(Debug, Clone)]
+struct Actuation {
+    delay: DelayLine,
+    winches: Winches,
+}
+
+/// The plant side of the loop (see the module's text).
+#[derive(Debug, Clone)]
+pub struct PlantSide {
+    frame: Frame,
+    dt_s: f64,
+    tension_max_n: f64,
+    plant: Plant,
+    /// The plant's own mass (with the realism's payload); a payload fault scales it.
+    mass_kg: f64,
+    sensor: Sensor,
+    publish_lengths: bool,
+    last_lengths: Option<Vec4>,
+    /// `None`: the paper's ideal cables (applied as commanded, at once).
+    actuation: Option<Actuation>,
+    injector: Injector,
+    /// Some fault is active in the current tick.
+    faulty: bool,
+    t_s: f64,
+    delayed: [Option<TensionCommand>; DELAY_RING],
+    watchdog: Watchdog,
+    slack_negative: bool,
+    held: TensionCommand,
+    books: PlantBooks,
+    metrics: MetricsAccumulator,
+    recovery: Recovery,
+}
+
+impl PlantSide {
+    /// The plant of `scenario` from its initial state, protected by `safety`, with the faults
+    /// of `schedule`. Until the first command, the cables hold the weight (what a winch brake
+    /// would do).
+    pub fn new(scenario: &Scenario, safety: &SafetySettings, schedule: &Schedule) -> Result<Self, EstimatorError> {
+        let plant = scenario.plant();
+        let start = plant.state.position_m;
+        let weight_n = scenario.weight_n();
+        let hold_n = scenario
+            .frame
+            .jacobian(&start)
+            .and_then(|j| tension::pseudo_inverse(&j, &weight_n))
+            .map_or(Vec4::zeros(), |t| t.tensions_n);
+        let r = &scenario.realism;
+        let ideal_actuation =
+            !r.pull_only && r.actuator_lag_s == 0.0 && r.tension_rate_n_s == f64::INFINITY && r.delay_ticks == 0;
+        Ok(Self {
+            frame: scenario.frame,
+            dt_s: scenario.dt_s,
+            tension_max_n: scenario.tension_max_n,
+            mass_kg: plant.params.mass_kg,
+            plant,
+            sensor: Sensor::new(r, scenario.frame, start, scenario.dt_s)?,
+            publish_lengths: false,
+            last_lengths: None,
+            actuation: (!ideal_actuation).then(|| Actuation {
+                delay: DelayLine::new(r.delay_ticks, hold_n),
+                winches: Winches::new(r, scenario.dt_s, hold_n),
+            }),
+            injector: Injector::new(schedule),
+            faulty: false,
+            t_s: 0.0,
+            delayed: [None; DELAY_RING],
+            watchdog: Watchdog::new(safety, scenario.dt_s),
+            slack_negative: safety.negative_tensions == NegativeTensions::Slack,
+            held: TensionCommand {
+                tick: 0,
+                ok: true,
+                tensions_n: hold_n,
+                force_n: weight_n,
+                force_error_n: 0.0,
+                gains_version: 0,
+            },
+            books: PlantBooks::default(),
+            metrics: MetricsAccumulator::new(scenario.dt_s),
+            recovery: Recovery::new(schedule),
+        })
+    }
+
+    /// This plant side with the cable lengths and rates read every tick, whatever the
+    /// controller uses (what plant-proc publishes).
+    pub fn publishing_lengths(mut self) -> Self {
+        self.publish_lengths = true;
+        self
+    }
+
+    /// New faults from the next tick on (a definition that arrived mid-run); the recovery
+    /// books keep the ends of the first schedule.
+    pub fn redefine_faults(&mut self, seed: u64, faults: &[Option<Fault>; MAX_FAULTS]) {
+        self.injector = Injector::from_slots(seed, faults);
+    }
+
+    /// Step 1 of tick k: the tick's faults, and what the controller is shown.
+    #[inline(always)]
+    pub fn sense(&mut self, k: u64) -> Sensed {
+        let t_s = k as f64 * self.dt_s;
+        self.t_s = t_s;
+        let st = self.plant.state;
+        self.faulty = self.injector.any_active(t_s);
+        let (seen_p, seen_v) = if self.faulty {
+            self.plant.params.mass_kg = self.mass_kg * self.injector.mass_factor(t_s);
+            self.injector.sensed(t_s, st.position_m, st.velocity_m_s)
+        } else {
+            self.plant.params.mass_kg = self.mass_kg;
+            (st.position_m, st.velocity_m_s)
+        };
+        let encoders = self.sensor.uses_encoders();
+        let (mut lengths_m, mut rates_m_s) = (Vec4::zeros(), Vec4::zeros());
+        if encoders || self.publish_lengths {
+            // Sensor faults act on what the controller reads: the encoders' lengths when it
+            // reads them, else the position and velocity.
+            lengths_m = self.sensor.read(if encoders { &seen_p } else { &st.position_m });
+            if self.publish_lengths {
+                rates_m_s = match self.last_lengths {
+                    // Encoders give rates as their counts' differences.
+                    Some(last) if encoders => (lengths_m - last) / self.dt_s,
+                    _ => self
+                        .frame
+                        .cable_rates(&st.position_m, &st.velocity_m_s)
+                        .unwrap_or_else(Vec4::zeros),
+                };
+                self.last_lengths = Some(lengths_m);
+            }
+        }
+        Sensed {
+            tick: k,
+            t_s,
+            position_m: seen_p,
+            velocity_m_s: seen_v,
+            lengths_m,
+            rates_m_s,
+            braked: self.watchdog.braked(),
+            exact: !self.faulty && !encoders,
+        }
+    }
+
+    /// Step 2 of tick k, for each command that arrives: where it belongs.
+    #[inline(always)]
+    pub fn receive(&mut self, k: u64, command: &TensionCommand) -> Receipt {
+        if command.tick > k {
+            Receipt::Early
+        } else if let Err(r) = self.watchdog.check(command) {
+            Receipt::Refused(r)
+        } else if command.tick < k {
+            Receipt::Late
+        } else if self.faulty && self.injector.drops_tension(self.t_s) {
+            self.books.dropped += 1;
+            Receipt::Dropped
+        } else {
+            Receipt::Accepted
+        }
+    }
+
+    /// Step 3 of tick k with the command [`PlantSide::receive`] accepted for it (`None`: none
+    /// came, or none in time). `excused`: the plant itself was too late for the tick to be held
+    /// against the controller (the watchdog does not count it). `jacobian_at_truth`: the cable
+    /// Jacobian at the true position, if the caller has it (the offline controller's, when it
+    /// was shown the exact state), which saves computing it again.
+    #[inline(always)]
+    pub fn step(
+        &mut self,
+        k: u64,
+        accepted: Option<TensionCommand>,
+        excused: bool,
+        inputs: &TickInputs,
+        jacobian_at_truth: Option<&Jacobian>,
+    ) -> TickOutcome {
+        let t_s = self.t_s;
+        let applied = match if self.faulty { self.injector.delay_ticks(t_s) } else { 0 } {
+            0 => accepted,
+            delay => {
+                // A delay fault hands on the command of `delay` ticks ago instead of this one.
+                self.delayed[k as usize % DELAY_RING] = accepted;
+                self.books.delayed += u64::from(accepted.is_some());
+                k.checked_sub(u64::from(delay))
+                    .and_then(|old| self.delayed[old as usize % DELAY_RING].filter(|t| t.tick == old))
+            }
+        };
+        if let Some(t) = applied {
+            self.held = t;
+        }
+        let was_braked = self.watchdog.braked();
+        let braked = self.watchdog.tick(k, t_s, applied.is_some(), excused);
+
+        let position_m = self.plant.state.position_m;
+        let error_m = inputs.desired_m - position_m;
+        self.metrics.push(t_s, &error_m);
+        let error2_m2 = error_m.norm_squared();
+        self.books.max_error2_m2 = self.books.max_error2_m2.max(error2_m2);
+        self.recovery.tick(t_s, error2_m2);
+
+        let commanded = self.held.tensions_n;
+        let (modelled, slack) = match &mut self.actuation {
+            None => (commanded, false),
+            Some(a) => a.winches.step(&a.delay.push(commanded)),
+        };
+        let mut applied_n = if self.faulty {
+            self.injector.actuated(t_s, modelled)
+        } else {
+            modelled
+        };
+        if self.slack_negative && applied_n.iter().any(|&v| v < 0.0) {
+            // A cable cannot push: it goes slack.
+            applied_n = applied_n.map(|v| v.max(0.0));
+            self.books.policy_slack_steps += 1;
+        }
+        let mut failed = None;
+        if braked {
+            // The brakes hold the cable lengths: the end-effector stands still.
+            self.plant.state.velocity_m_s = Vec3::zeros();
+        } else {
+            if was_braked {
+                self.recovery.fault_ended(t_s, error2_m2);
+            }
+            let any_negative = commanded.iter().any(|&v| v < 0.0);
+            self.books.commanded_negative_steps += u64::from(any_negative);
+            let tensions = Tensions {
+                tensions_n: commanded,
+                any_negative,
+                force_error_n: self.held.force_error_n,
+            };
+            self.books
+                .tension
+                .count(&tensions, self.tension_max_n, &applied_n, slack);
+            self.books.nan_applied += u64::from(!applied_n.iter().all(|v| v.is_finite()));
+            let mut d = inputs.disturbance_n;
+            if self.faulty {
+                d += self.injector.force_n(t_s);
+            }
+            let stepped = match jacobian_at_truth {
+                Some(j) => self.plant.step_from(j, &applied_n, &d, self.dt_s),
+                None => self.plant.step(&applied_n, &d, self.dt_s),
+            };
+            failed = stepped.err();
+        }
+        TickOutcome {
+            error_m,
+            error2_m2,
+            applied_n,
+            held: self.held,
+            braked,
+            failed,
+        }
+    }
+
+    /// The plant (its state, its parameters).
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    pub fn braked(&self) -> bool {
+        self.watchdog.braked()
+    }
+
+    pub fn books(&self) -> &PlantBooks {
+        &self.books
+    }
+
+    pub fn watchdog(&self) -> &Watchdog {
+        &self.watchdog
+    }
+
+    /// The tracking metrics over the ticks stepped so far.
+    pub fn metrics(&self) -> Metrics {
+        self.metrics.finish()
+    }
+
+    /// The longest recovery from a fault (to `end_s` for one never recovered from), and
+    /// whether every fault was recovered from.
+    pub fn recovery(&self, end_s: f64) -> (Option<f64>, bool) {
+        self.recovery.finish(end_s)
+    }
+}

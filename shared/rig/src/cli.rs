@@ -1,0 +1,150 @@
+//! What every rig binary does around its work, written once: the shared command-line
+//! arguments, loading and validating the configuration for a rig, the real-time settings, the
+//! Ctrl-C flag, and the exit with a message that names the process (2 for bad input, 1 for
+//! anything else).
+
+use crate::{RigError, realtime};
+use cdpr_config::{ConfigError, RigSection};
+use cdpr_model::episode::Scenario;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// A failure and the exit code it warrants: 2 for bad input, 1 for anything else.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Failure {
+    pub code: u8,
+    pub message: String,
+}
+
+impl Failure {
+    /// Bad input (a command line, a file): exit code 2.
+    pub fn usage(message: impl Into<String>) -> Self {
+        Failure {
+            code: 2,
+            message: message.into(),
+        }
+    }
+
+    /// Anything else that stops the process: exit code 1.
+    pub fn runtime(message: impl Into<String>) -> Self {
+        Failure {
+            code: 1,
+            message: message.into(),
+        }
+    }
+}
+
+impl From<ConfigError> for Failure {
+    fn from(e: ConfigError) -> Self {
+        Failure::usage(e.to_string())
+    }
+}
+
+impl From<RigError> for Failure {
+    fn from(e: RigError) -> Self {
+        Failure::runtime(e.to_string())
+    }
+}
+
+impl From<cdpr_ipc::IpcError> for Failure {
+    fn from(e: cdpr_ipc::IpcError) -> Self {
+        Failure::runtime(e.to_string())
+    }
+}
+
+/// The arguments every rig process takes.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RigArgs {
+    /// Configuration file (TOML; default: the built-in defaults, the realistic setting).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Gains file (TOML, the keys of a [gains] table) put over the configuration's gains.
+    #[arg(long)]
+    pub gains: Option<PathBuf>,
+    /// Rig instance name (overrides rig.name): its services are cdpr/<name>/...
+    #[arg(long)]
+    pub rig: Option<String>,
+}
+
+impl RigArgs {
+    /// The scenario and the validated `[rig]` section, the rig name overridden.
+    pub fn load(&self) -> Result<(Scenario, RigSection), Failure> {
+        let (scenario, mut rig) = cdpr_config::load(self.config.as_deref(), self.gains.as_deref())?;
+        if let Some(name) = &self.rig {
+            rig.name.clone_from(name);
+        }
+        rig.validate()?;
+        Ok((scenario, rig))
+    }
+}
+
+/// Ticks in a run of `duration_s` (the scenario's own length without one).
+pub fn ticks(duration_s: Option<f64>, scenario: &Scenario) -> Result<u64, Failure> {
+    match duration_s {
+        Some(d) if d.is_finite() && d > 0.0 => Ok((d / scenario.dt_s).round() as u64),
+        Some(d) => Err(Failure::usage(format!("--duration = {d}: must be positive"))),
+        None => Ok(scenario.steps),
+    }
+}
+
+/// Applies the rig's real-time settings to `process` on `cpu` (-1: not pinned); what cannot be
+/// had is said and the process goes on without it.
+pub fn realtime(process: &str, cpu: i32, rig: &RigSection) {
+    for w in realtime::apply(cpu, rig.fifo_priority, rig.lock_memory) {
+        eprintln!("{process}: warning: {w}; going on without it");
+    }
+}
+
+/// A flag that Ctrl-C (SIGINT or SIGTERM) sets: the loops check it and stop cleanly.
+pub fn ctrl_c() -> Result<Arc<AtomicBool>, Failure> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .map_err(|e| Failure::runtime(format!("cannot install the Ctrl-C handler: {e}")))?;
+    Ok(stop)
+}
+
+/// The process's exit: a failure is said as `process: message`, with its code.
+pub fn exit(process: &str, result: Result<(), Failure>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("{process}: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bad_rig_name_is_refused_as_bad_input() {
+        let args = RigArgs {
+            rig: Some("no spaces".into()),
+            ..Default::default()
+        };
+        let e = args.load().expect_err("refused");
+        assert_eq!(e.code, 2);
+        assert!(e.message.contains("rig.name"), "{}", e.message);
+        let (_, rig) = RigArgs {
+            rig: Some("mine".into()),
+            ..Default::default()
+        }
+        .load()
+        .expect("valid");
+        assert_eq!(rig.name, "mine");
+    }
+
+    #[test]
+    fn a_duration_becomes_ticks_and_a_bad_one_is_refused() {
+        let s = Scenario::paper();
+        assert_eq!(ticks(Some(2.5), &s), Ok(2500));
+        assert_eq!(ticks(None, &s), Ok(s.steps));
+        assert_eq!(ticks(Some(-1.0), &s).map_err(|f| f.code), Err(2));
+        assert_eq!(ticks(Some(f64::NAN), &s).map_err(|f| f.code), Err(2));
+    }
+}

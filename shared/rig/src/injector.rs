@@ -1,0 +1,164 @@
+//! disturbance-proc's work: the external force on the end-effector and the fault schedule, from
+//! the configuration and the command line, published for the running rig until its run ends
+//! (late joiners get the definition from the service's history).
+
+use crate::RigError;
+use crate::cli::Failure;
+use crate::convert;
+use cdpr_ipc::samples::{DisturbanceSample, STATE_END, StateSample};
+use cdpr_ipc::services::{self, StopLine, Topic};
+use cdpr_model::Vec3;
+use cdpr_model::disturbance::Disturbance;
+use cdpr_model::fault::{MAX_FAULTS, Schedule};
+use iceoryx2::port::update_connections::UpdateConnections;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// The disturbance and the faults as the command line gives them.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct InjectionArgs {
+    /// No disturbance at all.
+    #[arg(long, conflicts_with_all = ["amplitude", "omega", "start"])]
+    pub none: bool,
+    /// Amplitude per axis in newtons, e.g. 4,2,4.
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    pub amplitude: Option<Vec<f64>>,
+    /// Angular frequency, rad/s.
+    #[arg(long)]
+    pub omega: Option<f64>,
+    /// Start time in simulated seconds.
+    #[arg(long)]
+    pub start: Option<f64>,
+    /// A fault scenario file (TOML: `seed`, `[[fault]]` tables; see the docs of cdpr_model::fault).
+    #[arg(long, value_name = "FILE")]
+    pub faults: Option<PathBuf>,
+    /// One more fault, its keys as in a scenario file separated by ';', e.g.
+    /// 'kind=drop;start-s=2;duration-s=5;probability=0.05' (repeatable).
+    #[arg(long = "fault", value_name = "KEYS")]
+    pub fault: Vec<String>,
+    /// Seed of the faults' random draws (overrides the file's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+impl InjectionArgs {
+    /// The fault schedule of the scenario file and the `--fault` options.
+    pub fn schedule(&self) -> Result<Schedule, Failure> {
+        let mut schedule = match &self.faults {
+            Some(path) => cdpr_config::faults::load_schedule(path).map_err(|e| Failure::usage(e.to_string()))?,
+            None => Schedule::default(),
+        };
+        for (i, spec) in self.fault.iter().enumerate() {
+            let mut toml = String::from("[[fault]]\n");
+            for pair in spec.split(';').filter(|p| !p.trim().is_empty()) {
+                let Some((key, value)) = pair.split_once('=') else {
+                    return Err(Failure::usage(format!("--fault {spec:?}: {pair:?} is not key=value")));
+                };
+                let (key, value) = (key.trim(), value.trim());
+                if key == "kind" {
+                    toml += &format!("kind = {value:?}\n");
+                } else {
+                    toml += &format!("{key} = {value}\n");
+                }
+            }
+            let one = cdpr_config::faults::schedule_from_toml_str(&toml, &format!("--fault {spec:?}"))
+                .map_err(|e| Failure::usage(e.to_string()))?;
+            schedule.faults.extend(one.faults);
+            if schedule.faults.len() > MAX_FAULTS {
+                return Err(Failure::usage(format!(
+                    "--fault number {}: more than {MAX_FAULTS} faults in all",
+                    i + 1
+                )));
+            }
+        }
+        if let Some(seed) = self.seed {
+            schedule.seed = seed;
+        }
+        Ok(schedule)
+    }
+
+    /// The configured disturbance with the command line's changes.
+    pub fn disturbance(&self, configured: Disturbance) -> Result<Disturbance, Failure> {
+        if self.none {
+            return Ok(Disturbance::None);
+        }
+        let (mut amplitude_n, mut omega_rad_s, mut start_s) = match configured {
+            Disturbance::Sinusoid {
+                amplitude_n,
+                omega_rad_s,
+                start_s,
+            } => (amplitude_n, omega_rad_s, start_s),
+            Disturbance::None if self.amplitude.is_none() && self.omega.is_none() && self.start.is_none() => {
+                return Ok(Disturbance::None);
+            }
+            Disturbance::None => (Vec3::new(4.0, 2.0, 4.0), 10.0, 0.0),
+        };
+        if let Some(a) = &self.amplitude {
+            if !a.iter().all(|v| v.is_finite()) {
+                return Err(Failure::usage(format!(
+                    "--amplitude = {a:?}: must be three finite numbers"
+                )));
+            }
+            amplitude_n = Vec3::new(a[0], a[1], a[2]);
+        }
+        if let Some(w) = self.omega {
+            if !w.is_finite() {
+                return Err(Failure::usage(format!("--omega = {w}: must be finite")));
+            }
+            omega_rad_s = w;
+        }
+        if let Some(s) = self.start {
+            if !(s.is_finite() && s >= 0.0) {
+                return Err(Failure::usage(format!("--start = {s}: must be zero or positive")));
+            }
+            start_s = s;
+        }
+        Ok(Disturbance::Sinusoid {
+            amplitude_n,
+            omega_rad_s,
+            start_s,
+        })
+    }
+}
+
+/// Publishes `d` and `schedule` on `rig` until the run ends, `stop` is set or a stop is requested.
+pub fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool) -> Result<(), RigError> {
+    let node = services::node("disturbance")?;
+    let publisher = services::publisher::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
+    let state = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
+    let stop_line = StopLine::open(&node, rig)?;
+    publisher
+        .send_copy(convert::disturbance_sample(1, d, schedule))
+        .map_err(|e| RigError::ipc("sending the disturbance", e))?;
+    eprintln!(
+        "disturbance-proc: publishing {d:?} and {} faults on {}",
+        schedule.faults.len(),
+        Topic::Disturbance.name(rig)
+    );
+    for f in &schedule.faults {
+        eprintln!(
+            "disturbance-proc: fault {:?} from {} s for {} s",
+            f.kind, f.start_s, f.duration_s
+        );
+    }
+    // Stay up (late joiners get the definition from the history) until the run ends.
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            // Our own Ctrl-C stops the whole rig, not just this process.
+            stop_line.request();
+            return Ok(());
+        }
+        if stop_line.requested() {
+            return Ok(());
+        }
+        // Delivers the history (the definition) to subscribers that joined since.
+        let _ = publisher.update_connections();
+        while let Ok(Some(s)) = state.receive() {
+            if s.payload().flags & STATE_END != 0 {
+                return Ok(());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

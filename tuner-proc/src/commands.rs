@@ -1,0 +1,78 @@
+//! tuner-proc's subcommands and where each goes.
+
+use crate::{Failure, compare, evaluate, fault_report, latency_report, plants, push, reproduce, soak_report, tune};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "cdpr-rig tuner: the paper's experiment, evaluation and Dragonfly tuning"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The paper's four Table-3 cases with our metrics beside the paper's.
+    Reproduce {
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        gains: Option<PathBuf>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// One episode of the configured controller (default: robust fuzzy PID, paper disturbance).
+    Evaluate(evaluate::Args),
+    /// Tune the gains with the Dragonfly Algorithm, the paper's two phases.
+    Tune(tune::Args),
+    /// Compare the Dragonfly Algorithm with particle swarm and differential evolution.
+    Compare(compare::Args),
+    /// Gain sets on the paper's ideal plant and on the realistic one, side by side.
+    Plants(plants::Args),
+    /// Send gains to a running controller.
+    Push(push::Args),
+    /// The table and faults.json of scripts/fault-inject.sh's scenarios.
+    FaultReport(fault_report::Args),
+    /// The rig against cyclictest and the bare round trip (scripts/profile-latency.sh's directory).
+    LatencyReport(latency_report::Args),
+    /// Summarise a soak's run directory (scripts/soak.sh): soak.json, soak.txt and plots.
+    SoakReport(soak_report::Args),
+    /// Print the default configuration (every key; the realistic setting) as TOML.
+    PrintConfig {
+        /// The paper's own setup instead: its ideal plant, the pseudo-inverse distribution and
+        /// the start from a zero integrator (what Table 3 was run on).
+        #[arg(long)]
+        paper: bool,
+    },
+}
+
+impl Cli {
+    /// Runs the subcommand.
+    pub fn run(self) -> Result<(), Failure> {
+        match self.command {
+            Command::Reproduce { config, gains, json } => reproduce::run(config.as_deref(), gains.as_deref(), json),
+            Command::Evaluate(args) => evaluate::run(&args),
+            Command::Tune(args) => tune::run(&args),
+            Command::Compare(args) => compare::run(&args),
+            Command::Plants(args) => plants::run(&args),
+            Command::Push(args) => push::run(&args),
+            Command::SoakReport(args) => soak_report::run(&args),
+            Command::LatencyReport(args) => latency_report::run(&args),
+            Command::FaultReport(args) => fault_report::run(&args),
+            Command::PrintConfig { paper } => {
+                let file = if paper {
+                    cdpr_config::ConfigFile::paper()
+                } else {
+                    cdpr_config::ConfigFile::default()
+                };
+                print!("{}", file.to_toml());
+                Ok(())
+            }
+        }
+    }
+}
