@@ -284,6 +284,8 @@ pub const DELAY_MAX_TICKS: u32 = 32;
 #[derive(Debug, Clone)]
 pub struct Injector {
     faults: [Option<Fault>; MAX_FAULTS],
+    /// Slots up to the last one in use.
+    used: usize,
     rng: rand_chacha::ChaCha8Rng,
     /// The state seen when each `stuck` fault began.
     stuck: [Option<(Vec3, Vec3)>; MAX_FAULTS],
@@ -302,6 +304,7 @@ impl Injector {
     /// without allocating).
     pub fn from_slots(seed: u64, faults: &[Option<Fault>; MAX_FAULTS]) -> Self {
         Self {
+            used: faults.iter().rposition(Option::is_some).map_or(0, |i| i + 1),
             faults: *faults,
             rng: rand::SeedableRng::seed_from_u64(seed),
             stuck: [None; MAX_FAULTS],
@@ -309,13 +312,15 @@ impl Injector {
     }
 
     fn active(&self, t_s: f64) -> impl Iterator<Item = (usize, &FaultKind)> {
-        self.faults
+        self.faults[..self.used]
             .iter()
             .enumerate()
             .filter_map(move |(i, f)| f.as_ref().filter(|f| f.active(t_s)).map(|f| (i, &f.kind)))
     }
 
-    /// Whether any fault acts at `t_s`.
+    /// Whether any fault acts at `t_s` (at once false without faults: the offline episode's
+    /// every tick asks).
+    #[inline(always)]
     pub fn any_active(&self, t_s: f64) -> bool {
         self.active(t_s).next().is_some()
     }

@@ -396,3 +396,306 @@ impl PlantSide {
         self.recovery.finish(end_s)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The fault kinds, the watchdog and the way back, through the pure tick: the plant side and
+    //! the controller side joined by a `link` that delivers (or loses) each command, as the
+    //! rig's transport does, in microseconds instead of process runs.
+
+    use super::*;
+    use crate::controller_side::{ControllerSide, StateInput};
+    use crate::episode;
+    use crate::fault::FaultKind;
+    use crate::recovery::RECOVERED_BELOW_M;
+
+    /// A run of `ticks` through both sides; `link(k, command)` is what reaches the plant.
+    struct Run {
+        plant: PlantSide,
+        controller: ControllerSide,
+        sensed: Vec<Sensed>,
+        outcomes: Vec<TickOutcome>,
+        commands: Vec<TensionCommand>,
+    }
+
+    fn drive(
+        s: &Scenario,
+        safety: &SafetySettings,
+        faults: &[Fault],
+        ticks: u64,
+        mut link: impl FnMut(u64, TensionCommand) -> Option<TensionCommand>,
+    ) -> Run {
+        let schedule = Schedule {
+            seed: 5,
+            faults: faults.to_vec(),
+        };
+        let mut r = Run {
+            plant: PlantSide::new(s, safety, &schedule).expect("plant side"),
+            controller: ControllerSide::new(s).expect("controller side"),
+            sensed: Vec::new(),
+            outcomes: Vec::new(),
+            commands: Vec::new(),
+        };
+        for k in 0..ticks {
+            let sensed = r.plant.sense(k);
+            let answer = r.controller.step(
+                &StateInput {
+                    tick: k,
+                    t_s: sensed.t_s,
+                    period_s: s.dt_s,
+                    braked: sensed.braked,
+                    position_m: sensed.position_m,
+                    velocity_m_s: sensed.velocity_m_s,
+                    lengths_m: sensed.lengths_m,
+                },
+                None,
+            );
+            let command = match answer.command {
+                Ok(c) => TensionCommand {
+                    tick: k,
+                    ok: true,
+                    tensions_n: c.tensions.tensions_n,
+                    force_n: c.force_n,
+                    force_error_n: c.tensions.force_error_n,
+                    gains_version: answer.gains_version,
+                },
+                Err(_) => TensionCommand {
+                    tick: k,
+                    ok: false,
+                    tensions_n: Vec4::zeros(),
+                    force_n: Vec3::zeros(),
+                    force_error_n: 0.0,
+                    gains_version: answer.gains_version,
+                },
+            };
+            r.commands.push(command);
+            let accepted = link(k, command).filter(|c| r.plant.receive(k, c) == Receipt::Accepted);
+            let inputs = TickInputs {
+                desired_m: s.trajectory.at(sensed.t_s).position_m,
+                disturbance_n: s.disturbance.at(sensed.t_s),
+            };
+            r.outcomes.push(r.plant.step(k, accepted, false, &inputs, None));
+            r.sensed.push(sensed);
+        }
+        r
+    }
+
+    fn fault(kind: FaultKind, start_s: f64, duration_s: f64) -> Fault {
+        Fault {
+            kind,
+            start_s,
+            duration_s,
+        }
+    }
+
+    fn all(_: u64, c: TensionCommand) -> Option<TensionCommand> {
+        Some(c)
+    }
+
+    #[test]
+    fn the_offline_episode_is_the_pure_tick_driven_without_transport() {
+        for s in [Scenario::paper(), Scenario::paper().realistic()] {
+            let r = drive(&s, &SafetySettings::UNGUARDED, &[], s.steps, all);
+            let o = episode::run(&s, &mut ());
+            assert_eq!(r.plant.metrics(), o.metrics, "the episode's metrics, bit for bit");
+            assert_eq!(r.plant.books().tension, o.tension);
+        }
+    }
+
+    #[test]
+    fn a_controller_gone_for_100_ms_brakes_the_plant_after_20_ms_and_the_way_back_recovers() {
+        let mut s = Scenario::paper().realistic();
+        s.steps = 6000;
+        let gone = 1000..1100;
+        let safety = SafetySettings::default();
+        let r = drive(&s, &safety, &[], s.steps, |k, c| (!gone.contains(&k)).then_some(c));
+        let w = r.plant.watchdog();
+        assert_eq!(w.entry_count, 1, "{:?}", w.entries);
+        // Twenty quiet ticks (1000..=1019) brake the plant; ten good ones (1100..=1109) free it.
+        assert_eq!(w.entries[0].tick, 1019);
+        assert_eq!(w.entries[0].left_tick, Some(1109));
+        assert!(r.outcomes[1019..1109].iter().all(|o| o.braked));
+        assert!(!r.outcomes[1018].braked && !r.outcomes[1109].braked);
+        // The brakes hold the end-effector still while the path moves on.
+        assert!(r.sensed[1020..1110].iter().all(|x| x.braked));
+        let at = |k: usize| s.trajectory.at(k as f64 * s.dt_s).position_m - r.outcomes[k].error_m;
+        for k in 1020..1109 {
+            assert!((at(k) - at(1020)).norm() < 1e-12, "tick {k}: {:?}", at(k) - at(1020));
+        }
+        assert!((r.outcomes[1108].error_m - r.outcomes[1020].error_m).norm() > 0.02);
+        // The controller saw the brakes and planned its way back: under 5 mm within 2 s.
+        let (recovery_s, recovered) = r.plant.recovery(s.duration_s());
+        assert!(recovered && recovery_s.expect("a fault ended") < 2.0, "{recovery_s:?}");
+        let back = r.outcomes[1109..]
+            .iter()
+            .position(|o| o.error2_m2.sqrt() <= RECOVERED_BELOW_M);
+        assert!(back.is_some_and(|n| n < 2000), "{back:?}");
+    }
+
+    #[test]
+    fn without_the_way_back_the_recovery_after_the_same_brake_is_slower() {
+        let mut planned = Scenario::paper().realistic();
+        planned.steps = 8000;
+        let mut stepped = planned;
+        stepped.rejoin_s = 0.0;
+        let gone = 1700..2200;
+        let recovery = |s: &Scenario| {
+            let r = drive(s, &SafetySettings::default(), &[], s.steps, |k, c| {
+                (!gone.contains(&k)).then_some(c)
+            });
+            r.plant.recovery(s.duration_s()).0.expect("a fault ended")
+        };
+        let (a, b) = (recovery(&planned), recovery(&stepped));
+        assert!(a < 2.0 && b > a, "way back {a} s, stepping back {b} s");
+    }
+
+    #[test]
+    fn each_fault_kind_acts_on_what_it_names_and_only_in_its_window() {
+        let mut s = Scenario::paper();
+        s.steps = 400;
+        let window = (0.1, 0.1);
+        let (from, to) = (100usize, 200usize);
+        let clean = drive(&s, &SafetySettings::UNGUARDED, &[], s.steps, all);
+        let run = |kind: FaultKind| {
+            drive(
+                &s,
+                &SafetySettings::UNGUARDED,
+                &[fault(kind, window.0, window.1)],
+                s.steps,
+                all,
+            )
+        };
+        let same_before = |r: &Run| r.outcomes[..from] == clean.outcomes[..from];
+
+        // Forces on the end-effector: the motion changes from the window on.
+        for kind in [
+            FaultKind::Step {
+                force_n: Vec3::new(0.0, 0.0, 20.0),
+            },
+            FaultKind::Impulse {
+                force_n: Vec3::new(30.0, 0.0, 0.0),
+            },
+            FaultKind::Sinusoid {
+                amplitude_n: Vec3::new(0.0, 10.0, 0.0),
+                omega_rad_s: 30.0,
+            },
+            FaultKind::Payload { factor: 2.0 },
+        ] {
+            let r = run(kind);
+            assert!(same_before(&r), "{kind:?}");
+            assert_ne!(
+                r.outcomes[from + 2].error_m,
+                clean.outcomes[from + 2].error_m,
+                "{kind:?}"
+            );
+        }
+        let half = drive(
+            &s,
+            &SafetySettings::UNGUARDED,
+            &[fault(FaultKind::Payload { factor: 2.0 }, 0.1, 0.1)],
+            150,
+            all,
+        );
+        assert_eq!(
+            half.plant.plant().params.mass_kg,
+            2.0 * s.plant.mass_kg,
+            "the payload fault's mass"
+        );
+        assert_eq!(
+            run(FaultKind::Payload { factor: 2.0 }).plant.plant().params.mass_kg,
+            s.plant.mass_kg
+        );
+
+        // Sensor faults change what the controller is shown, not the truth at that tick.
+        let r = run(FaultKind::Bias {
+            bias_m: Vec3::new(0.01, 0.0, 0.0),
+        });
+        assert!(same_before(&r));
+        let shown = r.sensed[from].position_m - (-r.outcomes[from].error_m + s.trajectory.at(0.1).position_m);
+        assert!((shown - Vec3::new(0.01, 0.0, 0.0)).norm() < 1e-12, "{shown:?}");
+        assert!(r.sensed[to].exact && !r.sensed[from].exact);
+        let r = run(FaultKind::Stuck);
+        assert!(
+            r.sensed[from..to]
+                .iter()
+                .all(|x| x.position_m == r.sensed[from].position_m)
+        );
+        let r = run(FaultKind::Noise { sigma_m: 1e-3 });
+        assert_ne!(r.sensed[from].position_m, clean.sensed[from].position_m);
+        assert_eq!(r.sensed[from - 1], clean.sensed[from - 1]);
+        // A NaN state gets no command: refused by the watchdog, and after 20 ms the brakes.
+        let r = drive(
+            &s,
+            &SafetySettings::default(),
+            &[fault(FaultKind::Nan, 0.1, 0.1)],
+            s.steps,
+            all,
+        );
+        assert!(r.commands[from..to].iter().all(|c| !c.ok));
+        assert_eq!(r.plant.watchdog().refusals.no_command, (to - from) as u64);
+        assert_eq!(r.plant.watchdog().entries[0].tick, from as u64 + 19);
+        assert_eq!(r.plant.books().nan_applied, 0, "nothing non-finite reaches the plant");
+
+        // Link faults: drops lose the command, a delay hands on an older one.
+        let r = run(FaultKind::Drop { probability: 1.0 });
+        assert_eq!(r.plant.books().dropped, (to - from) as u64);
+        assert!(r.outcomes[from..to].iter().all(|o| o.held == r.commands[from - 1]));
+        let r = run(FaultKind::Delay { ticks: 3 });
+        assert_eq!(r.plant.books().delayed, (to - from) as u64);
+        for k in from + 3..to {
+            assert_eq!(r.outcomes[k].held, r.commands[k - 3], "tick {k}");
+        }
+
+        // Actuator faults: one cable slack, or capped.
+        let r = run(FaultKind::Slack { cable: 2 });
+        assert!(r.outcomes[from..to].iter().all(|o| o.applied_n[2] == 0.0));
+        assert!(r.outcomes[to].applied_n[2] != 0.0);
+        let r = run(FaultKind::Limit { cable: 0, max_n: 5.0 });
+        assert!(r.outcomes[from..to].iter().all(|o| o.applied_n[0] <= 5.0));
+        assert!(
+            r.commands[from..to].iter().any(|c| c.tensions_n[0] > 5.0),
+            "the cap bites"
+        );
+    }
+
+    #[test]
+    fn refused_and_late_commands_are_sorted_and_a_negative_policy_slackens_cables() {
+        let s = Scenario::paper();
+        let safety = SafetySettings {
+            negative_tensions: NegativeTensions::Slack,
+            ..SafetySettings::default()
+        };
+        let mut p = PlantSide::new(&s, &safety, &Schedule::default()).expect("plant side");
+        let _ = p.sense(0);
+        let mut c = TensionCommand {
+            tick: 0,
+            ok: true,
+            tensions_n: Vec4::new(10.0, -3.0, 12.0, 9.0),
+            force_n: Vec3::zeros(),
+            force_error_n: 0.0,
+            gains_version: 0,
+        };
+        assert_eq!(p.receive(0, &c), Receipt::Accepted);
+        assert_eq!(p.receive(0, &TensionCommand { tick: 1, ..c }), Receipt::Early);
+        assert_eq!(
+            p.receive(
+                0,
+                &TensionCommand {
+                    tensions_n: Vec4::repeat(2000.0),
+                    ..c
+                }
+            ),
+            Receipt::Refused(Refusal::OverLimit)
+        );
+        let inputs = TickInputs {
+            desired_m: s.initial.position_m,
+            disturbance_n: Vec3::zeros(),
+        };
+        let out = p.step(0, Some(c), false, &inputs, None);
+        assert_eq!(out.applied_n, Vec4::new(10.0, 0.0, 12.0, 9.0));
+        assert_eq!(p.books().policy_slack_steps, 1);
+        let _ = p.sense(1);
+        c.tensions_n = Vec4::repeat(10.0);
+        assert_eq!(p.receive(1, &c), Receipt::Late, "tick 0's answer during tick 1");
+    }
+}
