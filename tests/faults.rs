@@ -1,8 +1,8 @@
 //! Faults injected through disturbance-proc, and the plant's protection, with the real
 //! processes (each test on its own rig name). Lockstep runs make the checks exact.
 
-use cdpr_tests::{Proc, read_trace, run, stderr, unique_rig};
-use serde_json::Value;
+use cdpr_rig::report::RunReport;
+use cdpr_tests::{Proc, launch, read_trace, report, rig_run, run, stderr, unique_rig};
 use std::path::Path;
 use std::time::Duration;
 
@@ -20,7 +20,7 @@ const RIG: &str =
 const IDEAL_WINCHES: &str = "[rig]\nnegative-tensions = \"refuse\"\n[controller]\ntension = \"feasible\"\nbumpless-start = true\n[realism]\nsetting = \"ideal\"\n";
 
 struct Run {
-    report: Value,
+    report: RunReport,
     trace: Vec<Vec<f64>>,
 }
 
@@ -35,27 +35,17 @@ fn rig_with(config: &str, test: &str, dir: &Path, seconds: &str, faults: &[&str]
     let cfg = dir.join("rig.toml");
     std::fs::write(&cfg, config).expect("config");
     let cfg = cfg.to_str().expect("utf-8");
-    let mut dargs = vec!["--rig", &rig, "--config", cfg, "--seed", "1"];
+    let mut r = rig_run(&rig, dir);
+    r.config = Some(cfg.into());
+    r.disturbance_args = ["--seed", "1"].map(String::from).to_vec();
     for f in faults {
-        dargs.extend(["--fault", f]);
+        r.disturbance_args.extend(["--fault".to_string(), f.to_string()]);
     }
-    let d = Proc::start("disturbance-proc", &dargs);
-    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
-    let out = dir.to_str().expect("utf-8");
-    let mut pargs = vec![
-        "--rig",
-        &rig,
-        "--config",
-        cfg,
-        "--duration",
-        seconds,
-        "--out",
-        out,
-        "--trace",
-    ];
-    pargs.extend_from_slice(plant_args);
-    let p = Proc::start("plant-proc", &pargs).finish(LONG);
-    let (c, d) = (c.finish(LONG), d.finish(LONG));
+    r.plant_args = ["--duration", seconds, "--trace"].map(String::from).to_vec();
+    r.plant_args.extend(plant_args.iter().map(|a| a.to_string()));
+    r.limit = LONG;
+    let o = launch(&r);
+    let (p, c, d) = (o.plant, o.controller, o.disturbance);
     assert!(p.status.success(), "plant: {}", stderr(&p));
     assert!(c.status.success(), "controller: {}", stderr(&c));
     assert!(d.status.success(), "disturbance: {}", stderr(&d));
@@ -63,10 +53,6 @@ fn rig_with(config: &str, test: &str, dir: &Path, seconds: &str, faults: &[&str]
         report: report(dir),
         trace: read_trace(dir),
     }
-}
-
-fn report(dir: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("report")).expect("json")
 }
 
 /// The three processes of a real-time rig run of `seconds` in the protective setting and the
@@ -110,37 +96,17 @@ fn start_realtime(test: &str, dir: &Path, seconds: &str, trace: bool) -> Realtim
     }
 }
 
-fn u(v: &Value, path: &[&str]) -> u64 {
-    let mut x = v;
-    for k in path {
-        x = &x[*k];
-    }
-    x.as_u64().unwrap_or_else(|| panic!("{path:?} not a count in {v}"))
-}
-
-fn f(v: &Value, path: &[&str]) -> f64 {
-    let mut x = v;
-    for k in path {
-        x = &x[*k];
-    }
-    x.as_f64().unwrap_or_else(|| panic!("{path:?} not a number in {v}"))
-}
-
-fn accounted(r: &Value) {
-    let sent = u(r, &["faults", "ticks_sent"]);
+fn accounted(r: &RunReport) {
+    let sent = r.faults.ticks_sent;
     assert_eq!(
         sent,
-        u(r, &["faults", "ticks_received"]) + u(r, &["faults", "ticks_lost_counted"]),
-        "every tick accounted for: {}",
-        r["faults"]
+        r.faults.ticks_received + r.faults.ticks_lost_counted,
+        "every tick accounted for: {:?}",
+        r.faults
     );
-    assert_eq!(sent, u(r, &["ticks"]));
-    assert_eq!(u(r, &["faults", "nan_applied"]), 0, "no NaN reached the integrator");
-    assert_eq!(
-        u(r, &["faults", "negative_tension_applied"]),
-        0,
-        "no negative tension applied"
-    );
+    assert_eq!(sent, r.ticks);
+    assert_eq!(r.faults.nan_applied, 0, "no NaN reached the integrator");
+    assert_eq!(r.faults.negative_tension_applied, 0, "no negative tension applied");
 }
 
 #[test]
@@ -156,19 +122,12 @@ fn nan_state_never_reaches_the_integrator_and_the_watchdog_brakes_after_20_ms_no
     .report;
     accounted(&r);
     // The controller has no command for the 50 NaN ticks 1000-1049; the plant refuses them.
-    assert_eq!(u(&r, &["faults", "refused", "no_command"]), 50, "{}", r["faults"]);
-    assert_eq!(u(&r, &["faults", "safe_state_entries"]), 1);
-    let entry = &r["faults"]["safe_state"][0];
-    assert_eq!(
-        u(entry, &["tick"]),
-        1019,
-        "20 ticks (20 ms) without a valid tension: {entry}"
-    );
-    assert_eq!(u(entry, &["left_tick"]), 1059, "released after 10 valid ticks");
-    assert!(
-        entry["cause"].as_str().expect("cause").contains("no command"),
-        "{entry}"
-    );
+    assert_eq!(r.faults.refused.no_command, 50, "{:?}", r.faults);
+    assert_eq!(r.faults.safe_state_entries, 1);
+    let entry = &r.faults.safe_state[0];
+    assert_eq!(entry.tick, 1019, "20 ticks (20 ms) without a valid tension: {entry:?}");
+    assert_eq!(entry.left_tick, Some(1059), "released after 10 valid ticks");
+    assert!(entry.cause.contains("no command"), "{entry:?}");
 }
 
 #[test]
@@ -184,9 +143,9 @@ fn dropped_tensions_are_counted_held_over_and_tracking_survives() {
     );
     let r = &run.report;
     accounted(r);
-    let dropped = u(r, &["faults", "dropped"]);
+    let dropped = r.faults.dropped;
     assert!((60..=140).contains(&dropped), "5% of 2000 ticks: {dropped}");
-    assert!(f(r, &["tracking", "mae_m"]) < 0.010, "{}", r["tracking"]);
+    assert!(r.tracking.mae_m < 0.010, "{:?}", r.tracking);
     // A dropped tick holds the previous tensions.
     let held = run.trace.windows(2).filter(|w| w[1][7..11] == w[0][7..11]).count();
     assert!(held as u64 >= dropped, "held {held}, dropped {dropped}");
@@ -205,7 +164,7 @@ fn delayed_tensions_arrive_three_ticks_late() {
         &["--mode", "lockstep"],
     );
     accounted(&faulty.report);
-    assert_eq!(u(&faulty.report, &["faults", "delayed"]), 1000);
+    assert_eq!(faulty.report.faults.delayed, 1000);
     let plain = rig_with(
         IDEAL_WINCHES,
         "delay-base",
@@ -255,7 +214,7 @@ fn a_slack_cable_applies_zero_tension_and_the_end_effector_recovers() {
         run.trace[999][7] > 0.0 && run.trace[1100][7] > 0.0,
         "pulling outside the window"
     );
-    let rec = f(&run.report, &["faults", "recovery_s"]);
+    let rec = run.report.faults.recovery_s.expect("a fault ended");
     assert!(rec < 2.0, "back under 5 mm within 2 s of the fault's end: {rec}");
 }
 
@@ -294,9 +253,9 @@ fn payload_noise_bias_and_force_faults_change_the_run_and_stay_bounded() {
             "{name}: the fault acted"
         );
         assert!(
-            f(&faulty.report, &["tracking", "mae_m"]) < 0.02,
-            "{name}: {}",
-            faulty.report["tracking"]
+            faulty.report.tracking.mae_m < 0.02,
+            "{name}: {:?}",
+            faulty.report.tracking
         );
     }
 }
@@ -320,16 +279,15 @@ fn with_encoders_sensor_faults_reach_the_controller_through_the_lengths() {
     // The controller thinks it is 1 cm off in x and moves the end-effector back by about that.
     let shift = biased.trace[1499][1] - plain.trace[1499][1];
     assert!(shift < -0.005, "the bias reached the controller: x moved by {shift} m");
-    assert_eq!(u(&nan.report, &["faults", "nan_applied"]), 0);
+    assert_eq!(nan.report.faults.nan_applied, 0);
     // Each of the 10 unreadable samples is no state: no command from it, as for a NaN state
     // with the true-state sensing; 10 ms is under the watchdog's 20 ms, so no brake.
     assert_eq!(
-        u(&nan.report, &["faults", "refused", "no_command"]),
-        10,
-        "no command from NaN lengths: {}",
-        nan.report["faults"]
+        nan.report.faults.refused.no_command, 10,
+        "no command from NaN lengths: {:?}",
+        nan.report.faults
     );
-    assert_eq!(u(&nan.report, &["faults", "safe_state_entries"]), 0);
+    assert_eq!(nan.report.faults.safe_state_entries, 0);
 }
 
 #[test]
@@ -372,16 +330,16 @@ fn a_killed_controller_restarted_rejoins_the_running_plant_and_the_error_recover
     let r = report(dir.path());
     accounted(&r);
     assert!(
-        u(&r, &["faults", "safe_state_entries"]) >= 1,
+        r.faults.safe_state_entries >= 1,
         "the watchdog braked while no controller ran"
     );
     // The restarted controller plans its way back to the path (controller.rejoin-s = 1 s)
     // instead of stepping onto it: back under 5 mm within 2 s of the brakes' release.
-    assert_eq!(r["faults"]["recovered"], true, "{}", r["faults"]);
-    let rec = f(&r, &["faults", "recovery_s"]);
-    eprintln!("recovery after the restart: {rec:.3} s; faults: {}", r["faults"]);
-    assert!(rec > 0.0, "the error left 5 mm and came back: {}", r["faults"]);
-    assert!(rec < 2.0, "back under 5 mm within 2 s of the release: {}", r["faults"]);
+    assert!(r.faults.recovered, "{:?}", r.faults);
+    let rec = r.faults.recovery_s.expect("a fault ended");
+    eprintln!("recovery after the restart: {rec:.3} s; faults: {:?}", r.faults);
+    assert!(rec > 0.0, "the error left 5 mm and came back: {:?}", r.faults);
+    assert!(rec < 2.0, "back under 5 mm within 2 s of the release: {:?}", r.faults);
 }
 
 /// A plant-proc stalled by the machine (here: SIGSTOP for 100 ms) is the simulated world
@@ -420,8 +378,8 @@ fn a_stalled_plant_catches_up_with_closed_loop_ticks_not_held_tensions() {
         stalled.len()
     );
     assert!(stalled.iter().all(|row| row[12] == 0.0), "a late tick is not on time");
-    assert!(u(&r, &["late_applied"]) >= applied as u64);
-    assert!(u(&r, &["misses_by_cause", "plant_wakeup"]) >= stalled.len() as u64);
+    assert!(r.late_applied >= applied as u64);
+    assert!(r.misses_by_cause.get("plant_wakeup").copied().unwrap_or(0) >= stalled.len() as u64);
 }
 
 #[test]

@@ -42,64 +42,45 @@ pub fn unique_rig(test: &str) -> String {
     format!("t-{test}-{}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
 }
 
-/// A started process, killed (by its pid) if the test ends before it does.
-pub struct Proc {
-    pub name: String,
-    child: Option<std::process::Child>,
-}
+/// A started process, ended (by its pid) if the test ends before it does: the launcher's.
+pub struct Proc(cdpr_rig::launch::Process);
 
 impl Proc {
     pub fn start(name: &str, args: &[&str]) -> Proc {
-        let child = Command::new(binary(name))
-            .args(args)
-            .env("IOX2_LOG_LEVEL", "Error")
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("binary starts");
-        Proc {
-            name: name.to_string(),
-            child: Some(child),
-        }
+        let dir = binary(name).parent().expect("target/<profile>").to_path_buf();
+        Proc(cdpr_rig::launch::Process::start(&dir, name, args, true).expect("binary starts"))
     }
 
     pub fn pid(&self) -> i32 {
-        self.child.as_ref().map_or(0, |c| c.id() as i32)
+        self.0.pid()
     }
 
     /// Sends a signal to this process only.
     pub fn signal(&self, sig: i32) {
-        // SAFETY: kill(2) on the pid of a child we started and have not yet reaped.
-        unsafe { libc::kill(self.pid(), sig) };
+        self.0.signal(sig);
     }
 
-    /// Waits up to `limit` for the process to end; kills it if it does not.
-    pub fn finish(mut self, limit: std::time::Duration) -> Output {
-        let mut child = self.child.take().expect("not finished yet");
-        let start = std::time::Instant::now();
-        while start.elapsed() < limit {
-            if let Ok(Some(_)) = child.try_wait() {
-                return child.wait_with_output().expect("output");
-            }
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
-        let _ = child.kill();
-        let out = child.wait_with_output().expect("output");
-        panic!(
-            "{} did not end within {limit:?}; stderr: {}",
-            self.name,
-            String::from_utf8_lossy(&out.stderr)
-        );
+    /// Waits up to `limit` for the process to end; ends it by its pid and fails the test if
+    /// it does not.
+    pub fn finish(self, limit: std::time::Duration) -> Output {
+        self.0.finish(limit).unwrap_or_else(|e| panic!("{e}"))
     }
 }
 
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
+/// A rig run of the real binaries on `rig`, writing into `out`, through the one launcher.
+pub fn rig_run(rig: &str, out: &std::path::Path) -> cdpr_rig::launch::RigRun {
+    cdpr_rig::launch::RigRun::new(rig, out)
+}
+
+/// Runs `run` with the workspace's binaries.
+pub fn launch(run: &cdpr_rig::launch::RigRun) -> cdpr_rig::launch::Outputs {
+    let dir = binary("plant-proc").parent().expect("target/<profile>").to_path_buf();
+    run.run(&dir).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The run directory's `report.json`, read back through its own type.
+pub fn report(dir: &std::path::Path) -> cdpr_rig::report::RunReport {
+    cdpr_rig::report::RunReport::read(dir).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The rows of a run directory's `trace.csv` (plant-proc `--trace`), as numbers.

@@ -1,40 +1,36 @@
 //! The rig's processes started as a user would, each test on its own rig name.
 
-use cdpr_tests::{Proc, run, stderr, stdout, unique_rig};
+use cdpr_model::tension::TensionBooks;
+use cdpr_tests::{Proc, launch, report, rig_run, run, stderr, stdout, unique_rig};
 use serde_json::Value;
 use std::path::Path;
 use std::time::Duration;
 
 const LONG: Duration = Duration::from_secs(60);
 
-fn report(dir: &Path) -> Value {
-    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
-    serde_json::from_str(&text).expect("valid JSON")
-}
-
 fn f(v: &Value, key: &str) -> f64 {
     v[key].as_f64().unwrap_or_else(|| panic!("{key} not a number in {v}"))
 }
 
-/// Starts disturbance-proc and controller-proc on `rig` (all three with `config` if given),
-/// then the plant with `plant_args`, and waits for the three.
+/// The three processes on `rig` (all with `config` if given), the plant with `plant_args`,
+/// through the one launcher; waits for the three.
 fn run_rig(
     rig: &str,
     config: Option<&str>,
     out: &Path,
     plant_args: &[&str],
 ) -> (std::process::Output, std::process::Output, std::process::Output) {
-    let mut peer = vec!["--rig", rig];
-    if let Some(cfg) = config {
-        peer.extend(["--config", cfg]);
-    }
-    let d = Proc::start("disturbance-proc", &peer);
-    let c = Proc::start("controller-proc", &peer);
-    let mut args = peer.clone();
-    args.extend(["--out", out.to_str().expect("utf-8")]);
-    args.extend_from_slice(plant_args);
-    let p = Proc::start("plant-proc", &args).finish(LONG);
-    (p, c.finish(LONG), d.finish(LONG))
+    let mut r = rig_run(rig, out);
+    r.config = config.map(Into::into);
+    r.plant_args = plant_args.iter().map(|a| a.to_string()).collect();
+    r.limit = LONG;
+    let o = launch(&r);
+    (o.plant, o.controller, o.disturbance)
+}
+
+/// The tension books of `evaluate --json`'s output.
+fn books(e: &Value) -> TensionBooks {
+    serde_json::from_value(e["tension"].clone()).expect("tension books")
 }
 
 /// On the defaults (the realistic plant, encoder noise included): the rig's processes run
@@ -48,20 +44,21 @@ fn lockstep_reproduces_the_offline_evaluation() {
         assert!(o.status.success(), "{name} failed: {}", stderr(o));
     }
     let r = report(dir.path());
-    assert_eq!(r["ticks"], 20_000);
-    assert_eq!(r["lost_samples"], 0);
+    assert_eq!(r.ticks, 20_000);
+    assert_eq!(r.lost_samples, 0);
     let offline = run("tuner-proc", &["evaluate", "--json"]);
     let e: Value = serde_json::from_str(&stdout(&offline)).expect("json");
-    for key in ["itae", "rmse_m", "mae_m"] {
-        let (rig_v, off_v) = (f(&r["tracking"], key), f(&e, key));
+    let t = &r.tracking;
+    for (key, rig_v) in [("itae", t.itae), ("rmse_m", t.rmse_m), ("mae_m", t.mae_m)] {
+        let off_v = f(&e, key);
         assert!(
             ((rig_v - off_v) / off_v).abs() < 1e-9,
             "{key}: rig {rig_v} vs offline {off_v}"
         );
     }
-    assert_eq!(r["tension"], e["tension"], "the same tension books");
-    assert_eq!(r["tension"]["negative_applied"], 0, "{}", r["tension"]);
-    assert_eq!(r["faults"]["negative_tension_applied"], 0);
+    assert_eq!(r.tension, books(&e), "the same tension books");
+    assert_eq!(r.tension.negative_applied, 0, "{:?}", r.tension);
+    assert_eq!(r.faults.negative_tension_applied, 0);
 }
 
 /// The realistic setting (encoders, winch lag and rate limit, the loop delay, pull-only
@@ -85,27 +82,24 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
         assert!(o.status.success(), "{name} failed: {}", stderr(o));
     }
     let r = report(dir.path());
-    assert_eq!(r["ticks"], 5000);
+    assert_eq!(r.ticks, 5000);
     let offline = run("tuner-proc", &["evaluate", "--json", "--config", cfg]);
     let e: Value = serde_json::from_str(&stdout(&offline)).expect("json");
     let defaults = run("tuner-proc", &["evaluate", "--json"]);
     let defaults: Value = serde_json::from_str(&stdout(&defaults)).expect("json");
     assert_ne!(e["itae"], defaults["itae"], "the configuration changes the run");
-    for key in ["itae", "rmse_m", "mae_m"] {
-        let (rig_v, off_v) = (f(&r["tracking"], key), f(&e, key));
+    let t = &r.tracking;
+    for (key, rig_v) in [("itae", t.itae), ("rmse_m", t.rmse_m), ("mae_m", t.mae_m)] {
+        let off_v = f(&e, key);
         assert!(
             ((rig_v - off_v) / off_v).abs() < 1e-9,
             "{key}: rig {rig_v} vs offline {off_v}"
         );
     }
-    assert_eq!(r["tension"]["negative_applied"], 0, "{}", r["tension"]);
-    for key in ["negative_applied", "slack_steps", "saturated_steps", "infeasible_steps"] {
-        assert_eq!(
-            r["tension"][key], e["tension"][key],
-            "{key}: {} vs {}",
-            r["tension"], e["tension"]
-        );
-    }
+    assert_eq!(r.tension.negative_applied, 0, "{:?}", r.tension);
+    let e = books(&e);
+    let counts = |b: &TensionBooks| (b.negative_applied, b.slack_steps, b.saturated_steps, b.infeasible_steps);
+    assert_eq!(counts(&r.tension), counts(&e), "{:?} vs {e:?}", r.tension);
 }
 
 #[test]
@@ -121,10 +115,10 @@ fn a_realtime_run_accounts_for_every_tick_and_writes_its_histograms() {
         stderr(&d)
     );
     let r = report(dir.path());
-    assert_eq!(r["mode"], "realtime");
-    assert_eq!(r["ticks"], 2000);
-    assert_eq!(r["lost_samples"], 0, "{r}");
-    let lat = &r["latency_us"];
+    assert_eq!(r.mode, "realtime");
+    assert_eq!(r.ticks, 2000);
+    assert_eq!(r.lost_samples, 0, "{r:?}");
+    let lat = &r.latency_us;
     for stage in [
         "plant_wakeup",
         "state_transport",
@@ -133,13 +127,14 @@ fn a_realtime_run_accounts_for_every_tick_and_writes_its_histograms() {
         "round_trip",
         "sensor_to_actuator",
     ] {
-        assert!(lat[stage]["count"].as_u64().expect("count") > 0, "{stage}");
-        assert!(f(&lat[stage], "p50") <= f(&lat[stage], "p99") && f(&lat[stage], "p99") <= f(&lat[stage], "max"));
+        let l = &lat[stage];
+        assert!(l.count > 0, "{stage}");
+        assert!(l.p50 <= l.p99 && l.p99 <= l.max, "{stage}: {l:?}");
         let hgrm = std::fs::read_to_string(dir.path().join(format!("{stage}.hgrm"))).expect("hgrm");
         assert!(hgrm.contains("Percentile"), "{stage}.hgrm");
     }
     // Every tick's tension arrived on time or late (and was counted): nothing vanished.
-    assert_eq!(lat["sensor_to_actuator"]["count"], 2000);
+    assert_eq!(lat["sensor_to_actuator"].count, 2000);
     assert!(
         stdout(&p).contains("sensor_to_actuator"),
         "the summary table is printed"
@@ -163,13 +158,8 @@ fn a_run_with_interval_logs_attributes_every_miss_and_the_soak_report_reads_it()
     );
     assert!(stderr(&p).contains("3000 ticks"), "progress lines: {}", stderr(&p));
     let r = report(dir.path());
-    let by_cause: u64 = r["misses_by_cause"]
-        .as_object()
-        .expect("misses_by_cause")
-        .values()
-        .map(|v| v.as_u64().expect("count"))
-        .sum();
-    assert_eq!(by_cause, r["deadline_misses"].as_u64().expect("misses"), "{r}");
+    let by_cause: u64 = r.misses_by_cause.values().sum();
+    assert_eq!(by_cause, r.deadline_misses, "{r:?}");
     let misses_csv = std::fs::read_to_string(dir.path().join("misses.csv")).expect("misses.csv");
     assert_eq!(misses_csv.lines().count() as u64, by_cause + 1, "one line per miss");
     let csv = std::fs::read_to_string(dir.path().join("intervals.csv")).expect("intervals.csv");
@@ -198,7 +188,7 @@ fn a_run_with_interval_logs_attributes_every_miss_and_the_soak_report_reads_it()
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("soak.json")).expect("soak.json")).expect("json");
     assert_eq!(soak["ticks"], 3000);
     assert_eq!(soak["rss_growth_kib"]["plant-proc"], 0);
-    assert_eq!(soak["deadline_misses"], r["deadline_misses"]);
+    assert_eq!(soak["deadline_misses"], r.deadline_misses);
     for png in ["latency_over_time.png", "memory.png"] {
         assert!(
             std::fs::metadata(dir.path().join(png)).expect(png).len() > 1000,
@@ -231,8 +221,8 @@ fn ctrl_c_in_the_controller_stops_the_whole_rig_cleanly() {
     assert!(p.status.success(), "plant: {}", stderr(&p));
     assert!(d.status.success(), "disturbance: {}", stderr(&d));
     let r = report(dir.path());
-    assert_eq!(r["stopped_early"], true);
-    assert!(r["ticks"].as_u64().expect("ticks") < 60_000);
+    assert!(r.stopped_early);
+    assert!(r.ticks < 60_000);
 }
 
 #[test]

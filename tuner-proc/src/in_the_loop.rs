@@ -5,9 +5,10 @@
 
 use crate::Failure;
 use cdpr_config::{ConfigFile, ControllerKind, DisturbanceKind, GainsFile};
+use cdpr_rig::launch::RigRun;
+use cdpr_rig::report::RunReport;
 use cdpr_tuner::tuning::{Metric, Objective};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 
 pub struct InTheLoop {
     bin_dir: PathBuf,
@@ -60,45 +61,26 @@ impl InTheLoop {
         std::fs::write(&gains_path, GainsFile::from_gains(&gains).to_toml())
             .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", gains_path.display())))?;
         let out = self.work.join(format!("run-{n}"));
-        let rig = format!("{}-{n}", self.rig);
-        let (cfg, g) = (
-            self.config.to_string_lossy().into_owned(),
-            gains_path.to_string_lossy().into_owned(),
-        );
-        let spawn = |name: &str, extra: &[&str]| {
-            Command::new(self.bin_dir.join(name))
-                .args(["--rig", &rig, "--config", &cfg])
-                .args(extra)
-                .env("IOX2_LOG_LEVEL", "Error")
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .map_err(|e| Failure::runtime(format!("cannot start {name}: {e}")))
-        };
-        let mut d = spawn("disturbance-proc", &[])?;
-        let mut c = spawn("controller-proc", &["--gains", &g])?;
-        let out_s = out.to_string_lossy().into_owned();
-        let plant = spawn("plant-proc", &["--mode", "lockstep", "--gains", &g, "--out", &out_s])
-            .and_then(|mut p| p.wait().map_err(|e| Failure::runtime(e.to_string())));
-        let _ = c.wait();
-        let _ = d.wait();
-        if !plant?.success() {
+        let mut run = RigRun::new(format!("{}-{n}", self.rig), &out);
+        run.config = Some(self.config.clone());
+        run.gains = Some(gains_path);
+        run.plant_args = vec!["--mode".into(), "lockstep".into()];
+        run.capture = false;
+        let ended = run
+            .run(&self.bin_dir)
+            .map_err(|e| Failure::runtime(format!("the in-the-loop run {}: {e}", out.display())))?;
+        if !ended.plant.status.success() {
             return Err(Failure::runtime(format!(
-                "the in-the-loop run {} failed (rig {rig})",
-                out.display()
+                "the in-the-loop run {} failed (rig {})",
+                out.display(),
+                run.rig
             )));
         }
-        let report = std::fs::read_to_string(out.join("report.json"))
-            .map_err(|e| Failure::runtime(format!("no report from {}: {e}", out.display())))?;
-        let v: serde_json::Value = serde_json::from_str(&report)
-            .map_err(|e| Failure::runtime(format!("bad report in {}: {e}", out.display())))?;
-        let key = match self.metric {
-            Metric::Itae => "itae",
-            Metric::Rmse => "rmse_m",
-            Metric::Mae => "mae_m",
-        };
-        v["tracking"][key]
-            .as_f64()
-            .ok_or_else(|| Failure::runtime(format!("report in {} has no tracking.{key}", out.display())))
+        let t = RunReport::read(&out)?.tracking;
+        Ok(match self.metric {
+            Metric::Itae => t.itae,
+            Metric::Rmse => t.rmse_m,
+            Metric::Mae => t.mae_m,
+        })
     }
 }

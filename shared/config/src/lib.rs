@@ -546,6 +546,7 @@ impl RigSection {
     /// The plant's protection settings of this section.
     pub fn safety(&self) -> SafetySettings {
         SafetySettings {
+            check_commands: true,
             watchdog_ms: self.watchdog_ms,
             recovery_ticks: self.recovery_ticks,
             max_tension_n: self.max_tension_n,

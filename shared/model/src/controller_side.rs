@@ -18,35 +18,9 @@ use crate::gains::{GainError, Gains};
 use crate::law::{Command, ControlLaw, LawError};
 use crate::realism::Sensor;
 use crate::sensing::EstimatorError;
+use crate::tick::StateInput;
 use crate::trajectory::Waypoint;
 use crate::{Vec3, Vec4};
-
-/// One state as the controller receives it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StateInput {
-    pub tick: u64,
-    /// Simulated time of the tick, seconds.
-    pub t_s: f64,
-    /// The control period, seconds.
-    pub period_s: f64,
-    /// The plant is held by its brakes.
-    pub braked: bool,
-    pub position_m: Vec3,
-    pub velocity_m_s: Vec3,
-    /// The encoders' cable lengths (read only by an encoder controller), metres.
-    pub lengths_m: Vec4,
-}
-
-/// The controller's answer to one state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Answer {
-    /// The command, or why there is none.
-    pub command: Result<Command, LawError>,
-    /// The gains version the command was computed with (0: the configured gains).
-    pub gains_version: u64,
-    /// States never seen so far (gaps in the tick numbers).
-    pub states_missed: u64,
-}
 
 /// How a controller joined a running plant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -87,6 +61,8 @@ pub struct ControllerSide {
     started: bool,
     last_tick: Option<u64>,
     gains_version: u64,
+    /// The gains version the last command was computed with.
+    answered_with: u64,
     pending: Option<(u64, Gains)>,
     events: ControllerEvents,
 }
@@ -105,15 +81,17 @@ impl ControllerSide {
             started: false,
             last_tick: None,
             gains_version: 0,
+            answered_with: 0,
             pending: None,
             events: ControllerEvents::default(),
         })
     }
 
-    /// The command for `state`; `path`: the path's waypoint at the state's time, if the caller
-    /// has it (a table made once per scenario), else it is computed.
+    /// The command for `state`, or why there is none; `path`: the path's waypoint at the
+    /// state's time, if the caller has it (a table made once per scenario), else it is
+    /// computed. [`ControllerSide::answered_with`] tells the gains version it was computed with.
     #[inline(always)]
-    pub fn step(&mut self, state: &StateInput, path: Option<&Waypoint>) -> Answer {
+    pub fn step(&mut self, state: &StateInput, path: Option<&Waypoint>) -> Result<Command, LawError> {
         if let Some(last) = self.last_tick
             && state.tick > last + 1
         {
@@ -122,43 +100,46 @@ impl ControllerSide {
         let into_running = !self.started && state.tick > 0;
         self.last_tick = Some(state.tick);
         let (p, v) = self.seen(state, into_running);
-        let usable = p.iter().chain(v.iter()).all(|x| x.is_finite());
-        // A join starts from the first usable state, so a bad first sample does not cost the
-        // bumpless start or the way back.
-        let joining = into_running && usable;
-        self.started |= usable;
+        // A join starts from the first usable (finite) state, so a bad first sample does not
+        // cost the bumpless start or the way back. Once started, the law checks each state.
+        let mut joining = false;
+        if !self.started {
+            let usable = p.iter().chain(v.iter()).all(|x| x.is_finite());
+            joining = into_running && usable;
+            self.started = usable;
+        }
         if state.braked || joining {
-            // Held off the path (or starting into a running plant, wherever it is): plan the
-            // way back from here rather than step onto the path, which has moved on.
-            self.law.rejoin(state.t_s, &p);
-            // The brakes hold the plant: integrating the growing error would wind the
-            // controller up; hold the weight instead, so the release is bumpless. A join
-            // begins the same way: its first command holds the weight of the model.
-            let bumpless = matches!(
-                self.law.preload(state.t_s, &p, &v, &self.weight_n, state.period_s),
-                Ok(true)
-            );
-            if joining {
-                self.events.joined = Some(Join {
-                    tick: state.tick,
-                    bumpless,
-                });
-            }
+            // By value: references would keep the state in memory.
+            self.hold_and_rejoin(state.tick, state.t_s, state.period_s, p, v, joining);
         }
         let command = self.law.step_on(state.t_s, path, &p, &v, state.period_s);
-        let answer = Answer {
-            command,
-            gains_version: self.gains_version,
-            states_missed: self.events.states_missed,
-        };
-        match &answer.command {
+        self.answered_with = self.gains_version;
+        match &command {
             Ok(cmd) => {
                 self.events.commands += 1;
-                self.take_pending_gains(state, &p, &v, &cmd.force_n);
+                if self.pending.is_some() {
+                    // By value: a reference would keep the whole command in memory.
+                    self.take_pending_gains(state.tick, state.t_s, state.period_s, p, v, cmd.force_n);
+                }
             }
             Err(_) => self.events.no_command += 1,
         }
-        answer
+        command
+    }
+
+    /// Held by the brakes, or joining a running plant: plan the way back and hold the weight.
+    #[inline(always)]
+    fn hold_and_rejoin(&mut self, tick: u64, t_s: f64, period_s: f64, p: Vec3, v: Vec3, joining: bool) {
+        // Held off the path (or starting into a running plant, wherever it is): plan the
+        // way back from here rather than step onto the path, which has moved on.
+        self.law.rejoin(t_s, &p);
+        // The brakes hold the plant: integrating the growing error would wind the
+        // controller up; hold the weight instead, so the release is bumpless. A join
+        // begins the same way: its first command holds the weight of the model.
+        let bumpless = matches!(self.law.preload(t_s, &p, &v, &self.weight_n, period_s), Ok(true));
+        if joining {
+            self.events.joined = Some(Join { tick, bumpless });
+        }
     }
 
     /// The position and velocity the controller goes by.
@@ -167,11 +148,17 @@ impl ControllerSide {
         if !self.sensor.uses_encoders() {
             return (state.position_m, state.velocity_m_s);
         }
+        self.estimate(state.lengths_m, into_running)
+    }
+
+    /// The state estimated from the encoders' lengths.
+    #[inline(always)]
+    fn estimate(&mut self, lengths_m: Vec4, into_running: bool) -> (Vec3, Vec3) {
         if into_running {
             self.sensor.restart(self.initial_m);
         }
-        let seen = self.sensor.estimate(&state.lengths_m);
-        if state.lengths_m.iter().all(|l| l.is_finite()) {
+        let seen = self.sensor.estimate(&lengths_m);
+        if lengths_m.iter().all(|l| l.is_finite()) {
             seen
         } else {
             // An unreadable encoder sample is no state: nothing is commanded from it (the
@@ -198,26 +185,33 @@ impl ControllerSide {
 
     /// Gains offered meanwhile take over after this tick, starting from the force just
     /// commanded.
-    fn take_pending_gains(&mut self, state: &StateInput, p: &Vec3, v: &Vec3, force_n: &Vec3) {
+    #[cold]
+    fn take_pending_gains(&mut self, tick: u64, t_s: f64, period_s: f64, p: Vec3, v: Vec3, force_n: Vec3) {
         let Some((version, gains)) = self.pending.take() else {
             return;
         };
         self.spec = self.spec.with_gains(gains);
         self.law.controller = self.spec.build();
-        if !matches!(self.law.preload(state.t_s, p, v, force_n, state.period_s), Ok(true)) {
+        if !matches!(self.law.preload(t_s, &p, &v, &force_n, period_s), Ok(true)) {
             self.events.switches_not_bumpless += 1;
         }
         self.gains_version = version;
         self.events.gains_applied += 1;
-        self.events.last_applied = Some((version, state.tick));
+        self.events.last_applied = Some((version, tick));
     }
 
     pub fn events(&self) -> &ControllerEvents {
         &self.events
     }
 
+    /// The gains version in use from the next tick on (0: the configured gains).
     pub fn gains_version(&self) -> u64 {
         self.gains_version
+    }
+
+    /// The gains version the last command was computed with.
+    pub fn answered_with(&self) -> u64 {
+        self.answered_with
     }
 
     /// The control law (its controller, trajectory and tension method).

@@ -148,8 +148,11 @@ impl Plant {
     #[inline(always)]
     fn acceleration_from(&self, j: &Jacobian, v: &Vec3, tensions_n: &Vec4, disturbance_n: &Vec3) -> Vec3 {
         let pp = &self.params;
-        let friction = -pp.viscous_n_s_m.component_mul(v) - pp.coulomb_n.component_mul(&v.map(f64::signum_or_zero));
-        let force = cable_force(j, tensions_n) + disturbance_n + friction;
+        let mut force = cable_force(j, tensions_n) + disturbance_n;
+        // Without friction (the paper's plant) its terms are zeros: adding them changes nothing.
+        if pp.viscous_n_s_m != Vec3::zeros() || pp.coulomb_n != Vec3::zeros() {
+            force += -pp.viscous_n_s_m.component_mul(v) - pp.coulomb_n.component_mul(&v.map(f64::signum_or_zero));
+        }
         force / pp.mass_kg - Vec3::new(0.0, 0.0, pp.gravity_m_s2)
     }
 

@@ -5,7 +5,7 @@
 //! the plant integrates one step with those tensions and `d(t_k)` held.
 
 use crate::controller::ControllerSpec;
-use crate::controller_side::{ControllerSide, StateInput};
+use crate::controller_side::ControllerSide;
 use crate::disturbance::Disturbance;
 use crate::dynamics::{Integrator, Plant, PlantParams, State};
 use crate::fault::Schedule;
@@ -14,9 +14,10 @@ use crate::law::{ControlLaw, LawError};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::plant_side::{PlantSide, Receipt, TickInputs};
 use crate::realism::Realism;
-use crate::safety::{SafetySettings, TensionCommand};
+use crate::safety::SafetySettings;
 use crate::sensing::EstimatorError;
 use crate::tension::{TensionBooks, TensionMethod};
+use crate::tick::TensionCommand;
 use crate::trajectory::{Trajectory, Waypoint};
 use crate::{Vec3, Vec4};
 
@@ -334,20 +335,14 @@ impl<'a> Runner<'a> {
         };
         let position_m = self.plant.plant().state.position_m;
         let sensed = self.plant.sense(k);
-        let state = StateInput {
-            tick: k,
-            t_s: sensed.t_s,
-            period_s: dt,
-            braked: sensed.braked,
-            position_m: sensed.position_m,
-            velocity_m_s: sensed.velocity_m_s,
-            lengths_m: sensed.lengths_m,
-        };
-        let answer = self.controller.step(&state, Some(&path));
-        let cmd = match answer.command {
+        let command = self.controller.step(&sensed, Some(&path));
+        let cmd = match &command {
             Ok(c) => c,
             Err(error) => {
-                self.diverged = Some(Divergence::Law { t_s: sensed.t_s, error });
+                self.diverged = Some(Divergence::Law {
+                    t_s: sensed.t_s,
+                    error: *error,
+                });
                 return false;
             }
         };
@@ -357,7 +352,7 @@ impl<'a> Runner<'a> {
             tensions_n: cmd.tensions.tensions_n,
             force_n: cmd.force_n,
             force_error_n: cmd.tensions.force_error_n,
-            gains_version: answer.gains_version,
+            gains_version: self.controller.answered_with(),
         };
         let accepted = (self.plant.receive(k, &command) == Receipt::Accepted).then_some(command);
         let inputs = TickInputs {
@@ -369,7 +364,7 @@ impl<'a> Runner<'a> {
         let out = self.plant.step(k, accepted, false, &inputs, jacobian);
         sink.record(&StepRecord {
             t_s: sensed.t_s,
-            desired_m: cmd.desired.position_m,
+            desired_m: cmd.desired_m,
             position_m,
             error_m: out.error_m,
             force_n: cmd.force_n,

@@ -99,10 +99,10 @@ impl Frame {
         for step in 1..=FK_MAX_ITERATIONS {
             let j = self.jacobian(&p)?;
             let residual_m = self.cable_lengths(&p) - lengths_m;
-            let jt = j.transpose();
-            // Normal equations J^T J dp = -J^T r; J^T J is symmetric positive definite wherever
-            // the four cable directions span space, which Cholesky checks for free.
-            let dp = (jt * j).cholesky()?.solve(&(-(jt * residual_m)));
+            // Normal equations J^T J dp = -J^T r, solved by the adjugate like the tension
+            // distribution's (a general factorisation was a fifth of a realistic episode);
+            // `None` where the four cable directions stop spanning space.
+            let dp = crate::tension::solve_normal_equations(&j, &(-(j.transpose() * residual_m)))?;
             p += dp;
             let dp_m = dp.norm();
             if !dp_m.is_finite() {

@@ -15,7 +15,8 @@ use crate::trajectory::{Trajectory, Waypoint};
 /// One tick's command and what it was computed from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Command {
-    pub desired: Waypoint,
+    /// The reference position the command steers to (the path, or the way back), metres.
+    pub desired_m: Vec3,
     /// `P_d - P`, metres.
     pub error_m: Vec3,
     /// The controller's task-space force, newtons.
@@ -131,7 +132,7 @@ impl ControlLaw {
 
     /// The command towards the reference `desired` (no way back applied): what
     /// [`ControlLaw::step`] computes once the reference is known.
-    #[inline(always)]
+    #[inline(never)]
     pub fn step_towards(
         &mut self,
         desired: &Waypoint,
@@ -154,7 +155,7 @@ impl ControlLaw {
             position_m: *position_m,
         })?;
         Ok(Command {
-            desired,
+            desired_m: desired.position_m,
             error_m: input.error_m,
             force_n,
             tensions,

@@ -29,6 +29,7 @@ pub mod rejoin;
 pub mod safety;
 pub mod sensing;
 pub mod tension;
+pub mod tick;
 pub mod trajectory;
 
 /// A vector in task space (x, y, z), SI units.

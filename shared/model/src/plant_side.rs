@@ -24,32 +24,14 @@ use crate::kinematics::{Frame, Jacobian};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::realism::{DelayLine, Sensor, Winches};
 use crate::recovery::Recovery;
-use crate::safety::{NegativeTensions, Refusal, SafetySettings, TensionCommand, Watchdog};
+use crate::safety::{NegativeTensions, Refusal, SafetySettings, Watchdog};
 use crate::sensing::EstimatorError;
 use crate::tension::{self, TensionBooks, Tensions};
+use crate::tick::{StateInput, TensionCommand};
 use crate::{Vec3, Vec4};
 
 /// Tension commands kept for a delay fault, by `tick % DELAY_RING`.
 const DELAY_RING: usize = DELAY_MAX_TICKS as usize + 1;
-
-/// What the controller is shown of tick k.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sensed {
-    pub tick: u64,
-    pub t_s: f64,
-    /// Position and velocity as shown (after sensor faults), metres and m/s.
-    pub position_m: Vec3,
-    pub velocity_m_s: Vec3,
-    /// The encoders' cable lengths (zero unless the controller reads encoders or the lengths
-    /// are published), metres.
-    pub lengths_m: Vec4,
-    /// Cable rates (zero unless published), m/s.
-    pub rates_m_s: Vec4,
-    /// The plant is held by its brakes.
-    pub braked: bool,
-    /// What is shown is the true state, bit for bit (no encoders, no sensor fault).
-    pub exact: bool,
-}
 
 /// The time-dependent inputs of tick k.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -84,8 +66,6 @@ pub struct TickOutcome {
     pub error2_m2: f64,
     /// The tensions the cables carried during the tick, newtons.
     pub applied_n: Vec4,
-    /// The command the tick held (the last good one), to trace.
-    pub held: TensionCommand,
     /// The plant was held by its brakes for the step.
     pub braked: bool,
     /// The plant could not be integrated (the end-effector on an anchor); the run ends.
@@ -137,6 +117,10 @@ pub struct PlantSide {
     mass_kg: f64,
     sensor: Sensor,
     publish_lengths: bool,
+    /// The tick's encoder lengths (zero unless the controller reads encoders or the lengths are
+    /// published), metres, and cable rates (zero unless published), m/s.
+    lengths_m: Vec4,
+    rates_m_s: Vec4,
     last_lengths: Option<Vec4>,
     /// `None`: the paper's ideal cables (applied as commanded, at once).
     actuation: Option<Actuation>,
@@ -177,6 +161,8 @@ impl PlantSide {
             plant,
             sensor: Sensor::new(r, scenario.frame, start, scenario.dt_s)?,
             publish_lengths: false,
+            lengths_m: Vec4::zeros(),
+            rates_m_s: Vec4::zeros(),
             last_lengths: None,
             actuation: (!ideal_actuation).then(|| Actuation {
                 delay: DelayLine::new(r.delay_ticks, hold_n),
@@ -217,44 +203,45 @@ impl PlantSide {
 
     /// Step 1 of tick k: the tick's faults, and what the controller is shown.
     #[inline(always)]
-    pub fn sense(&mut self, k: u64) -> Sensed {
+    pub fn sense(&mut self, k: u64) -> StateInput {
         let t_s = k as f64 * self.dt_s;
         self.t_s = t_s;
-        let st = self.plant.state;
+        let st = &self.plant.state;
+        let (position_m, velocity_m_s) = (st.position_m, st.velocity_m_s);
         self.faulty = self.injector.any_active(t_s);
         let (seen_p, seen_v) = if self.faulty {
             self.plant.params.mass_kg = self.mass_kg * self.injector.mass_factor(t_s);
-            self.injector.sensed(t_s, st.position_m, st.velocity_m_s)
+            self.injector.sensed(t_s, position_m, velocity_m_s)
         } else {
             self.plant.params.mass_kg = self.mass_kg;
-            (st.position_m, st.velocity_m_s)
+            (position_m, velocity_m_s)
         };
         let encoders = self.sensor.uses_encoders();
-        let (mut lengths_m, mut rates_m_s) = (Vec4::zeros(), Vec4::zeros());
         if encoders || self.publish_lengths {
             // Sensor faults act on what the controller reads: the encoders' lengths when it
             // reads them, else the position and velocity.
-            lengths_m = self.sensor.read(if encoders { &seen_p } else { &st.position_m });
+            let lengths_m = self.sensor.read(if encoders { &seen_p } else { &position_m });
             if self.publish_lengths {
-                rates_m_s = match self.last_lengths {
+                self.rates_m_s = match self.last_lengths {
                     // Encoders give rates as their counts' differences.
                     Some(last) if encoders => (lengths_m - last) / self.dt_s,
                     _ => self
                         .frame
-                        .cable_rates(&st.position_m, &st.velocity_m_s)
+                        .cable_rates(&position_m, &velocity_m_s)
                         .unwrap_or_else(Vec4::zeros),
                 };
                 self.last_lengths = Some(lengths_m);
             }
+            self.lengths_m = lengths_m;
         }
-        Sensed {
+        StateInput {
             tick: k,
             t_s,
+            period_s: self.dt_s,
+            braked: self.watchdog.braked(),
             position_m: seen_p,
             velocity_m_s: seen_v,
-            lengths_m,
-            rates_m_s,
-            braked: self.watchdog.braked(),
+            lengths_m: self.lengths_m,
             exact: !self.faulty && !encoders,
         }
     }
@@ -281,7 +268,7 @@ impl PlantSide {
     /// against the controller (the watchdog does not count it). `jacobian_at_truth`: the cable
     /// Jacobian at the true position, if the caller has it (the offline controller's, when it
     /// was shown the exact state), which saves computing it again.
-    #[inline(always)]
+    #[inline(never)]
     pub fn step(
         &mut self,
         k: u64,
@@ -301,9 +288,10 @@ impl PlantSide {
                     .and_then(|old| self.delayed[old as usize % DELAY_RING].filter(|t| t.tick == old))
             }
         };
-        if let Some(t) = applied {
-            self.held = t;
-        }
+        let (commanded, force_error_n) = match &applied {
+            Some(t) => (t.tensions_n, t.force_error_n),
+            None => (self.held.tensions_n, self.held.force_error_n),
+        };
         let was_braked = self.watchdog.braked();
         let braked = self.watchdog.tick(k, t_s, applied.is_some(), excused);
 
@@ -314,7 +302,6 @@ impl PlantSide {
         self.books.max_error2_m2 = self.books.max_error2_m2.max(error2_m2);
         self.recovery.tick(t_s, error2_m2);
 
-        let commanded = self.held.tensions_n;
         let (modelled, slack) = match &mut self.actuation {
             None => (commanded, false),
             Some(a) => a.winches.step(&a.delay.push(commanded)),
@@ -337,17 +324,18 @@ impl PlantSide {
             if was_braked {
                 self.recovery.fault_ended(t_s, error2_m2);
             }
-            let any_negative = commanded.iter().any(|&v| v < 0.0);
+            let any_negative = commanded.min() < 0.0;
             self.books.commanded_negative_steps += u64::from(any_negative);
             let tensions = Tensions {
                 tensions_n: commanded,
                 any_negative,
-                force_error_n: self.held.force_error_n,
+                force_error_n,
             };
             self.books
                 .tension
                 .count(&tensions, self.tension_max_n, &applied_n, slack);
-            self.books.nan_applied += u64::from(!applied_n.iter().all(|v| v.is_finite()));
+            // `v * 0` is NaN exactly for a value that is not finite: one sum tells for all four.
+            self.books.nan_applied += u64::from((applied_n * 0.0).sum().is_nan());
             let mut d = inputs.disturbance_n;
             if self.faulty {
                 d += self.injector.force_n(t_s);
@@ -358,14 +346,32 @@ impl PlantSide {
             };
             failed = stepped.err();
         }
+        if let Some(t) = applied {
+            self.held = t;
+        }
         TickOutcome {
             error_m,
             error2_m2,
             applied_n,
-            held: self.held,
             braked,
             failed,
         }
+    }
+
+    /// The encoders' cable lengths of the tick (zero unless the controller reads encoders or
+    /// the lengths are published), metres.
+    pub fn lengths_m(&self) -> &Vec4 {
+        &self.lengths_m
+    }
+
+    /// The cable rates of the tick (zero unless published), m/s.
+    pub fn rates_m_s(&self) -> &Vec4 {
+        &self.rates_m_s
+    }
+
+    /// The command the plant holds: the last good one.
+    pub fn held(&self) -> &TensionCommand {
+        &self.held
     }
 
     /// The plant (its state, its parameters).
@@ -404,7 +410,7 @@ mod tests {
     //! rig's transport does, in microseconds instead of process runs.
 
     use super::*;
-    use crate::controller_side::{ControllerSide, StateInput};
+    use crate::controller_side::ControllerSide;
     use crate::episode;
     use crate::fault::FaultKind;
     use crate::recovery::RECOVERED_BELOW_M;
@@ -413,8 +419,10 @@ mod tests {
     struct Run {
         plant: PlantSide,
         controller: ControllerSide,
-        sensed: Vec<Sensed>,
+        sensed: Vec<StateInput>,
         outcomes: Vec<TickOutcome>,
+        /// The command each tick held.
+        held: Vec<TensionCommand>,
         commands: Vec<TensionCommand>,
     }
 
@@ -434,30 +442,21 @@ mod tests {
             controller: ControllerSide::new(s).expect("controller side"),
             sensed: Vec::new(),
             outcomes: Vec::new(),
+            held: Vec::new(),
             commands: Vec::new(),
         };
         for k in 0..ticks {
             let sensed = r.plant.sense(k);
-            let answer = r.controller.step(
-                &StateInput {
-                    tick: k,
-                    t_s: sensed.t_s,
-                    period_s: s.dt_s,
-                    braked: sensed.braked,
-                    position_m: sensed.position_m,
-                    velocity_m_s: sensed.velocity_m_s,
-                    lengths_m: sensed.lengths_m,
-                },
-                None,
-            );
-            let command = match answer.command {
+            let answer = r.controller.step(&sensed, None);
+            let version = r.controller.answered_with();
+            let command = match answer {
                 Ok(c) => TensionCommand {
                     tick: k,
                     ok: true,
                     tensions_n: c.tensions.tensions_n,
                     force_n: c.force_n,
                     force_error_n: c.tensions.force_error_n,
-                    gains_version: answer.gains_version,
+                    gains_version: version,
                 },
                 Err(_) => TensionCommand {
                     tick: k,
@@ -465,7 +464,7 @@ mod tests {
                     tensions_n: Vec4::zeros(),
                     force_n: Vec3::zeros(),
                     force_error_n: 0.0,
-                    gains_version: answer.gains_version,
+                    gains_version: version,
                 },
             };
             r.commands.push(command);
@@ -475,6 +474,7 @@ mod tests {
                 disturbance_n: s.disturbance.at(sensed.t_s),
             };
             r.outcomes.push(r.plant.step(k, accepted, false, &inputs, None));
+            r.held.push(*r.plant.held());
             r.sensed.push(sensed);
         }
         r
@@ -639,11 +639,11 @@ mod tests {
         // Link faults: drops lose the command, a delay hands on an older one.
         let r = run(FaultKind::Drop { probability: 1.0 });
         assert_eq!(r.plant.books().dropped, (to - from) as u64);
-        assert!(r.outcomes[from..to].iter().all(|o| o.held == r.commands[from - 1]));
+        assert!(r.held[from..to].iter().all(|h| *h == r.commands[from - 1]));
         let r = run(FaultKind::Delay { ticks: 3 });
         assert_eq!(r.plant.books().delayed, (to - from) as u64);
         for k in from + 3..to {
-            assert_eq!(r.outcomes[k].held, r.commands[k - 3], "tick {k}");
+            assert_eq!(r.held[k], r.commands[k - 3], "tick {k}");
         }
 
         // Actuator faults: one cable slack, or capped.

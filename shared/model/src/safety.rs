@@ -15,7 +15,7 @@
 //!   controller is back and sane); the brakes release and the plant integrates again from
 //!   rest, with the controller's tension.
 
-use crate::{Vec3, Vec4};
+use crate::tick::TensionCommand;
 use serde::{Deserialize, Serialize};
 
 /// `rig.negative-tensions`: what the plant does with a negative commanded tension.
@@ -48,6 +48,8 @@ pub enum LatePlant {
 /// The plant's protection settings (the `[rig]` section's watchdog keys).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetySettings {
+    /// Commands are checked (else every one is applied as it comes: the offline episode's).
+    pub check_commands: bool,
     /// This long without a valid tension brakes the plant, milliseconds of simulated time.
     pub watchdog_ms: f64,
     /// Consecutive valid tensions that release the brakes.
@@ -59,9 +61,10 @@ pub struct SafetySettings {
 }
 
 impl SafetySettings {
-    /// Nothing refused for its size: the offline episode's, whose plant (the paper's) applies
-    /// whatever the law asks. Values that are not finite are still refused.
+    /// Nothing refused: the offline episode's, whose plant (the paper's) applies whatever the
+    /// law asks (a value that is not finite shows as the run's divergence).
     pub const UNGUARDED: SafetySettings = SafetySettings {
+        check_commands: false,
         watchdog_ms: 20.0,
         recovery_ticks: 10,
         max_tension_n: f64::INFINITY,
@@ -73,6 +76,7 @@ impl SafetySettings {
 impl Default for SafetySettings {
     fn default() -> Self {
         Self {
+            check_commands: true,
             watchdog_ms: 20.0,
             recovery_ticks: 10,
             max_tension_n: 1000.0,
@@ -80,23 +84,6 @@ impl Default for SafetySettings {
             late_plant: LatePlant::Wait,
         }
     }
-}
-
-/// A tension command as the plant side receives it: from controller-proc's sample, or from the
-/// controller side of the offline episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TensionCommand {
-    /// The tick of the state it answers.
-    pub tick: u64,
-    /// The controller computed tensions (false: it had no command for that state).
-    pub ok: bool,
-    pub tensions_n: Vec4,
-    /// The task-space force the tensions were computed from, newtons.
-    pub force_n: Vec3,
-    /// How far the tensions' force is from `force_n`, newtons.
-    pub force_error_n: f64,
-    /// The gains version in use (0: the configured gains).
-    pub gains_version: u64,
 }
 
 /// Why a tension sample was refused.
@@ -121,7 +108,7 @@ impl Refusal {
 }
 
 /// Refusals by reason.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Refusals {
     pub no_command: u64,
     pub not_finite: u64,
@@ -153,16 +140,11 @@ impl BrakeCause {
     }
 }
 
-fn cause_text<S: serde::Serializer>(cause: &BrakeCause, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(&cause.text())
-}
-
 /// One stay in the safe state.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafeStateEntry {
     pub tick: u64,
     pub t_s: f64,
-    #[serde(serialize_with = "cause_text")]
     pub cause: BrakeCause,
     /// Ticks without a valid tension when the brakes engaged.
     pub quiet_ticks: u64,
@@ -180,6 +162,7 @@ pub struct Watchdog {
     recovery_ticks: u32,
     max_n: f64,
     refuse_negative: bool,
+    check_commands: bool,
     /// Ticks since the last valid tension was applied.
     quiet: u64,
     /// Consecutive ticks with a valid tension while braked.
@@ -202,6 +185,7 @@ impl Watchdog {
             recovery_ticks: rig.recovery_ticks.max(1),
             max_n: rig.max_tension_n,
             refuse_negative: rig.negative_tensions == NegativeTensions::Refuse,
+            check_commands: rig.check_commands,
             quiet: 0,
             valid_run: 0,
             braked: false,
@@ -215,7 +199,11 @@ impl Watchdog {
     }
 
     /// Checks a tension command's values; a refusal is counted.
+    #[inline]
     pub fn check(&mut self, t: &TensionCommand) -> Result<(), Refusal> {
+        if !self.check_commands {
+            return Ok(());
+        }
         let refusal = if !t.ok {
             Some(Refusal::NoCommand)
         } else if !t.tensions_n.iter().chain(&t.force_n).all(|v| v.is_finite()) {
@@ -246,7 +234,19 @@ impl Watchdog {
     /// `plant_late`: the plant itself published the tick past its budget (the machine stalled),
     /// so the controller had no chance to answer it in time: such a tick is excused. Returns
     /// whether the plant is braked for the step that follows.
+    #[inline]
     pub fn tick(&mut self, tick: u64, t_s: f64, valid: bool, plant_late: bool) -> bool {
+        if valid && !self.braked {
+            // The common tick, decided at once: what the full rule below gives for it.
+            self.quiet = 0;
+            return false;
+        }
+        self.tick_slow(tick, t_s, valid, plant_late)
+    }
+
+    /// [`Watchdog::tick`] for a tick without a valid tension, or while braked.
+    #[inline(always)]
+    fn tick_slow(&mut self, tick: u64, t_s: f64, valid: bool, plant_late: bool) -> bool {
         if valid {
             self.quiet = 0;
         } else if plant_late {
@@ -293,6 +293,7 @@ impl Watchdog {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{Vec3, Vec4};
 
     fn sample(t: [f64; 4]) -> TensionCommand {
         TensionCommand {

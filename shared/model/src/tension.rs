@@ -41,7 +41,7 @@ pub struct Tensions {
 }
 
 /// What a run's tensions did, counted per step: the `tension` section of a report.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct TensionBooks {
     /// Steps in which a negative tension reached the end-effector (cables that push).
     pub negative_applied: u64,
@@ -60,9 +60,10 @@ impl TensionBooks {
     /// what the winches `applied` (`slack`: a cable went slack instead of pushing).
     #[inline]
     pub fn count(&mut self, commanded: &Tensions, max_n: f64, applied: &Vec4, slack: bool) {
-        self.negative_applied += u64::from(applied.iter().any(|&v| v < 0.0));
+        // min and max pass over a NaN as `any` does: the same counts, without branches.
+        self.negative_applied += u64::from(applied.min() < 0.0);
         self.slack_steps += u64::from(slack);
-        self.saturated_steps += u64::from(commanded.tensions_n.iter().any(|&v| v >= max_n - 1e-9));
+        self.saturated_steps += u64::from(commanded.tensions_n.max() >= max_n - 1e-9);
         self.infeasible_steps += u64::from(commanded.force_error_n > 0.0);
         self.max_force_error_n = self.max_force_error_n.max(commanded.force_error_n);
     }
@@ -192,7 +193,7 @@ fn least_violation(tp: &Vec4, n: &Vec4, min_n: f64, max_n: f64, lo: f64, hi: f64
 /// `(J^T J)^-1 f` by the adjugate of the symmetric 3x3 `J^T J` (a general factorisation was a
 /// tenth of an episode's time), or `None` when `J^T J` is singular relative to its size.
 #[inline(always)]
-fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
+pub(crate) fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
     let m = j.transpose() * j;
     let (a, b, c, d, e, g) = (m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 1)], m[(1, 2)], m[(2, 2)]);
     let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);

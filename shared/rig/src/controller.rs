@@ -12,8 +12,10 @@ use cdpr_ipc::samples::{
     GainsSample, STATE_BRAKED, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
 };
 use cdpr_ipc::services::{self, StopLine, Topic};
-use cdpr_model::controller_side::{Answer, ControllerEvents, ControllerSide, StateInput};
+use cdpr_model::controller_side::{ControllerEvents, ControllerSide};
 use cdpr_model::episode::Scenario;
+use cdpr_model::law::{Command, LawError};
+use cdpr_model::tick::StateInput;
 use iceoryx2::prelude::FileDescriptorBased;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -80,8 +82,13 @@ impl ControllerStats {
 
 /// The tension sample answering `st`.
 #[inline]
-fn tension_sample(st: &StateSample, received_ns: u64, answer: &Answer) -> TensionSample {
-    let (status, tensions_n, force_n, force_error_n) = match answer.command {
+fn tension_sample(
+    st: &StateSample,
+    received_ns: u64,
+    command: &Result<Command, LawError>,
+    side: &ControllerSide,
+) -> TensionSample {
+    let (status, tensions_n, force_n, force_error_n) = match command {
         Ok(cmd) => (
             TENSION_OK,
             cmd.tensions.tensions_n.into(),
@@ -95,9 +102,9 @@ fn tension_sample(st: &StateSample, received_ns: u64, answer: &Answer) -> Tensio
         state_sent_ns: st.sent_ns,
         received_ns,
         sent_ns: monotonic_ns(),
-        gains_version: answer.gains_version,
+        gains_version: side.answered_with(),
         status,
-        states_missed: answer.states_missed,
+        states_missed: side.events().states_missed,
         tensions_n,
         force_n,
         force_error_n,
@@ -115,6 +122,7 @@ fn state_input(st: &StateSample) -> StateInput {
         position_m: st.position_m.into(),
         velocity_m_s: st.velocity_m_s.into(),
         lengths_m: st.cable_lengths_m.into(),
+        exact: false,
     }
 }
 
@@ -175,9 +183,9 @@ pub fn run(
                 break 'outer;
             }
             let received = monotonic_ns();
-            let answer = side.step(&state_input(&st), None);
+            let command = side.step(&state_input(&st), None);
             tension_pub
-                .send_copy(tension_sample(&st, received, &answer))
+                .send_copy(tension_sample(&st, received, &command, &side))
                 .map_err(|e| RigError::ipc("sending tensions", e))?;
             tension_notifier
                 .notify()

@@ -10,7 +10,7 @@ use cdpr_model::Vec3;
 use cdpr_model::disturbance::Disturbance;
 use cdpr_model::fault::{Fault, FaultKind, KINDS, MAX_FAULTS, Schedule};
 use cdpr_model::gains::Gains;
-use cdpr_model::safety::TensionCommand;
+use cdpr_model::tick::TensionCommand;
 
 // The contract's fault slots and kind codes are the model's schedule and kinds.
 const _: () = assert!(FAULT_SLOTS == MAX_FAULTS);

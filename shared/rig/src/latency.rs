@@ -52,7 +52,7 @@ impl Stage {
 
 /// Percentiles of one stage, microseconds (also the shape of each `latency_us` entry in
 /// `report.json`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Percentiles {
     pub p50: f64,
     pub p90: f64,

@@ -6,7 +6,8 @@
 //! locked memory, `plant` and `controller` the two loops of the timing contract
 //! (docs/ipc.md), `injector` disturbance-proc's work, `convert` the crossing between the contract's samples and the model's types,
 //! `latency` the per-stage histograms, `misses` the attribution of deadline misses to stages,
-//! `intervals` the interval logs of long runs, `report` what a run leaves behind. The maths
+//! `intervals` the interval logs of long runs, `report` what a run leaves behind (and reads it back), `launch` the one launcher of a rig
+//! run. The maths
 //! stays in `cdpr_model`; these modules only keep the clock and move its inputs and outputs.
 
 pub mod cli;
@@ -16,6 +17,7 @@ pub mod convert;
 pub mod injector;
 pub mod intervals;
 pub mod latency;
+pub mod launch;
 pub mod misses;
 pub mod plant;
 pub mod realtime;
@@ -53,6 +55,8 @@ pub enum RigError {
     },
     #[error("{0}")]
     Peer(String),
+    #[error("cannot read {path}: {message}")]
+    Read { path: std::path::PathBuf, message: String },
 }
 
 impl RigError {

@@ -18,7 +18,8 @@ use cdpr_ipc::services::{self, Service, StopLine, Topic};
 use cdpr_model::disturbance::Disturbance;
 use cdpr_model::episode::Scenario;
 use cdpr_model::fault::Schedule;
-use cdpr_model::plant_side::{PlantSide, Receipt, Sensed, TickInputs};
+use cdpr_model::plant_side::{PlantSide, Receipt, TickInputs};
+use cdpr_model::tick::StateInput;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -285,9 +286,9 @@ impl PlantLoop<'_> {
             self.trace.push(TraceRow {
                 tick: k,
                 position_m: self.side.plant().state.position_m.into(),
-                force_n: out.held.force_n.into(),
+                force_n: self.side.held().force_n.into(),
                 tensions_n: out.applied_n.into(),
-                gains_version: out.held.gains_version,
+                gains_version: self.side.held().gains_version,
                 on_time: got.is_some() && !plant_late,
                 applied: got.is_some(),
                 published_after_us: sent.saturating_sub(scheduled) as f64 * 1e-3,
@@ -337,7 +338,7 @@ impl PlantLoop<'_> {
     }
 
     /// Publishes what the controller is shown of the tick; returns when it was sent.
-    fn publish(&mut self, s: &Sensed, scheduled: u64) -> Result<u64, RigError> {
+    fn publish(&mut self, s: &StateInput, scheduled: u64) -> Result<u64, RigError> {
         let sent = monotonic_ns();
         self.ports.send(StateSample {
             tick: s.tick,
@@ -348,8 +349,8 @@ impl PlantLoop<'_> {
             period_s: self.opts.scenario.dt_s,
             position_m: s.position_m.into(),
             velocity_m_s: s.velocity_m_s.into(),
-            cable_lengths_m: s.lengths_m.into(),
-            cable_rates_m_s: s.rates_m_s.into(),
+            cable_lengths_m: (*self.side.lengths_m()).into(),
+            cable_rates_m_s: (*self.side.rates_m_s()).into(),
         })?;
         Ok(sent)
     }
@@ -501,13 +502,18 @@ impl PlantLoop<'_> {
         );
         (faults.recovery_s, faults.recovered) = self.side.recovery(n.ticks as f64 * self.opts.scenario.dt_s);
         RunReport {
-            mode: self.opts.mode.name(),
+            mode: self.opts.mode.name().to_string(),
             period_us: self.opts.scenario.dt_s * 1e6,
             budget_us: self.opts.rig.budget_us,
             ticks: n.ticks,
             lost_samples: lost,
             deadline_misses: n.misses,
-            misses_by_cause: self.book.by_cause(),
+            misses_by_cause: self
+                .book
+                .by_cause()
+                .into_iter()
+                .map(|(c, n)| (c.to_string(), n))
+                .collect(),
             late_tensions: n.late,
             late_applied: self.late_applied,
             rejected_tensions: n.rejected,

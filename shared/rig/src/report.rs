@@ -8,7 +8,7 @@ use crate::plant::TraceRow;
 use cdpr_model::fault::Schedule;
 use cdpr_model::metrics::Metrics;
 use cdpr_model::safety::{Refusals, SafeStateEntry, Watchdog};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -65,7 +65,7 @@ pub fn write_trace(dir: &Path, trace: &[TraceRow]) -> Result<(), RigError> {
 
 /// What faults did to a run, and how the plant's protection answered (`report.json`'s
 /// `faults`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FaultReport {
     /// The injected faults, as defined.
     pub schedule: Vec<String>,
@@ -81,7 +81,7 @@ pub struct FaultReport {
     /// Tension samples refused by the plant, by reason.
     pub refused: Refusals,
     pub safe_state_entries: u64,
-    pub safe_state: Vec<SafeStateEntry>,
+    pub safe_state: Vec<SafeStateRow>,
     /// Ticks the plant spent braked.
     pub braked_ticks: u64,
     /// Ticks without a valid tension that plant-proc itself published past the budget (the
@@ -141,7 +141,7 @@ impl FaultReport {
     pub fn finish(&mut self, w: &Watchdog, sent: u64, received: u64, lost: u64, negative_applied: u64) {
         self.refused = w.refusals;
         self.safe_state_entries = w.entry_count;
-        self.safe_state = w.entries.clone();
+        self.safe_state = w.entries.iter().map(SafeStateRow::from).collect();
         self.braked_ticks = w.braked_ticks;
         self.watchdog_excused_ticks = w.excused_ticks;
         self.ticks_sent = sent;
@@ -151,7 +151,31 @@ impl FaultReport {
     }
 }
 
-#[derive(Debug, Clone, Serialize)]
+/// One stay in the safe state, as `report.json` keeps it (its cause as text).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SafeStateRow {
+    pub tick: u64,
+    pub t_s: f64,
+    pub cause: String,
+    /// Ticks without a valid tension when the brakes engaged.
+    pub quiet_ticks: u64,
+    /// The tick the brakes released (`None`: still braked at the end).
+    pub left_tick: Option<u64>,
+}
+
+impl From<&SafeStateEntry> for SafeStateRow {
+    fn from(e: &SafeStateEntry) -> Self {
+        Self {
+            tick: e.tick,
+            t_s: e.t_s,
+            cause: e.cause.text(),
+            quiet_ticks: e.quiet_ticks,
+            left_tick: e.left_tick,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrackingJson {
     pub itae: f64,
     pub rmse_m: f64,
@@ -159,9 +183,9 @@ pub struct TrackingJson {
 }
 
 /// `report.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunReport {
-    pub mode: &'static str,
+    pub mode: String,
     pub period_us: f64,
     pub budget_us: f64,
     pub ticks: u64,
@@ -169,7 +193,7 @@ pub struct RunReport {
     pub lost_samples: u64,
     pub deadline_misses: u64,
     /// Deadline misses by the stage they are attributed to (`rig::misses`).
-    pub misses_by_cause: BTreeMap<&'static str, u64>,
+    pub misses_by_cause: BTreeMap<String, u64>,
     /// Tensions that arrived after their budget (counted in the misses): not applied, but for
     /// `late_applied`.
     pub late_tensions: u64,
@@ -179,7 +203,7 @@ pub struct RunReport {
     /// Tension samples refused (status not OK, tick out of order, non-finite values).
     pub rejected_tensions: u64,
     pub stopped_early: bool,
-    pub latency_us: BTreeMap<&'static str, Percentiles>,
+    pub latency_us: BTreeMap<String, Percentiles>,
     pub tracking: TrackingJson,
     /// Ticks in which a negative tension was applied.
     pub negative_tension_steps: u64,
@@ -191,8 +215,24 @@ pub struct RunReport {
 }
 
 impl RunReport {
-    pub fn latency(h: &StageHistograms) -> BTreeMap<&'static str, Percentiles> {
-        Stage::ALL.iter().map(|&s| (s.name(), h.percentiles(s))).collect()
+    pub fn latency(h: &StageHistograms) -> BTreeMap<String, Percentiles> {
+        Stage::ALL
+            .iter()
+            .map(|&s| (s.name().to_string(), h.percentiles(s)))
+            .collect()
+    }
+
+    /// Reads `report.json` back from a run directory.
+    pub fn read(dir: &Path) -> Result<RunReport, RigError> {
+        let path = dir.join("report.json");
+        let text = std::fs::read_to_string(&path).map_err(|source| RigError::Read {
+            path: path.clone(),
+            message: source.to_string(),
+        })?;
+        serde_json::from_str(&text).map_err(|e| RigError::Read {
+            path,
+            message: e.to_string(),
+        })
     }
 
     pub fn tracking(m: &Metrics) -> TrackingJson {
@@ -205,8 +245,9 @@ impl RunReport {
 
     /// The report as pretty JSON.
     pub fn to_json(&self) -> String {
-        // Plain numbers, strings and maps with string keys: serialising cannot fail.
-        serde_json::to_string_pretty(self).unwrap_or_default()
+        // Plain numbers, strings and maps with string keys: serialising cannot fail, and if it
+        // did the message would stand in the report's place rather than an empty file.
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }
 
     /// Writes `report.json` and `<stage>.hgrm` files into `dir`.
