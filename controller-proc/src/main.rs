@@ -20,7 +20,7 @@ struct Args {
 }
 
 fn main() -> std::process::ExitCode {
-    cli::exit("controller-proc", run(Args::parse()))
+    cli::main("controller-proc", run)
 }
 
 fn run(args: Args) -> Result<(), Failure> {

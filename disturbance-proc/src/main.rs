@@ -20,7 +20,7 @@ struct Args {
 }
 
 fn main() -> std::process::ExitCode {
-    cli::exit("disturbance-proc", run(Args::parse()))
+    cli::main("disturbance-proc", run)
 }
 
 fn run(args: Args) -> Result<(), Failure> {

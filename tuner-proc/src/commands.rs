@@ -2,7 +2,6 @@
 
 use crate::{Failure, compare, evaluate, fault_report, latency_report, plants, push, reproduce, soak_report, tune};
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 
 #[derive(Parser)]
 #[command(
@@ -18,10 +17,8 @@ pub struct Cli {
 enum Command {
     /// The paper's four Table-3 cases with our metrics beside the paper's.
     Reproduce {
-        #[arg(long)]
-        config: Option<PathBuf>,
-        #[arg(long)]
-        gains: Option<PathBuf>,
+        #[command(flatten)]
+        files: cdpr_rig::cli::ScenarioArgs,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -55,7 +52,7 @@ impl Cli {
     /// Runs the subcommand.
     pub fn run(self) -> Result<(), Failure> {
         match self.command {
-            Command::Reproduce { config, gains, json } => reproduce::run(config.as_deref(), gains.as_deref(), json),
+            Command::Reproduce { files, json } => reproduce::run(&files, json),
             Command::Evaluate(args) => evaluate::run(&args),
             Command::Tune(args) => tune::run(&args),
             Command::Compare(args) => compare::run(&args),
@@ -70,7 +67,7 @@ impl Cli {
                 } else {
                     cdpr_config::ConfigFile::default()
                 };
-                print!("{}", file.to_toml());
+                print!("{}", file.to_toml()?);
                 Ok(())
             }
         }

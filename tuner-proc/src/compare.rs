@@ -179,7 +179,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             phase: args.phase,
             paper_gains_objective: paper,
             algorithms,
-        });
+        })?;
     } else {
         println!(
             "phase {} objective (ITAE), {} seeds, {} agents x {} iterations each; the paper's gains score {:.6}",

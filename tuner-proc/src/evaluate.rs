@@ -3,20 +3,14 @@
 
 use crate::Failure;
 use crate::report::{EpisodeJson, describe, print_json};
-use cdpr_config::load_scenario;
 use cdpr_model::episode::{self, StepRecord};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Configuration file (TOML); without it, the defaults: the paper's setup on the realistic
-    /// plant (`print-config --paper` writes the paper's own).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Gains file (TOML) put over the configuration's gains.
-    #[arg(long)]
-    gains: Option<PathBuf>,
+    #[command(flatten)]
+    files: cdpr_rig::cli::ScenarioArgs,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -29,7 +23,7 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<(), Failure> {
-    let scenario = load_scenario(args.config.as_deref(), args.gains.as_deref())?;
+    let scenario = args.files.scenario()?;
     let keep = args.csv.is_some() || args.plot.is_some();
     let mut series: Vec<StepRecord> = Vec::with_capacity(if keep { scenario.steps as usize } else { 0 });
     let outcome = if keep {
@@ -45,7 +39,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             .map_err(|e| Failure::runtime(format!("cannot draw plots in {}: {e}", dir.display())))?;
     }
     if args.json {
-        print_json(&EpisodeJson::from(&outcome));
+        print_json(&EpisodeJson::from(&outcome))?;
     } else {
         let m = &outcome.metrics;
         println!(

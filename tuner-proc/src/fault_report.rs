@@ -100,7 +100,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         );
     }
     let path = args.dir.join("faults.json");
-    let json = serde_json::to_string_pretty(&serde_json::json!({ "scenarios": rows })).unwrap_or_default();
+    let json = crate::report::json(&serde_json::json!({ "scenarios": rows }))?;
     std::fs::write(&path, json + "\n")
         .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", path.display())))?;
     println!("written: {}", path.display());

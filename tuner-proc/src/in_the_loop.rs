@@ -4,7 +4,7 @@
 //! budgets, to check the offline tuner against the rig; lockstep makes both agree exactly.
 
 use crate::Failure;
-use cdpr_config::{ConfigFile, ControllerKind, DisturbanceKind, GainsFile};
+use cdpr_config::{ConfigFile, ControllerKind, DisturbanceKind, GainsTable};
 use cdpr_rig::launch::RigRun;
 use cdpr_rig::report::RunReport;
 use cdpr_tuner::tuning::{Metric, Objective};
@@ -39,7 +39,7 @@ impl InTheLoop {
         std::fs::create_dir_all(work)
             .map_err(|e| Failure::runtime(format!("cannot create {}: {e}", work.display())))?;
         let config = work.join("case.toml");
-        std::fs::write(&config, cfg.to_toml())
+        std::fs::write(&config, cfg.to_toml()?)
             .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", config.display())))?;
         let rig = format!("loop-{}", std::process::id());
         Ok(Self {
@@ -58,7 +58,7 @@ impl InTheLoop {
         self.count.set(n + 1);
         let gains = objective.phase.gains(&objective.fixed, x);
         let gains_path = self.work.join(format!("candidate-{n}.toml"));
-        std::fs::write(&gains_path, GainsFile::from_gains(&gains).to_toml())
+        std::fs::write(&gains_path, GainsTable::from(&gains).to_toml()?)
             .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", gains_path.display())))?;
         let out = self.work.join(format!("run-{n}"));
         let mut run = RigRun::new(format!("{}-{n}", self.rig), &out);

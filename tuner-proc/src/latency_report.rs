@@ -114,7 +114,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         "bare_round_trip_us": percentiles(&bare.percentiles),
     });
     let path = dir.join("profile.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report).unwrap_or_default() + "\n")
+    std::fs::write(&path, crate::report::json(&report)? + "\n")
         .map_err(|e| Failure::runtime(format!("cannot write {}: {e}", path.display())))?;
     std::fs::write(dir.join("profile.txt"), &table)
         .map_err(|e| Failure::runtime(format!("cannot write profile.txt: {e}")))?;

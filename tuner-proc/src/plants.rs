@@ -141,7 +141,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         });
     }
     if args.json {
-        print_json(&serde_json::json!({ "seeds": args.seeds, "rows": rows }));
+        print_json(&serde_json::json!({ "seeds": args.seeds, "rows": rows }))?;
         return Ok(());
     }
     println!(

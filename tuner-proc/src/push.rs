@@ -2,7 +2,7 @@
 //! report them in use (applied at a tick boundary, bumplessly).
 
 use crate::Failure;
-use cdpr_config::{GainsFile, load};
+use cdpr_config::{GainsTable, load};
 use cdpr_ipc::samples::{GainsSample, TensionSample};
 use cdpr_ipc::services::{self, Topic};
 use cdpr_rig::clock::monotonic_ns;
@@ -34,7 +34,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         code: 2,
         message: "the configured controller is the PID baseline: it takes no fuzzy gains".into(),
     })?;
-    let gains = GainsFile::load(&args.file)?.resolve(&base)?;
+    let gains = GainsTable::load(&args.file)?.resolve(&base, "")?;
     let ipc = |e: cdpr_ipc::IpcError| Failure::runtime(e.to_string());
     let node = services::node("tuner-push").map_err(ipc)?;
     let publisher = services::publisher::<GainsSample>(&node, &rig.name, Topic::Gains).map_err(ipc)?;

@@ -57,8 +57,13 @@ pub fn describe(d: &Divergence) -> String {
     }
 }
 
+/// `value` as pretty JSON.
+pub fn json<T: Serialize>(value: &T) -> Result<String, crate::Failure> {
+    serde_json::to_string_pretty(value).map_err(|e| crate::Failure::runtime(format!("cannot write JSON: {e}")))
+}
+
 /// Prints `value` as pretty JSON on stdout.
-pub fn print_json<T: Serialize>(value: &T) {
-    // Our JSON types hold only numbers, strings and options: serialising cannot fail.
-    println!("{}", serde_json::to_string_pretty(value).unwrap_or_default());
+pub fn print_json<T: Serialize>(value: &T) -> Result<(), crate::Failure> {
+    println!("{}", json(value)?);
+    Ok(())
 }

@@ -2,11 +2,9 @@
 
 use crate::Failure;
 use crate::report::{describe, print_json};
-use cdpr_config::load_scenario;
 use cdpr_model::episode::{self, Outcome};
 use cdpr_model::paper::Case;
 use serde::Serialize;
-use std::path::Path;
 
 #[derive(Serialize)]
 struct CaseJson {
@@ -32,8 +30,8 @@ struct ReproduceJson {
 
 /// Runs the four cases on the configured scenario, always on the paper's plant (ideal
 /// plant, pseudo-inverse, zero start: `Scenario::on_papers_plant`), as Table 3 was run.
-pub fn run(config: Option<&Path>, gains: Option<&Path>, json: bool) -> Result<(), Failure> {
-    let base = load_scenario(config, gains)?.on_papers_plant();
+pub fn run(files: &cdpr_rig::cli::ScenarioArgs, json: bool) -> Result<(), Failure> {
+    let base = files.scenario()?.on_papers_plant();
     let outcomes: Vec<(Case, Outcome)> = Case::ALL
         .iter()
         .map(|&c| (c, episode::run(&c.scenario(&base), &mut ())))
@@ -57,7 +55,7 @@ pub fn run(config: Option<&Path>, gains: Option<&Path>, json: bool) -> Result<()
                 }
             })
             .collect();
-        print_json(&ReproduceJson { cases });
+        print_json(&ReproduceJson { cases })?;
     } else {
         print_table(&outcomes);
     }

@@ -39,7 +39,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         let path = dir.join(name);
         std::fs::write(&path, text).map_err(|e| Failure::runtime(format!("cannot write {}: {e}", path.display())))
     };
-    let json = serde_json::to_string_pretty(&summary).unwrap_or_default();
+    let json = crate::report::json(&summary)?;
     write("soak.json", json + "\n")?;
     let text = readable(&summary);
     write("soak.txt", text.clone())?;

@@ -3,7 +3,7 @@
 
 use crate::Failure;
 use crate::report::print_json;
-use cdpr_config::{GainsFile, load_scenario};
+use cdpr_config::GainsTable;
 use cdpr_model::episode::{self, Scenario};
 use cdpr_model::gains::Gains;
 use cdpr_model::paper::Case;
@@ -59,11 +59,10 @@ pub struct Args {
     /// Gains file to write; convergence curves go beside it.
     #[arg(long, default_value = "tuned-gains.toml")]
     out: PathBuf,
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Gains to start from (phase 2 alone takes its fixed gains from here).
-    #[arg(long)]
-    gains: Option<PathBuf>,
+    /// The configuration, and gains to start from (phase 2 alone takes its fixed gains from
+    /// the gains file).
+    #[command(flatten)]
+    files: cdpr_rig::cli::ScenarioArgs,
     /// Tune with the disturbance on (the paper tunes without).
     #[arg(long)]
     disturbed: bool,
@@ -140,7 +139,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             });
         }
     }
-    let base = load_scenario(args.config.as_deref(), args.gains.as_deref())?;
+    let base = args.files.scenario()?;
     // The PID baseline has no fuzzy gains: tuning then starts from the paper's.
     let start_gains = base.controller.fuzzy_gains().unwrap_or_else(Gains::paper);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -180,7 +179,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             },
         };
         let in_loop = if args.in_the_loop {
-            let file = match &args.config {
+            let file = match &args.files.config {
                 Some(p) => cdpr_config::ConfigFile::load(p)?,
                 None => cdpr_config::ConfigFile::default(),
             };
@@ -219,7 +218,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 c: gains.c.into(),
                 ks: gains.ks.into(),
             },
-        });
+        })?;
     } else {
         print_summary(&base, &gains, &runs, &args.out);
     }
@@ -296,7 +295,7 @@ fn write_outputs(out: &Path, gains: &Gains, runs: &[PhaseRun]) -> Result<(), Fai
         std::fs::create_dir_all(dir).map_err(|e| fail(dir, &e))?;
     }
     let header = "# Gains tuned by `tuner-proc tune` (Dragonfly Algorithm). Read by `tuner-proc evaluate --gains`,\n# `tuner-proc push` and controller-proc.\n";
-    std::fs::write(out, format!("{header}{}", GainsFile::from_gains(gains).to_toml())).map_err(|e| fail(out, &e))?;
+    std::fs::write(out, format!("{header}{}", GainsTable::from(gains).to_toml()?)).map_err(|e| fail(out, &e))?;
     let csv = out.with_extension("convergence.csv");
     let write_csv = || -> std::io::Result<()> {
         let mut w = std::io::BufWriter::new(std::fs::File::create(&csv)?);

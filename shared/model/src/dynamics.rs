@@ -42,8 +42,9 @@ impl Default for PlantParams {
     }
 }
 
-/// How the plant is integrated over one step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How the plant is integrated over one step (`plant.integrator` in a configuration).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Integrator {
     /// `v += a dt`, then `p += v dt` (the paper's reading).
     #[default]

@@ -75,7 +75,7 @@ impl Realism {
     /// A plant like a real one: pull-only cables, 0.1 mm encoders reading lengths with 0.05 mm
     /// of noise (cable stretch, drum runout) through a 50 Hz velocity filter, 5 ms winch lag
     /// limited to 20 kN/s (the full 150 N in 7.5 ms, slower than a servo winch's torque loop),
-    /// and the rig's one-tick delay. (At 2 kN/s, session 3's first preset, the paper's gains
+    /// and the rig's one-tick delay. (At 2 kN/s, the first preset (commit 4f8448b), the paper's gains
     /// diverge: the rate limit turns the sliding term's chattering through the encoder noise
     /// into phase lag; from 5 kN/s up they track with 1.7 mm RMSE.)
     pub fn realistic() -> Self {

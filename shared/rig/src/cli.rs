@@ -54,15 +54,33 @@ impl From<cdpr_ipc::IpcError> for Failure {
     }
 }
 
-/// The arguments every rig process takes.
+/// The configuration and gains files every command that runs the model takes.
 #[derive(Debug, Clone, Default, clap::Args)]
-pub struct RigArgs {
-    /// Configuration file (TOML; default: the built-in defaults, the realistic setting).
+pub struct ScenarioArgs {
+    /// Configuration file (TOML); without it, the built-in defaults: the paper's setup on the
+    /// realistic plant (`tuner-proc print-config --paper` writes the paper's own).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Gains file (TOML, the keys of a [gains] table) put over the configuration's gains.
     #[arg(long)]
     pub gains: Option<PathBuf>,
+}
+
+impl ScenarioArgs {
+    /// The scenario of the files (the defaults without them).
+    pub fn scenario(&self) -> Result<Scenario, Failure> {
+        Ok(cdpr_config::load_scenario(
+            self.config.as_deref(),
+            self.gains.as_deref(),
+        )?)
+    }
+}
+
+/// The arguments every rig process takes.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RigArgs {
+    #[command(flatten)]
+    pub files: ScenarioArgs,
     /// Rig instance name (overrides rig.name): its services are cdpr/<name>/...
     #[arg(long)]
     pub rig: Option<String>,
@@ -71,7 +89,7 @@ pub struct RigArgs {
 impl RigArgs {
     /// The scenario and the validated `[rig]` section, the rig name overridden.
     pub fn load(&self) -> Result<(Scenario, RigSection), Failure> {
-        let (scenario, mut rig) = cdpr_config::load(self.config.as_deref(), self.gains.as_deref())?;
+        let (scenario, mut rig) = cdpr_config::load(self.files.config.as_deref(), self.files.gains.as_deref())?;
         if let Some(name) = &self.rig {
             rig.name.clone_from(name);
         }
@@ -104,6 +122,11 @@ pub fn ctrl_c() -> Result<Arc<AtomicBool>, Failure> {
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .map_err(|e| Failure::runtime(format!("cannot install the Ctrl-C handler: {e}")))?;
     Ok(stop)
+}
+
+/// A binary's whole `main`: parse its arguments, run, exit as [`exit`] says.
+pub fn main<A: clap::Parser>(process: &str, run: fn(A) -> Result<(), Failure>) -> ExitCode {
+    exit(process, run(A::parse()))
 }
 
 /// The process's exit: a failure is said as `process: message`, with its code.

@@ -45,6 +45,50 @@ pub struct PlantOptions {
     pub intervals: Option<IntervalOptions>,
 }
 
+/// plant-proc's own command-line arguments (beside [`crate::cli::RigArgs`]).
+#[derive(Debug, Clone, clap::Args)]
+pub struct PlantArgs {
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub mode: Mode,
+    /// Run length in seconds (default: simulation.duration-s).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Run directory for report.json and the .hgrm files.
+    #[arg(long, default_value = "runs/latest")]
+    pub out: std::path::PathBuf,
+    /// Do not wait for disturbance-proc before the first tick.
+    #[arg(long)]
+    pub no_disturbance_proc: bool,
+    /// Also write trace.csv (tick, position, force, tensions, gains version).
+    #[arg(long)]
+    pub trace: bool,
+    /// Also write interval logs every this many seconds into the run directory (one .hlog per
+    /// stage, intervals.csv) and print a progress line per interval (for long runs).
+    #[arg(long, value_name = "SECONDS")]
+    pub intervals: Option<f64>,
+    /// Print the report as JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl PlantArgs {
+    /// What plant-proc runs with these arguments.
+    pub fn options(&self, scenario: Scenario, rig: RigSection) -> Result<PlantOptions, crate::cli::Failure> {
+        Ok(PlantOptions {
+            ticks: crate::cli::ticks(self.duration, &scenario)?,
+            intervals: self
+                .intervals
+                .map(|s| IntervalOptions::every(s, &self.out))
+                .transpose()?,
+            scenario,
+            rig,
+            mode: self.mode,
+            wait_for_disturbance: !self.no_disturbance_proc,
+            trace: self.trace,
+        })
+    }
+}
+
 /// Interval logging of a long run (see `rig::intervals`).
 #[derive(Debug, Clone)]
 pub struct IntervalOptions {

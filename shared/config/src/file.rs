@@ -1,0 +1,413 @@
+//! The whole configuration file, and its validation into the model's scenario.
+
+use crate::check::*;
+use crate::gains::GainsTable;
+use crate::realism::{RealismSection, RealismSetting};
+use crate::rig::RigSection;
+use crate::sections::*;
+use cdpr_model::Vec3;
+use cdpr_model::controller::ControllerSpec;
+use cdpr_model::disturbance::Disturbance;
+use cdpr_model::dynamics::{PlantParams, State};
+use cdpr_model::episode::Scenario;
+use cdpr_model::fuzzy::FuzzySystem;
+use cdpr_model::gains::{Gains, PidGains};
+use cdpr_model::kinematics::Frame;
+use cdpr_model::tension::{self, TensionMethod};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A whole configuration file as read, before validation. Its defaults are the realistic
+/// setting; [`ConfigFile::paper`] is the paper's own setup.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct ConfigFile {
+    pub robot: RobotSection,
+    pub plant: PlantSection,
+    pub simulation: SimulationSection,
+    pub trajectory: TrajectorySection,
+    pub initial_state: InitialStateSection,
+    pub disturbance: DisturbanceSection,
+    pub controller: ControllerSection,
+    pub gains: GainsTable,
+    pub pid: PidSection,
+    pub fuzzy: FuzzySection,
+    pub realism: RealismSection,
+    pub rig: RigSection,
+}
+
+impl Default for ConfigFile {
+    fn default() -> Self {
+        Self {
+            robot: Default::default(),
+            plant: Default::default(),
+            simulation: Default::default(),
+            trajectory: Default::default(),
+            initial_state: Default::default(),
+            disturbance: Default::default(),
+            controller: Default::default(),
+            // Every key is there, so that the printed defaults document them.
+            gains: GainsTable::from(&Gains::paper()),
+            pid: Default::default(),
+            fuzzy: Default::default(),
+            realism: Default::default(),
+            rig: Default::default(),
+        }
+    }
+}
+
+impl ConfigFile {
+    /// The paper's own setup: its ideal plant (cables that push, the true state, no delay),
+    /// the pseudo-inverse distribution, the start from a zero integrator and no planned way
+    /// back after a brake (the paper has none); everything else as the defaults (the paper's
+    /// values).
+    pub fn paper() -> Self {
+        let mut file = Self::default();
+        file.realism.setting = RealismSetting::Ideal;
+        file.controller.tension = TensionName::PseudoInverse;
+        file.controller.bumpless_start = false;
+        file.controller.rejoin_s = 0.0;
+        file
+    }
+
+    /// Reads a configuration file (no validation yet).
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        parse_file(path)
+    }
+
+    /// Parses configuration TOML; `origin` names it in messages.
+    pub fn from_toml_str(text: &str, origin: &Path) -> Result<Self, ConfigError> {
+        parse_str(text, origin)
+    }
+
+    /// The configuration as TOML (the defaults, printed, document every key), each vector on
+    /// one line.
+    pub fn to_toml(&self) -> Result<String, ConfigError> {
+        toml::to_string(self).map_err(|e| ConfigError::Serialise {
+            what: "configuration",
+            message: e.to_string(),
+        })
+    }
+
+    /// Checks every field and builds the scenario.
+    pub fn validate(&self) -> Result<Scenario, ConfigError> {
+        let mut anchors = [Vec3::zeros(); 4];
+        for (i, a) in self.robot.anchors_m.iter().enumerate() {
+            anchors[i] = vec3_finite(&format!("robot.anchors-m[{i}]"), a)?;
+        }
+        for i in 0..4 {
+            for j in i + 1..4 {
+                if (anchors[i] - anchors[j]).norm() < 1e-6 {
+                    return Err(ConfigError::invalid(
+                        format!("robot.anchors-m[{j}]"),
+                        fmt3(&self.robot.anchors_m[j]),
+                        format!("coincides with anchor {i}"),
+                    ));
+                }
+            }
+        }
+        let frame = Frame { anchors_m: anchors };
+
+        let p = &self.plant;
+        let plant = PlantParams {
+            mass_kg: positive("plant.mass-kg", p.mass_kg)?,
+            gravity_m_s2: non_negative("plant.gravity-m-s2", p.gravity_m_s2)?,
+            viscous_n_s_m: vec3_non_negative("plant.viscous-n-s-m", &p.viscous_n_s_m)?,
+            coulomb_n: vec3_non_negative("plant.coulomb-n", &p.coulomb_n)?,
+        };
+        if !(1..=1000).contains(&p.substeps) {
+            return Err(ConfigError::invalid(
+                "plant.substeps",
+                p.substeps,
+                "must be between 1 and 1000",
+            ));
+        }
+        let integrator = p.integrator;
+
+        let s = &self.simulation;
+        let dt_s = positive("simulation.dt-s", s.dt_s)?;
+        if dt_s > 0.1 {
+            return Err(ConfigError::invalid("simulation.dt-s", dt_s, "must be at most 0.1 s"));
+        }
+        let duration_s = positive("simulation.duration-s", s.duration_s)?;
+        let steps = (duration_s / dt_s).round();
+        if !(1.0..=1e9).contains(&steps) {
+            return Err(ConfigError::invalid(
+                "simulation.duration-s",
+                duration_s,
+                format!("gives {steps} steps of {dt_s} s; must be 1 to 1e9"),
+            ));
+        }
+        let divergence_limit_m = positive("simulation.divergence-limit-m", s.divergence_limit_m)?;
+
+        let trajectory = self.trajectory.validate()?;
+        let initial = State {
+            position_m: vec3_finite("initial-state.position-m", &self.initial_state.position_m)?,
+            velocity_m_s: vec3_finite("initial-state.velocity-m-s", &self.initial_state.velocity_m_s)?,
+        };
+        let j = frame.jacobian(&initial.position_m);
+        if j.and_then(|j| tension::pseudo_inverse(&j, &Vec3::zeros())).is_none() {
+            return Err(ConfigError::invalid(
+                "initial-state.position-m",
+                fmt3(&self.initial_state.position_m),
+                "lies on an anchor or in the anchor plane",
+            ));
+        }
+
+        let d = &self.disturbance;
+        let disturbance = match d.kind {
+            DisturbanceKind::None => Disturbance::None,
+            DisturbanceKind::Sinusoid => Disturbance::Sinusoid {
+                amplitude_n: vec3_finite("disturbance.amplitude-n", &d.amplitude_n)?,
+                omega_rad_s: finite("disturbance.omega-rad-s", d.omega_rad_s)?,
+                start_s: non_negative("disturbance.start-s", d.start_s)?,
+            },
+        };
+
+        let c = &self.controller;
+        let model_mass_kg = positive("controller.model-mass-kg", c.model_mass_kg)?;
+        let model_gravity_m_s2 = non_negative("controller.model-gravity-m-s2", c.model_gravity_m_s2)?;
+        let fuzzy = FuzzySystem::new(&self.fuzzy.validate()?);
+        let gains = self.gains.resolve(&Gains::paper(), "gains.")?;
+        let controller = match c.kind {
+            ControllerKind::FuzzyPid => ControllerSpec::FuzzyPid { gains, fuzzy },
+            ControllerKind::RobustFuzzyPid => ControllerSpec::RobustFuzzyPid {
+                gains,
+                fuzzy,
+                model_mass_kg,
+            },
+            ControllerKind::Pid => ControllerSpec::Pid {
+                gains: PidGains {
+                    kp: vec3_non_negative("pid.kp", &self.pid.kp)?,
+                    ki: vec3_non_negative("pid.ki", &self.pid.ki)?,
+                    kd: vec3_non_negative("pid.kd", &self.pid.kd)?,
+                },
+                model_mass_kg,
+                model_gravity_m_s2,
+            },
+        };
+        let tension = match c.tension {
+            TensionName::PseudoInverse => TensionMethod::PseudoInverse,
+            TensionName::Feasible | TensionName::FeasibleMidpoint => {
+                let min_n = non_negative("controller.tension-min-n", c.tension_min_n)?;
+                let max_n = positive("controller.tension-max-n", c.tension_max_n)?;
+                if max_n <= min_n {
+                    return Err(ConfigError::invalid(
+                        "controller.tension-max-n",
+                        max_n,
+                        "must be above controller.tension-min-n",
+                    ));
+                }
+                if c.tension == TensionName::Feasible {
+                    TensionMethod::Feasible { min_n, max_n }
+                } else {
+                    TensionMethod::FeasibleMidpoint { min_n, max_n }
+                }
+            }
+        };
+        self.rig.validate()?;
+        if self.rig.spin_us >= dt_s * 1e6 {
+            return Err(ConfigError::invalid(
+                "rig.spin-us",
+                self.rig.spin_us,
+                format!("must be shorter than the period (simulation.dt-s = {} us)", dt_s * 1e6),
+            ));
+        }
+
+        Ok(Scenario {
+            frame,
+            plant,
+            integrator,
+            plant_substeps: p.substeps,
+            dt_s,
+            steps: steps as u64,
+            trajectory,
+            initial,
+            disturbance,
+            controller,
+            tension,
+            divergence_limit_m,
+            bumpless_start: c.bumpless_start,
+            rejoin_s: non_negative("controller.rejoin-s", c.rejoin_s)?,
+            realism: self.realism.validate()?,
+            tension_max_n: positive("controller.tension-max-n", c.tension_max_n)?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cdpr_model::realism::{Realism, Sensing};
+    use cdpr_model::trajectory::Trajectory;
+    use proptest::prelude::*;
+
+    #[test]
+    fn the_files_defaults_are_the_models_paper_and_realistic_scenarios() {
+        assert_eq!(ConfigFile::paper().validate().expect("paper"), Scenario::paper());
+        assert_eq!(
+            ConfigFile::default().validate().expect("defaults"),
+            Scenario::paper().realistic()
+        );
+    }
+
+    proptest! {
+        /// Random text, and random values in real keys, are refused with a message or
+        /// accepted as a valid scenario; nothing panics.
+        #[test]
+        fn random_configuration_text_never_panics(text in "\\PC{0,300}") {
+            if let Ok(f) = ConfigFile::from_toml_str(&text, Path::new("x.toml")) {
+                let _ = f.validate();
+            }
+        }
+
+        #[test]
+        fn random_values_in_real_keys_are_refused_by_name_or_valid(
+            key in prop::sample::select(vec![
+                "plant.mass-kg", "plant.substeps", "simulation.dt-s", "simulation.duration-s",
+                "rig.budget-us", "rig.spin-us", "rig.watchdog-ms", "rig.max-tension-n",
+                "rig.plant-cpu", "rig.fifo-priority", "fuzzy.sigma", "trajectory.radius-m",
+                "realism.actuator-lag-s", "realism.tension-rate-n-s", "realism.delay-ticks",
+                "realism.payload-factor", "realism.velocity-cutoff-hz", "realism.length-noise-m",
+            ]),
+            value in prop_oneof![
+                prop::num::f64::ANY.prop_map(|v| format!("{v:?}")),
+                (-5i64..2000).prop_map(|v| v.to_string()),
+                Just("\"text\"".to_string()),
+            ],
+        ) {
+            let (section, field) = key.split_once('.').expect("dotted");
+            let text = format!("[{section}]\n{field} = {value}\n");
+            match ConfigFile::from_toml_str(&text, Path::new("x.toml")).map_err(|e| e.to_string()).and_then(|f| f.validate().map_err(|e| e.to_string())) {
+                Ok(s) => prop_assert!(s.dt_s > 0.0 && s.plant.mass_kg > 0.0),
+                // Named by its key, or by the field it made invalid (a tiny dt-s gives too many steps).
+                Err(e) => prop_assert!(e.contains(field) || e.contains(section) || e.contains("x.toml"), "{e} does not name {key}"),
+            }
+        }
+    }
+
+    fn validate(text: &str) -> Result<Scenario, ConfigError> {
+        ConfigFile::from_toml_str(text, Path::new("test.toml"))?.validate()
+    }
+
+    #[test]
+    fn the_tension_distribution_is_named_in_the_controller_section() {
+        let bounds = |text: &str| validate(text).expect("valid").tension;
+        assert_eq!(
+            bounds(""),
+            TensionMethod::Feasible {
+                min_n: 1.0,
+                max_n: 150.0
+            }
+        );
+        assert_eq!(
+            bounds("[controller]\ntension = \"feasible-midpoint\"\ntension-min-n = 2.0\n"),
+            TensionMethod::FeasibleMidpoint {
+                min_n: 2.0,
+                max_n: 150.0
+            }
+        );
+        assert_eq!(
+            bounds("[controller]\ntension = \"pseudo-inverse\"\n"),
+            TensionMethod::PseudoInverse
+        );
+        let e = validate("[controller]\ntension = \"feasible-midpoint\"\ntension-max-n = 0.5\n")
+            .expect_err("max below min");
+        assert!(e.to_string().contains("controller.tension-max-n"), "{e}");
+    }
+
+    #[test]
+    fn the_realistic_setting_is_a_preset_whose_fields_can_be_overridden() {
+        assert_eq!(validate("").expect("defaults").realism, Realism::realistic());
+        assert!(ConfigFile::paper().validate().expect("the paper's").realism.is_ideal());
+        assert!(
+            validate("[realism]\nsetting = \"ideal\"\n")
+                .expect("ideal")
+                .realism
+                .is_ideal()
+        );
+        let r = validate("[realism]\nsetting = \"realistic\"\n")
+            .expect("realistic")
+            .realism;
+        assert_eq!(r, Realism::realistic());
+        let r = validate("[realism]\nsetting = \"realistic\"\ndelay-ticks = 3\nsensing = \"truth\"\n")
+            .expect("overridden")
+            .realism;
+        assert_eq!((r.delay_ticks, r.sensing, r.pull_only), (3, Sensing::Truth, true));
+        let e = validate("[realism]\ndelay-ticks = 99\n").expect_err("too long a delay");
+        assert!(e.to_string().contains("realism.delay-ticks"), "{e}");
+        let e = validate("[realism]\nsetting = \"real\"\n").expect_err("unknown preset");
+        assert!(e.to_string().contains("setting"), "{e}");
+    }
+
+    #[test]
+    fn an_empty_file_is_the_paper_setup() {
+        let s = validate("").expect("defaults are valid");
+        assert_eq!(s.steps, 20_000);
+        assert_eq!(
+            s.controller,
+            ControllerSpec::RobustFuzzyPid {
+                gains: Gains::paper(),
+                fuzzy: FuzzySystem::default(),
+                model_mass_kg: 5.0
+            }
+        );
+        assert_eq!(s.disturbance, Disturbance::paper());
+        assert_eq!(s.trajectory, Trajectory::paper());
+        assert_eq!(s.initial, State::at_rest(Vec3::new(2.6, 2.0, 1.5)));
+    }
+
+    #[test]
+    fn a_negative_mass_is_reported_by_field_and_value() {
+        let e = validate("[plant]\nmass-kg = -5.0\n").expect_err("negative mass");
+        let msg = e.to_string();
+        assert!(msg.contains("plant.mass-kg") && msg.contains("-5"), "{msg}");
+    }
+
+    #[test]
+    fn a_negative_gain_is_reported_with_its_axis() {
+        let e = validate("[gains]\nkd = [1.0, -2.0, 3.0]\n").expect_err("negative gain");
+        assert!(e.to_string().starts_with("gains.kd[1] = -2"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_rule_label_is_refused() {
+        let mut f = ConfigFile::default();
+        f.fuzzy.rules[2][3] = "BIG".into();
+        let e = f.validate().expect_err("bad label");
+        assert!(e.to_string().contains("fuzzy.rules[2][3]"), "{e}");
+    }
+
+    #[test]
+    fn a_spin_as_long_as_the_period_is_refused() {
+        let e = validate("[rig]\nspin-us = 1000.0\n").expect_err("spin = period");
+        assert!(e.to_string().starts_with("rig.spin-us = 1000"), "{e}");
+    }
+
+    #[test]
+    fn a_misspelt_key_is_refused_by_name() {
+        let e = validate("[plant]\nmas-kg = 5.0\n").expect_err("typo");
+        assert!(e.to_string().contains("mas-kg"), "{e}");
+    }
+
+    #[test]
+    fn a_wrongly_typed_value_is_refused_with_its_key() {
+        let e = validate("[simulation]\ndt-s = \"fast\"\n").expect_err("string for a float");
+        assert!(e.to_string().contains("dt-s"), "{e}");
+    }
+
+    #[test]
+    fn a_start_in_the_anchor_plane_is_refused() {
+        let e = validate("[initial-state]\nposition-m = [2.0, 2.0, 3.0]\n").expect_err("anchor plane");
+        assert!(e.to_string().contains("initial-state.position-m"), "{e}");
+    }
+
+    #[test]
+    fn the_printed_defaults_read_back_as_the_defaults() {
+        let text = ConfigFile::default().to_toml().expect("toml");
+        assert_eq!(
+            ConfigFile::from_toml_str(&text, Path::new("x")).expect("parses"),
+            ConfigFile::default()
+        );
+    }
+}

@@ -1,0 +1,149 @@
+//! Gains as a file holds them: the `[gains]` table of a configuration, or a gains file with the
+//! same keys (at its top level or under a `[gains]` header: either reads). Any of the six
+//! vectors may be left out; the rest come from what they are put over. The one check of the
+//! values is the model's [`Gains::check`].
+
+use crate::check::{ConfigError, parse_str};
+use cdpr_model::Vec3;
+use cdpr_model::gains::Gains;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Any of the six gain vectors, per axis x, y, z.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct GainsTable {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kp: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ki: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kd: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ko: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub c: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ks: Option<[f64; 3]>,
+}
+
+/// A gains file with its vectors under a `[gains]` header, as in a configuration.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct UnderHeader {
+    gains: GainsTable,
+}
+
+impl From<&Gains> for GainsTable {
+    fn from(g: &Gains) -> Self {
+        Self {
+            kp: Some(g.kp.into()),
+            ki: Some(g.ki.into()),
+            kd: Some(g.kd.into()),
+            ko: Some(g.ko.into()),
+            c: Some(g.c.into()),
+            ks: Some(g.ks.into()),
+        }
+    }
+}
+
+impl GainsTable {
+    /// Reads a gains file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses a gains file's text (top-level keys, or a `[gains]` table); `origin` names it in
+    /// messages.
+    pub fn from_toml_str(text: &str, origin: &Path) -> Result<Self, ConfigError> {
+        if let Ok(u) = toml::from_str::<UnderHeader>(text) {
+            return Ok(u.gains);
+        }
+        parse_str(text, origin)
+    }
+
+    /// The table as TOML, one line per vector (`kp = [2.3813, 0.8393, 3.5]`).
+    pub fn to_toml(&self) -> Result<String, ConfigError> {
+        toml::to_string(self).map_err(|e| ConfigError::Serialise {
+            what: "gains",
+            message: e.to_string(),
+        })
+    }
+
+    /// `self` with the vectors `over` names put over it.
+    pub fn overlaid(&self, over: &GainsTable) -> GainsTable {
+        GainsTable {
+            kp: over.kp.or(self.kp),
+            ki: over.ki.or(self.ki),
+            kd: over.kd.or(self.kd),
+            ko: over.ko.or(self.ko),
+            c: over.c.or(self.c),
+            ks: over.ks.or(self.ks),
+        }
+    }
+
+    /// The gains, the vectors left out taken from `base`, checked by [`Gains::check`]; a bad
+    /// value is named as `<prefix><vector>[<axis>]`.
+    pub fn resolve(&self, base: &Gains, prefix: &str) -> Result<Gains, ConfigError> {
+        let v = |a: Option<[f64; 3]>, b: Vec3| a.map_or(b, Vec3::from);
+        let g = Gains {
+            kp: v(self.kp, base.kp),
+            ki: v(self.ki, base.ki),
+            kd: v(self.kd, base.kd),
+            ko: v(self.ko, base.ko),
+            c: v(self.c, base.c),
+            ks: v(self.ks, base.ks),
+        };
+        g.check().map_err(|e| {
+            ConfigError::invalid(
+                format!("{prefix}{}[{}]", e.name, e.axis),
+                e.value,
+                "must be zero or positive, and finite",
+            )
+        })?;
+        Ok(g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_gains_file_overrides_only_what_it_names() {
+        let g = GainsTable::from_toml_str("ks = [5.0, 5.0, 5.0]\n", Path::new("g.toml")).expect("parses");
+        let resolved = g.resolve(&Gains::paper(), "").expect("valid");
+        assert_eq!(resolved.ks, Vec3::repeat(5.0));
+        assert_eq!(resolved.kp, Gains::paper().kp);
+    }
+
+    #[test]
+    fn a_gains_file_reads_with_or_without_the_gains_header() {
+        let plain = GainsTable::from_toml_str("kd = [1.0, 2.0, 3.0]\n", Path::new("g.toml")).expect("plain");
+        let headed = GainsTable::from_toml_str("[gains]\nkd = [1.0, 2.0, 3.0]\n", Path::new("g.toml")).expect("headed");
+        assert_eq!(plain, headed);
+        assert_eq!(plain.kd, Some([1.0, 2.0, 3.0]));
+        let e = GainsTable::from_toml_str("[gains]\nkq = [1.0, 2.0, 3.0]\n", Path::new("g.toml")).expect_err("typo");
+        assert!(e.to_string().contains("g.toml"), "{e}");
+    }
+
+    #[test]
+    fn a_gains_file_round_trips_one_line_per_vector() {
+        let text = GainsTable::from(&Gains::paper()).to_toml().expect("toml");
+        assert!(text.contains("kp = [2.3813, 0.8393, 3.5]\n"), "{text}");
+        assert_eq!(text.lines().count(), 6, "{text}");
+        let back = GainsTable::from_toml_str(&text, Path::new("g.toml")).expect("parses");
+        assert_eq!(back.resolve(&Gains::default(), "").expect("valid"), Gains::paper());
+    }
+
+    #[test]
+    fn a_bad_gain_is_named_by_vector_and_axis() {
+        let g = GainsTable::from_toml_str("ko = [80.0, -1.0, 79.0]\n", Path::new("g.toml")).expect("parses");
+        let e = g.resolve(&Gains::paper(), "gains.").expect_err("negative");
+        assert!(e.to_string().contains("gains.ko[1] = -1"), "{e}");
+    }
+}

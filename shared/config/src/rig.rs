@@ -1,0 +1,127 @@
+//! The `[rig]` section: how the processes run, and the plant's protection.
+
+use crate::check::*;
+use cdpr_model::safety::SafetySettings;
+use serde::{Deserialize, Serialize};
+
+pub use cdpr_model::safety::{LatePlant, NegativeTensions};
+
+/// The `[rig]` section: how the processes run (the period is `simulation.dt-s`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RigSection {
+    /// Instance name: every iceoryx2 service of this rig is named `cdpr/<name>/...`.
+    pub name: String,
+    /// Sensor-to-actuator budget: a tension arriving later than this after its tick is a miss.
+    pub budget_us: f64,
+    /// Time the plant waits for its peers before the first tick, seconds.
+    pub startup_timeout_s: f64,
+    /// In lockstep mode, how long the plant waits for a tension before giving up, seconds.
+    pub lockstep_timeout_s: f64,
+    /// The controller busy-polls for state instead of sleeping on an event.
+    pub busy_poll: bool,
+    /// The plant sleeps until this long before each tick and busy-waits the rest, so the
+    /// kernel's timer lateness (hundreds of microseconds on a VM) does not delay the tick.
+    /// 0: a plain absolute sleep.
+    pub spin_us: f64,
+    /// CPUs to pin the plant and the controller to (-1: not pinned).
+    pub plant_cpu: i32,
+    pub controller_cpu: i32,
+    /// SCHED_FIFO priority for plant and controller (0: normal scheduling).
+    pub fifo_priority: i32,
+    /// Lock the processes' memory (mlockall).
+    pub lock_memory: bool,
+    /// The plant's watchdog: this long without a valid tension puts it in the safe state
+    /// (winch brakes: cable lengths held), milliseconds of simulated time.
+    pub watchdog_ms: f64,
+    /// Consecutive valid tensions that release the safe state.
+    pub recovery_ticks: u32,
+    /// Tensions above this are refused by the plant, newtons.
+    pub max_tension_n: f64,
+    /// What the plant does with a negative commanded tension.
+    pub negative_tensions: NegativeTensions,
+    /// What a tick does when the plant itself is late for it.
+    pub late_plant: LatePlant,
+}
+
+impl Default for RigSection {
+    fn default() -> Self {
+        Self {
+            name: "default".into(),
+            budget_us: 500.0,
+            startup_timeout_s: 10.0,
+            lockstep_timeout_s: 5.0,
+            busy_poll: false,
+            spin_us: 200.0,
+            plant_cpu: -1,
+            controller_cpu: -1,
+            fifo_priority: 0,
+            lock_memory: false,
+            watchdog_ms: 20.0,
+            recovery_ticks: 10,
+            max_tension_n: 1000.0,
+            negative_tensions: NegativeTensions::Apply,
+            late_plant: LatePlant::Wait,
+        }
+    }
+}
+
+impl RigSection {
+    /// The plant's protection settings of this section.
+    pub fn safety(&self) -> SafetySettings {
+        SafetySettings {
+            check_commands: true,
+            watchdog_ms: self.watchdog_ms,
+            recovery_ticks: self.recovery_ticks,
+            max_tension_n: self.max_tension_n,
+            negative_tensions: self.negative_tensions,
+            late_plant: self.late_plant,
+        }
+    }
+
+    /// Checks the section's values.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let ok_name = !self.name.is_empty()
+            && self.name.len() <= 64
+            && self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        if !ok_name {
+            return Err(ConfigError::invalid(
+                "rig.name",
+                format!("{:?}", self.name),
+                "must be 1-64 characters of a-z, A-Z, 0-9, - and _",
+            ));
+        }
+        positive("rig.budget-us", self.budget_us)?;
+        non_negative("rig.spin-us", self.spin_us)?;
+        positive("rig.watchdog-ms", self.watchdog_ms)?;
+        positive("rig.max-tension-n", self.max_tension_n)?;
+        if self.recovery_ticks == 0 {
+            return Err(ConfigError::invalid("rig.recovery-ticks", 0, "must be at least 1"));
+        }
+        positive("rig.startup-timeout-s", self.startup_timeout_s)?;
+        positive("rig.lockstep-timeout-s", self.lockstep_timeout_s)?;
+        for (field, cpu) in [
+            ("rig.plant-cpu", self.plant_cpu),
+            ("rig.controller-cpu", self.controller_cpu),
+        ] {
+            if !(-1..=1023).contains(&cpu) {
+                return Err(ConfigError::invalid(
+                    field,
+                    cpu,
+                    "must be -1 (not pinned) or a CPU number",
+                ));
+            }
+        }
+        if !(0..=99).contains(&self.fifo_priority) {
+            return Err(ConfigError::invalid(
+                "rig.fifo-priority",
+                self.fifo_priority,
+                "must be 0 (off) to 99",
+            ));
+        }
+        Ok(())
+    }
+}
