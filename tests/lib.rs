@@ -51,10 +51,6 @@ impl Proc {
         Proc(cdpr_rig::launch::Process::start(&dir, name, args, true).expect("binary starts"))
     }
 
-    pub fn pid(&self) -> i32 {
-        self.0.pid()
-    }
-
     /// Sends a signal to this process only.
     pub fn signal(&self, sig: i32) {
         self.0.signal(sig);

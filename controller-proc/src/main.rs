@@ -33,9 +33,9 @@ fn run(args: Args) -> Result<(), Failure> {
         rig,
         stale_exit: args.stale_exit_ms.map(Duration::from_millis),
     };
-    let stats = controller::run(&opts, &stop, &mut |m| eprintln!("controller-proc: {m}"))?;
+    let (stats, ended) = controller::run(&opts, &stop, &mut |m| eprintln!("controller-proc: {m}"));
     for line in stats.lines() {
         eprintln!("controller-proc: {line}");
     }
-    Ok(())
+    Ok(ended?)
 }

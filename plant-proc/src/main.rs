@@ -25,7 +25,7 @@ fn run(args: Args) -> Result<(), Failure> {
     let stop = cli::ctrl_c()?;
     let opts = args.plant.options(scenario, rig)?;
     let run = plant::run(&opts, &stop)?;
-    run.write(&args.plant.out, opts.scenario.dt_s)?;
+    run.write(&args.plant.out, opts.scenario.dt_s, opts.trace)?;
     if args.plant.json {
         println!("{}", run.report.to_json());
     } else {

@@ -66,6 +66,8 @@ impl InTheLoop {
         run.gains = Some(gains_path);
         run.plant_args = vec!["--mode".into(), "lockstep".into()];
         run.capture = false;
+        // A lockstep episode takes seconds; a long configuration may take minutes.
+        run.limit = std::time::Duration::from_secs(3600);
         let ended = run
             .run(&self.bin_dir)
             .map_err(|e| Failure::runtime(format!("the in-the-loop run {}: {e}", out.display())))?;

@@ -60,8 +60,12 @@ impl GainsTable {
     /// Parses a gains file's text (top-level keys, or a `[gains]` table); `origin` names it in
     /// messages.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Self, ConfigError> {
-        if let Ok(u) = toml::from_str::<UnderHeader>(text) {
-            return Ok(u.gains);
+        // Under a header when the file's one table is `[gains]`: then its own keys are checked,
+        // and a typo among them is named as such.
+        let under_header = toml::from_str::<toml::Table>(text)
+            .is_ok_and(|t| t.len() == 1 && t.get("gains").is_some_and(toml::Value::is_table));
+        if under_header {
+            return Ok(parse_str::<UnderHeader>(text, origin)?.gains);
         }
         parse_str(text, origin)
     }
@@ -128,7 +132,9 @@ mod tests {
         assert_eq!(plain, headed);
         assert_eq!(plain.kd, Some([1.0, 2.0, 3.0]));
         let e = GainsTable::from_toml_str("[gains]\nkq = [1.0, 2.0, 3.0]\n", Path::new("g.toml")).expect_err("typo");
-        assert!(e.to_string().contains("g.toml"), "{e}");
+        assert!(e.to_string().contains("g.toml") && e.to_string().contains("kq"), "{e}");
+        let e = GainsTable::from_toml_str("kq = [1.0, 2.0, 3.0]\n", Path::new("g.toml")).expect_err("typo");
+        assert!(e.to_string().contains("kq"), "{e}");
     }
 
     #[test]

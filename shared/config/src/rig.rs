@@ -4,7 +4,21 @@ use crate::check::*;
 use cdpr_model::safety::SafetySettings;
 use serde::{Deserialize, Serialize};
 
-pub use cdpr_model::safety::{LatePlant, NegativeTensions};
+pub use cdpr_model::safety::NegativeTensions;
+
+/// `rig.late-plant`: what a tick does when the plant itself publishes it past the budget
+/// (the machine stalled the simulated world; on hardware this cannot happen).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LatePlant {
+    /// The tick waits for its own tension for one budget from its publication and applies it:
+    /// the simulated world pauses with the stall and the loop stays closed. The tick still
+    /// counts as a deadline miss (the plant's wake-up), measured from its schedule.
+    Wait,
+    /// The tick holds the last tension like any miss (the design's step 3 taken literally): the
+    /// world runs open-loop through the stall. Such ticks do not count towards the watchdog.
+    Hold,
+}
 
 /// The `[rig]` section: how the processes run (the period is `simulation.dt-s`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,7 +89,6 @@ impl RigSection {
             recovery_ticks: self.recovery_ticks,
             max_tension_n: self.max_tension_n,
             negative_tensions: self.negative_tensions,
-            late_plant: self.late_plant,
         }
     }
 

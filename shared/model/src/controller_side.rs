@@ -64,7 +64,20 @@ pub struct ControllerSide {
     /// The gains version the last command was computed with.
     answered_with: u64,
     pending: Option<(u64, Gains)>,
+    /// Where pending gains take over: the last commanded tick's state and force.
+    swap_at: Option<SwapPoint>,
     events: ControllerEvents,
+}
+
+/// The tick after which pending gains take over, and what the bumpless switch starts from.
+#[derive(Debug, Clone, Copy)]
+struct SwapPoint {
+    tick: u64,
+    t_s: f64,
+    period_s: f64,
+    position_m: Vec3,
+    velocity_m_s: Vec3,
+    force_n: Vec3,
 }
 
 impl ControllerSide {
@@ -83,6 +96,7 @@ impl ControllerSide {
             gains_version: 0,
             answered_with: 0,
             pending: None,
+            swap_at: None,
             events: ControllerEvents::default(),
         })
     }
@@ -92,6 +106,11 @@ impl ControllerSide {
     /// computed. [`ControllerSide::answered_with`] tells the gains version it was computed with.
     #[inline(always)]
     pub fn step(&mut self, state: &StateInput, path: Option<&Waypoint>) -> Result<Command, LawError> {
+        if self.swap_at.is_some() {
+            // A driver that did not end the last tick: the switch happens now, before this
+            // command, as it would have after the last one.
+            self.end_tick();
+        }
         if let Some(last) = self.last_tick
             && state.tick > last + 1
         {
@@ -118,8 +137,14 @@ impl ControllerSide {
             Ok(cmd) => {
                 self.events.commands += 1;
                 if self.pending.is_some() {
-                    // By value: a reference would keep the whole command in memory.
-                    self.take_pending_gains(state.tick, state.t_s, state.period_s, p, v, cmd.force_n);
+                    self.swap_at = Some(SwapPoint {
+                        tick: state.tick,
+                        t_s: state.t_s,
+                        period_s: state.period_s,
+                        position_m: p,
+                        velocity_m_s: v,
+                        force_n: cmd.force_n,
+                    });
                 }
             }
             Err(_) => self.events.no_command += 1,
@@ -183,30 +208,36 @@ impl ControllerSide {
         Ok(())
     }
 
-    /// Gains offered meanwhile take over after this tick, starting from the force just
-    /// commanded.
+    /// Ends the tick: gains offered meanwhile take over now, starting from the force just
+    /// commanded (the integrator set so that the new gains give it at that state). A process
+    /// calls it after publishing the tick's command, so the switch costs that command no time;
+    /// [`ControllerSide::step`] does it first otherwise.
+    pub fn end_tick(&mut self) {
+        if let Some(at) = self.swap_at.take() {
+            self.switch_gains(&at);
+        }
+    }
+
     #[cold]
-    fn take_pending_gains(&mut self, tick: u64, t_s: f64, period_s: f64, p: Vec3, v: Vec3, force_n: Vec3) {
+    fn switch_gains(&mut self, at: &SwapPoint) {
         let Some((version, gains)) = self.pending.take() else {
             return;
         };
         self.spec = self.spec.with_gains(gains);
         self.law.controller = self.spec.build();
-        if !matches!(self.law.preload(t_s, &p, &v, &force_n, period_s), Ok(true)) {
+        let bumpless = self
+            .law
+            .preload(at.t_s, &at.position_m, &at.velocity_m_s, &at.force_n, at.period_s);
+        if !matches!(bumpless, Ok(true)) {
             self.events.switches_not_bumpless += 1;
         }
         self.gains_version = version;
         self.events.gains_applied += 1;
-        self.events.last_applied = Some((version, tick));
+        self.events.last_applied = Some((version, at.tick));
     }
 
     pub fn events(&self) -> &ControllerEvents {
         &self.events
-    }
-
-    /// The gains version in use from the next tick on (0: the configured gains).
-    pub fn gains_version(&self) -> u64 {
-        self.gains_version
     }
 
     /// The gains version the last command was computed with.

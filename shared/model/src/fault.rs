@@ -261,7 +261,8 @@ impl Fault {
         let file = FileFault {
             kind: String::new(),
             start_s,
-            duration_s: (!duration_s.is_infinite()).then_some(duration_s),
+            // Only +infinity means "until the run ends"; -infinity is refused as any bad value.
+            duration_s: (duration_s != f64::INFINITY).then_some(duration_s),
             amplitude_n: v3,
             omega_rad_s: Some(p[3]),
             force_n: v3,

@@ -107,7 +107,7 @@ impl Realism {
         }
     }
 
-    /// Whether this is the paper's plant (the episode then takes its exact, fast path).
+    /// Whether this is the paper's plant (the ideal cables, the true state, no delay).
     pub fn is_ideal(&self) -> bool {
         *self == Self::IDEAL
     }
@@ -271,17 +271,6 @@ impl Sensor {
         self.encoders.quantise(&lengths)
     }
 
-    /// The position and velocity the controller is shown for the true state; when the fit
-    /// fails, the last estimate.
-    #[inline]
-    pub fn measure(&mut self, position_m: &Vec3, velocity_m_s: &Vec3) -> (Vec3, Vec3) {
-        if self.estimator.is_none() {
-            return (*position_m, *velocity_m_s);
-        }
-        let lengths = self.read(position_m);
-        self.estimate(&lengths)
-    }
-
     /// Whether the controller estimates the state from the encoders (else it sees the truth).
     pub fn uses_encoders(&self) -> bool {
         self.estimator.is_some()
@@ -375,7 +364,9 @@ mod tests {
         let p = Vec3::new(2.6, 2.0, 1.5);
         let v = Vec3::new(0.0, 0.25, 0.0);
         let mut truth = Sensor::new(&Realism::IDEAL, frame, p, 1e-3).expect("sensor");
-        assert_eq!(truth.measure(&p, &v), (p, v));
+        // The controller side passes the state of a sensor without encoders through as shown.
+        assert!(!truth.uses_encoders());
+        assert_eq!(truth.read(&p), frame.cable_lengths(&p), "exact lengths, no noise");
         let counts = Realism {
             sensing: Sensing::Encoders {
                 resolution_m: 1e-4,
@@ -388,7 +379,8 @@ mod tests {
         let mut seen = (p, v);
         for k in 0..200 {
             let pk = p + v * (k as f64 * 1e-3);
-            seen = enc.measure(&pk, &v);
+            let lengths = enc.read(&pk);
+            seen = enc.estimate(&lengths);
             assert!((seen.0 - pk).norm() < 2e-4, "tick {k}: {:?} vs {pk:?}", seen.0);
         }
         assert!((seen.1 - v).norm() < 0.05, "velocity {:?}", seen.1);

@@ -31,20 +31,6 @@ pub enum NegativeTensions {
     Refuse,
 }
 
-/// `rig.late-plant`: what a tick does when the plant itself publishes it past the budget
-/// (the machine stalled the simulated world; on hardware this cannot happen).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum LatePlant {
-    /// The tick waits for its own tension for one budget from its publication and applies it:
-    /// the simulated world pauses with the stall and the loop stays closed. The tick still
-    /// counts as a deadline miss (the plant's wake-up), measured from its schedule.
-    Wait,
-    /// The tick holds the last tension like any miss (the design's step 3 taken literally): the
-    /// world runs open-loop through the stall. Such ticks do not count towards the watchdog.
-    Hold,
-}
-
 /// The plant's protection settings (the `[rig]` section's watchdog keys).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetySettings {
@@ -57,7 +43,6 @@ pub struct SafetySettings {
     /// Tensions above this are refused, newtons.
     pub max_tension_n: f64,
     pub negative_tensions: NegativeTensions,
-    pub late_plant: LatePlant,
 }
 
 impl SafetySettings {
@@ -69,7 +54,6 @@ impl SafetySettings {
         recovery_ticks: 10,
         max_tension_n: f64::INFINITY,
         negative_tensions: NegativeTensions::Apply,
-        late_plant: LatePlant::Wait,
     };
 }
 
@@ -81,7 +65,6 @@ impl Default for SafetySettings {
             recovery_ticks: 10,
             max_tension_n: 1000.0,
             negative_tensions: NegativeTensions::Apply,
-            late_plant: LatePlant::Wait,
         }
     }
 }

@@ -128,11 +128,34 @@ fn state_input(st: &StateSample) -> StateInput {
 
 /// Runs the controller until the plant ends the run, `stop` is set or a stop is requested.
 /// `on_message` hears what is said while the loop waits (a plant gone quiet), never per tick.
+/// The stats come back whatever the end, so that what happened is said also after a failure.
 pub fn run(
     opts: &ControllerOptions,
     stop: &AtomicBool,
     on_message: &mut dyn FnMut(&str),
-) -> Result<ControllerStats, RigError> {
+) -> (ControllerStats, Result<(), RigError>) {
+    let mut side = match ControllerSide::new(&opts.scenario) {
+        Ok(side) => side,
+        Err(e) => {
+            let e = RigError::Peer(format!("the controller's estimator cannot be built: {e}"));
+            return (ControllerStats::default(), Err(e));
+        }
+    };
+    let ended = serve(opts, stop, on_message, &mut side);
+    let stats = ControllerStats {
+        events: *side.events(),
+        run_ended: ended.as_ref().is_ok_and(|e| *e),
+    };
+    (stats, ended.map(|_| ()))
+}
+
+/// The loop; `Ok(true)` when the plant ended the run.
+fn serve(
+    opts: &ControllerOptions,
+    stop: &AtomicBool,
+    on_message: &mut dyn FnMut(&str),
+    side: &mut ControllerSide,
+) -> Result<bool, RigError> {
     let rig = opts.rig.name.as_str();
     let node = services::node("controller")?;
     // Subscribe before publishing: the plant starts once it sees our tension publisher.
@@ -146,8 +169,6 @@ pub fn run(
     let tension_pub = services::publisher::<TensionSample>(&node, rig, Topic::Tension)?;
     let tension_notifier = services::notifier(&node, rig, Topic::Tension)?;
 
-    let mut side = ControllerSide::new(&opts.scenario)
-        .map_err(|e| RigError::Peer(format!("the controller's estimator cannot be built: {e}")))?;
     let mut run_ended = false;
     let mut seen_any = false;
     let mut last_state_ns = monotonic_ns();
@@ -185,11 +206,12 @@ pub fn run(
             let received = monotonic_ns();
             let command = side.step(&state_input(&st), None);
             tension_pub
-                .send_copy(tension_sample(&st, received, &command, &side))
+                .send_copy(tension_sample(&st, received, &command, side))
                 .map_err(|e| RigError::ipc("sending tensions", e))?;
             tension_notifier
                 .notify()
                 .map_err(|e| RigError::ipc("notifying tensions", e))?;
+            side.end_tick();
         }
         let now = monotonic_ns();
         if any {
@@ -210,8 +232,5 @@ pub fn run(
             }
         }
     }
-    Ok(ControllerStats {
-        events: *side.events(),
-        run_ended,
-    })
+    Ok(run_ended)
 }

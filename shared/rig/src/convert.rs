@@ -162,6 +162,29 @@ mod tests {
     use proptest::prelude::*;
 
     #[test]
+    fn a_tension_sample_is_a_command_only_with_an_ok_status() {
+        let mut t = TensionSample {
+            tick: 7,
+            state_sent_ns: 0,
+            received_ns: 0,
+            sent_ns: 0,
+            gains_version: 3,
+            status: TENSION_OK,
+            states_missed: 0,
+            tensions_n: [1.0, 2.0, 3.0, 4.0],
+            force_n: [0.5, 0.0, 49.0],
+            force_error_n: 0.25,
+        };
+        let c = command(&t);
+        assert!(c.ok && c.tick == 7 && c.gains_version == 3 && c.force_error_n == 0.25);
+        assert_eq!(c.tensions_n, cdpr_model::Vec4::new(1.0, 2.0, 3.0, 4.0));
+        for status in [cdpr_ipc::samples::TENSION_NO_COMMAND, 2, u64::MAX] {
+            t.status = status;
+            assert!(!command(&t).ok, "status {status}");
+        }
+    }
+
+    #[test]
     fn the_contract_names_the_fault_kinds_in_the_models_order() {
         assert_eq!(FAULT_KINDS, KINDS);
     }

@@ -6,8 +6,8 @@
 //! [`RunReport::read`]: crate::report::RunReport::read
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
 
 /// Why a launch failed.
 #[derive(Debug, thiserror::Error)]
@@ -24,11 +24,14 @@ pub enum LaunchError {
     Wait { name: String, source: std::io::Error },
 }
 
-/// A started process, ended by its pid if it is dropped before it ended.
+/// A started process, ended by its pid if it is dropped before it ended. Its output is read
+/// by a thread of its own as it comes (a child writing more than a pipe holds never blocks).
 #[derive(Debug)]
 pub struct Process {
     pub name: String,
-    child: Option<Child>,
+    pid: i32,
+    /// The waiting thread's answer: the child's exit and output.
+    ended: Option<std::sync::mpsc::Receiver<std::io::Result<Output>>>,
 }
 
 impl Process {
@@ -44,59 +47,70 @@ impl Process {
             .stderr(out())
             .spawn()
             .map_err(|source| LaunchError::Start { path, source })?;
+        let pid = child.id() as i32;
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            // Reads both pipes to their end and reaps the child.
+            let _ = tx.send(child.wait_with_output());
+        });
         Ok(Process {
             name: name.to_string(),
-            child: Some(child),
+            pid,
+            ended: Some(rx),
         })
     }
 
     pub fn pid(&self) -> i32 {
-        self.child.as_ref().map_or(0, |c| c.id() as i32)
+        self.pid
     }
 
-    /// Sends `signal` to this process only.
+    /// Sends `signal` to this process only (nothing once it has been waited for).
     pub fn signal(&self, signal: i32) {
-        if let Some(c) = &self.child {
-            // SAFETY: kill(2) on the pid of a child we started and have not yet reaped.
-            unsafe { libc::kill(c.id() as i32, signal) };
+        if self.ended.is_some() {
+            // SAFETY: kill(2) on the pid of a child we started; it is reaped only by our
+            // waiting thread, and `ended` is taken once that thread's answer is received.
+            unsafe { libc::kill(self.pid, signal) };
         }
     }
 
     /// Waits up to `limit` for the process to end; ends it by its pid if it does not.
     pub fn finish(mut self, limit: Duration) -> Result<Output, LaunchError> {
-        let Some(mut child) = self.child.take() else {
+        let name = self.name.clone();
+        let Some(ended) = self.ended.take() else {
             return Err(LaunchError::Wait {
-                name: self.name.clone(),
+                name,
                 source: std::io::Error::other("already finished"),
             });
         };
-        let name = self.name.clone();
         let wait = |source| LaunchError::Wait {
             name: name.clone(),
             source,
         };
-        let start = Instant::now();
-        while start.elapsed() < limit {
-            if let Some(_status) = child.try_wait().map_err(wait)? {
-                return child.wait_with_output().map_err(wait);
+        match ended.recv_timeout(limit) {
+            Ok(out) => out.map_err(wait),
+            Err(_) => {
+                // SAFETY: as in `signal`: our child, not reaped before its thread answers.
+                unsafe { libc::kill(self.pid, libc::SIGKILL) };
+                let out = ended
+                    .recv()
+                    .map_err(|e| wait(std::io::Error::other(e)))?
+                    .map_err(wait)?;
+                Err(LaunchError::Hung {
+                    name,
+                    limit,
+                    stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+                })
             }
-            std::thread::sleep(Duration::from_millis(10));
         }
-        let _ = child.kill();
-        let out = child.wait_with_output().map_err(wait)?;
-        Err(LaunchError::Hung {
-            name,
-            limit,
-            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-        })
     }
 }
 
 impl Drop for Process {
     fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
+        if let Some(ended) = self.ended.take() {
+            // SAFETY: as in `signal`.
+            unsafe { libc::kill(self.pid, libc::SIGKILL) };
+            let _ = ended.recv();
         }
     }
 }

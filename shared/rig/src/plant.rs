@@ -19,7 +19,7 @@ use cdpr_model::disturbance::Disturbance;
 use cdpr_model::episode::Scenario;
 use cdpr_model::fault::Schedule;
 use cdpr_model::plant_side::{PlantSide, Receipt, TickInputs};
-use cdpr_model::tick::StateInput;
+use cdpr_model::tick::{StateInput, TensionCommand};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -135,11 +135,11 @@ impl Recorder {
 
 impl PlantRun {
     /// Writes the run directory: report.json, one .hgrm per stage, misses.csv, and trace.csv
-    /// if a trace was kept.
-    pub fn write(&self, dir: &std::path::Path, dt_s: f64) -> Result<(), RigError> {
+    /// if `trace` (even a run without ticks gets its header).
+    pub fn write(&self, dir: &std::path::Path, dt_s: f64, trace: bool) -> Result<(), RigError> {
         self.report.write(dir, &self.histograms)?;
         crate::report::write_misses(dir, &self.misses, dt_s)?;
-        if !self.trace.is_empty() {
+        if trace {
             crate::report::write_trace(dir, &self.trace)?;
         }
         Ok(())
@@ -182,7 +182,7 @@ struct Ports {
     disturbance_sub: Subscriber<Service, DisturbanceSample, ()>,
     stop_line: StopLine,
     /// Whether a controller is there: someone publishes tensions and subscribes to states.
-    tension_publishers: Box<dyn Fn() -> bool>,
+    controller_present: Box<dyn Fn() -> bool>,
 }
 
 impl Ports {
@@ -197,7 +197,7 @@ impl Ports {
             tension_listener: services::listener(&node, rig, Topic::Tension)?,
             disturbance_sub: services::subscriber::<DisturbanceSample>(&node, rig, Topic::Disturbance)?,
             stop_line: StopLine::open(&node, rig)?,
-            tension_publishers: Box::new(move || {
+            controller_present: Box::new(move || {
                 tension_service.dynamic_config().number_of_publishers() > 0
                     && state_service.dynamic_config().number_of_subscribers() > 0
             }),
@@ -236,7 +236,7 @@ fn wait_for_peers(
                 _ => warnings.push("refused a malformed disturbance definition".into()),
             }
         }
-        let controller = (ports.tension_publishers)();
+        let controller = (ports.controller_present)();
         if controller && (definition.is_some() || !opts.wait_for_disturbance) {
             break;
         }
@@ -270,6 +270,7 @@ fn wait_for_peers(
 #[derive(Clone, Copy)]
 struct Arrived {
     sample: TensionSample,
+    command: TensionCommand,
     arrival_ns: u64,
 }
 
@@ -323,13 +324,15 @@ impl PlantLoop<'_> {
             desired_m: self.opts.scenario.trajectory.at(t_s).position_m,
             disturbance_n: self.disturbance.at(t_s),
         };
-        let command = got.map(|g| convert::command(&g.sample));
+        let command = got.map(|g| g.command);
+        // The trace gives the position the tick started from, with the tick's own tensions.
+        let position_m = self.side.plant().state.position_m;
         // A late tick that waited had its chance: only one that held is excused.
         let out = self.side.step(k, command, plant_late && !wait_when_late, &inputs, None);
         if self.opts.trace {
             self.trace.push(TraceRow {
                 tick: k,
-                position_m: self.side.plant().state.position_m.into(),
+                position_m: position_m.into(),
                 force_n: self.side.held().force_n.into(),
                 tensions_n: out.applied_n.into(),
                 gains_version: self.side.held().gains_version,
@@ -410,8 +413,15 @@ impl PlantLoop<'_> {
                 let arrival_ns = monotonic_ns();
                 self.n.states_missed = self.n.states_missed.max(t.states_missed);
                 answered |= t.tick == k;
-                match self.side.receive(k, &convert::command(&t)) {
-                    Receipt::Accepted => got = Some(Arrived { sample: t, arrival_ns }),
+                let command = convert::command(&t);
+                match self.side.receive(k, &command) {
+                    Receipt::Accepted => {
+                        got = Some(Arrived {
+                            sample: t,
+                            command,
+                            arrival_ns,
+                        })
+                    }
                     Receipt::Dropped => {}
                     Receipt::Early | Receipt::Refused(_) => self.n.rejected += 1,
                     Receipt::Late => {
@@ -447,7 +457,9 @@ impl PlantLoop<'_> {
     ) -> Result<(), RigError> {
         let lockstep = self.opts.mode == Mode::Lockstep;
         match got {
-            Some(Arrived { sample: t, arrival_ns }) => {
+            Some(Arrived {
+                sample: t, arrival_ns, ..
+            }) => {
                 if plant_late {
                     // Applied, but past its deadline: a miss of the plant's own wake-up.
                     self.n.misses += 1;
