@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job until the IPC rig exists: the paper's Table 3, reproduced.
+# The paper's Table 3, reproduced offline on the paper's plant (the main job is scripts/rig.sh).
 # Extra arguments go to `tuner-proc reproduce` (e.g. --json, --config FILE, --gains FILE).
 set -euo pipefail
 cd "$(dirname "$0")/.."

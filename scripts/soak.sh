@@ -2,7 +2,7 @@
 # A soak run: the rig for a long time on the two cores, with the paper's disturbance.
 #   scripts/soak.sh [--duration S] [--load] [--out DIR] [--rig NAME] [--placement same-cpu|split|none]
 # Default 600 s; hours work (the plant keeps no per-tick data, only histograms and interval logs).
-# Placement (measured best here, see the README): plant-proc and controller-proc on one CPU
+# Placement (measured best here, see docs/soak-and-profiling.md): plant-proc and controller-proc on one CPU
 # with SCHED_FIFO 80 and locked memory; disturbance-proc, the tuner's pushes and --load's
 # stress-ng unpinned. Every 10 s: one HdrHistogram interval per stage (DIR/<stage>.hlog), a
 # line of DIR/intervals.csv, each process's resident memory (DIR/rss.csv) and a progress line.
