@@ -1,16 +1,15 @@
 //! controller-proc: the robust fuzzy PID (or any configured controller) of the library, run on
 //! every state sample the plant (or a bridge to real winch drives) publishes.
 
-use cdpr_rig::cli::{self, Failure, RigArgs};
+use cdpr_config::RigSection;
+use cdpr_model::episode::Scenario;
+use cdpr_rig::cli::{self, Failure};
 use cdpr_rig::controller::{self, ControllerOptions};
-use clap::Parser;
 use std::time::Duration;
 
-#[derive(Parser)]
-#[command(version, about = "cdpr-rig controller: state in, cable tensions out")]
+/// controller-proc's own arguments.
+#[derive(clap::Args)]
 struct Args {
-    #[command(flatten)]
-    rig: RigArgs,
     /// Busy-poll for state instead of sleeping on the event (needs a core of its own).
     #[arg(long)]
     busy_poll: bool,
@@ -20,11 +19,11 @@ struct Args {
 }
 
 fn main() -> std::process::ExitCode {
-    cli::main("controller-proc", run)
+    let about = "cdpr-rig controller: state in, cable tensions out";
+    cli::rig_main("controller-proc", about, run)
 }
 
-fn run(args: Args) -> Result<(), Failure> {
-    let (scenario, mut rig) = args.rig.load()?;
+fn run(args: Args, scenario: Scenario, mut rig: RigSection) -> Result<(), Failure> {
     rig.busy_poll |= args.busy_poll;
     cli::realtime("controller-proc", rig.controller_cpu, &rig);
     let stop = cli::ctrl_c()?;

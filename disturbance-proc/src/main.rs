@@ -3,30 +3,19 @@
 //! scenario file and/or `--fault` options; see `cdpr_model::fault`), and keeps them published
 //! until the run ends.
 
-use cdpr_rig::cli::{self, Failure, RigArgs};
+use cdpr_config::RigSection;
+use cdpr_model::episode::Scenario;
+use cdpr_rig::cli::{self, Failure};
 use cdpr_rig::injector::{self, InjectionArgs};
-use clap::Parser;
-
-#[derive(Parser)]
-#[command(
-    version,
-    about = "cdpr-rig disturbance injector: the external force on the end-effector"
-)]
-struct Args {
-    #[command(flatten)]
-    rig: RigArgs,
-    #[command(flatten)]
-    injection: InjectionArgs,
-}
 
 fn main() -> std::process::ExitCode {
-    cli::main("disturbance-proc", run)
+    let about = "cdpr-rig disturbance injector: the external force on the end-effector";
+    cli::rig_main("disturbance-proc", about, run)
 }
 
-fn run(args: Args) -> Result<(), Failure> {
-    let (scenario, rig) = args.rig.load()?;
-    let disturbance = args.injection.disturbance(scenario.disturbance)?;
-    let schedule = args.injection.schedule()?;
+fn run(args: InjectionArgs, scenario: Scenario, rig: RigSection) -> Result<(), Failure> {
+    let disturbance = args.disturbance(scenario.disturbance)?;
+    let schedule = args.schedule()?;
     let stop = cli::ctrl_c()?;
     injector::serve(&rig.name, &disturbance, &schedule, &stop)?;
     Ok(())

@@ -2,35 +2,27 @@
 //! tick, applies the controller's tensions and disturbance-proc's forces, and writes the run's
 //! report (report.json, one .hgrm per stage, misses.csv, trace.csv) into the run directory.
 
-use cdpr_rig::cli::{self, Failure, RigArgs};
+use cdpr_config::RigSection;
+use cdpr_model::episode::Scenario;
+use cdpr_rig::cli::{self, Failure};
 use cdpr_rig::plant::{self, PlantArgs};
-use clap::Parser;
-
-#[derive(Parser)]
-#[command(version, about = "cdpr-rig plant: the simulated robot, owner of the 1 kHz clock")]
-struct Args {
-    #[command(flatten)]
-    rig: RigArgs,
-    #[command(flatten)]
-    plant: PlantArgs,
-}
 
 fn main() -> std::process::ExitCode {
-    cli::main("plant-proc", run)
+    let about = "cdpr-rig plant: the simulated robot, owner of the 1 kHz clock";
+    cli::rig_main("plant-proc", about, run)
 }
 
-fn run(args: Args) -> Result<(), Failure> {
-    let (scenario, rig) = args.rig.load()?;
+fn run(args: PlantArgs, scenario: Scenario, rig: RigSection) -> Result<(), Failure> {
     cli::realtime("plant-proc", rig.plant_cpu, &rig);
     let stop = cli::ctrl_c()?;
-    let opts = args.plant.options(scenario, rig)?;
+    let opts = args.options(scenario, rig)?;
     let run = plant::run(&opts, &stop)?;
-    run.write(&args.plant.out, opts.scenario.dt_s, opts.trace)?;
-    if args.plant.json {
+    run.write(&args.out, opts.scenario.dt_s, opts.trace)?;
+    if args.json {
         println!("{}", run.report.to_json());
     } else {
         print!("{}", run.report.table());
-        println!("run directory: {}", args.plant.out.display());
+        println!("run directory: {}", args.out.display());
     }
     Ok(())
 }

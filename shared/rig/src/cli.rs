@@ -124,9 +124,33 @@ pub fn ctrl_c() -> Result<Arc<AtomicBool>, Failure> {
     Ok(stop)
 }
 
-/// A binary's whole `main`: parse its arguments, run, exit as [`exit`] says.
-pub fn main<A: clap::Parser>(process: &str, run: fn(A) -> Result<(), Failure>) -> ExitCode {
-    exit(process, run(A::parse()))
+/// A rig process's command line: the arguments every rig process takes, and its own.
+#[derive(Debug, clap::Parser)]
+#[command(version)]
+pub struct RigCommand<T: clap::Args> {
+    #[command(flatten)]
+    pub rig: RigArgs,
+    #[command(flatten)]
+    pub own: T,
+}
+
+/// A rig process's whole `main`: its command line (`about` is its `--help` line) parsed, the
+/// configuration loaded and validated, `run` given its own arguments, the scenario and the
+/// `[rig]` section, and the exit as [`exit`] says.
+pub fn rig_main<T: clap::Args>(
+    process: &'static str,
+    about: &'static str,
+    run: fn(T, Scenario, RigSection) -> Result<(), Failure>,
+) -> ExitCode {
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = RigCommand::<T>::command().name(process).about(about).get_matches();
+    let result = RigCommand::<T>::from_arg_matches(&matches)
+        .map_err(|e| Failure::usage(e.to_string()))
+        .and_then(|c| {
+            let (scenario, rig) = c.rig.load()?;
+            run(c.own, scenario, rig)
+        });
+    exit(process, result)
 }
 
 /// The process's exit: a failure is said as `process: message`, with its code.
