@@ -137,7 +137,10 @@ pub fn run(
     let mut side = match ControllerSide::new(&opts.scenario) {
         Ok(side) => side,
         Err(e) => {
-            let e = RigError::Peer(format!("the controller's estimator cannot be built: {e}"));
+            let e = RigError::Sensor {
+                side: "controller",
+                source: e,
+            };
             return (ControllerStats::default(), Err(e));
         }
     };
@@ -221,10 +224,9 @@ fn serve(
         } else if seen_any {
             let quiet = Duration::from_nanos(now - last_state_ns);
             if let Some(limit) = opts.stale_exit.filter(|l| quiet >= *l) {
-                return Err(RigError::Peer(format!(
-                    "no state from plant-proc for {} ms: the plant stopped or died",
-                    limit.as_millis()
-                )));
+                return Err(RigError::PlantGone {
+                    quiet_ms: limit.as_millis(),
+                });
             }
             if !stale_reported && quiet >= Duration::from_secs(1) {
                 on_message("no state from plant-proc for 1 s; waiting");

@@ -77,7 +77,7 @@ impl IntervalLog {
         let writer = std::thread::Builder::new()
             .name("interval-log".into())
             .spawn(move || write_intervals(dir, files, csv, from_loop, to_loop, now_ns, progress))
-            .map_err(|e| RigError::Peer(format!("cannot start the interval-log thread: {e}")))?;
+            .map_err(|e| RigError::IntervalLog(format!("cannot start its thread: {e}")))?;
         Ok(Self {
             current: Box::new(StageHistograms::new()),
             to_writer,
@@ -136,8 +136,8 @@ impl IntervalLog {
         drop(std::mem::replace(&mut self.to_writer, dead));
         match self.writer.take().map(JoinHandle::join) {
             Some(Ok(Ok(()))) | None => Ok(()),
-            Some(Ok(Err(e))) => Err(RigError::Peer(format!("interval log: {e}"))),
-            Some(Err(_)) => Err(RigError::Peer("the interval-log thread failed".into())),
+            Some(Ok(Err(e))) => Err(RigError::IntervalLog(e.to_string())),
+            Some(Err(_)) => Err(RigError::IntervalLog("its thread failed".into())),
         }
     }
 }

@@ -41,20 +41,35 @@ impl Mode {
     }
 }
 
-/// Why a rig process could not go on.
+/// Why a rig process could not go on; each variant carries what a message needs.
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
     #[error(transparent)]
     Ipc(#[from] cdpr_ipc::IpcError),
-    #[error("{0}")]
-    Timeout(String),
+    #[error("stopped before the first tick")]
+    StoppedBeforeStart,
+    #[error("no controller on {service}: start controller-proc with the same rig name (waited {waited_s} s)")]
+    NoController { service: String, waited_s: f64 },
+    #[error(
+        "no disturbance definition on {service}: start disturbance-proc with the same rig name (waited {waited_s} s)"
+    )]
+    NoDisturbance { service: String, waited_s: f64 },
+    #[error("lockstep: no tension for tick {tick} within {waited_s} s; is controller-proc running on rig {rig:?}?")]
+    LockstepTimeout { tick: u64, waited_s: f64, rig: String },
+    #[error("no state from plant-proc for {quiet_ms} ms: the plant stopped or died")]
+    PlantGone { quiet_ms: u128 },
+    #[error("the {side}'s sensor cannot be built: {source}")]
+    Sensor {
+        side: &'static str,
+        source: cdpr_model::sensing::EstimatorError,
+    },
+    #[error("interval log: {0}")]
+    IntervalLog(String),
     #[error("cannot write {path}: {source}")]
     Write {
         path: std::path::PathBuf,
         source: std::io::Error,
     },
-    #[error("{0}")]
-    Peer(String),
     #[error("cannot read {path}: {message}")]
     Read { path: std::path::PathBuf, message: String },
 }

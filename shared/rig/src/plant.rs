@@ -228,7 +228,7 @@ fn wait_for_peers(
     let give_up = monotonic_ns() + (opts.rig.startup_timeout_s * 1e9) as u64;
     loop {
         if stop.load(Ordering::Relaxed) || ports.stop_line.requested() {
-            return Err(RigError::Peer("stopped before the first tick".into()));
+            return Err(RigError::StoppedBeforeStart);
         }
         while let Ok(Some(d)) = ports.disturbance_sub.receive() {
             match (convert::disturbance(d.payload()), convert::schedule(d.payload())) {
@@ -241,21 +241,18 @@ fn wait_for_peers(
             break;
         }
         if monotonic_ns() > give_up {
-            let missing = if controller {
-                format!(
-                    "no disturbance definition on {}: start disturbance-proc with the same rig name",
-                    Topic::Disturbance.name(rig)
-                )
+            let waited_s = opts.rig.startup_timeout_s;
+            return Err(if controller {
+                RigError::NoDisturbance {
+                    service: Topic::Disturbance.name(rig),
+                    waited_s,
+                }
             } else {
-                format!(
-                    "no controller on {}: start controller-proc with the same rig name",
-                    Topic::Tension.name(rig)
-                )
-            };
-            return Err(RigError::Timeout(format!(
-                "{missing} (waited {} s)",
-                opts.rig.startup_timeout_s
-            )));
+                RigError::NoController {
+                    service: Topic::Tension.name(rig),
+                    waited_s,
+                }
+            });
         }
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -477,10 +474,11 @@ impl PlantLoop<'_> {
                 h.record(Stage::SensorToActuator, arrival_ns as i64 - scheduled as i64);
             }
             None if lockstep && !answered => {
-                return Err(RigError::Timeout(format!(
-                    "lockstep: no tension for tick {k} within {} s; is controller-proc running on rig {:?}?",
-                    self.opts.rig.lockstep_timeout_s, self.opts.rig.name
-                )));
+                return Err(RigError::LockstepTimeout {
+                    tick: k,
+                    waited_s: self.opts.rig.lockstep_timeout_s,
+                    rig: self.opts.rig.name.clone(),
+                });
             }
             None if lockstep => {}
             None => {
@@ -594,7 +592,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     let (disturbance, schedule) = wait_for_peers(opts, &ports, stop, &mut warnings)?;
     let s = &opts.scenario;
     let side = PlantSide::new(s, &opts.rig.safety(), &schedule)
-        .map_err(|e| RigError::Peer(format!("the plant's sensor cannot be built: {e}")))?
+        .map_err(|source| RigError::Sensor { side: "plant", source })?
         .publishing_lengths();
     let period_ns = (s.dt_s * 1e9).round() as u64;
     let t0 = monotonic_ns() + 2 * period_ns;
