@@ -137,3 +137,109 @@ pub struct StopSample {
     /// Process id of the sender.
     pub pid: u64,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of};
+
+    /// The size of the field `f` picks out of a `T`.
+    fn size_of_field<T, F>(_: fn(&T) -> &F) -> usize {
+        size_of::<F>()
+    }
+
+    /// (field, offset, size) of each field, in declaration order.
+    macro_rules! fields {
+        ($t:ty: $($f:ident),+) => {
+            vec![$((stringify!($f), offset_of!($t, $f), size_of_field(|s: &$t| &s.$f))),+]
+        };
+    }
+
+    /// The rows of the byte-layout table headed `### `<name>`` in docs/ipc.md, and the size
+    /// its heading gives.
+    fn documented(doc: &str, name: &str) -> (Vec<(String, usize, usize)>, usize) {
+        let heading = format!("### `{name}` (");
+        let start = doc
+            .lines()
+            .position(|l| l.starts_with(&heading))
+            .unwrap_or_else(|| panic!("docs/ipc.md has no layout table for {name}"));
+        let lines: Vec<&str> = doc.lines().collect();
+        let size = lines[start]
+            .rsplit(": ")
+            .next()
+            .and_then(|t| t.strip_suffix(" bytes"))
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{name}: no size in {:?}", lines[start]));
+        let rows = lines[start + 1..]
+            .iter()
+            .skip_while(|l| !l.starts_with("| offset"))
+            .skip(2)
+            .take_while(|l| l.starts_with('|'))
+            .map(|l| {
+                let cells: Vec<&str> = l.split('|').map(str::trim).collect();
+                let number = |i: usize| cells[i].parse().unwrap_or_else(|_| panic!("{name}: {l}"));
+                (cells[3].trim_matches('`').to_string(), number(1), number(2))
+            })
+            .collect();
+        (rows, size)
+    }
+
+    #[test]
+    fn the_byte_layout_tables_in_docs_ipc_md_are_the_types() {
+        let doc =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/ipc.md")).expect("docs/ipc.md");
+        let types: [(&str, Vec<(&str, usize, usize)>, usize, usize); 6] = [
+            (
+                "StateSample",
+                fields!(StateSample: tick, scheduled_ns, sent_ns, flags, t_s, period_s, position_m,
+                    velocity_m_s, cable_lengths_m, cable_rates_m_s),
+                size_of::<StateSample>(),
+                align_of::<StateSample>(),
+            ),
+            (
+                "TensionSample",
+                fields!(TensionSample: tick, state_sent_ns, received_ns, sent_ns, gains_version, status,
+                    states_missed, tensions_n, force_n, force_error_n),
+                size_of::<TensionSample>(),
+                align_of::<TensionSample>(),
+            ),
+            (
+                "DisturbanceSample",
+                fields!(DisturbanceSample: seq, kind, amplitude_n, omega_rad_s, start_s, fault_seed,
+                    fault_count, faults),
+                size_of::<DisturbanceSample>(),
+                align_of::<DisturbanceSample>(),
+            ),
+            (
+                "FaultSlot",
+                fields!(FaultSlot: kind, start_s, duration_s, params),
+                size_of::<FaultSlot>(),
+                align_of::<FaultSlot>(),
+            ),
+            (
+                "GainsSample",
+                fields!(GainsSample: version, kp, ki, kd, ko, c, ks),
+                size_of::<GainsSample>(),
+                align_of::<GainsSample>(),
+            ),
+            (
+                "StopSample",
+                fields!(StopSample: pid),
+                size_of::<StopSample>(),
+                align_of::<StopSample>(),
+            ),
+        ];
+        for (name, fields, size, align) in types {
+            let (rows, documented_size) = documented(&doc, name);
+            let actual: Vec<(String, usize, usize)> = fields.iter().map(|(f, o, s)| (f.to_string(), *o, *s)).collect();
+            assert_eq!(
+                rows, actual,
+                "{name}: docs/ipc.md against the type (field, offset, size)"
+            );
+            assert_eq!(documented_size, size, "{name}: size");
+            assert_eq!(align, 8, "{name}: alignment");
+            // No padding: the fields fill the sample end to end.
+            assert_eq!(actual.iter().map(|r| r.2).sum::<usize>(), size, "{name}: padding");
+        }
+    }
+}
