@@ -143,6 +143,9 @@ mod tests {
     use super::*;
     use std::mem::{align_of, offset_of, size_of};
 
+    /// (field, offset, size) rows of one layout.
+    type Rows = Vec<(&'static str, usize, usize)>;
+
     /// The size of the field `f` picks out of a `T`.
     fn size_of_field<T, F>(_: fn(&T) -> &F) -> usize {
         size_of::<F>()
@@ -188,7 +191,7 @@ mod tests {
     fn the_byte_layout_tables_in_docs_ipc_md_are_the_types() {
         let doc =
             std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/ipc.md")).expect("docs/ipc.md");
-        let types: [(&str, Vec<(&str, usize, usize)>, usize, usize); 6] = [
+        let types: [(&str, Rows, usize, usize); 6] = [
             (
                 "StateSample",
                 fields!(StateSample: tick, scheduled_ns, sent_ns, flags, t_s, period_s, position_m,
