@@ -394,3 +394,66 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(stderr(&out).contains("3 commands"), "{}", stderr(&out));
 }
+
+/// Real winches must never take commands from two controllers: a second plant-proc or
+/// controller-proc on a running rig's name is refused at once, naming the rig, and the running
+/// rig goes on as if nothing happened (lockstep: the offline run's tracking, every state
+/// answered once).
+#[test]
+fn a_second_plant_or_controller_on_a_running_rig_is_refused_and_the_rig_is_unharmed() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let rig = unique_rig("second");
+    let cfg = dir.path().join("long.toml");
+    // Long enough (several seconds of lockstep) that the second processes meet a running rig.
+    std::fs::write(&cfg, "[simulation]\nduration-s = 90.0\n").expect("config");
+    let cfg = cfg.to_str().expect("utf-8");
+    let out = dir.path().join("run");
+    let out = out.to_str().expect("utf-8");
+    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let p = Proc::start(
+        "plant-proc",
+        &["--rig", &rig, "--config", cfg, "--mode", "lockstep", "--out", out],
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    let started = std::time::Instant::now();
+    let second_plant = run(
+        "plant-proc",
+        &["--rig", &rig, "--config", cfg, "--mode", "lockstep", "--out", out],
+    );
+    let second_controller = run("controller-proc", &["--rig", &rig, "--config", cfg]);
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "refused in {:?}",
+        started.elapsed()
+    );
+    for (who, o) in [("plant", &second_plant), ("controller", &second_controller)] {
+        assert_eq!(o.status.code(), Some(1), "second {who}: {}", stderr(o));
+        assert!(
+            stderr(o).contains(&format!("rig {rig:?} already has")),
+            "second {who}: {}",
+            stderr(o)
+        );
+    }
+    let (p, c, d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
+    assert!(p.status.success(), "plant: {}", stderr(&p));
+    assert!(
+        stderr(&c).contains("90000 commands"),
+        "every state answered once: {}",
+        stderr(&c)
+    );
+    assert!(d.status.success(), "{}", stderr(&d));
+    let r = report(dir.path().join("run").as_path());
+    assert_eq!(
+        (r.ticks, r.lost_samples, r.late_tensions, r.rejected_tensions),
+        (90_000, 0, 0, 0)
+    );
+    let offline: Value =
+        serde_json::from_str(&stdout(&run("tuner-proc", &["evaluate", "--json", "--config", cfg]))).expect("json");
+    let off = f(&offline, "rmse_m");
+    assert!(
+        ((r.tracking.rmse_m - off) / off).abs() < 1e-9,
+        "rig {} vs offline {off}",
+        r.tracking.rmse_m
+    );
+}

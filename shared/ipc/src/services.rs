@@ -47,6 +47,16 @@ impl Topic {
         format!("cdpr/{rig}/{}", self.suffix())
     }
 
+    /// Publishers a topic admits: one plant publishes states and one controller tensions (real
+    /// winches must never take commands from two controllers); a second one is refused when
+    /// it creates its publisher. The other topics take several.
+    pub fn max_publishers(self) -> usize {
+        match self {
+            Topic::State | Topic::Tension => 1,
+            Topic::Disturbance | Topic::Gains | Topic::Stop => 4,
+        }
+    }
+
     /// (subscriber buffer, history): per-tick topics keep a few samples so a briefly delayed
     /// reader loses none; definitions (disturbance, gains) keep the last one for late joiners.
     fn buffering(self) -> (usize, usize) {
@@ -82,7 +92,7 @@ pub fn pubsub<T: Debug + ZeroCopySend>(
     let (buffer, history) = topic.buffering();
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
-        .max_publishers(4)
+        .max_publishers(topic.max_publishers())
         .max_subscribers(8)
         .max_nodes(16)
         .subscriber_max_buffer_size(buffer)
@@ -119,7 +129,20 @@ pub fn publisher<T: Debug + ZeroCopySend>(
         .publisher_builder()
         .backpressure_strategy(BackpressureStrategy::DiscardData)
         .create()
-        .map_err(|e| IpcError::new(&format!("cannot create a publisher on {}", topic.name(rig)), e))
+        .map_err(|e| {
+            let holder = match topic {
+                Topic::State => Some("a plant (plant-proc or a bridge to the drives)"),
+                Topic::Tension => Some("a controller (controller-proc)"),
+                _ => None,
+            };
+            match (e, holder) {
+                (iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers, Some(h)) => IpcError {
+                    what: format!("rig {rig:?} already has {h} publishing on {}", topic.name(rig)),
+                    detail: "one per rig".into(),
+                },
+                (e, _) => IpcError::new(&format!("cannot create a publisher on {}", topic.name(rig)), e),
+            }
+        })
 }
 
 pub fn subscriber<T: Debug + ZeroCopySend>(
