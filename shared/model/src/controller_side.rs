@@ -42,6 +42,8 @@ pub struct ControllerEvents {
     pub last_rejected: Option<(u64, GainError)>,
     /// The last gains applied: their version and the tick after which they took over.
     pub last_applied: Option<(u64, u64)>,
+    /// States refused for a `period_s` other than the controller's period.
+    pub wrong_period: u64,
     /// Gain switches the controller could not make bumpless (a zero ki or ko).
     pub switches_not_bumpless: u64,
     /// The join into a running plant, if this controller started into one.
@@ -56,6 +58,8 @@ pub struct ControllerSide {
     sensor: Sensor,
     initial_m: Vec3,
     weight_n: Vec3,
+    /// The period the controller's gains and integrator are for, seconds.
+    period_s: f64,
     /// Whether a usable (finite) state has been commanded from: until then each state may be
     /// this controller's start, a join if the plant is already running.
     started: bool,
@@ -91,6 +95,7 @@ impl ControllerSide {
             sensor: Sensor::new(&scenario.realism, scenario.frame, initial_m, scenario.dt_s)?,
             initial_m,
             weight_n: scenario.weight_n(),
+            period_s: scenario.dt_s,
             started: false,
             last_tick: None,
             gains_version: 0,
@@ -115,6 +120,17 @@ impl ControllerSide {
             && state.tick > last + 1
         {
             self.events.states_missed += state.tick - last - 1;
+        }
+        if (state.period_s - self.period_s).abs() > 1e-9 * self.period_s {
+            // Gains and integrator are for one period: a state at another gets no command.
+            self.events.wrong_period += 1;
+            self.events.no_command += 1;
+            self.last_tick = Some(state.tick);
+            self.answered_with = self.gains_version;
+            return Err(LawError::WrongPeriod {
+                period_s: state.period_s,
+                expected_s: self.period_s,
+            });
         }
         let into_running = !self.started && state.tick > 0;
         self.last_tick = Some(state.tick);
@@ -248,5 +264,45 @@ impl ControllerSide {
     /// The control law (its controller, trajectory and tension method).
     pub fn law(&self) -> &ControlLaw {
         &self.law
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state_at(tick: u64, period_s: f64, s: &Scenario) -> StateInput {
+        StateInput {
+            tick,
+            t_s: tick as f64 * s.dt_s,
+            period_s,
+            braked: false,
+            position_m: s.initial.position_m,
+            velocity_m_s: Vec3::zeros(),
+            lengths_m: Vec4::zeros(),
+            exact: false,
+        }
+    }
+
+    #[test]
+    fn a_state_at_another_period_gets_no_command_and_is_counted() {
+        let s = Scenario::paper();
+        let mut c = ControllerSide::new(&s).expect("controller side");
+        assert!(c.step(&state_at(0, s.dt_s, &s), None).is_ok());
+        let e = c.step(&state_at(1, 2e-3, &s), None).expect_err("wrong period");
+        assert_eq!(
+            e,
+            LawError::WrongPeriod {
+                period_s: 2e-3,
+                expected_s: 1e-3
+            }
+        );
+        assert!(e.to_string().contains("period_s = 0.002 s"), "{e}");
+        assert!(c.step(&state_at(2, s.dt_s, &s), None).is_ok());
+        let ev = c.events();
+        assert_eq!(
+            (ev.wrong_period, ev.no_command, ev.commands, ev.states_missed),
+            (1, 1, 2, 0)
+        );
     }
 }

@@ -33,6 +33,8 @@ pub enum LawError {
     NonFiniteState { position_m: Vec3, velocity_m_s: Vec3 },
     #[error("no tension distribution at {position_m:?} m: the cable Jacobian has lost rank")]
     Singular { position_m: Vec3 },
+    #[error("period_s = {period_s} s: the controller runs at a period of {expected_s} s")]
+    WrongPeriod { period_s: f64, expected_s: f64 },
 }
 
 /// Trajectory, controller and tension method together.

@@ -55,6 +55,12 @@ impl ControllerStats {
                 e.gains_applied
             ));
         }
+        if e.wrong_period > 0 {
+            lines.push(format!(
+                "{} states refused for a period other than the controller's",
+                e.wrong_period
+            ));
+        }
         if e.switches_not_bumpless > 0 {
             lines.push(format!(
                 "{} gain switches without a bumpless start (a zero ki or ko)",
@@ -208,6 +214,12 @@ fn serve(
             }
             let received = monotonic_ns();
             let command = side.step(&state_input(&st), None);
+            if let Err(e @ LawError::WrongPeriod { .. }) = &command
+                && side.events().wrong_period == 1
+            {
+                // Said once (the rest are counted): a plant side at another period.
+                on_message(&format!("refusing states with {e}; they get no command"));
+            }
             tension_pub
                 .send_copy(tension_sample(&st, received, &command, side))
                 .map_err(|e| RigError::ipc("sending tensions", e))?;
