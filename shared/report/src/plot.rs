@@ -15,6 +15,36 @@ const AXIS_COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
+/// One colour per series of a figure (matplotlib's tab10), so no two curves share one.
+const SERIES_COLOURS: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// Labels asked of a log axis: enough that each decade and the 2-9 marks within it get one.
+const LOG_LABELS: usize = 12;
+
+/// A log axis's tick label: short, without trailing zeros (0.02, 0.5, 3, 100, 2e5).
+fn log_label(v: &f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e5).contains(&a) {
+        format!("{v:.0e}")
+    } else {
+        let text = format!("{v:.4}");
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if !lo.is_finite() || !hi.is_finite() {
@@ -169,9 +199,11 @@ pub fn convergence(file: &Path, curves: &[(String, &[f64])]) -> PlotResult {
         .configure_mesh()
         .x_desc("iteration")
         .y_desc("best objective")
+        .y_labels(LOG_LABELS)
+        .y_label_formatter(&log_label)
         .draw()?;
     for (i, (name, curve)) in curves.iter().enumerate() {
-        let c = AXIS_COLOURS[i % AXIS_COLOURS.len()];
+        let c = SERIES_COLOURS[i % SERIES_COLOURS.len()];
         chart
             .draw_series(LineSeries::new(
                 curve.iter().enumerate().map(|(k, &v)| (k + 1, v)),
@@ -219,6 +251,10 @@ pub fn percentile_curves(file: &Path, title: &str, curves: &[(String, &[(f64, f6
         .configure_mesh()
         .x_desc("percentile (1/(1-p): 10 = p90, 100 = p99, 1000 = p99.9)")
         .y_desc("latency (us)")
+        .x_labels(LOG_LABELS)
+        .x_label_formatter(&log_label)
+        .y_labels(LOG_LABELS)
+        .y_label_formatter(&log_label)
         .draw()?;
     lines(
         &mut chart,
@@ -265,7 +301,13 @@ pub fn over_time(
             (1.0, 1000.0)
         };
         let mut chart = chart.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale())?;
-        chart.configure_mesh().x_desc("time (s)").y_desc(y_desc).draw()?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(y_desc)
+            .y_labels(LOG_LABELS)
+            .y_label_formatter(&log_label)
+            .draw()?;
         lines(&mut chart, named.map(|(n, s)| (n, s.filter(|p| p.1 > 0.0))))?;
     } else {
         let (lo, hi) = range(values());
@@ -288,7 +330,7 @@ where
     S: Iterator<Item = (f64, f64)>,
 {
     for (i, (name, points)) in series.enumerate() {
-        let c = AXIS_COLOURS[i % AXIS_COLOURS.len()];
+        let c = SERIES_COLOURS[i % SERIES_COLOURS.len()];
         chart
             .draw_series(LineSeries::new(points, c.stroke_width(2)))?
             .label(name)
@@ -301,4 +343,27 @@ where
         .border_style(BLACK)
         .draw()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_series_of_a_figure_gets_a_colour_of_its_own() {
+        for (i, a) in SERIES_COLOURS.iter().enumerate() {
+            for b in &SERIES_COLOURS[i + 1..] {
+                assert_ne!(a, b);
+            }
+        }
+    }
+
+    #[test]
+    fn log_axis_labels_are_short_and_name_their_decade() {
+        let labels: Vec<String> = [0.02, 0.5, 1.0, 3.0, 100.0, 1500.0, 2e5, 1e-4]
+            .iter()
+            .map(log_label)
+            .collect();
+        assert_eq!(labels, ["0.02", "0.5", "1", "3", "100", "1500", "2e5", "1e-4"]);
+    }
 }
