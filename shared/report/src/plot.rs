@@ -29,8 +29,36 @@ const SERIES_COLOURS: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// Labels asked of a log axis: enough that each decade and the 2-9 marks within it get one.
-const LOG_LABELS: usize = 12;
+/// Labels asked of a log axis (its ticks are [`log_ticks`]).
+const LOG_LABELS: usize = 30;
+
+/// Ticks of a log axis over `[lo, hi]`: the decades, or 1-2-5 of each, or 1-9 of each, the
+/// first of these that gives at least three ticks; the ends for a range narrower than that.
+/// (plotters' own labels only the decades inside the range: none for one within a decade.)
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let mut ticks = Vec::new();
+    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo) {
+        return ticks;
+    }
+    let steps: [&[f64]; 3] = [&[1.0], &[1.0, 2.0, 5.0], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]];
+    for marks in steps {
+        ticks.clear();
+        let mut decade = 10f64.powf(lo.log10().floor());
+        while decade <= hi {
+            // A hair of slack at the ends: `0.1 * 6` is a little over 0.6.
+            let within = |v: &f64| *v >= lo * (1.0 - 1e-9) && *v <= hi * (1.0 + 1e-9);
+            ticks.extend(marks.iter().map(|m| decade * m).filter(within));
+            decade *= 10.0;
+        }
+        if ticks.len() >= 3 {
+            return ticks;
+        }
+    }
+    if ticks.len() < 2 {
+        ticks = vec![lo, hi];
+    }
+    ticks
+}
 
 /// A log axis's tick label: short, without trailing zeros (0.02, 0.5, 3, 100, 2e5).
 fn log_label(v: &f64) -> String {
@@ -194,7 +222,7 @@ pub fn convergence(file: &Path, curves: &[(String, &[f64])]) -> PlotResult {
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(80)
-        .build_cartesian_2d(1..n, (lo..hi).log_scale())?;
+        .build_cartesian_2d(1..n, (lo..hi).log_scale().with_key_points(log_ticks(lo, hi)))?;
     chart
         .configure_mesh()
         .x_desc("iteration")
@@ -246,7 +274,12 @@ pub fn percentile_curves(file: &Path, title: &str, curves: &[(String, &[(f64, f6
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(70)
-        .build_cartesian_2d((1.0..x_max * 1.5).log_scale(), (lo..hi).log_scale())?;
+        .build_cartesian_2d(
+            (1.0..x_max * 1.5)
+                .log_scale()
+                .with_key_points(log_ticks(1.0, x_max * 1.5)),
+            (lo..hi).log_scale().with_key_points(log_ticks(lo, hi)),
+        )?;
     chart
         .configure_mesh()
         .x_desc("percentile (1/(1-p): 10 = p90, 100 = p99, 1000 = p99.9)")
@@ -300,7 +333,8 @@ pub fn over_time(
         } else {
             (1.0, 1000.0)
         };
-        let mut chart = chart.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale())?;
+        let mut chart =
+            chart.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale().with_key_points(log_ticks(lo, hi)))?;
         chart
             .configure_mesh()
             .x_desc("time (s)")
@@ -356,6 +390,29 @@ mod tests {
                 assert_ne!(a, b);
             }
         }
+    }
+
+    #[test]
+    fn a_log_axis_gets_ticks_even_within_one_decade() {
+        let near = |got: Vec<f64>, want: &[f64]| {
+            got.len() == want.len() && got.iter().zip(want).all(|(a, b)| (a - b).abs() <= 1e-12 * b)
+        };
+        assert!(near(log_ticks(50.0, 200_000.0), &[100.0, 1000.0, 10_000.0, 100_000.0]));
+        assert!(
+            near(log_ticks(0.03, 0.2), &[0.05, 0.1, 0.2]),
+            "{:?}",
+            log_ticks(0.03, 0.2)
+        );
+        assert!(
+            near(log_ticks(0.15, 0.6), &[0.2, 0.3, 0.4, 0.5, 0.6]),
+            "{:?}",
+            log_ticks(0.15, 0.6)
+        );
+        assert!(
+            near(log_ticks(0.0341, 0.0342), &[0.0341, 0.0342]),
+            "a narrow range shows its ends"
+        );
+        assert!(log_ticks(0.0, 1.0).is_empty() && log_ticks(f64::NAN, 1.0).is_empty());
     }
 
     #[test]
