@@ -388,7 +388,8 @@ fn a_killed_plant_is_noticed_by_the_controller_within_its_stale_time() {
     let rig = unique_rig("plantkill");
     let out = dir.path().to_str().expect("utf-8");
     let d = Proc::start("disturbance-proc", &["--rig", &rig]);
-    let c = Proc::start("controller-proc", &["--rig", &rig, "--stale-exit-ms", "200"]);
+    // Counted from the start too: long enough for the plant to start on a loaded machine.
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--stale-exit-ms", "2000"]);
     let p = Proc::start("plant-proc", &["--rig", &rig, "--duration", "30", "--out", out]);
     std::thread::sleep(Duration::from_millis(1500));
     p.signal(libc::SIGKILL);
@@ -402,12 +403,26 @@ fn a_killed_plant_is_noticed_by_the_controller_within_its_stale_time() {
     );
     assert!(!c.status.success());
     assert!(
-        stderr(&c).contains("no state from plant-proc for 200 ms"),
+        stderr(&c).contains("no state from plant-proc for 2000 ms"),
         "{}",
         stderr(&c)
     );
     d.signal(libc::SIGINT);
     let _ = d.finish(LONG);
+}
+
+#[test]
+fn a_controller_whose_plant_never_comes_exits_within_its_stale_time() {
+    let rig = unique_rig("noplant");
+    let started = std::time::Instant::now();
+    let c = Proc::start("controller-proc", &["--rig", &rig, "--stale-exit-ms", "300"]).finish(LONG);
+    assert_eq!(c.status.code(), Some(1), "{}", stderr(&c));
+    assert!(
+        stderr(&c).contains("for 300 ms since the start: no plant-proc"),
+        "{}",
+        stderr(&c)
+    );
+    assert!(started.elapsed() < Duration::from_secs(30), "{:?}", started.elapsed());
 }
 
 #[test]

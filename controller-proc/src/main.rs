@@ -13,7 +13,8 @@ struct Args {
     /// Busy-poll for state instead of sleeping on the event (needs a core of its own).
     #[arg(long)]
     busy_poll: bool,
-    /// Exit with an error when no state arrives for this many ms (default: wait).
+    /// Exit with an error when no state arrives for this many ms, counted from the start until
+    /// the first state comes (default: wait).
     #[arg(long)]
     stale_exit_ms: Option<u64>,
 }

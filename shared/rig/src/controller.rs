@@ -233,14 +233,23 @@ fn serve(
             seen_any = true;
             last_state_ns = now;
             stale_reported = false;
-        } else if seen_any {
+        } else {
+            // Quiet since the last state, or since the start when none came yet: a plant that
+            // never started is as gone as one that died.
             let quiet = Duration::from_nanos(now - last_state_ns);
             if let Some(limit) = opts.stale_exit.filter(|l| quiet >= *l) {
-                return Err(RigError::PlantGone {
-                    quiet_ms: limit.as_millis(),
+                return Err(if seen_any {
+                    RigError::PlantGone {
+                        quiet_ms: limit.as_millis(),
+                    }
+                } else {
+                    RigError::NoPlant {
+                        quiet_ms: limit.as_millis(),
+                        service: Topic::State.name(rig),
+                    }
                 });
             }
-            if !stale_reported && quiet >= Duration::from_secs(1) {
+            if seen_any && !stale_reported && quiet >= Duration::from_secs(1) {
                 on_message("no state from plant-proc for 1 s; waiting");
                 stale_reported = true;
             }

@@ -58,6 +58,8 @@ pub enum RigError {
     LockstepTimeout { tick: u64, waited_s: f64, rig: String },
     #[error("no state from plant-proc for {quiet_ms} ms: the plant stopped or died")]
     PlantGone { quiet_ms: u128 },
+    #[error("no state on {service} for {quiet_ms} ms since the start: no plant-proc (or bridge) on this rig")]
+    NoPlant { quiet_ms: u128, service: String },
     #[error("the {side}'s sensor cannot be built: {source}")]
     Sensor {
         side: &'static str,
