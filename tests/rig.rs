@@ -397,34 +397,33 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
 
 /// Real winches must never take commands from two controllers: a second plant-proc or
 /// controller-proc on a running rig's name is refused at once, naming the rig, and the running
-/// rig goes on as if nothing happened (lockstep: the offline run's tracking, every state
-/// answered once).
+/// rig goes on as if nothing happened. Real time, so the rig surely runs while the second ones
+/// try (a lockstep run can be over before they start): every state answered once by the one
+/// controller, the tracking of an undisturbed run. A second controller answering too would make
+/// every tick's second answer late.
 #[test]
 fn a_second_plant_or_controller_on_a_running_rig_is_refused_and_the_rig_is_unharmed() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("second");
-    let cfg = dir.path().join("long.toml");
-    // Long enough (several seconds of lockstep) that the second processes meet a running rig.
-    std::fs::write(&cfg, "[simulation]\nduration-s = 90.0\n").expect("config");
+    let cfg = dir.path().join("short.toml");
+    std::fs::write(&cfg, "[simulation]\nduration-s = 6.0\n").expect("config");
     let cfg = cfg.to_str().expect("utf-8");
     let out = dir.path().join("run");
     let out = out.to_str().expect("utf-8");
     let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
     let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
-    let p = Proc::start(
-        "plant-proc",
-        &["--rig", &rig, "--config", cfg, "--mode", "lockstep", "--out", out],
-    );
+    let p = Proc::start("plant-proc", &["--rig", &rig, "--config", cfg, "--out", out]);
     std::thread::sleep(Duration::from_millis(1500));
     let started = std::time::Instant::now();
-    let second_plant = run(
-        "plant-proc",
-        &["--rig", &rig, "--config", cfg, "--mode", "lockstep", "--out", out],
+    let second_plant = run("plant-proc", &["--rig", &rig, "--config", cfg, "--out", out]);
+    // A stale limit, so that a second controller let in by mistake ends too.
+    let second_controller = run(
+        "controller-proc",
+        &["--rig", &rig, "--config", cfg, "--stale-exit-ms", "3000"],
     );
-    let second_controller = run("controller-proc", &["--rig", &rig, "--config", cfg]);
     assert!(
-        started.elapsed() < Duration::from_secs(10),
-        "refused in {:?}",
+        started.elapsed() < Duration::from_secs(4),
+        "both refused while the rig runs, in {:?}",
         started.elapsed()
     );
     for (who, o) in [("plant", &second_plant), ("controller", &second_controller)] {
@@ -438,22 +437,20 @@ fn a_second_plant_or_controller_on_a_running_rig_is_refused_and_the_rig_is_unhar
     let (p, c, d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
     assert!(p.status.success(), "plant: {}", stderr(&p));
     assert!(
-        stderr(&c).contains("90000 commands"),
+        stderr(&c).contains("6000 commands"),
         "every state answered once: {}",
         stderr(&c)
     );
     assert!(d.status.success(), "{}", stderr(&d));
     let r = report(dir.path().join("run").as_path());
-    assert_eq!(
-        (r.ticks, r.lost_samples, r.late_tensions, r.rejected_tensions),
-        (90_000, 0, 0, 0)
-    );
+    assert_eq!((r.ticks, r.lost_samples, r.rejected_tensions), (6000, 0, 0));
+    assert!(r.late_tensions < 600, "no second answers: {} late", r.late_tensions);
     let offline: Value =
         serde_json::from_str(&stdout(&run("tuner-proc", &["evaluate", "--json", "--config", cfg]))).expect("json");
     let off = f(&offline, "rmse_m");
     assert!(
-        ((r.tracking.rmse_m - off) / off).abs() < 1e-9,
-        "rig {} vs offline {off}",
+        (r.tracking.rmse_m / off - 1.0).abs() < 0.25,
+        "rig {} m against offline {off} m",
         r.tracking.rmse_m
     );
 }
