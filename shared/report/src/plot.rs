@@ -60,6 +60,19 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     ticks
 }
 
+/// The range of a log axis over the positive finite `values`, widened by the factors `below`
+/// and `above`; `empty` when there is none.
+fn log_range(values: impl Iterator<Item = f64>, below: f64, above: f64, empty: (f64, f64)) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if lo.is_finite() {
+        (lo * below, hi * above)
+    } else {
+        empty
+    }
+}
+
 /// A log axis's tick label: short, without trailing zeros (0.02, 0.5, 3, 100, 2e5).
 fn log_label(v: &f64) -> String {
     let a = v.abs();
@@ -207,44 +220,32 @@ pub fn convergence(file: &Path, curves: &[(String, &[f64])]) -> PlotResult {
     let root = BitMapBackend::new(file, (1000, 500)).into_drawing_area();
     root.fill(&WHITE)?;
     let n = curves.iter().map(|(_, c)| c.len()).max().unwrap_or(1).max(2);
-    let (lo, hi) = curves
-        .iter()
-        .flat_map(|(_, c)| c.iter().copied())
-        .filter(|v| v.is_finite() && *v > 0.0)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    let (lo, hi) = if lo.is_finite() {
-        (lo * 0.9, hi * 1.1)
-    } else {
-        (1e-3, 1.0)
-    };
+    let (lo, hi) = log_range(
+        curves.iter().flat_map(|(_, c)| c.iter().copied()),
+        0.9,
+        1.1,
+        (1e-3, 1.0),
+    );
     let mut chart = ChartBuilder::on(&root)
         .caption("Dragonfly Algorithm: best objective per iteration", ("sans-serif", 22))
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(80)
-        .build_cartesian_2d(1..n, (lo..hi).log_scale().with_key_points(log_ticks(lo, hi)))?;
+        .build_cartesian_2d(1.0..n as f64, (lo..hi).log_scale().with_key_points(log_ticks(lo, hi)))?;
     chart
         .configure_mesh()
         .x_desc("iteration")
+        .x_label_formatter(&|k| format!("{k:.0}"))
         .y_desc("best objective")
         .y_labels(LOG_LABELS)
         .y_label_formatter(&log_label)
         .draw()?;
-    for (i, (name, curve)) in curves.iter().enumerate() {
-        let c = SERIES_COLOURS[i % SERIES_COLOURS.len()];
-        chart
-            .draw_series(LineSeries::new(
-                curve.iter().enumerate().map(|(k, &v)| (k + 1, v)),
-                c.stroke_width(2),
-            ))?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
+    lines(
+        &mut chart,
+        curves
+            .iter()
+            .map(|(name, c)| (name.as_str(), c.iter().enumerate().map(|(k, &v)| ((k + 1) as f64, v)))),
+    )?;
     root.present()?;
     Ok(())
 }
@@ -259,16 +260,12 @@ pub fn percentile_curves(file: &Path, title: &str, curves: &[(String, &[(f64, f6
         .iter()
         .flat_map(|(_, c)| c.iter().map(|p| x(p.0)))
         .fold(10.0f64, f64::max);
-    let (lo, hi) = curves
-        .iter()
-        .flat_map(|(_, c)| c.iter().map(|p| p.1))
-        .filter(|v| v.is_finite() && *v > 0.0)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    let (lo, hi) = if lo.is_finite() {
-        (lo * 0.8, hi * 1.25)
-    } else {
-        (1.0, 1000.0)
-    };
+    let (lo, hi) = log_range(
+        curves.iter().flat_map(|(_, c)| c.iter().map(|p| p.1)),
+        0.8,
+        1.25,
+        (1.0, 1000.0),
+    );
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(10)
@@ -325,14 +322,7 @@ pub fn over_time(
         .y_label_area_size(80);
     let named = series.iter().map(|(n, s)| (n.as_str(), s.iter().copied()));
     if log_y {
-        let (lo, hi) = values()
-            .filter(|v| *v > 0.0)
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
-        let (lo, hi) = if lo.is_finite() {
-            (lo * 0.8, hi * 1.25)
-        } else {
-            (1.0, 1000.0)
-        };
+        let (lo, hi) = log_range(values(), 0.8, 1.25, (1.0, 1000.0));
         let mut chart =
             chart.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale().with_key_points(log_ticks(lo, hi)))?;
         chart
