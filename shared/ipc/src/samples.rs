@@ -42,7 +42,7 @@ pub const TENSION_NO_COMMAND: u64 = 1;
 /// Controller to plant, once per state sample: the cable tensions to apply from now on.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("cdpr::TensionSample.v2")]
+#[type_name("cdpr::TensionSample.v3")]
 pub struct TensionSample {
     /// The tick of the state sample these tensions answer.
     pub tick: u64,
@@ -64,6 +64,11 @@ pub struct TensionSample {
     /// How far the force the tensions produce is from `force_n` (0 unless the distribution
     /// found no feasible tensions), newtons.
     pub force_error_n: f64,
+    /// The position the controller computed from (its estimate when it reads encoders, else
+    /// the state it was shown); zero when `status` is not OK.
+    pub estimated_position_m: [f64; 3],
+    /// The velocity the controller computed from, as `estimated_position_m`.
+    pub estimated_velocity_m_s: [f64; 3],
 }
 
 /// Fault slots in a [`DisturbanceSample`].
@@ -202,7 +207,7 @@ mod tests {
             (
                 "TensionSample",
                 fields!(TensionSample: tick, state_sent_ns, received_ns, sent_ns, gains_version, status,
-                    states_missed, tensions_n, force_n, force_error_n),
+                    states_missed, tensions_n, force_n, force_error_n, estimated_position_m, estimated_velocity_m_s),
                 size_of::<TensionSample>(),
                 align_of::<TensionSample>(),
             ),

@@ -71,6 +71,8 @@ pub struct ControllerSide {
     /// Where pending gains take over: the last commanded tick's state and force.
     swap_at: Option<SwapPoint>,
     events: ControllerEvents,
+    /// The position and velocity the last command was computed from.
+    computed_from: (Vec3, Vec3),
 }
 
 /// The tick after which pending gains take over, and what the bumpless switch starts from.
@@ -103,6 +105,7 @@ impl ControllerSide {
             pending: None,
             swap_at: None,
             events: ControllerEvents::default(),
+            computed_from: (initial_m, Vec3::zeros()),
         })
     }
 
@@ -149,6 +152,7 @@ impl ControllerSide {
         }
         let command = self.law.step_on(state.t_s, path, &p, &v, state.period_s);
         self.answered_with = self.gains_version;
+        self.computed_from = (p, v);
         match &command {
             Ok(cmd) => {
                 self.events.commands += 1;
@@ -259,6 +263,12 @@ impl ControllerSide {
     /// The gains version the last command was computed with.
     pub fn answered_with(&self) -> u64 {
         self.answered_with
+    }
+
+    /// The position and velocity the last command was computed from: the estimate when the
+    /// controller reads encoders, else the state it was shown.
+    pub fn computed_from(&self) -> (Vec3, Vec3) {
+        self.computed_from
     }
 
     /// The control law (its controller, trajectory and tension method).

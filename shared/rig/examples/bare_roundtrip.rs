@@ -51,6 +51,8 @@ fn echo(rig: &str) -> Result<(), Box<dyn std::error::Error>> {
                 tensions_n: [0.0; 4],
                 force_n: [0.0; 3],
                 force_error_n: 0.0,
+                estimated_position_m: [0.0; 3],
+                estimated_velocity_m_s: [0.0; 3],
             })?;
             notifier.notify()?;
         }

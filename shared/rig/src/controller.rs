@@ -12,6 +12,7 @@ use cdpr_ipc::samples::{
     GainsSample, STATE_BRAKED, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
 };
 use cdpr_ipc::services::{self, StopLine, Topic};
+use cdpr_model::Vec3;
 use cdpr_model::controller_side::{ControllerEvents, ControllerSide};
 use cdpr_model::episode::Scenario;
 use cdpr_model::law::{Command, LawError};
@@ -94,14 +95,21 @@ fn tension_sample(
     command: &Result<Command, LawError>,
     side: &ControllerSide,
 ) -> TensionSample {
-    let (status, tensions_n, force_n, force_error_n) = match command {
+    let (status, tensions_n, force_n, force_error_n, (p, v)) = match command {
         Ok(cmd) => (
             TENSION_OK,
             cmd.tensions.tensions_n.into(),
             cmd.force_n.into(),
             cmd.tensions.force_error_n,
+            side.computed_from(),
         ),
-        Err(_) => (TENSION_NO_COMMAND, [0.0; 4], [0.0; 3], 0.0),
+        Err(_) => (
+            TENSION_NO_COMMAND,
+            [0.0; 4],
+            [0.0; 3],
+            0.0,
+            (Vec3::zeros(), Vec3::zeros()),
+        ),
     };
     TensionSample {
         tick: st.tick,
@@ -114,6 +122,8 @@ fn tension_sample(
         tensions_n,
         force_n,
         force_error_n,
+        estimated_position_m: p.into(),
+        estimated_velocity_m_s: v.into(),
     }
 }
 

@@ -174,6 +174,8 @@ mod tests {
             tensions_n: [1.0, 2.0, 3.0, 4.0],
             force_n: [0.5, 0.0, 49.0],
             force_error_n: 0.25,
+            estimated_position_m: [0.0; 3],
+            estimated_velocity_m_s: [0.0; 3],
         };
         let c = command(&t);
         assert!(c.ok && c.tick == 7 && c.gains_version == 3 && c.force_error_n == 0.25);
