@@ -1,9 +1,7 @@
 //! controller-proc: the robust fuzzy PID (or any configured controller) of the library, run on
 //! every state sample the plant (or a bridge to real winch drives) publishes.
 
-use cdpr_config::RigSection;
-use cdpr_model::episode::Scenario;
-use cdpr_rig::cli::{self, Failure};
+use cdpr_rig::cli::{self, Failure, Loaded};
 use cdpr_rig::controller::{self, ControllerOptions};
 use std::time::Duration;
 
@@ -24,7 +22,7 @@ fn main() -> std::process::ExitCode {
     cli::rig_main("controller-proc", about, run)
 }
 
-fn run(args: Args, scenario: Scenario, mut rig: RigSection) -> Result<(), Failure> {
+fn run(args: Args, Loaded { scenario, mut rig, .. }: Loaded) -> Result<(), Failure> {
     rig.busy_poll |= args.busy_poll;
     cli::realtime("controller-proc", rig.controller_cpu, &rig);
     let stop = cli::ctrl_c()?;

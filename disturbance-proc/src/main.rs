@@ -3,9 +3,7 @@
 //! scenario file and/or `--fault` options; see `cdpr_model::fault`), and keeps them published
 //! until the run ends.
 
-use cdpr_config::RigSection;
-use cdpr_model::episode::Scenario;
-use cdpr_rig::cli::{self, Failure};
+use cdpr_rig::cli::{self, Failure, Loaded};
 use cdpr_rig::injector::{self, InjectionArgs};
 
 fn main() -> std::process::ExitCode {
@@ -13,7 +11,7 @@ fn main() -> std::process::ExitCode {
     cli::rig_main("disturbance-proc", about, run)
 }
 
-fn run(args: InjectionArgs, scenario: Scenario, rig: RigSection) -> Result<(), Failure> {
+fn run(args: InjectionArgs, Loaded { scenario, rig, .. }: Loaded) -> Result<(), Failure> {
     let disturbance = args.disturbance(scenario.disturbance)?;
     let schedule = args.schedule()?;
     let stop = cli::ctrl_c()?;

@@ -2,9 +2,7 @@
 //! tick, applies the controller's tensions and disturbance-proc's forces, and writes the run's
 //! report (report.json, one .hgrm per stage, misses.csv, trace.csv) into the run directory.
 
-use cdpr_config::RigSection;
-use cdpr_model::episode::Scenario;
-use cdpr_rig::cli::{self, Failure};
+use cdpr_rig::cli::{self, Failure, Loaded};
 use cdpr_rig::plant::{self, PlantArgs};
 
 fn main() -> std::process::ExitCode {
@@ -12,10 +10,10 @@ fn main() -> std::process::ExitCode {
     cli::rig_main("plant-proc", about, run)
 }
 
-fn run(args: PlantArgs, scenario: Scenario, rig: RigSection) -> Result<(), Failure> {
-    cli::realtime("plant-proc", rig.plant_cpu, &rig);
+fn run(args: PlantArgs, loaded: Loaded) -> Result<(), Failure> {
+    cli::realtime("plant-proc", loaded.rig.plant_cpu, &loaded.rig);
     let stop = cli::ctrl_c()?;
-    let opts = args.options(scenario, rig)?;
+    let opts = args.options(loaded)?;
     let run = plant::run(&opts, &stop)?;
     run.write(&args.out, opts.scenario.dt_s, opts.trace)?;
     if args.json {

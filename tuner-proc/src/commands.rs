@@ -1,6 +1,8 @@
 //! tuner-proc's subcommands and where each goes.
 
-use crate::{Failure, compare, evaluate, fault_report, latency_report, plants, push, reproduce, soak_report, tune};
+use crate::{
+    Failure, compare, evaluate, fault_report, latency_report, plants, push, replay, reproduce, soak_report, tune,
+};
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
@@ -33,6 +35,9 @@ enum Command {
     Plants(plants::Args),
     /// Send gains to a running controller.
     Push(push::Args),
+    /// Feed a recording's states through the controller offline and report where its
+    /// tensions differ from the recorded ones.
+    Replay(replay::Args),
     /// The table and faults.json of scripts/fault-inject.sh's scenarios.
     FaultReport(fault_report::Args),
     /// The rig against cyclictest and the bare round trip (scripts/profile-latency.sh's directory).
@@ -58,6 +63,7 @@ impl Cli {
             Command::Compare(args) => compare::run(&args),
             Command::Plants(args) => plants::run(&args),
             Command::Push(args) => push::run(&args),
+            Command::Replay(args) => replay::run(&args),
             Command::SoakReport(args) => soak_report::run(&args),
             Command::LatencyReport(args) => latency_report::run(&args),
             Command::FaultReport(args) => fault_report::run(&args),

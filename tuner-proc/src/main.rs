@@ -8,6 +8,7 @@ mod in_the_loop;
 mod latency_report;
 mod plants;
 mod push;
+mod replay;
 mod report;
 mod reproduce;
 mod soak_report;

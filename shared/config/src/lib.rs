@@ -38,16 +38,31 @@ pub fn load_scenario(config: Option<&Path>, gains: Option<&Path>) -> Result<Scen
 
 /// [`load_scenario`] and the validated `[rig]` section of the same file.
 pub fn load(config: Option<&Path>, gains: Option<&Path>) -> Result<(Scenario, RigSection), ConfigError> {
-    let mut file = match config {
+    let file = load_file(config, gains)?;
+    Ok((file.validate()?, file.rig))
+}
+
+/// The configuration file with the gains file put over it (the defaults without a file), its
+/// gains checked; [`ConfigFile::validate`] checks the rest.
+pub fn load_file(config: Option<&Path>, gains: Option<&Path>) -> Result<ConfigFile, ConfigError> {
+    let file = match config {
         Some(path) => ConfigFile::load(path)?,
         None => ConfigFile::default(),
     };
-    if let Some(path) = gains {
+    match gains {
+        Some(path) => file.with_gains_file(path),
+        None => Ok(file),
+    }
+}
+
+impl ConfigFile {
+    /// This configuration with the gains file at `path` put over its gains, checked (the
+    /// file named in the message when its values are the bad ones).
+    pub fn with_gains_file(mut self, path: &Path) -> Result<ConfigFile, ConfigError> {
         let over = GainsTable::load(path)?;
-        file.gains = file.gains.overlaid(&over);
-        // Name the gains file in the message when its values are the bad ones.
+        self.gains = self.gains.overlaid(&over);
         let prefix = format!("{} (gains.", path.display());
-        file.gains
+        self.gains
             .resolve(&cdpr_model::gains::Gains::paper(), &prefix)
             .map_err(|e| match e {
                 ConfigError::Invalid { field, value, problem } => ConfigError::Invalid {
@@ -57,6 +72,6 @@ pub fn load(config: Option<&Path>, gains: Option<&Path>) -> Result<(Scenario, Ri
                 },
                 other => other,
             })?;
+        Ok(self)
     }
-    Ok((file.validate()?, file.rig))
 }

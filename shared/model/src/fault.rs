@@ -120,6 +120,26 @@ pub const KINDS: [&str; 12] = [
     "sinusoid", "step", "impulse", "payload", "noise", "bias", "stuck", "nan", "drop", "delay", "slack", "limit",
 ];
 
+impl FaultKind {
+    /// Its name's index in [`KINDS`].
+    pub fn index(&self) -> usize {
+        match self {
+            FaultKind::Sinusoid { .. } => 0,
+            FaultKind::Step { .. } => 1,
+            FaultKind::Impulse { .. } => 2,
+            FaultKind::Payload { .. } => 3,
+            FaultKind::Noise { .. } => 4,
+            FaultKind::Bias { .. } => 5,
+            FaultKind::Stuck => 6,
+            FaultKind::Nan => 7,
+            FaultKind::Drop { .. } => 8,
+            FaultKind::Delay { .. } => 9,
+            FaultKind::Slack { .. } => 10,
+            FaultKind::Limit { .. } => 11,
+        }
+    }
+}
+
 impl ScheduleSpec {
     /// The schedule this file describes, validated; `origin` names it in messages.
     pub fn validate(&self, origin: &str) -> Result<Schedule, FaultError> {
@@ -326,6 +346,11 @@ impl Injector {
         self.active(t_s).next().is_some()
     }
 
+    /// The kinds acting at `t_s`: bit i set when a fault of kind [`KINDS`]`[i]` acts.
+    pub fn active_kinds(&self, t_s: f64) -> u16 {
+        self.active(t_s).fold(0, |mask, (_, kind)| mask | 1 << kind.index())
+    }
+
     /// The force of the force faults at `t_s`, newtons.
     #[inline]
     pub fn force_n(&self, t_s: f64) -> Vec3 {
@@ -436,6 +461,18 @@ impl Injector {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_kind_knows_its_names_index_and_shows_while_it_acts() {
+        for (i, name) in KINDS.iter().enumerate() {
+            let fault = Fault::from_parts(name, 1.0, 0.5, [1.0; 4]).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(fault.kind.index(), i, "{name}");
+            let injector = one(fault.kind, 1.0, 0.5);
+            assert_eq!(injector.active_kinds(0.9), 0, "{name} before its start");
+            assert_eq!(injector.active_kinds(1.2), 1 << i, "{name}");
+            assert_eq!(injector.active_kinds(1.6), 0, "{name} after its end");
+        }
+    }
 
     fn one(kind: FaultKind, start_s: f64, duration_s: f64) -> Injector {
         Injector::new(&Schedule {

@@ -379,6 +379,11 @@ impl PlantSide {
         &self.plant
     }
 
+    /// The fault kinds acting in the current tick (bit i: [`crate::fault::KINDS`]`[i]`).
+    pub fn active_faults(&self) -> u16 {
+        if self.faulty { self.injector.active_kinds(self.t_s) } else { 0 }
+    }
+
     pub fn braked(&self) -> bool {
         self.watchdog.braked()
     }

@@ -86,15 +86,32 @@ pub struct RigArgs {
     pub rig: Option<String>,
 }
 
+/// What a rig process runs: the configuration as loaded, its scenario and its `[rig]` section.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    pub scenario: Scenario,
+    pub rig: RigSection,
+    /// The configuration file with the gains file over it (and the rig name overridden).
+    pub config: cdpr_config::ConfigFile,
+}
+
 impl RigArgs {
     /// The scenario and the validated `[rig]` section, the rig name overridden.
     pub fn load(&self) -> Result<(Scenario, RigSection), Failure> {
-        let (scenario, mut rig) = cdpr_config::load(self.files.config.as_deref(), self.files.gains.as_deref())?;
+        let l = self.load_all()?;
+        Ok((l.scenario, l.rig))
+    }
+
+    /// [`RigArgs::load`], with the configuration it came from.
+    pub fn load_all(&self) -> Result<Loaded, Failure> {
+        let mut config = cdpr_config::load_file(self.files.config.as_deref(), self.files.gains.as_deref())?;
         if let Some(name) = &self.rig {
-            rig.name.clone_from(name);
+            config.rig.name.clone_from(name);
         }
+        let scenario = config.validate()?;
+        let rig = config.rig.clone();
         rig.validate()?;
-        Ok((scenario, rig))
+        Ok(Loaded { scenario, rig, config })
     }
 }
 
@@ -140,15 +157,15 @@ pub struct RigCommand<T: clap::Args> {
 pub fn rig_main<T: clap::Args>(
     process: &'static str,
     about: &'static str,
-    run: fn(T, Scenario, RigSection) -> Result<(), Failure>,
+    run: fn(T, Loaded) -> Result<(), Failure>,
 ) -> ExitCode {
     use clap::{CommandFactory, FromArgMatches};
     let matches = RigCommand::<T>::command().name(process).about(about).get_matches();
     let result = RigCommand::<T>::from_arg_matches(&matches)
         .map_err(|e| Failure::usage(e.to_string()))
         .and_then(|c| {
-            let (scenario, rig) = c.rig.load()?;
-            run(c.own, scenario, rig)
+            let loaded = c.rig.load_all()?;
+            run(c.own, loaded)
         });
     exit(process, result)
 }

@@ -9,14 +9,13 @@ use crate::clock::{monotonic_ns, wait_readable_until_ns};
 use crate::convert;
 use cdpr_config::RigSection;
 use cdpr_ipc::samples::{
-    GainsSample, STATE_BRAKED, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
+    GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
 };
 use cdpr_ipc::services::{self, StopLine, Topic};
 use cdpr_model::Vec3;
 use cdpr_model::controller_side::{ControllerEvents, ControllerSide};
 use cdpr_model::episode::Scenario;
 use cdpr_model::law::{Command, LawError};
-use cdpr_model::tick::StateInput;
 use iceoryx2::prelude::FileDescriptorBased;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -127,21 +126,6 @@ fn tension_sample(
     }
 }
 
-/// What the controller side takes from a state sample.
-#[inline]
-fn state_input(st: &StateSample) -> StateInput {
-    StateInput {
-        tick: st.tick,
-        t_s: st.t_s,
-        period_s: st.period_s,
-        braked: st.flags & STATE_BRAKED != 0,
-        position_m: st.position_m.into(),
-        velocity_m_s: st.velocity_m_s.into(),
-        lengths_m: st.cable_lengths_m.into(),
-        exact: false,
-    }
-}
-
 /// Runs the controller until the plant ends the run, `stop` is set or a stop is requested.
 /// `on_message` hears what is said while the loop waits (a plant gone quiet), never per tick.
 /// The stats come back whatever the end, so that what happened is said also after a failure.
@@ -223,7 +207,7 @@ fn serve(
                 break 'outer;
             }
             let received = monotonic_ns();
-            let command = side.step(&state_input(&st), None);
+            let command = side.step(&convert::state_input(&st), None);
             if let Err(e @ LawError::WrongPeriod { .. }) = &command
                 && side.events().wrong_period == 1
             {

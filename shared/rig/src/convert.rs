@@ -4,13 +4,13 @@
 
 use cdpr_ipc::samples::{
     DISTURBANCE_NONE, DISTURBANCE_SINUSOID, DisturbanceSample, FAULT_KINDS, FAULT_SLOTS, FaultSlot, GainsSample,
-    TENSION_OK, TensionSample,
+    STATE_BRAKED, StateSample, TENSION_OK, TensionSample,
 };
 use cdpr_model::Vec3;
 use cdpr_model::disturbance::Disturbance;
 use cdpr_model::fault::{Fault, FaultKind, KINDS, MAX_FAULTS, Schedule};
 use cdpr_model::gains::Gains;
-use cdpr_model::tick::TensionCommand;
+use cdpr_model::tick::{StateInput, TensionCommand};
 
 // The contract's fault slots and kind codes are the model's schedule and kinds.
 const _: () = assert!(FAULT_SLOTS == MAX_FAULTS);
@@ -154,6 +154,21 @@ fn fault_slot(f: &Fault) -> FaultSlot {
 fn fault(slot: &FaultSlot) -> Option<Fault> {
     let name = FAULT_KINDS.get(usize::try_from(slot.kind).ok()?.checked_sub(1)?)?;
     Fault::from_parts(name, slot.start_s, slot.duration_s, slot.params).ok()
+}
+
+/// What the controller side takes from a state sample.
+#[inline]
+pub fn state_input(st: &StateSample) -> StateInput {
+    StateInput {
+        tick: st.tick,
+        t_s: st.t_s,
+        period_s: st.period_s,
+        braked: st.flags & STATE_BRAKED != 0,
+        position_m: st.position_m.into(),
+        velocity_m_s: st.velocity_m_s.into(),
+        lengths_m: st.cable_lengths_m.into(),
+        exact: false,
+    }
 }
 
 #[cfg(test)]

@@ -21,6 +21,8 @@ pub mod launch;
 pub mod misses;
 pub mod plant;
 pub mod realtime;
+pub mod recording;
+pub mod replay;
 pub mod report;
 
 /// How the plant paces the loop.
@@ -46,6 +48,8 @@ impl Mode {
 pub enum RigError {
     #[error(transparent)]
     Ipc(#[from] cdpr_ipc::IpcError),
+    #[error("recording: {0}")]
+    Record(cdpr_record::RecordError),
     #[error("stopped before the first tick")]
     StoppedBeforeStart,
     #[error("no controller on {service}: start controller-proc with the same rig name (waited {waited_s} s)")]

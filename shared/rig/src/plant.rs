@@ -20,6 +20,8 @@ use cdpr_model::episode::Scenario;
 use cdpr_model::fault::Schedule;
 use cdpr_model::plant_side::{PlantSide, Receipt, TickInputs};
 use cdpr_model::tick::{StateInput, TensionCommand};
+use cdpr_record::frame::{Entry, TickRecord};
+use cdpr_record::writer::{RecordOptions, RunInfo};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -43,6 +45,8 @@ pub struct PlantOptions {
     pub trace: bool,
     /// Write interval logs (long runs).
     pub intervals: Option<IntervalOptions>,
+    /// Record the run (an MCAP file and/or the live view).
+    pub record: Option<(RecordOptions, RunInfo)>,
 }
 
 /// plant-proc's own command-line arguments (beside [`crate::cli::RigArgs`]).
@@ -69,12 +73,46 @@ pub struct PlantArgs {
     /// Print the report as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Record the run into this MCAP file (which must not exist): every tick's true and
+    /// estimated state, reference, error, tensions, latencies, faults (docs/recording.md).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<std::path::PathBuf>,
+    /// Keep every N-th tick on the recording's per-tick channels (for long soaks).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub record_every: u64,
+    /// Serve the recording's channels live over the Foxglove WebSocket on 127.0.0.1:PORT
+    /// (0: any free port, said at the start).
+    #[arg(long, value_name = "PORT")]
+    pub live: Option<u16>,
 }
 
 impl PlantArgs {
     /// What plant-proc runs with these arguments.
-    pub fn options(&self, scenario: Scenario, rig: RigSection) -> Result<PlantOptions, crate::cli::Failure> {
+    pub fn options(&self, loaded: crate::cli::Loaded) -> Result<PlantOptions, crate::cli::Failure> {
+        let crate::cli::Loaded { scenario, rig, config } = loaded;
+        if self.record_every == 0 {
+            return Err(crate::cli::Failure::usage("--record-every = 0: must be at least 1"));
+        }
+        let record = if self.record.is_some() || self.live.is_some() {
+            let config = config.to_toml().map_err(|e| crate::cli::Failure::runtime(e.to_string()))?;
+            Some((
+                RecordOptions {
+                    path: self.record.clone(),
+                    live_port: self.live,
+                    every: self.record_every,
+                },
+                RunInfo {
+                    rig: rig.name.clone(),
+                    mode: self.mode.name().to_string(),
+                    period_s: scenario.dt_s,
+                    config,
+                },
+            ))
+        } else {
+            None
+        };
         Ok(PlantOptions {
+            record,
             ticks: crate::cli::ticks(self.duration, &scenario)?,
             intervals: self
                 .intervals
@@ -117,15 +155,25 @@ impl IntervalOptions {
 /// Misses logged tick by tick (more are counted, not logged).
 pub const MISS_LOG_CAPACITY: usize = 100_000;
 
-/// The run's histograms, and the current interval's when interval logs are kept.
-struct Recorder {
+/// The run's histograms, the current interval's when interval logs are kept, and the current
+/// tick's values (for the recording).
+struct StageBooks {
     all: StageHistograms,
     interval: Option<IntervalLog>,
+    tick: [Option<i64>; 7],
 }
 
-impl Recorder {
+impl StageBooks {
+    /// The current tick's `stage`.
     #[inline]
     fn record(&mut self, stage: Stage, ns: i64) {
+        self.tick[stage as usize] = Some(ns);
+        self.record_earlier(stage, ns);
+    }
+
+    /// An earlier tick's `stage` (a late answer).
+    #[inline]
+    fn record_earlier(&mut self, stage: Stage, ns: i64) {
         self.all.record(stage, ns);
         if let Some(log) = &mut self.interval {
             log.record(stage, ns);
@@ -286,8 +334,10 @@ struct PlantLoop<'a> {
     late_applied: u64,
     malformed_definitions: u64,
     book: MissBook,
-    histograms: Recorder,
+    histograms: StageBooks,
     trace: Vec<TraceRow>,
+    /// The recorder's queue, when the run is recorded.
+    tap: Option<crate::recording::Tap>,
     warnings: Vec<String>,
     t0: u64,
     period_ns: u64,
@@ -300,9 +350,10 @@ impl PlantLoop<'_> {
     /// One tick k; `Ok(false)` when the run cannot go on (the plant could not be integrated).
     fn tick(&mut self, k: u64) -> Result<bool, RigError> {
         self.take_definitions();
+        self.histograms.tick = [None; 7];
         let scheduled = self.wake(k);
         let sensed = self.side.sense(k);
-        let sent = self.publish(&sensed, scheduled)?;
+        let (sent, shown) = self.publish(&sensed, scheduled)?;
         let realtime = self.opts.mode == Mode::Realtime;
         let plant_late = realtime && sent > scheduled + self.budget_ns;
         let wait_when_late = self.opts.rig.late_plant == LatePlant::Wait;
@@ -323,9 +374,25 @@ impl PlantLoop<'_> {
         };
         let command = got.map(|g| g.command);
         // The trace gives the position the tick started from, with the tick's own tensions.
-        let position_m = self.side.plant().state.position_m;
+        let start = self.side.plant().state;
+        let position_m = start.position_m;
         // A late tick that waited had its chance: only one that held is excused.
         let out = self.side.step(k, command, plant_late && !wait_when_late, &inputs, None);
+        if let Some(tap) = &mut self.tap {
+            tap.push(Entry::Tick(TickRecord {
+                position_m: position_m.into(),
+                velocity_m_s: start.velocity_m_s.into(),
+                reference_m: inputs.desired_m.into(),
+                shown,
+                answer: got.map(|g| g.sample),
+                applied_n: out.applied_n.into(),
+                latency_ns: self.histograms.tick,
+                deadline_miss: realtime && (got.is_none() || plant_late),
+                deadline_misses: self.n.misses,
+                braked: sensed.braked,
+                faults: self.side.active_faults(),
+            }));
+        }
         if self.opts.trace {
             self.trace.push(TraceRow {
                 tick: k,
@@ -381,10 +448,11 @@ impl PlantLoop<'_> {
         scheduled
     }
 
-    /// Publishes what the controller is shown of the tick; returns when it was sent.
-    fn publish(&mut self, s: &StateInput, scheduled: u64) -> Result<u64, RigError> {
+    /// Publishes what the controller is shown of the tick; returns when it was sent, and the
+    /// sample.
+    fn publish(&mut self, s: &StateInput, scheduled: u64) -> Result<(u64, StateSample), RigError> {
         let sent = monotonic_ns();
-        self.ports.send(StateSample {
+        let sample = StateSample {
             tick: s.tick,
             scheduled_ns: scheduled,
             sent_ns: sent,
@@ -395,8 +463,9 @@ impl PlantLoop<'_> {
             velocity_m_s: s.velocity_m_s.into(),
             cable_lengths_m: (*self.side.lengths_m()).into(),
             cable_rates_m_s: (*self.side.rates_m_s()).into(),
-        })?;
-        Ok(sent)
+        };
+        self.ports.send(sample)?;
+        Ok((sent, sample))
     }
 
     /// Takes tension samples until tick k's arrives (applied, refused or dropped: answered) or
@@ -426,8 +495,11 @@ impl PlantLoop<'_> {
                         self.n.late += 1;
                         let its_schedule = self.t0 + t.tick * self.period_ns;
                         self.histograms
-                            .record(Stage::SensorToActuator, arrival_ns as i64 - its_schedule as i64);
+                            .record_earlier(Stage::SensorToActuator, arrival_ns as i64 - its_schedule as i64);
                         self.book.answered(t.tick, t.received_ns, t.sent_ns, arrival_ns);
+                        if let Some(tap) = &mut self.tap {
+                            tap.push(Entry::Late(t));
+                        }
                     }
                 }
             }
@@ -491,7 +563,7 @@ impl PlantLoop<'_> {
 
     /// Ends the run: tells the peers, lets late tensions still in flight arrive (so their
     /// misses are attributed), and writes the books into the report.
-    fn finish(mut self, stopped_early: bool) -> Result<PlantRun, RigError> {
+    fn finish(mut self, stopped_early: bool) -> Result<(PlantRun, Option<crate::recording::Tap>), RigError> {
         let dt = self.opts.scenario.dt_s;
         let state = self.side.plant().state;
         // Tell the controller (and disturbance-proc) that the run is over.
@@ -517,6 +589,9 @@ impl PlantLoop<'_> {
                 if t.status == TENSION_OK && t.tick < self.n.ticks {
                     self.n.late += 1;
                     self.book.answered(t.tick, t.received_ns, t.sent_ns, monotonic_ns());
+                    if let Some(tap) = &mut self.tap {
+                        tap.push(Entry::Late(t));
+                    }
                 }
             }
             std::thread::sleep(Duration::from_micros(100));
@@ -526,12 +601,13 @@ impl PlantLoop<'_> {
             log.finish(monotonic_ns(), self.n)?;
         }
         let report = self.report(stopped_early);
-        Ok(PlantRun {
+        let run = PlantRun {
             report,
             histograms: self.histograms.all,
             trace: self.trace,
             misses: self.book.log().to_vec(),
-        })
+        };
+        Ok((run, self.tap))
     }
 
     fn report(&mut self, stopped_early: bool) -> RunReport {
@@ -578,6 +654,7 @@ impl PlantLoop<'_> {
             tension: books.tension,
             faults,
             warnings: std::mem::take(&mut self.warnings),
+            recording: None,
         }
     }
 }
@@ -588,7 +665,50 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
     // SAFETY: the descriptor is only polled, never closed, and only while the listener (which
     // owns it and never changes it) lives: as long as the loop that holds both.
     let tension_fd = unsafe { ports.tension_listener.file_descriptor().native_handle() };
-    let mut warnings = Vec::new();
+    let warnings = Vec::new();
+    // The recorder (and the live view) start before the peers, so a viewer can connect first.
+    let (tap, recorder) = match &opts.record {
+        Some((options, info)) => {
+            let (tap, recorder) = crate::recording::start(options, info.clone())?;
+            if let Some(port) = recorder.live_port {
+                eprintln!("plant-proc: live view on ws://127.0.0.1:{port} (Foxglove: open connection)");
+            }
+            (Some(tap), Some(recorder))
+        }
+        None => (None, None),
+    };
+    let ran = run_loop(opts, stop, ports, tension_fd, warnings, tap);
+    let Some(recorder) = recorder else {
+        return ran.map(|(run, _)| run);
+    };
+    // The recording is finished whatever the run's end, so what was recorded is kept.
+    let (mut run, tap) = match ran {
+        Ok(r) => r,
+        Err(e) => {
+            recorder.abandon();
+            return Err(e);
+        }
+    };
+    let Some(tap) = tap else {
+        return Ok(run);
+    };
+    match recorder.finish(tap) {
+        Ok(summary) => run.report.recording = Some(summary.report()),
+        Err(e) => run.report.warnings.push(format!("the recording is incomplete: {e}")),
+    }
+    Ok(run)
+}
+
+/// The loop of [`run`], from the wait for the peers to the run's end; the recorder's queue
+/// comes back with the run.
+fn run_loop(
+    opts: &PlantOptions,
+    stop: &AtomicBool,
+    ports: Ports,
+    tension_fd: i32,
+    mut warnings: Vec<String>,
+    tap: Option<crate::recording::Tap>,
+) -> Result<(PlantRun, Option<crate::recording::Tap>), RigError> {
     let (disturbance, schedule) = wait_for_peers(opts, &ports, stop, &mut warnings)?;
     let s = &opts.scenario;
     let side = PlantSide::new(s, &opts.rig.safety(), &schedule)
@@ -612,7 +732,8 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
         } else {
             0
         }),
-        histograms: Recorder {
+        histograms: StageBooks {
+            tick: [None; 7],
             all: StageHistograms::new(),
             interval: match &opts.intervals {
                 Some(i) => Some(IntervalLog::start(&i.dir, i.seconds, i.progress, t0)?),
@@ -620,6 +741,7 @@ pub fn run(opts: &PlantOptions, stop: &AtomicBool) -> Result<PlantRun, RigError>
             },
         },
         trace: Vec::with_capacity(if opts.trace { opts.ticks as usize } else { 0 }),
+        tap,
         warnings,
         t0,
         period_ns,

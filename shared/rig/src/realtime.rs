@@ -44,3 +44,20 @@ pub fn apply(cpu: i32, fifo_priority: i32, lock_memory: bool) -> Vec<String> {
     }
     warnings
 }
+
+/// Makes the calling thread an ordinary one again (a helper thread of a pinned, SCHED_FIFO
+/// loop inherits both): normal scheduling, any CPU. What the system refuses is left as it is.
+pub fn normal_thread() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: plain system calls on the calling thread (tid 0) with valid arguments; a zeroed
+    // cpu_set_t is a valid empty set and CPU_SET bounds-checks the index.
+    unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_OTHER, &param);
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        let cpus = libc::sysconf(libc::_SC_NPROCESSORS_ONLN).max(1) as usize;
+        for cpu in 0..cpus.min(libc::CPU_SETSIZE as usize) {
+            libc::CPU_SET(cpu, &mut set);
+        }
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
+}

@@ -212,6 +212,21 @@ pub struct RunReport {
     pub tension: cdpr_model::tension::TensionBooks,
     pub faults: FaultReport,
     pub warnings: Vec<String>,
+    /// What the recording kept, when the run was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<RecordingReport>,
+}
+
+/// A recorded run's recording (`rig::recording`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordingReport {
+    /// The MCAP file (none: the live view only).
+    pub path: Option<String>,
+    pub ticks: u64,
+    pub messages: BTreeMap<String, u64>,
+    /// Entries the recorder's queue had no room for.
+    pub dropped: u64,
+    pub error: Option<String>,
 }
 
 impl RunReport {
@@ -341,6 +356,16 @@ impl RunReport {
                 f.braked_ticks,
                 f.max_error_m,
                 f.recovery_s.map_or("-".to_string(), |r| format!("{r:.3} s")),
+            );
+        }
+        if let Some(r) = &self.recording {
+            let messages: u64 = r.messages.values().sum();
+            s += &format!(
+                "recording: {} ticks, {messages} messages into {}; {} dropped{}\n",
+                r.ticks,
+                r.path.as_deref().unwrap_or("the live view only"),
+                r.dropped,
+                r.error.as_ref().map_or(String::new(), |e| format!("; error: {e}")),
             );
         }
         for w in &self.warnings {

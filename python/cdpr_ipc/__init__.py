@@ -1,0 +1,17 @@
+"""cdpr_ipc: the Python side of cdpr-rig's IPC contract (docs/ipc.md) over PyPI iceoryx2."""
+
+from .samples import (  # noqa: F401
+    STATE_BRAKED,
+    STATE_END,
+    TENSION_NO_COMMAND,
+    TENSION_OK,
+    DisturbanceSample,
+    FaultSlot,
+    GainsSample,
+    StateSample,
+    StopSample,
+    TensionSample,
+)
+from .services import IpcError, Observer, PlantSide, service_name  # noqa: F401
+
+__version__ = "0.1.0"

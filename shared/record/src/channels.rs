@@ -1,0 +1,465 @@
+//! The recording's channels: one JSON message per tick on each per-tick channel, and events.
+//! Every message carries `tick`; the per-tick channels log at the tick's time. Each channel
+//! has a JSON Schema built from the same field list that names its message's fields, so
+//! Foxglove knows every number's type (a test holds messages and schemas together).
+
+use crate::frame::{STAGES, TickRecord};
+use cdpr_ipc::samples::{FAULT_KINDS, GainsSample, StateSample, TensionSample};
+use serde::{Deserialize, Serialize};
+
+/// The true and the estimated state, the reference and the error.
+pub const STATE: &str = "/state";
+/// Commanded and applied tensions, the force asked for, the gains version.
+pub const TENSION: &str = "/tension";
+/// Each stage's latency and the deadline misses.
+pub const LATENCY: &str = "/latency";
+/// The safe state and the active faults.
+pub const SAFETY: &str = "/safety";
+/// The state sample as the controller was shown it (what replay feeds the controller).
+pub const CONTROLLER_INPUT: &str = "/controller_input";
+/// Tension samples that came after their tick's budget (events).
+pub const LATE_TENSION: &str = "/late_tension";
+/// Gains pushes (events).
+pub const GAINS: &str = "/gains";
+
+/// The channels with a message every recorded tick.
+pub const PER_TICK: [&str; 5] = [STATE, TENSION, LATENCY, SAFETY, CONTROLLER_INPUT];
+/// Every channel.
+pub const ALL: [&str; 7] = [STATE, TENSION, LATENCY, SAFETY, CONTROLLER_INPUT, LATE_TENSION, GAINS];
+
+/// The MCAP metadata record that describes the run (`config`: the scenario as TOML, `rig`,
+/// `mode`, `period_s`, `record_every`), and the one written at the end (`dropped`, `ticks`).
+pub const RUN_METADATA: &str = "cdpr-rig run";
+pub const END_METADATA: &str = "cdpr-rig recording";
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StateMessage {
+    pub tick: u64,
+    pub t_s: f64,
+    pub position_m: [f64; 3],
+    pub velocity_m_s: [f64; 3],
+    /// What the controller computed from (its estimate, or what it was shown); null when the
+    /// tick's tension did not arrive in time.
+    pub estimated_position_m: Option<[f64; 3]>,
+    pub estimated_velocity_m_s: Option<[f64; 3]>,
+    pub reference_m: [f64; 3],
+    pub error_m: [f64; 3],
+    pub error_norm_m: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TensionMessage {
+    pub tick: u64,
+    pub t_s: f64,
+    /// The controller's answer to this tick (null: none in time).
+    pub commanded_n: Option<[f64; 4]>,
+    pub force_n: Option<[f64; 3]>,
+    pub force_error_n: Option<f64>,
+    pub status: Option<u64>,
+    pub gains_version: Option<u64>,
+    /// What the winches applied.
+    pub applied_n: [f64; 4],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LatencyMessage {
+    pub tick: u64,
+    pub t_s: f64,
+    pub timer_wakeup_us: Option<f64>,
+    pub plant_wakeup_us: Option<f64>,
+    pub state_transport_us: Option<f64>,
+    pub controller_compute_us: Option<f64>,
+    pub tension_transport_us: Option<f64>,
+    pub round_trip_us: Option<f64>,
+    pub sensor_to_actuator_us: Option<f64>,
+    pub deadline_miss: bool,
+    pub deadline_misses: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SafetyMessage {
+    pub tick: u64,
+    pub t_s: f64,
+    pub braked: bool,
+    /// Bit i: `FAULT_KINDS[i]` acts.
+    pub fault_mask: u16,
+    pub faults: Vec<String>,
+}
+
+/// A state sample as sent, every field (replay feeds it to the controller bit for bit: JSON
+/// numbers written by serde_json read back to the same f64).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ControllerInputMessage {
+    pub tick: u64,
+    #[serde(deserialize_with = "null_is_nan::number")]
+
+    pub t_s: f64,
+    #[serde(deserialize_with = "null_is_nan::number")]
+
+    pub period_s: f64,
+    pub flags: u64,
+    pub scheduled_ns: u64,
+    pub sent_ns: u64,
+    #[serde(deserialize_with = "null_is_nan::numbers")]
+
+    pub position_m: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
+
+    pub velocity_m_s: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
+
+    pub cable_lengths_m: [f64; 4],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
+
+    pub cable_rates_m_s: [f64; 4],
+}
+
+/// A tension sample, every field that is the controller's answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AnswerMessage {
+    pub tick: u64,
+    pub status: u64,
+    pub gains_version: u64,
+    #[serde(deserialize_with = "null_is_nan::numbers")]
+
+    pub tensions_n: [f64; 4],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
+
+    pub force_n: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::number")]
+
+    pub force_error_n: f64,
+    #[serde(deserialize_with = "null_is_nan::numbers")]
+
+    pub estimated_position_m: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
+
+    pub estimated_velocity_m_s: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GainsMessage {
+    pub version: u64,
+    pub kp: [f64; 3],
+    pub ki: [f64; 3],
+    pub kd: [f64; 3],
+    pub ko: [f64; 3],
+    pub c: [f64; 3],
+    pub ks: [f64; 3],
+}
+
+/// A field's JSON type, for the schemas.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Field {
+    Int,
+    Number,
+    Bool,
+    Numbers(usize),
+    Strings,
+    /// Null when there is nothing to say that tick.
+    Maybe(&'static Field),
+}
+
+const NUM: Field = Field::Number;
+const INT: Field = Field::Int;
+const V3: Field = Field::Numbers(3);
+const V4: Field = Field::Numbers(4);
+
+/// Each channel's schema name and fields, in message order.
+pub fn fields(topic: &str) -> Option<(&'static str, Vec<(&'static str, Field)>)> {
+    use Field::Maybe;
+    let f = match topic {
+        STATE => (
+            "cdpr.State",
+            vec![
+                ("tick", INT),
+                ("t_s", NUM),
+                ("position_m", V3),
+                ("velocity_m_s", V3),
+                ("estimated_position_m", Maybe(&V3)),
+                ("estimated_velocity_m_s", Maybe(&V3)),
+                ("reference_m", V3),
+                ("error_m", V3),
+                ("error_norm_m", NUM),
+            ],
+        ),
+        TENSION => (
+            "cdpr.Tension",
+            vec![
+                ("tick", INT),
+                ("t_s", NUM),
+                ("commanded_n", Maybe(&V4)),
+                ("force_n", Maybe(&V3)),
+                ("force_error_n", Maybe(&NUM)),
+                ("status", Maybe(&INT)),
+                ("gains_version", Maybe(&INT)),
+                ("applied_n", V4),
+            ],
+        ),
+        LATENCY => {
+            let mut v = vec![("tick", INT), ("t_s", NUM)];
+            v.extend(LATENCY_FIELDS.iter().map(|f| (*f, Maybe(&NUM))));
+            v.extend([("deadline_miss", Field::Bool), ("deadline_misses", INT)]);
+            ("cdpr.Latency", v)
+        }
+        SAFETY => (
+            "cdpr.Safety",
+            vec![
+                ("tick", INT),
+                ("t_s", NUM),
+                ("braked", Field::Bool),
+                ("fault_mask", INT),
+                ("faults", Field::Strings),
+            ],
+        ),
+        CONTROLLER_INPUT => (
+            "cdpr.ControllerInput",
+            vec![
+                ("tick", INT),
+                ("t_s", NUM),
+                ("period_s", NUM),
+                ("flags", INT),
+                ("scheduled_ns", INT),
+                ("sent_ns", INT),
+                ("position_m", V3),
+                ("velocity_m_s", V3),
+                ("cable_lengths_m", V4),
+                ("cable_rates_m_s", V4),
+            ],
+        ),
+        LATE_TENSION => (
+            "cdpr.Answer",
+            vec![
+                ("tick", INT),
+                ("status", INT),
+                ("gains_version", INT),
+                ("tensions_n", V4),
+                ("force_n", V3),
+                ("force_error_n", NUM),
+                ("estimated_position_m", V3),
+                ("estimated_velocity_m_s", V3),
+            ],
+        ),
+        GAINS => (
+            "cdpr.Gains",
+            vec![
+                ("version", INT),
+                ("kp", V3),
+                ("ki", V3),
+                ("kd", V3),
+                ("ko", V3),
+                ("c", V3),
+                ("ks", V3),
+            ],
+        ),
+        _ => return None,
+    };
+    Some(f)
+}
+
+/// The latency message's stage fields: each stage's name in microseconds.
+pub const LATENCY_FIELDS: [&str; 7] = [
+    "timer_wakeup_us",
+    "plant_wakeup_us",
+    "state_transport_us",
+    "controller_compute_us",
+    "tension_transport_us",
+    "round_trip_us",
+    "sensor_to_actuator_us",
+];
+
+const _: () = assert!(LATENCY_FIELDS.len() == STAGES.len());
+
+fn field_schema(f: &Field) -> serde_json::Value {
+    use serde_json::json;
+    match f {
+        Field::Int => json!({"type": "integer"}),
+        Field::Number => json!({"type": "number"}),
+        Field::Bool => json!({"type": "boolean"}),
+        // A non-finite number is written as null (JSON has no NaN).
+        Field::Numbers(n) => json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": n, "maxItems": n}),
+        Field::Strings => json!({"type": "array", "items": {"type": "string"}}),
+        Field::Maybe(inner) => {
+            let mut s = field_schema(inner);
+            let t = s["type"].clone();
+            s["type"] = json!([t, "null"]);
+            s
+        }
+    }
+}
+
+/// The JSON Schema of `topic`'s messages.
+pub fn schema(topic: &str) -> Option<(&'static str, String)> {
+    let (name, fields) = fields(topic)?;
+    let properties: serde_json::Map<String, serde_json::Value> =
+        fields.iter().map(|(n, f)| (n.to_string(), field_schema(f))).collect();
+    let required: Vec<&str> = fields.iter().map(|(n, _)| *n).collect();
+    let schema = serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": name,
+        "type": "object",
+        "properties": properties,
+        "required": required,
+    });
+    Some((name, schema.to_string()))
+}
+
+/// The per-tick messages of a record.
+pub struct TickMessages {
+    pub state: StateMessage,
+    pub tension: TensionMessage,
+    pub latency: LatencyMessage,
+    pub safety: SafetyMessage,
+    pub input: ControllerInputMessage,
+}
+
+impl TickMessages {
+    pub fn of(r: &TickRecord) -> Self {
+        let s = &r.shown;
+        let (tick, t_s) = (s.tick, s.t_s);
+        let error_m: [f64; 3] = std::array::from_fn(|i| r.position_m[i] - r.reference_m[i]);
+        let answer = r.answer.as_ref();
+        let us = |i: usize| r.latency_ns[i].map(|ns| ns as f64 * 1e-3);
+        TickMessages {
+            state: StateMessage {
+                tick,
+                t_s,
+                position_m: r.position_m,
+                velocity_m_s: r.velocity_m_s,
+                estimated_position_m: answer.map(|a| a.estimated_position_m),
+                estimated_velocity_m_s: answer.map(|a| a.estimated_velocity_m_s),
+                reference_m: r.reference_m,
+                error_m,
+                error_norm_m: error_m.iter().map(|e| e * e).sum::<f64>().sqrt(),
+            },
+            tension: TensionMessage {
+                tick,
+                t_s,
+                commanded_n: answer.map(|a| a.tensions_n),
+                force_n: answer.map(|a| a.force_n),
+                force_error_n: answer.map(|a| a.force_error_n),
+                status: answer.map(|a| a.status),
+                gains_version: answer.map(|a| a.gains_version),
+                applied_n: r.applied_n,
+            },
+            latency: LatencyMessage {
+                tick,
+                t_s,
+                timer_wakeup_us: us(0),
+                plant_wakeup_us: us(1),
+                state_transport_us: us(2),
+                controller_compute_us: us(3),
+                tension_transport_us: us(4),
+                round_trip_us: us(5),
+                sensor_to_actuator_us: us(6),
+                deadline_miss: r.deadline_miss,
+                deadline_misses: r.deadline_misses,
+            },
+            safety: SafetyMessage {
+                tick,
+                t_s,
+                braked: r.braked,
+                fault_mask: r.faults,
+                faults: FAULT_KINDS
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| r.faults & (1 << i) != 0)
+                    .map(|(_, k)| k.to_string())
+                    .collect(),
+            },
+            input: ControllerInputMessage::of(s),
+        }
+    }
+}
+
+impl ControllerInputMessage {
+    pub fn of(s: &StateSample) -> Self {
+        ControllerInputMessage {
+            tick: s.tick,
+            t_s: s.t_s,
+            period_s: s.period_s,
+            flags: s.flags,
+            scheduled_ns: s.scheduled_ns,
+            sent_ns: s.sent_ns,
+            position_m: s.position_m,
+            velocity_m_s: s.velocity_m_s,
+            cable_lengths_m: s.cable_lengths_m,
+            cable_rates_m_s: s.cable_rates_m_s,
+        }
+    }
+
+    /// The state sample it records.
+    pub fn sample(&self) -> StateSample {
+        StateSample {
+            tick: self.tick,
+            scheduled_ns: self.scheduled_ns,
+            sent_ns: self.sent_ns,
+            flags: self.flags,
+            t_s: self.t_s,
+            period_s: self.period_s,
+            position_m: self.position_m,
+            velocity_m_s: self.velocity_m_s,
+            cable_lengths_m: self.cable_lengths_m,
+            cable_rates_m_s: self.cable_rates_m_s,
+        }
+    }
+}
+
+impl AnswerMessage {
+    pub fn of(t: &TensionSample) -> Self {
+        AnswerMessage {
+            tick: t.tick,
+            status: t.status,
+            gains_version: t.gains_version,
+            tensions_n: t.tensions_n,
+            force_n: t.force_n,
+            force_error_n: t.force_error_n,
+            estimated_position_m: t.estimated_position_m,
+            estimated_velocity_m_s: t.estimated_velocity_m_s,
+        }
+    }
+}
+
+impl GainsMessage {
+    pub fn of(g: &GainsSample) -> Self {
+        GainsMessage {
+            version: g.version,
+            kp: g.kp,
+            ki: g.ki,
+            kd: g.kd,
+            ko: g.ko,
+            c: g.c,
+            ks: g.ks,
+        }
+    }
+
+    pub fn sample(&self) -> GainsSample {
+        GainsSample {
+            version: self.version,
+            kp: self.kp,
+            ki: self.ki,
+            kd: self.kd,
+            ko: self.ko,
+            c: self.c,
+            ks: self.ks,
+        }
+    }
+}
+
+/// JSON has no NaN: serde_json writes a non-finite number as null, and these read it back as
+/// NaN, so a recorded NaN state (a `nan` fault) replays as one.
+mod null_is_nan {
+    use serde::{Deserialize, Deserializer};
+
+    pub fn number<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+
+    pub fn numbers<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+        let v = Vec::<Option<f64>>::deserialize(d)?;
+        if v.len() != N {
+            return Err(serde::de::Error::invalid_length(v.len(), &"a fixed-length array"));
+        }
+        Ok(std::array::from_fn(|i| v[i].unwrap_or(f64::NAN)))
+    }
+}

@@ -1,0 +1,54 @@
+//! What the plant's loop hands the recorder: per tick a [`TickRecord`], a late tension sample
+//! when one arrives, and the gains pushes the recorder sees itself. All `Copy`, so a push into
+//! the preallocated queue is a copy and never allocates.
+
+use cdpr_ipc::samples::{GainsSample, StateSample, TensionSample};
+
+/// The latency stages of a tick, in the order of [`TickRecord::latency_ns`] (the rig's
+/// `latency::Stage::ALL`, whose names these are).
+pub const STAGES: [&str; 7] = [
+    "timer_wakeup",
+    "plant_wakeup",
+    "state_transport",
+    "controller_compute",
+    "tension_transport",
+    "round_trip",
+    "sensor_to_actuator",
+];
+
+/// One tick as the plant lived it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickRecord {
+    /// The true state at the tick's start (what the tick's state sample was taken from).
+    pub position_m: [f64; 3],
+    pub velocity_m_s: [f64; 3],
+    /// Where the path is at the tick's time.
+    pub reference_m: [f64; 3],
+    /// What the controller was shown: the state sample as it was sent.
+    pub shown: StateSample,
+    /// The tick's own tension sample, when it came in time to be applied.
+    pub answer: Option<TensionSample>,
+    /// The tensions the winches applied over the tick (after faults and winch dynamics), N.
+    pub applied_n: [f64; 4],
+    /// Each stage's latency in this tick, ns, in [`STAGES`] order; `None`: not measured (a
+    /// lockstep tick has no timer, a missed tick no arrival).
+    pub latency_ns: [Option<i64>; 7],
+    /// The tick missed its deadline.
+    pub deadline_miss: bool,
+    /// Deadline misses so far in the run.
+    pub deadline_misses: u64,
+    /// The plant is in its safe state (brakes on).
+    pub braked: bool,
+    /// The fault kinds acting in the tick: bit i for `cdpr_ipc::samples::FAULT_KINDS[i]`.
+    pub faults: u16,
+}
+
+/// One entry of the recorder's queue.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Entry {
+    Tick(TickRecord),
+    /// A tension sample that came after its tick's budget (counted late, never applied).
+    Late(TensionSample),
+    /// A gains push, as the controller received it.
+    Gains(GainsSample),
+}

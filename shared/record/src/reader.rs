@@ -1,0 +1,107 @@
+//! Reading a recording back: the run's description, what the controller was shown every
+//! tick, what it answered (on time or late), and the gains pushes.
+
+use crate::RecordError;
+use crate::channels::{self, AnswerMessage, ControllerInputMessage, GainsMessage, TensionMessage};
+use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The controller's recorded answer to one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Answer {
+    pub status: u64,
+    pub gains_version: u64,
+    pub tensions_n: [f64; 4],
+    pub force_n: [f64; 3],
+    /// It came after the tick's budget (recorded on [`channels::LATE_TENSION`]).
+    pub late: bool,
+}
+
+/// A recording, read.
+#[derive(Debug, Clone, Default)]
+pub struct Reading {
+    /// The metadata record [`channels::RUN_METADATA`] (`config`, `rig`, `mode`, ...).
+    pub run: BTreeMap<String, String>,
+    /// The closing metadata record ([`channels::END_METADATA`]); None: the recording was cut.
+    pub end: Option<BTreeMap<String, String>>,
+    /// What the controller was shown, in tick order.
+    pub inputs: Vec<ControllerInputMessage>,
+    /// Its answers by tick.
+    pub answers: BTreeMap<u64, Answer>,
+    pub gains: Vec<GainsMessage>,
+    /// Messages per channel.
+    pub counts: BTreeMap<String, u64>,
+}
+
+impl Reading {
+    /// Entries the recorder's queue had no room for (0 when the recording was cut short).
+    pub fn dropped(&self) -> u64 {
+        self.end
+            .as_ref()
+            .and_then(|e| e.get("dropped"))
+            .and_then(|d| d.parse().ok())
+            .unwrap_or(0)
+    }
+}
+
+/// Reads the recording at `path`.
+pub fn read(path: &Path) -> Result<Reading, RecordError> {
+    let fail = |detail: String| RecordError::Read {
+        path: path.display().to_string(),
+        detail,
+    };
+    let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+    let mut reading = Reading::default();
+    for record in mcap::read::LinearReader::new(&bytes).map_err(|e| fail(e.to_string()))? {
+        if let mcap::records::Record::Metadata(m) = record.map_err(|e| fail(e.to_string()))? {
+            match m.name.as_str() {
+                channels::RUN_METADATA => reading.run = m.metadata,
+                channels::END_METADATA => reading.end = Some(m.metadata),
+                _ => {}
+            }
+        }
+    }
+    for message in mcap::MessageStream::new(&bytes).map_err(|e| fail(e.to_string()))? {
+        let message = message.map_err(|e| fail(e.to_string()))?;
+        let topic = message.channel.topic.as_str();
+        *reading.counts.entry(topic.to_string()).or_default() += 1;
+        fn parse<T: DeserializeOwned>(topic: &str, data: &[u8]) -> Result<T, String> {
+            serde_json::from_slice(data).map_err(|e| format!("a {topic} message: {e}"))
+        }
+        match topic {
+            channels::CONTROLLER_INPUT => reading.inputs.push(parse(topic, &message.data).map_err(fail)?),
+            channels::TENSION => {
+                let t: TensionMessage = parse(topic, &message.data).map_err(fail)?;
+                if let (Some(tensions_n), Some(force_n), Some(status), Some(gains_version)) =
+                    (t.commanded_n, t.force_n, t.status, t.gains_version)
+                {
+                    reading.answers.insert(
+                        t.tick,
+                        Answer {
+                            status,
+                            gains_version,
+                            tensions_n,
+                            force_n,
+                            late: false,
+                        },
+                    );
+                }
+            }
+            channels::LATE_TENSION => {
+                let a: AnswerMessage = parse(topic, &message.data).map_err(fail)?;
+                reading.answers.entry(a.tick).or_insert(Answer {
+                    status: a.status,
+                    gains_version: a.gains_version,
+                    tensions_n: a.tensions_n,
+                    force_n: a.force_n,
+                    late: true,
+                });
+            }
+            channels::GAINS => reading.gains.push(parse(topic, &message.data).map_err(fail)?),
+            _ => {}
+        }
+    }
+    reading.inputs.sort_by_key(|i| i.tick);
+    Ok(reading)
+}

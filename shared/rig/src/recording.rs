@@ -1,0 +1,172 @@
+//! plant-proc's recorder: the loop pushes a copy of each tick ([`Entry`]) into a preallocated
+//! wait-free queue ([`Tap::push`]: no allocation, no lock, no system call; when the queue is
+//! full the entry is counted as dropped, the loop never waits), and a thread of its own turns
+//! the entries into the recording's messages (`cdpr_record::writer`): the MCAP file and the
+//! live Foxglove view. The thread runs at normal priority on any CPU (not the loop's), and
+//! also records the gains pushes it sees on the rig's gains topic.
+
+use crate::RigError;
+use cdpr_ipc::samples::GainsSample;
+use cdpr_ipc::services::{self, Topic};
+use cdpr_record::frame::Entry;
+use cdpr_record::writer::{RecordOptions, RunInfo, Writer, Written};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Entries the queue holds: about 8 s of ticks at 1 kHz, far more than the writer lags.
+pub const QUEUE_ENTRIES: usize = 8192;
+
+/// The loop's end of the queue.
+pub struct Tap {
+    producer: rtrb::Producer<Entry>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl Tap {
+    /// Hands `entry` to the recorder, or counts it as dropped when the queue is full.
+    #[inline]
+    pub fn push(&mut self, entry: Entry) {
+        if self.producer.push(entry).is_err() {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+/// The recorder's thread.
+pub struct Recorder {
+    thread: JoinHandle<Result<(Written, u64), RigError>>,
+    dropped: Arc<AtomicU64>,
+    /// The live server's port, if it serves.
+    pub live_port: Option<u16>,
+    pub path: Option<PathBuf>,
+}
+
+/// What a recording kept.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordSummary {
+    pub path: Option<PathBuf>,
+    pub written: Written,
+    /// Entries the queue had no room for.
+    pub dropped: u64,
+    pub ticks: u64,
+}
+
+/// Starts the recorder: the file is created (and the live server bound) before this returns,
+/// so a bad path or a taken port is said before the run starts.
+pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), RigError> {
+    let (producer, mut consumer) = rtrb::RingBuffer::new(QUEUE_ENTRIES);
+    let dropped = Arc::new(AtomicU64::new(0));
+    let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);
+    let opts = options.clone();
+    let rig = run.rig.clone();
+    let gone = dropped.clone();
+    let thread = std::thread::Builder::new()
+        .name("recorder".into())
+        .spawn(move || {
+            crate::realtime::normal_thread();
+            let mut writer = match Writer::open(&opts, &run) {
+                Ok(w) => {
+                    let _ = ready_tx.send(Ok(w.live_port()));
+                    w
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                    return Ok((Written::default(), 0));
+                }
+            };
+            // Gains pushes as the controller receives them (history 1: also one made before).
+            let node = services::node("recorder").ok();
+            let gains = node
+                .as_ref()
+                .and_then(|n| services::subscriber::<GainsSample>(n, &rig, Topic::Gains).ok());
+            let mut ticks = 0;
+            loop {
+                let mut any = false;
+                while let Ok(entry) = consumer.pop() {
+                    any = true;
+                    if matches!(entry, Entry::Tick(_)) {
+                        ticks += 1;
+                    }
+                    writer.write(&entry);
+                }
+                while let Some(Ok(Some(g))) = gains.as_ref().map(|s| s.receive()) {
+                    writer.write(&Entry::Gains(*g.payload()));
+                }
+                if consumer.is_abandoned() && consumer.is_empty() {
+                    break;
+                }
+                if !any {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            }
+            let written = writer
+                .finish(gone.load(Ordering::Relaxed), ticks)
+                .map_err(RigError::Record)?;
+            Ok((written, ticks))
+        })
+        .map_err(|e| RigError::Record(cdpr_record::RecordError::Write(format!("cannot start its thread: {e}"))))?;
+    let live_port = match ready_rx.recv() {
+        Ok(Ok(port)) => port,
+        Ok(Err(e)) => {
+            let _ = thread.join();
+            return Err(RigError::Record(e));
+        }
+        Err(_) => {
+            return Err(RigError::Record(cdpr_record::RecordError::Write(
+                "its thread ended before it started".into(),
+            )));
+        }
+    };
+    Ok((
+        Tap {
+            producer,
+            dropped: dropped.clone(),
+        },
+        Recorder {
+            thread,
+            dropped,
+            live_port,
+            path: options.path.clone(),
+        },
+    ))
+}
+
+impl RecordSummary {
+    /// The recording's part of `report.json`.
+    pub fn report(&self) -> crate::report::RecordingReport {
+        crate::report::RecordingReport {
+            path: self.path.as_ref().map(|p| p.display().to_string()),
+            ticks: self.ticks,
+            messages: self.written.messages.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            dropped: self.dropped,
+            error: self.written.error.clone(),
+        }
+    }
+}
+
+impl Recorder {
+    /// Lets the thread finish what it has (its queue's producer is gone with the loop) and
+    /// waits for it: a run that failed keeps what was recorded.
+    pub fn abandon(self) {
+        let _ = self.thread.join();
+    }
+
+    /// Ends the recording once `tap` is given back: the thread writes what is queued, then the
+    /// file's summary.
+    pub fn finish(self, tap: Tap) -> Result<RecordSummary, RigError> {
+        drop(tap);
+        let (written, ticks) = self
+            .thread
+            .join()
+            .map_err(|_| RigError::Record(cdpr_record::RecordError::Write("its thread panicked".into())))??;
+        Ok(RecordSummary {
+            path: self.path,
+            written,
+            dropped: self.dropped.load(Ordering::Relaxed),
+            ticks,
+        })
+    }
+}
