@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Runs the rig: disturbance-proc, controller-proc and plant-proc side by side over iceoryx2.
 #   scripts/rig.sh [--duration S] [--mode realtime|lockstep] [--out DIR] [--config FILE] [--gains FILE] [--rig NAME]
+#                  [--no-record] [--record-every N] [--live PORT]
 # Builds in release mode if needed, starts the processes in order, waits for the plant to end
 # the run, stops everything (also on Ctrl-C or when a process fails), prints the summary.
-# Exit code: 0 when every process succeeded, else non-zero.
+# Records the run into DIR/run.mcap (docs/recording.md; --no-record: not); --live serves it to
+# Foxglove while it runs. Exit code: 0 when every process succeeded, else non-zero.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
-duration=""; mode=realtime; out=""; config=(); gains=(); rig="rig-$$"
+duration=""; mode=realtime; out=""; config=(); gains=(); rig="rig-$$"; record=1; record_every=1; live=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --duration) duration="$2"; shift 2 ;;
@@ -16,7 +18,10 @@ while [ $# -gt 0 ]; do
     --config) config=(--config "$2"); shift 2 ;;
     --gains) gains=(--gains "$2"); shift 2 ;;
     --rig) rig="$2"; shift 2 ;;
-    -h|--help) sed -n '2,6p' "$0"; exit 0 ;;
+    --no-record) record=0; shift ;;
+    --record-every) record_every="$2"; shift 2 ;;
+    --live) live=(--live "$2"); shift 2 ;;
+    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
     *) echo "rig.sh: unknown argument: $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -35,6 +40,8 @@ trap 'echo "rig.sh: stopping" >&2; stop_all' INT TERM
 "$bin/controller-proc" --rig "$rig" "${config[@]}" "${gains[@]}" 2>"$out/controller.log" & cpid=$!; pids+=("$cpid")
 plant_args=(--rig "$rig" --mode "$mode" --out "$out" "${config[@]}" "${gains[@]}")
 [ -n "$duration" ] && plant_args+=(--duration "$duration")
+[ "$record" -eq 1 ] && plant_args+=(--record "$out/run.mcap" --record-every "$record_every")
+plant_args+=("${live[@]}")
 "$bin/plant-proc" "${plant_args[@]}" >"$out/summary.txt" 2>"$out/plant.log" & ppid=$!; pids+=("$ppid")
 
 status=0

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # A soak run: the rig for a long time on the two cores, with the paper's disturbance.
-#   scripts/soak.sh [--duration S] [--load] [--out DIR] [--rig NAME] [--placement same-cpu|split|none]
-# Default 600 s; hours work (the plant keeps no per-tick data, only histograms and interval logs).
+#   scripts/soak.sh [--duration S] [--load] [--out DIR] [--rig NAME] [--placement same-cpu|split|none] [--record-every N]
+# Default 600 s; hours work (the plant keeps no per-tick data, only histograms and interval logs;
+# DIR/run.mcap records every N-th tick, default 100 (10 Hz, about 18 KB/s); 0: no recording).
 # Placement (measured best here, see docs/soak-and-profiling.md): plant-proc and controller-proc on one CPU
 # with SCHED_FIFO 80 and locked memory; disturbance-proc, the tuner's pushes and --load's
 # stress-ng unpinned. Every 10 s: one HdrHistogram interval per stage (DIR/<stage>.hlog), a
@@ -11,7 +12,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
-duration=600; load=0; out=""; rig="soak-$$"; placement=same-cpu
+duration=600; load=0; out=""; rig="soak-$$"; placement=same-cpu; record_every=100
 while [ $# -gt 0 ]; do
   case "$1" in
     --duration) duration="$2"; shift 2 ;;
@@ -19,7 +20,8 @@ while [ $# -gt 0 ]; do
     --out) out="$2"; shift 2 ;;
     --rig) rig="$2"; shift 2 ;;
     --placement) placement="$2"; shift 2 ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    --record-every) record_every="$2"; shift 2 ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
     *) echo "soak.sh: unknown argument: $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -48,7 +50,10 @@ if [ "$load" -eq 1 ]; then
 fi
 "$bin/disturbance-proc" --rig "$rig" --config "$out/rig.toml" 2>"$out/disturbance.log" & dpid=$!; pids+=("$dpid")
 "$bin/controller-proc" --rig "$rig" --config "$out/rig.toml" 2>"$out/controller.log" & cpid=$!; pids+=("$cpid")
-"$bin/plant-proc" --rig "$rig" --config "$out/rig.toml" --duration "$duration" --intervals 10 --out "$out" \
+[[ "$record_every" =~ ^[0-9]+$ ]] || { echo "soak.sh: --record-every must be a whole number of ticks, not '$record_every'" >&2; exit 2; }
+record=()
+[ "$record_every" -gt 0 ] && record=(--record "$out/run.mcap" --record-every "$record_every")
+"$bin/plant-proc" --rig "$rig" --config "$out/rig.toml" --duration "$duration" --intervals 10 --out "$out" "${record[@]}" \
   >"$out/summary.txt" 2> >(tee "$out/plant.log" >&2) & ppid=$!; pids+=("$ppid")
 
 # Resident memory of each process every 10 s, the tuner's push once a minute (1 s steps, so

@@ -4,7 +4,9 @@
     "$(scripts/python-env.sh)" python/tools/foxglove_client.py --port 8765 \
         --topics /state /tension --messages 100 --timeout-s 10
 
-Connects to ws://HOST:PORT with subprotocol foxglove.websocket.v1, waits for the server's
+Connects to ws://HOST:PORT offering the subprotocols foxglove.sdk.v1 (the Foxglove SDK's
+server, which plant-proc --live runs) and foxglove.websocket.v1 (the older ws-protocol
+servers; the same messages), waits for the server's
 `advertise` of every named topic, subscribes to them, and receives binary message-data frames
 (opcode 0x01, u32 subscription id, u64 log time, payload; little-endian) until each topic had
 --messages of them. Each payload must be JSON (the channel's encoding "json") with a `tick`.
@@ -19,7 +21,7 @@ import struct
 import sys
 import time
 
-SUBPROTOCOL = "foxglove.websocket.v1"
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 OP_MESSAGE_DATA = 0x01
 
 
@@ -50,14 +52,14 @@ async def run(host, port, topics, messages, timeout_s):
     uri = f"ws://{host}:{port}"
     try:
         ws = await asyncio.wait_for(
-            connect(uri, subprotocols=[SUBPROTOCOL], max_size=None, open_timeout=None),
+            connect(uri, subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=None),
             timeout=max(deadline - time.monotonic(), 0.001),
         )
     except (OSError, asyncio.TimeoutError) as e:
         raise ConnectionError(f"cannot connect to {uri}: {e!r}") from e
     async with ws:
-        if ws.subprotocol != SUBPROTOCOL:
-            raise Failure(f"{uri} answered subprotocol {ws.subprotocol!r}, not {SUBPROTOCOL}")
+        if ws.subprotocol not in SUBPROTOCOLS:
+            raise Failure(f"{uri} answered subprotocol {ws.subprotocol!r}, none of {SUBPROTOCOLS}")
         next_id = 0
         while any(counts[t] < messages for t in wanted):
             left = deadline - time.monotonic()

@@ -381,7 +381,11 @@ impl PlantSide {
 
     /// The fault kinds acting in the current tick (bit i: [`crate::fault::KINDS`]`[i]`).
     pub fn active_faults(&self) -> u16 {
-        if self.faulty { self.injector.active_kinds(self.t_s) } else { 0 }
+        if self.faulty {
+            self.injector.active_kinds(self.t_s)
+        } else {
+            0
+        }
     }
 
     pub fn braked(&self) -> bool {

@@ -92,25 +92,19 @@ pub struct SafetyMessage {
 pub struct ControllerInputMessage {
     pub tick: u64,
     #[serde(deserialize_with = "null_is_nan::number")]
-
     pub t_s: f64,
     #[serde(deserialize_with = "null_is_nan::number")]
-
     pub period_s: f64,
     pub flags: u64,
     pub scheduled_ns: u64,
     pub sent_ns: u64,
     #[serde(deserialize_with = "null_is_nan::numbers")]
-
     pub position_m: [f64; 3],
     #[serde(deserialize_with = "null_is_nan::numbers")]
-
     pub velocity_m_s: [f64; 3],
     #[serde(deserialize_with = "null_is_nan::numbers")]
-
     pub cable_lengths_m: [f64; 4],
     #[serde(deserialize_with = "null_is_nan::numbers")]
-
     pub cable_rates_m_s: [f64; 4],
 }
 
@@ -121,19 +115,14 @@ pub struct AnswerMessage {
     pub status: u64,
     pub gains_version: u64,
     #[serde(deserialize_with = "null_is_nan::numbers")]
-
     pub tensions_n: [f64; 4],
     #[serde(deserialize_with = "null_is_nan::numbers")]
-
     pub force_n: [f64; 3],
     #[serde(deserialize_with = "null_is_nan::number")]
-
     pub force_error_n: f64,
     #[serde(deserialize_with = "null_is_nan::numbers")]
-
     pub estimated_position_m: [f64; 3],
     #[serde(deserialize_with = "null_is_nan::numbers")]
-
     pub estimated_velocity_m_s: [f64; 3],
 }
 
@@ -277,7 +266,9 @@ fn field_schema(f: &Field) -> serde_json::Value {
         Field::Number => json!({"type": "number"}),
         Field::Bool => json!({"type": "boolean"}),
         // A non-finite number is written as null (JSON has no NaN).
-        Field::Numbers(n) => json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": n, "maxItems": n}),
+        Field::Numbers(n) => {
+            json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": n, "maxItems": n})
+        }
         Field::Strings => json!({"type": "array", "items": {"type": "string"}}),
         Field::Maybe(inner) => {
             let mut s = field_schema(inner);

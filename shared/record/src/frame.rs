@@ -43,7 +43,9 @@ pub struct TickRecord {
     pub faults: u16,
 }
 
-/// One entry of the recorder's queue.
+/// One entry of the recorder's queue. Unboxed on purpose: the queue's slots are allocated once,
+/// and a push is a copy into one (a box would allocate on the loop, every tick).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Entry {
     Tick(TickRecord),

@@ -56,6 +56,9 @@ pub struct Writer {
     period_ns: u64,
     buffer: Vec<u8>,
     written: Written,
+    /// The last gains version recorded (a push can reach the recorder twice: as history and
+    /// as it is sent).
+    last_gains: Option<u64>,
 }
 
 impl Writer {
@@ -125,6 +128,7 @@ impl Writer {
             period_ns: (run.period_s * 1e9).round() as u64,
             buffer: Vec::with_capacity(1024),
             written: Written::default(),
+            last_gains: None,
         })
     }
 
@@ -157,6 +161,9 @@ impl Writer {
                 self.log(channels::LATE_TENSION, &AnswerMessage::of(t), at);
             }
             Entry::Gains(g) => {
+                if self.last_gains.replace(g.version) == Some(g.version) {
+                    return;
+                }
                 let at = std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
                     .map_or(0, |d| d.as_nanos() as u64);

@@ -8,9 +8,7 @@ use crate::RigError;
 use crate::clock::{monotonic_ns, wait_readable_until_ns};
 use crate::convert;
 use cdpr_config::RigSection;
-use cdpr_ipc::samples::{
-    GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
-};
+use cdpr_ipc::samples::{GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample};
 use cdpr_ipc::services::{self, StopLine, Topic};
 use cdpr_model::Vec3;
 use cdpr_model::controller_side::{ControllerEvents, ControllerSide};

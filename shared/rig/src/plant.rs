@@ -94,7 +94,9 @@ impl PlantArgs {
             return Err(crate::cli::Failure::usage("--record-every = 0: must be at least 1"));
         }
         let record = if self.record.is_some() || self.live.is_some() {
-            let config = config.to_toml().map_err(|e| crate::cli::Failure::runtime(e.to_string()))?;
+            let config = config
+                .to_toml()
+                .map_err(|e| crate::cli::Failure::runtime(e.to_string()))?;
             Some((
                 RecordOptions {
                     path: self.record.clone(),

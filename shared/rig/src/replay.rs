@@ -12,7 +12,10 @@ use std::collections::BTreeMap;
 /// Why a recording cannot be replayed.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
-    #[error("the recording has no ticks (no {} messages)", cdpr_record::channels::CONTROLLER_INPUT)]
+    #[error(
+        "the recording has no ticks (no {} messages)",
+        cdpr_record::channels::CONTROLLER_INPUT
+    )]
     Empty,
     #[error(
         "the recording does not hold every tick (tick {missing} is missing; it keeps every {every}-th): replay needs every state the controller took"
@@ -100,9 +103,9 @@ pub fn replay(reading: &Reading, scenario: &Scenario) -> Result<ReplayReport, Re
         if let Some(next) = reading.answers.get(&(tick + 1))
             && next.gains_version != side.answered_with()
             && let Some(g) = gains.get(&next.gains_version)
-            && side.offer_gains(g.version, convert::gains(g)).is_ok()
         {
-            report.gains_switches += 1;
+            // A refusal is counted by the controller side, as it was by controller-proc.
+            let _ = side.offer_gains(g.version, convert::gains(g));
         }
         let command = side.step(&convert::state_input(&input.sample()), None);
         side.end_tick();
@@ -126,12 +129,13 @@ pub fn replay(reading: &Reading, scenario: &Scenario) -> Result<ReplayReport, Re
                 replayed_n: tensions,
             });
         }
-        for i in 0..4 {
-            let d = (tensions[i] - recorded.tensions_n[i]).abs();
+        for (a, b) in tensions.iter().zip(&recorded.tensions_n) {
+            let d = (a - b).abs();
             if d.is_finite() {
                 report.max_difference_n = report.max_difference_n.max(d);
             }
         }
     }
+    report.gains_switches = side.events().gains_applied;
     Ok(report)
 }
