@@ -10,6 +10,9 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+/// How long the publisher stays after the controller applied the gains.
+const OBSERVERS_LINGER: Duration = Duration::from_millis(250);
+
 #[derive(clap::Args)]
 pub struct Args {
     /// Gains file (TOML, as `tune` writes); vectors it omits keep the configuration's values.
@@ -53,6 +56,9 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                     "gains version {version} applied by the controller at tick {}",
                     t.payload().tick
                 );
+                // A sample goes with its publisher: stay a moment, so that observers polling
+                // more slowly than the controller (the recorder) take it too.
+                std::thread::sleep(OBSERVERS_LINGER);
                 return Ok(());
             }
         }

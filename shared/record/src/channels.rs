@@ -454,3 +454,143 @@ mod null_is_nan {
         Ok(std::array::from_fn(|i| v[i].unwrap_or(f64::NAN)))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::TickRecord;
+    use cdpr_ipc::samples::{StateSample, TensionSample};
+
+    fn record() -> TickRecord {
+        let shown = StateSample {
+            tick: 7,
+            scheduled_ns: 1,
+            sent_ns: 2,
+            flags: 0,
+            t_s: 0.007,
+            period_s: 1e-3,
+            position_m: [2.6, 2.0, 1.5],
+            velocity_m_s: [0.0; 3],
+            cable_lengths_m: [f64::NAN, 3.1, 3.2, 3.3],
+            cable_rates_m_s: [0.0; 4],
+        };
+        let answer = TensionSample {
+            tick: 7,
+            state_sent_ns: 2,
+            received_ns: 3,
+            sent_ns: 4,
+            gains_version: 0,
+            status: 0,
+            states_missed: 0,
+            tensions_n: [10.0, 11.0, 12.0, 13.0],
+            force_n: [0.0, 0.0, 49.05],
+            force_error_n: 0.0,
+            estimated_position_m: [2.6, 2.0, 1.5],
+            estimated_velocity_m_s: [0.0; 3],
+        };
+        TickRecord {
+            position_m: [2.6, 2.0, 1.5],
+            velocity_m_s: [0.0; 3],
+            reference_m: [2.6, 2.001, 1.5],
+            shown,
+            answer: Some(answer),
+            applied_n: [10.0, 11.0, 12.0, 13.0],
+            latency_ns: [
+                Some(1000),
+                None,
+                Some(3000),
+                Some(4000),
+                Some(5000),
+                Some(6000),
+                Some(7000),
+            ],
+            deadline_miss: false,
+            deadline_misses: 0,
+            braked: false,
+            faults: 1 << 7,
+        }
+    }
+
+    fn keys(v: &serde_json::Value) -> Vec<String> {
+        let mut k: Vec<String> = v.as_object().expect("object").keys().cloned().collect();
+        k.sort();
+        k
+    }
+
+    #[test]
+    fn every_message_has_exactly_the_fields_of_its_schema() {
+        let m = TickMessages::of(&record());
+        let t = record().answer.expect("answer");
+        let g = GainsSample {
+            version: 3,
+            kp: [1.0; 3],
+            ki: [1.0; 3],
+            kd: [1.0; 3],
+            ko: [1.0; 3],
+            c: [1.0; 3],
+            ks: [1.0; 3],
+        };
+        let messages = [
+            (STATE, serde_json::to_value(&m.state)),
+            (TENSION, serde_json::to_value(&m.tension)),
+            (LATENCY, serde_json::to_value(&m.latency)),
+            (SAFETY, serde_json::to_value(&m.safety)),
+            (CONTROLLER_INPUT, serde_json::to_value(&m.input)),
+            (LATE_TENSION, serde_json::to_value(AnswerMessage::of(&t))),
+            (GAINS, serde_json::to_value(GainsMessage::of(&g))),
+        ];
+        assert_eq!(messages.len(), ALL.len());
+        for (topic, message) in messages {
+            let message = message.expect("serialises");
+            let (_, schema) = schema(topic).expect("schema");
+            let schema: serde_json::Value = serde_json::from_str(&schema).expect("schema is JSON");
+            assert_eq!(keys(&message), keys(&schema["properties"]), "{topic}");
+        }
+        assert_eq!(m.safety.faults, vec!["nan".to_string()]);
+        assert_eq!(m.latency.plant_wakeup_us, None);
+        assert_eq!(m.latency.sensor_to_actuator_us, Some(7.0));
+    }
+
+    #[test]
+    fn a_state_sample_survives_its_message_nan_included() {
+        let r = record();
+        let text = serde_json::to_string(&ControllerInputMessage::of(&r.shown)).expect("json");
+        let back: ControllerInputMessage = serde_json::from_str(&text).expect("reads back");
+        let s = back.sample();
+        assert!(s.cable_lengths_m[0].is_nan());
+        assert_eq!(s.cable_lengths_m[1..], r.shown.cable_lengths_m[1..]);
+        assert_eq!(
+            (s.tick, s.t_s, s.period_s, s.position_m),
+            (7, 0.007, 1e-3, r.shown.position_m)
+        );
+    }
+
+    #[test]
+    fn every_path_of_the_foxglove_layout_is_a_recorded_field() {
+        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/foxglove-layout.json"))
+            .expect("docs/foxglove-layout.json");
+        let layout: serde_json::Value = serde_json::from_str(&text).expect("the layout is JSON");
+        let mut paths = Vec::new();
+        fn walk(v: &serde_json::Value, out: &mut Vec<String>) {
+            match v {
+                serde_json::Value::String(s) if s.starts_with('/') => out.push(s.clone()),
+                serde_json::Value::Array(a) => a.iter().for_each(|x| walk(x, out)),
+                serde_json::Value::Object(o) => o.values().for_each(|x| walk(x, out)),
+                _ => {}
+            }
+        }
+        walk(&layout["configById"], &mut paths);
+        assert!(paths.len() > 10, "{paths:?}");
+        for p in paths {
+            let (topic, field) = p.split_once('.').map_or((p.as_str(), None), |(t, f)| (t, Some(f)));
+            let (_, fields) = fields(topic).unwrap_or_else(|| panic!("{p}: no channel {topic}"));
+            if let Some(field) = field {
+                let name = field.split('[').next().expect("a name");
+                assert!(
+                    fields.iter().any(|(n, _)| *n == name),
+                    "{p}: {topic} has no field {name}"
+                );
+            }
+        }
+    }
+}
