@@ -2,7 +2,7 @@
 """A plant side as a bridge author would start one: a point mass on four cables, in lockstep
 with a controller, over the rig's IPC contract (docs/ipc.md).
 
-    /tmp/cdpr-bin/controller-proc --rig demo &        # or target/release/controller-proc
+    target/release/controller-proc --rig demo &
     "$(scripts/python-env.sh)" python/examples/plant_side.py --rig demo --ticks 3000
 
 Each tick k: send StateSample k, notify, wait for the TensionSample answering k, check it
