@@ -45,14 +45,15 @@ pub fn apply(cpu: i32, fifo_priority: i32, lock_memory: bool) -> Vec<String> {
     warnings
 }
 
-/// Makes the calling thread an ordinary one again (a helper thread of a pinned, SCHED_FIFO
-/// loop inherits both): normal scheduling, any CPU. What the system refuses is left as it is.
-pub fn normal_thread() {
+/// Makes the calling thread a background one (a helper thread of a pinned, SCHED_FIFO loop
+/// inherits both): SCHED_IDLE, so that it runs only when the loops leave a CPU free and any
+/// of them preempts it at once, on any CPU. What the system refuses is left as it is.
+pub fn background_thread() {
     let param = libc::sched_param { sched_priority: 0 };
     // SAFETY: plain system calls on the calling thread (tid 0) with valid arguments; a zeroed
     // cpu_set_t is a valid empty set and CPU_SET bounds-checks the index.
     unsafe {
-        libc::sched_setscheduler(0, libc::SCHED_OTHER, &param);
+        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         let cpus = libc::sysconf(libc::_SC_NPROCESSORS_ONLN).max(1) as usize;
         for cpu in 0..cpus.min(libc::CPU_SETSIZE as usize) {

@@ -2,8 +2,10 @@
 //! wait-free queue ([`Tap::push`]: no allocation, no lock, no system call; when the queue is
 //! full the entry is counted as dropped, the loop never waits), and a thread of its own turns
 //! the entries into the recording's messages (`cdpr_record::writer`): the MCAP file and the
-//! live Foxglove view. The thread runs at normal priority on any CPU (not the loop's), and
-//! also records the gains pushes it sees on the rig's gains topic.
+//! live Foxglove view. The thread runs as SCHED_IDLE on any CPU (it neither inherits the loop's
+//! pinning and priority nor competes with the loops: they preempt it at once), wakes every
+//! 20 ms to write what queued up, and also records the gains pushes it sees on the rig's gains
+//! topic.
 
 use crate::RigError;
 use cdpr_ipc::samples::GainsSample;
@@ -15,6 +17,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
+
+/// How often the writer looks at the queue when it found it empty.
+const WAKE_EVERY: Duration = Duration::from_millis(20);
 
 /// Entries the queue holds: about 8 s of ticks at 1 kHz, far more than the writer lags.
 pub const QUEUE_ENTRIES: usize = 8192;
@@ -66,7 +71,7 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
     let thread = std::thread::Builder::new()
         .name("recorder".into())
         .spawn(move || {
-            crate::realtime::normal_thread();
+            crate::realtime::background_thread();
             let mut writer = match Writer::open(&opts, &run) {
                 Ok(w) => {
                     let _ = ready_tx.send(Ok(w.live_port()));
@@ -99,7 +104,7 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
                     break;
                 }
                 if !any {
-                    std::thread::sleep(Duration::from_millis(5));
+                    std::thread::sleep(WAKE_EVERY);
                 }
             }
             let written = writer
