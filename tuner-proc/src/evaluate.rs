@@ -62,6 +62,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             );
         }
         println!("steps with a negative tension: {}", outcome.negative_tension_steps);
+        let t = &outcome.tension;
+        println!(
+            "tensions: saturated steps {}, infeasible steps {} (largest force error {:.1} N)",
+            t.saturated_steps, t.infeasible_steps, t.max_force_error_n
+        );
+        println!("{}", outcome.activity.line());
         if let Some(dir) = &args.plot {
             println!("plots: {}", dir.display());
         }

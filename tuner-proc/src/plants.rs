@@ -39,6 +39,11 @@ struct Score {
     mae_m: f64,
     saturated_steps: f64,
     slack_steps: f64,
+    infeasible_steps: f64,
+    /// The busiest cable's commanded total variation, N/s (`cdpr_model::activity`).
+    activity_n_s: f64,
+    /// The busiest cable's commanded RMS tick-to-tick change, N.
+    step_rms_n: f64,
     diverged: bool,
 }
 
@@ -50,6 +55,9 @@ impl Score {
             mae_m: o.metrics.mae_m,
             saturated_steps: o.tension.saturated_steps as f64,
             slack_steps: o.tension.slack_steps as f64,
+            infeasible_steps: o.tension.infeasible_steps as f64,
+            activity_n_s: o.activity.commanded.max_total_variation_n_s(),
+            step_rms_n: o.activity.commanded.max_rms_step_n(),
             diverged: o.diverged.is_some(),
         }
     }
@@ -67,6 +75,9 @@ impl Score {
             mae_m: med(|s| s.mae_m),
             saturated_steps: med(|s| s.saturated_steps),
             slack_steps: med(|s| s.slack_steps),
+            infeasible_steps: med(|s| s.infeasible_steps),
+            activity_n_s: med(|s| s.activity_n_s),
+            step_rms_n: med(|s| s.step_rms_n),
             diverged: all.iter().any(|s| s.diverged),
         }
     }
@@ -145,17 +156,17 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         return Ok(());
     }
     println!(
-        "robust fuzzy PID, the paper's disturbance; realistic plant: median of {} realisations",
+        "robust fuzzy PID, the paper's disturbance; realistic plant: median of {} realisations; activity: the busiest cable's commanded tension after 1 s",
         args.seeds
     );
     println!(
-        "{:<14} {:<10} {:>10} {:>11} {:>9} {:>10} {:>8}",
-        "gains", "plant", "ITAE", "RMSE mm", "MAE mm", "saturated", "slack"
+        "{:<14} {:<10} {:>10} {:>11} {:>9} {:>10} {:>8} {:>10} {:>10} {:>9}",
+        "gains", "plant", "ITAE", "RMSE mm", "MAE mm", "saturated", "slack", "infeasible", "activity", "step RMS"
     );
     for r in &rows {
         for (plant, s) in [("ideal", &r.ideal), ("realistic", &r.realistic)] {
             println!(
-                "{:<14} {:<10} {:>10.6} {:>11.4} {:>9.3} {:>10} {:>8}{}",
+                "{:<14} {:<10} {:>10.6} {:>11.4} {:>9.3} {:>10} {:>8} {:>10} {:>6.0} N/s {:>7.3} N{}",
                 r.gains,
                 plant,
                 s.itae,
@@ -163,6 +174,9 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 s.mae_m * 1e3,
                 s.saturated_steps,
                 s.slack_steps,
+                s.infeasible_steps,
+                s.activity_n_s,
+                s.step_rms_n,
                 if s.diverged { "  diverged" } else { "" }
             );
         }

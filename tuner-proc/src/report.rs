@@ -20,6 +20,8 @@ pub struct EpisodeJson {
     pub negative_tension_steps: u64,
     /// What the tensions did: applied negative, slack, saturated, infeasible.
     pub tension: cdpr_model::tension::TensionBooks,
+    /// How much the tensions and the force moved from tick to tick, after the first second.
+    pub activity: cdpr_model::activity::Activity,
     pub steps: u64,
     pub diverged: Option<String>,
     pub per_axis: AxisJson,
@@ -34,6 +36,7 @@ impl From<&Outcome> for EpisodeJson {
             mae_m: m.mae_m,
             negative_tension_steps: o.negative_tension_steps,
             tension: o.tension,
+            activity: o.activity,
             steps: o.steps_run,
             diverged: o.diverged.map(|d| describe(&d)),
             per_axis: AxisJson {

@@ -75,6 +75,10 @@ pub struct Args {
     /// (controller.tension-max-n).
     #[arg(long, default_value_t = 0.0)]
     saturation_penalty: f64,
+    /// Added to the objective times the busiest cable's commanded tension activity after the
+    /// first second, in kN/s (its total variation per second: chattering costs).
+    #[arg(long, default_value_t = 0.0)]
+    activity_penalty: f64,
     /// Score each candidate on this many seeded realisations of the configured realism
     /// ([realism]: sensor noise seeds, payloads within +-20%) and average (0: the
     /// configuration as it is).
@@ -131,6 +135,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     for (name, v) in [
         ("--negative-tension-penalty", args.negative_tension_penalty),
         ("--saturation-penalty", args.saturation_penalty),
+        ("--activity-penalty", args.activity_penalty),
     ] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(Failure {
@@ -155,6 +160,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         disturbed: args.disturbed,
         negative_tension_penalty: args.negative_tension_penalty,
         saturation_penalty: args.saturation_penalty,
+        activity_penalty: args.activity_penalty,
         realisations: args.realisations,
     };
     let phases: &[Phase] = match args.phase {

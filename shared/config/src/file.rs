@@ -6,7 +6,7 @@ use crate::realism::{RealismSection, RealismSetting};
 use crate::rig::RigSection;
 use crate::sections::*;
 use cdpr_model::Vec3;
-use cdpr_model::controller::ControllerSpec;
+use cdpr_model::controller::{ControllerSpec, Switching};
 use cdpr_model::disturbance::Disturbance;
 use cdpr_model::dynamics::{PlantParams, State};
 use cdpr_model::episode::Scenario;
@@ -175,6 +175,16 @@ impl ConfigFile {
                 gains,
                 fuzzy,
                 model_mass_kg,
+                switching: match c.switching {
+                    SwitchingName::Sign => Switching::Sign,
+                    SwitchingName::BoundaryLayer => Switching::BoundaryLayer {
+                        width_m_s: positive("controller.switching-width-m-s", c.switching_width_m_s)?,
+                    },
+                    SwitchingName::SuperTwisting => Switching::SuperTwisting {
+                        width_m_s: positive("controller.switching-width-m-s", c.switching_width_m_s)?,
+                        time_s: positive("controller.twisting-s", c.twisting_s)?,
+                    },
+                },
             },
             ControllerKind::Pid => ControllerSpec::Pid {
                 gains: PidGains {
@@ -349,12 +359,56 @@ mod tests {
             ControllerSpec::RobustFuzzyPid {
                 gains: Gains::paper(),
                 fuzzy: FuzzySystem::default(),
-                model_mass_kg: 5.0
+                model_mass_kg: 5.0,
+                switching: Switching::Sign,
             }
         );
         assert_eq!(s.disturbance, Disturbance::paper());
         assert_eq!(s.trajectory, Trajectory::paper());
         assert_eq!(s.initial, State::at_rest(Vec3::new(2.6, 2.0, 1.5)));
+    }
+
+    #[test]
+    fn the_switching_laws_are_read_and_their_widths_refused_by_name_when_not_positive() {
+        let s = validate("[controller]\nswitching = \"boundary-layer\"\nswitching-width-m-s = 0.02\n")
+            .expect("a boundary layer");
+        assert!(matches!(
+            s.controller,
+            ControllerSpec::RobustFuzzyPid {
+                switching: Switching::BoundaryLayer { width_m_s: 0.02 },
+                ..
+            }
+        ));
+        let s = validate("[controller]\nswitching = \"super-twisting\"\ntwisting-s = 0.1\n").expect("super-twisting");
+        assert!(matches!(
+            s.controller,
+            ControllerSpec::RobustFuzzyPid {
+                switching: Switching::SuperTwisting {
+                    width_m_s: 0.05,
+                    time_s: 0.1
+                },
+                ..
+            }
+        ));
+        for (text, field) in [
+            (
+                "switching = \"boundary-layer\"\nswitching-width-m-s = 0.0",
+                "controller.switching-width-m-s",
+            ),
+            (
+                "switching = \"super-twisting\"\ntwisting-s = -1.0",
+                "controller.twisting-s",
+            ),
+            (
+                "switching = \"super-twisting\"\nswitching-width-m-s = nan",
+                "controller.switching-width-m-s",
+            ),
+        ] {
+            let e = validate(&format!("[controller]\n{text}\n")).expect_err(text);
+            assert!(e.to_string().contains(field), "{text}: {e}");
+        }
+        let e = validate("[controller]\nswitching = \"tanh\"\n").expect_err("unknown law");
+        assert!(e.to_string().contains("switching"), "{e}");
     }
 
     #[test]

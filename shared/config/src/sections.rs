@@ -188,6 +188,19 @@ pub enum TensionName {
     FeasibleMidpoint,
 }
 
+/// Switching law names (eq 27's switching term, `cdpr_model::controller::Switching`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchingName {
+    /// The paper's `Ks sign(sigma)`.
+    #[default]
+    Sign,
+    /// `Ks sat(sigma / switching-width-m-s)`.
+    BoundaryLayer,
+    /// The super-twisting law (`switching-width-m-s`, `twisting-s`).
+    SuperTwisting,
+}
+
 /// The `[controller]` section: which controller, and the model it assumes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -206,6 +219,13 @@ pub struct ControllerSection {
     /// Seconds the way back to the path takes after the brakes held the end-effector or the
     /// controller started into a running plant (see `cdpr_model::rejoin`; 0: step back onto it).
     pub rejoin_s: f64,
+    /// The robust fuzzy PID's switching term: "sign" (the paper's), "boundary-layer" or
+    /// "super-twisting".
+    pub switching: SwitchingName,
+    /// The boundary layer's (and the super-twisting law's) width in sigma, m/s.
+    pub switching_width_m_s: f64,
+    /// The super-twisting integral's time to reach Ks, seconds.
+    pub twisting_s: f64,
 }
 
 impl Default for ControllerSection {
@@ -219,6 +239,9 @@ impl Default for ControllerSection {
             tension_max_n: 150.0,
             bumpless_start: true,
             rejoin_s: 1.0,
+            switching: SwitchingName::Sign,
+            switching_width_m_s: 0.05,
+            twisting_s: 0.05,
         }
     }
 }

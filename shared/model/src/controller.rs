@@ -107,44 +107,112 @@ impl Controller for FuzzyPid {
     }
 }
 
+/// The switching term of eq 27's sliding mode, `Ks s(sigma)`: the paper's sign, or one of the
+/// usual remedies for its chattering.
+///
+/// With a lag between command and force (winches, a loop delay), a discontinuous `sign` makes
+/// the tension jump by `2 Ks` whenever noise flips `sigma`'s sign: chattering. A boundary layer
+/// trades it for a continuous law of gain `Ks / width` inside `|sigma| < width` (exact sliding
+/// becomes ultimate boundedness within the layer); the super-twisting law is continuous and
+/// keeps a finite-time convergence, its discontinuity moved into an integral.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Switching {
+    /// `sign(sigma)`, the paper's.
+    Sign,
+    /// `sat(sigma / width)`: linear within `|sigma| < width_m_s`, the sign outside.
+    BoundaryLayer { width_m_s: f64 },
+    /// Super-twisting: `sqrt(|sigma| / width) sign(sigma) + w` with `dw/dt = sign(sigma) / time_s`
+    /// and `|w| <= 1` (so that the integral part never asks more than `Ks`).
+    SuperTwisting { width_m_s: f64, time_s: f64 },
+}
+
+impl Switching {
+    /// The configuration's name of the law.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Switching::Sign => "sign",
+            Switching::BoundaryLayer { .. } => "boundary-layer",
+            Switching::SuperTwisting { .. } => "super-twisting",
+        }
+    }
+}
+
 /// The robust fuzzy PID (paper eq 27): the fuzzy PID as equivalent control plus a switching
-/// term, `f = u_fuzzy + Ks sign(sigma) + m c edot` with `sigma = edot + c e`.
+/// term, `f = u_fuzzy + Ks sign(sigma) + m c edot` with `sigma = edot + c e` (`sign` or one of
+/// the continuous laws of [`Switching`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobustFuzzyPid {
     pub inner: FuzzyPid,
     /// The mass the controller's model assumes, kg.
     pub model_mass_kg: f64,
+    pub switching: Switching,
+    /// The super-twisting law's integral part, per axis (dimensionless, within +-1).
+    twist: Vec3,
 }
 
 impl RobustFuzzyPid {
-    pub fn new(gains: Gains, fuzzy: FuzzySystem, model_mass_kg: f64) -> Self {
+    pub fn new(gains: Gains, fuzzy: FuzzySystem, model_mass_kg: f64, switching: Switching) -> Self {
         Self {
             inner: FuzzyPid::new(gains, fuzzy),
             model_mass_kg,
+            switching,
+            twist: Vec3::zeros(),
         }
     }
 
     #[inline(always)]
+    fn sigma(&self, input: &ControlInput) -> Vec3 {
+        input.error_rate_m_s + self.inner.gains.c.component_mul(&input.error_m)
+    }
+
+    #[inline(always)]
     fn sliding_terms(&self, input: &ControlInput) -> Vec3 {
+        self.sliding_terms_with(input, &self.twist)
+    }
+
+    /// The super-twisting integral after a step of `dt_s` at `input` (unchanged otherwise).
+    #[inline(always)]
+    fn next_twist(&self, input: &ControlInput, dt_s: f64) -> Vec3 {
+        match self.switching {
+            Switching::SuperTwisting { time_s, .. } => {
+                let step = self.sigma(input).map(|s| sign(s) * dt_s / time_s);
+                (self.twist + step).map(|w| w.clamp(-1.0, 1.0))
+            }
+            _ => self.twist,
+        }
+    }
+
+    #[inline(always)]
+    fn sliding_terms_with(&self, input: &ControlInput, twist: &Vec3) -> Vec3 {
         let g = &self.inner.gains;
         let c_edot = g.c.component_mul(&input.error_rate_m_s);
-        let sigma = input.error_rate_m_s + g.c.component_mul(&input.error_m);
-        g.ks.component_mul(&sigma.map(sign)) + c_edot * self.model_mass_kg
+        let sigma = self.sigma(input);
+        let switched = match self.switching {
+            Switching::Sign => sigma.map(sign),
+            Switching::BoundaryLayer { width_m_s } => sigma.map(|s| (s / width_m_s).clamp(-1.0, 1.0)),
+            Switching::SuperTwisting { width_m_s, .. } => sigma.map(|s| sign(s) * (s.abs() / width_m_s).sqrt()) + twist,
+        };
+        g.ks.component_mul(&switched) + c_edot * self.model_mass_kg
     }
 }
 
 impl Controller for RobustFuzzyPid {
     #[inline(always)]
     fn force(&mut self, input: &ControlInput, dt_s: f64) -> Vec3 {
+        if let Switching::SuperTwisting { .. } = self.switching {
+            self.twist = self.next_twist(input, dt_s);
+        }
         self.inner.force(input, dt_s) + self.sliding_terms(input)
     }
 
     fn reset(&mut self) {
         self.inner.reset();
+        self.twist = Vec3::zeros();
     }
 
     fn preload(&mut self, input: &ControlInput, hold_n: &Vec3, dt_s: f64) -> bool {
-        let rest = hold_n - self.sliding_terms(input);
+        // The next output's switching term, with the integral as that step will leave it.
+        let rest = hold_n - self.sliding_terms_with(input, &self.next_twist(input, dt_s));
         self.inner.preload(input, &rest, dt_s)
     }
 }
@@ -208,6 +276,7 @@ pub enum ControllerSpec {
         gains: Gains,
         fuzzy: FuzzySystem,
         model_mass_kg: f64,
+        switching: Switching,
     },
     Pid {
         gains: PidGains,
@@ -222,11 +291,15 @@ impl ControllerSpec {
         match self {
             ControllerSpec::FuzzyPid { fuzzy, .. } => ControllerSpec::FuzzyPid { gains: new, fuzzy },
             ControllerSpec::RobustFuzzyPid {
-                fuzzy, model_mass_kg, ..
+                fuzzy,
+                model_mass_kg,
+                switching,
+                ..
             } => ControllerSpec::RobustFuzzyPid {
                 gains: new,
                 fuzzy,
                 model_mass_kg,
+                switching,
             },
             pid @ ControllerSpec::Pid { .. } => pid,
         }
@@ -257,7 +330,8 @@ impl ControllerSpec {
                 gains,
                 fuzzy,
                 model_mass_kg,
-            } => AnyController::RobustFuzzyPid(RobustFuzzyPid::new(gains, fuzzy, model_mass_kg)),
+                switching,
+            } => AnyController::RobustFuzzyPid(RobustFuzzyPid::new(gains, fuzzy, model_mass_kg, switching)),
             ControllerSpec::Pid {
                 gains,
                 model_mass_kg,
@@ -335,7 +409,7 @@ mod tests {
         let g = Gains::paper();
         let i = input(Vec3::new(0.01, -0.02, 0.0), Vec3::new(0.0, 0.0, -0.1));
         let mut fuzzy = FuzzyPid::new(g, FuzzySystem::default());
-        let mut robust = RobustFuzzyPid::new(g, FuzzySystem::default(), 5.0);
+        let mut robust = RobustFuzzyPid::new(g, FuzzySystem::default(), 5.0, Switching::Sign);
         let diff = robust.force(&i, 1e-3) - fuzzy.force(&i, 1e-3);
         // sigma = edot + c e = (c_x 0.01, -0.02 c_y, -0.1): signs +, -, -.
         let expected = Vec3::new(7.0, -7.0, -7.0 + 5.0 * g.c.z * -0.1);
@@ -343,10 +417,70 @@ mod tests {
     }
 
     #[test]
+    fn the_continuous_laws_are_the_sign_outside_their_layer_and_smooth_inside() {
+        let g = Gains::paper();
+        let law = |switching| RobustFuzzyPid::new(g, FuzzySystem::default(), 5.0, switching);
+        let sign = law(Switching::Sign);
+        let layer = law(Switching::BoundaryLayer { width_m_s: 0.05 });
+        // sigma = edot + c e, e = 0: sigma = edot.
+        let far = input(Vec3::zeros(), Vec3::new(0.2, -0.2, 0.0));
+        assert_eq!(layer.sliding_terms(&far), sign.sliding_terms(&far), "outside the layer");
+        let near = input(Vec3::zeros(), Vec3::new(0.01, -0.025, 0.0));
+        let c_edot = g.c.component_mul(&near.error_rate_m_s) * 5.0;
+        let inside = layer.sliding_terms(&near) - c_edot;
+        assert!((inside.x - g.ks.x * 0.2).abs() < 1e-12, "{inside}");
+        assert!((inside.y + g.ks.y * 0.5).abs() < 1e-12, "{inside}");
+        assert_eq!(inside.z, 0.0);
+        // A sign flip of a tiny sigma moves the paper's term by 2 Ks, the layer's by almost nothing.
+        let (a, b) = (
+            input(Vec3::zeros(), Vec3::repeat(1e-6)),
+            input(Vec3::zeros(), Vec3::repeat(-1e-6)),
+        );
+        let jump = |c: &RobustFuzzyPid| (c.sliding_terms(&a) - c.sliding_terms(&b)).x.abs();
+        assert!((jump(&sign) - 2.0 * g.ks.x).abs() < 1e-3);
+        assert!(jump(&layer) < 1e-3);
+    }
+
+    #[test]
+    fn super_twisting_integrates_the_sign_within_its_bound() {
+        let g = Gains::paper();
+        let mut st = RobustFuzzyPid::new(
+            g,
+            FuzzySystem::default(),
+            5.0,
+            Switching::SuperTwisting {
+                width_m_s: 0.05,
+                time_s: 0.1,
+            },
+        );
+        let i = input(Vec3::zeros(), Vec3::new(0.0125, -0.0125, 0.0));
+        // After 50 ms of a positive sigma the integral part is 0.5 (dt / time each step).
+        for _ in 0..50 {
+            st.force(&i, 1e-3);
+        }
+        assert!(
+            (st.twist.x - 0.5).abs() < 1e-12 && (st.twist.y + 0.5).abs() < 1e-12,
+            "{}",
+            st.twist
+        );
+        assert_eq!(st.twist.z, 0.0);
+        for _ in 0..200 {
+            st.force(&i, 1e-3);
+        }
+        assert_eq!(st.twist.x, 1.0, "held at its bound");
+        // The continuous part: sqrt(|sigma| / width) = 0.5, plus the integral 1.
+        let c_edot = g.c.component_mul(&i.error_rate_m_s) * 5.0;
+        let x = (st.sliding_terms(&i) - c_edot).x;
+        assert!((x - g.ks.x * 1.5).abs() < 1e-12, "{x}");
+        st.reset();
+        assert_eq!(st.twist, Vec3::zeros());
+    }
+
+    #[test]
     fn zero_sliding_variable_adds_no_switching_force() {
         let g = Gains::paper();
         let i = input(Vec3::zeros(), Vec3::zeros());
-        let mut robust = RobustFuzzyPid::new(g, FuzzySystem::default(), 5.0);
+        let mut robust = RobustFuzzyPid::new(g, FuzzySystem::default(), 5.0, Switching::Sign);
         assert!(robust.force(&i, 1e-3).norm() < 1e-12);
     }
 
@@ -363,6 +497,22 @@ mod tests {
                 gains: Gains::paper(),
                 fuzzy: FuzzySystem::default(),
                 model_mass_kg: 5.0,
+                switching: Switching::Sign,
+            },
+            ControllerSpec::RobustFuzzyPid {
+                gains: Gains::paper(),
+                fuzzy: FuzzySystem::default(),
+                model_mass_kg: 5.0,
+                switching: Switching::BoundaryLayer { width_m_s: 0.05 },
+            },
+            ControllerSpec::RobustFuzzyPid {
+                gains: Gains::paper(),
+                fuzzy: FuzzySystem::default(),
+                model_mass_kg: 5.0,
+                switching: Switching::SuperTwisting {
+                    width_m_s: 0.05,
+                    time_s: 0.05,
+                },
             },
             ControllerSpec::Pid {
                 gains: PidGains::default(),

@@ -75,6 +75,7 @@ impl Scenario {
                 gains: crate::gains::Gains::paper(),
                 fuzzy: crate::fuzzy::FuzzySystem::default(),
                 model_mass_kg: plant.mass_kg,
+                switching: crate::controller::Switching::Sign,
             },
             tension: TensionMethod::PseudoInverse,
             divergence_limit_m: 2.0,
@@ -200,6 +201,8 @@ pub struct Outcome {
     pub negative_tension_steps: u64,
     /// What the tensions did (applied negative, slack, saturated, infeasible).
     pub tension: TensionBooks,
+    /// How much the tensions and the force moved from tick to tick.
+    pub activity: crate::activity::Activity,
     pub steps_run: u64,
     pub diverged: Option<Divergence>,
 }
@@ -210,6 +213,7 @@ impl Outcome {
             metrics: MetricsAccumulator::new(1.0).finish(),
             negative_tension_steps: 0,
             tension: TensionBooks::default(),
+            activity: crate::activity::Activity::default(),
             steps_run: 0,
             diverged: Some(Divergence::Unusable { error }),
         }
@@ -391,6 +395,7 @@ impl<'a> Runner<'a> {
             metrics: self.plant.metrics(),
             negative_tension_steps: books.commanded_negative_steps,
             tension: books.tension,
+            activity: self.plant.activity(),
             steps_run: self.k,
             diverged: self.diverged,
         }

@@ -10,6 +10,7 @@
 //! Sign convention (see `docs/model.md`): a cable pulls the end-effector towards its anchor, so
 //! the cable force is `-J^T T` with `T >= 0`, and `m Pddot = -J^T T + m (0, 0, -g) + d`.
 
+pub mod activity;
 pub mod controller;
 pub mod controller_side;
 pub mod disturbance;

@@ -1,6 +1,6 @@
 //! The paper's experiment (section 7): its four Table-3 cases and the values it reports.
 
-use crate::controller::ControllerSpec;
+use crate::controller::{ControllerSpec, Switching};
 use crate::disturbance::Disturbance;
 use crate::episode::Scenario;
 
@@ -71,20 +71,23 @@ impl Case {
     /// `base` turned into this case: the fuzzy PID or the robust one with `base`'s gains and
     /// fuzzy system, and `base`'s disturbance (the paper's if `base` has none) or none.
     pub fn scenario(self, base: &Scenario) -> Scenario {
-        let (gains, fuzzy, model_mass_kg) = match base.controller {
-            ControllerSpec::FuzzyPid { gains, fuzzy } => (gains, fuzzy, base.plant.mass_kg),
+        let sign = Switching::Sign;
+        let (gains, fuzzy, model_mass_kg, switching) = match base.controller {
+            ControllerSpec::FuzzyPid { gains, fuzzy } => (gains, fuzzy, base.plant.mass_kg, sign),
             ControllerSpec::RobustFuzzyPid {
                 gains,
                 fuzzy,
                 model_mass_kg,
-            } => (gains, fuzzy, model_mass_kg),
-            ControllerSpec::Pid { model_mass_kg, .. } => (Default::default(), Default::default(), model_mass_kg),
+                switching,
+            } => (gains, fuzzy, model_mass_kg, switching),
+            ControllerSpec::Pid { model_mass_kg, .. } => (Default::default(), Default::default(), model_mass_kg, sign),
         };
         let controller = if self.robust() {
             ControllerSpec::RobustFuzzyPid {
                 gains,
                 fuzzy,
                 model_mass_kg,
+                switching,
             }
         } else {
             ControllerSpec::FuzzyPid { gains, fuzzy }

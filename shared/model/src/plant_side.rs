@@ -17,6 +17,7 @@
 //! The time-dependent inputs (the path's position and the disturbance at `t_k`) come in as
 //! values, so a tuner computes them once per scenario (`episode::Reference`).
 
+use crate::activity::{Activity, ActivityAccumulator};
 use crate::dynamics::{Plant, PlantError};
 use crate::episode::Scenario;
 use crate::fault::{DELAY_MAX_TICKS, Fault, Injector, MAX_FAULTS, Schedule};
@@ -134,6 +135,7 @@ pub struct PlantSide {
     held: TensionCommand,
     books: PlantBooks,
     metrics: MetricsAccumulator,
+    activity: ActivityAccumulator,
     recovery: Recovery,
 }
 
@@ -184,6 +186,7 @@ impl PlantSide {
             },
             books: PlantBooks::default(),
             metrics: MetricsAccumulator::new(scenario.dt_s),
+            activity: ActivityAccumulator::new(scenario.dt_s, crate::activity::SETTLING_S),
             recovery: Recovery::new(schedule),
         })
     }
@@ -288,9 +291,9 @@ impl PlantSide {
                     .and_then(|old| self.delayed[old as usize % DELAY_RING].filter(|t| t.tick == old))
             }
         };
-        let (commanded, force_error_n) = match &applied {
-            Some(t) => (t.tensions_n, t.force_error_n),
-            None => (self.held.tensions_n, self.held.force_error_n),
+        let (commanded, force_error_n, force_n) = match &applied {
+            Some(t) => (t.tensions_n, t.force_error_n, t.force_n),
+            None => (self.held.tensions_n, self.held.force_error_n, self.held.force_n),
         };
         let was_braked = self.watchdog.braked();
         let braked = self.watchdog.tick(k, t_s, applied.is_some(), excused);
@@ -316,6 +319,7 @@ impl PlantSide {
             applied_n = applied_n.map(|v| v.max(0.0));
             self.books.policy_slack_steps += 1;
         }
+        self.activity.push(t_s, &commanded, &applied_n, &force_n);
         let mut failed = None;
         if braked {
             // The brakes hold the cable lengths: the end-effector stands still.
@@ -401,6 +405,11 @@ impl PlantSide {
     }
 
     /// The tracking metrics over the ticks stepped so far.
+    /// The tension activity so far (`crate::activity`).
+    pub fn activity(&self) -> Activity {
+        self.activity.finish()
+    }
+
     pub fn metrics(&self) -> Metrics {
         self.metrics.finish()
     }

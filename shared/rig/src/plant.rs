@@ -654,6 +654,7 @@ impl PlantLoop<'_> {
             tracking: RunReport::tracking(&self.side.metrics()),
             negative_tension_steps: books.tension.negative_applied,
             tension: books.tension,
+            activity: self.side.activity(),
             faults,
             warnings: std::mem::take(&mut self.warnings),
             recording: None,

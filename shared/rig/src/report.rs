@@ -210,6 +210,10 @@ pub struct RunReport {
     /// What the tensions did: applied negative, slack, saturated (at controller.tension-max-n),
     /// infeasible (no feasible tensions for the force), and the largest force error.
     pub tension: cdpr_model::tension::TensionBooks,
+    /// How much the commanded and applied tensions and the force moved from tick to tick,
+    /// after the first second (`cdpr_model::activity`).
+    #[serde(default)]
+    pub activity: cdpr_model::activity::Activity,
     pub faults: FaultReport,
     pub warnings: Vec<String>,
     /// What the recording kept, when the run was recorded.
@@ -340,6 +344,8 @@ impl RunReport {
             "tensions applied: negative {}, slack steps {}, saturated steps {}, infeasible steps {} (largest force error {:.1} N)\n",
             t.negative_applied, t.slack_steps, t.saturated_steps, t.infeasible_steps, t.max_force_error_n
         );
+        s += &self.activity.line();
+        s.push('\n');
         let f = &self.faults;
         if !f.schedule.is_empty() || f.safe_state_entries > 0 || f.refused.total() > 0 {
             s += &format!(

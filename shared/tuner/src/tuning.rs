@@ -34,6 +34,9 @@ pub struct ObjectiveSettings {
     pub negative_tension_penalty: f64,
     /// Added times the share of steps with a commanded tension at its upper limit.
     pub saturation_penalty: f64,
+    /// Added times the busiest cable's commanded tension activity (total variation per
+    /// second after the settling time, `cdpr_model::activity`), in kN/s.
+    pub activity_penalty: f64,
     /// Seeded realisations of the scenario's realism (sensor noise, payload within +-20%)
     /// each candidate is scored on, the scores averaged; 0: the scenario as it is.
     pub realisations: u32,
@@ -46,6 +49,7 @@ impl Default for ObjectiveSettings {
             disturbed: false,
             negative_tension_penalty: 0.0,
             saturation_penalty: 0.0,
+            activity_penalty: 0.0,
             realisations: 0,
         }
     }
@@ -70,6 +74,7 @@ impl ObjectiveSettings {
         value
             + self.negative_tension_penalty * outcome.negative_tension_steps as f64
             + self.saturation_penalty * outcome.tension.saturated_steps as f64 / steps.max(1) as f64
+            + self.activity_penalty * outcome.activity.commanded.max_total_variation_n_s() * 1e-3
     }
 }
 
@@ -249,5 +254,19 @@ mod tests {
         let out = episode::run(&o.scenario_for(&x), &mut ());
         assert!(out.negative_tension_steps > 0);
         assert_eq!(o.score(&x), out.metrics.itae + 0.5 * out.negative_tension_steps as f64);
+    }
+
+    #[test]
+    fn the_activity_penalty_counts_the_busiest_cables_kilonewtons_per_second() {
+        let settings = ObjectiveSettings {
+            activity_penalty: 0.1,
+            ..Default::default()
+        };
+        let o = Objective::new(Phase::SlidingSlope, &base(), Gains::paper(), settings);
+        let x = Phase::SlidingSlope.vector(&Gains::paper());
+        let out = episode::run(&o.scenario_for(&x), &mut ());
+        let busiest = out.activity.commanded.max_total_variation_n_s();
+        assert!(busiest > 100.0, "the paper's sliding term chatters: {busiest} N/s");
+        assert_eq!(o.score(&x), out.metrics.itae + 0.1 * busiest * 1e-3);
     }
 }
