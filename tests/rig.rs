@@ -62,8 +62,9 @@ fn lockstep_reproduces_the_offline_evaluation() {
 }
 
 /// The realistic setting (encoders, winch lag and rate limit, the loop delay, pull-only
-/// cables, feasible tensions) runs the same library code in the rig's processes as offline:
-/// lockstep reproduces `evaluate` with it too, tension books included.
+/// cables, feasible tensions), with the Kalman estimator and a boundary layer, runs the same
+/// library code in the rig's processes as offline: lockstep reproduces `evaluate` with it
+/// too, tension books and activity included.
 #[test]
 fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -73,7 +74,8 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
     std::fs::write(
         &cfg,
         "[simulation]\nduration-s = 5.0\n[realism]\nsetting = \"realistic\"\nlength-noise-m = 0.0\n\
-         [controller]\ntension = \"feasible\"\nbumpless-start = true\n",
+         [controller]\ntension = \"feasible\"\nbumpless-start = true\nestimator = \"kalman\"\n\
+         switching = \"boundary-layer\"\n",
     )
     .expect("config");
     let cfg = cfg.to_str().expect("utf-8");
@@ -97,9 +99,22 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
         );
     }
     assert_eq!(r.tension.negative_applied, 0, "{:?}", r.tension);
-    let e = books(&e);
+    let e_books = books(&e);
     let counts = |b: &TensionBooks| (b.negative_applied, b.slack_steps, b.saturated_steps, b.infeasible_steps);
-    assert_eq!(counts(&r.tension), counts(&e), "{:?} vs {e:?}", r.tension);
+    assert_eq!(counts(&r.tension), counts(&e_books), "{:?} vs {e_books:?}", r.tension);
+    let activity: cdpr_model::activity::Activity = serde_json::from_value(e["activity"].clone()).expect("activity");
+    let (rig_a, off_a) = (
+        r.activity.applied.max_total_variation_n_s(),
+        activity.applied.max_total_variation_n_s(),
+    );
+    assert!(
+        ((rig_a - off_a) / off_a).abs() < 1e-9,
+        "applied activity: rig {rig_a} vs offline {off_a}"
+    );
+    assert!(
+        off_a < 500.0,
+        "the Kalman filter and the layer keep the tensions calm: {off_a} N/s"
+    );
 }
 
 #[test]

@@ -44,6 +44,9 @@ struct Score {
     activity_n_s: f64,
     /// The busiest cable's commanded RMS tick-to-tick change, N.
     step_rms_n: f64,
+    /// The same two of the applied tensions (after the winches).
+    applied_activity_n_s: f64,
+    applied_step_rms_n: f64,
     diverged: bool,
 }
 
@@ -58,6 +61,8 @@ impl Score {
             infeasible_steps: o.tension.infeasible_steps as f64,
             activity_n_s: o.activity.commanded.max_total_variation_n_s(),
             step_rms_n: o.activity.commanded.max_rms_step_n(),
+            applied_activity_n_s: o.activity.applied.max_total_variation_n_s(),
+            applied_step_rms_n: o.activity.applied.max_rms_step_n(),
             diverged: o.diverged.is_some(),
         }
     }
@@ -78,6 +83,8 @@ impl Score {
             infeasible_steps: med(|s| s.infeasible_steps),
             activity_n_s: med(|s| s.activity_n_s),
             step_rms_n: med(|s| s.step_rms_n),
+            applied_activity_n_s: med(|s| s.applied_activity_n_s),
+            applied_step_rms_n: med(|s| s.applied_step_rms_n),
             diverged: all.iter().any(|s| s.diverged),
         }
     }
@@ -156,17 +163,28 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         return Ok(());
     }
     println!(
-        "robust fuzzy PID, the paper's disturbance; realistic plant: median of {} realisations; activity: the busiest cable's commanded tension after 1 s",
+        "robust fuzzy PID, the paper's disturbance; realistic plant: median of {} realisations; activity: the busiest cable's commanded and applied tension after 1 s (total variation per second, RMS tick-to-tick change)",
         args.seeds
     );
     println!(
-        "{:<14} {:<10} {:>10} {:>11} {:>9} {:>10} {:>8} {:>10} {:>10} {:>9}",
-        "gains", "plant", "ITAE", "RMSE mm", "MAE mm", "saturated", "slack", "infeasible", "activity", "step RMS"
+        "{:<14} {:<10} {:>10} {:>11} {:>9} {:>10} {:>8} {:>10} {:>10} {:>9} {:>10} {:>9}",
+        "gains",
+        "plant",
+        "ITAE",
+        "RMSE mm",
+        "MAE mm",
+        "saturated",
+        "slack",
+        "infeasible",
+        "commanded",
+        "step RMS",
+        "applied",
+        "step RMS"
     );
     for r in &rows {
         for (plant, s) in [("ideal", &r.ideal), ("realistic", &r.realistic)] {
             println!(
-                "{:<14} {:<10} {:>10.6} {:>11.4} {:>9.3} {:>10} {:>8} {:>10} {:>6.0} N/s {:>7.3} N{}",
+                "{:<14} {:<10} {:>10.6} {:>11.4} {:>9.3} {:>10} {:>8} {:>10} {:>6.0} N/s {:>7.3} N {:>6.0} N/s {:>7.3} N{}",
                 r.gains,
                 plant,
                 s.itae,
@@ -177,6 +195,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 s.infeasible_steps,
                 s.activity_n_s,
                 s.step_rms_n,
+                s.applied_activity_n_s,
+                s.applied_step_rms_n,
                 if s.diverged { "  diverged" } else { "" }
             );
         }

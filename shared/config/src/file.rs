@@ -13,6 +13,7 @@ use cdpr_model::episode::Scenario;
 use cdpr_model::fuzzy::FuzzySystem;
 use cdpr_model::gains::{Gains, PidGains};
 use cdpr_model::kinematics::Frame;
+use cdpr_model::sensing::EstimatorKind;
 use cdpr_model::tension::{self, TensionMethod};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -241,6 +242,12 @@ impl ConfigFile {
             rejoin_s: non_negative("controller.rejoin-s", c.rejoin_s)?,
             realism: self.realism.validate()?,
             tension_max_n: positive("controller.tension-max-n", c.tension_max_n)?,
+            estimator: match c.estimator {
+                EstimatorName::Difference => EstimatorKind::Difference,
+                EstimatorName::Kalman => EstimatorKind::Kalman {
+                    accel_noise_m_s2: positive("controller.kalman-accel-noise-m-s2", c.kalman_accel_noise_m_s2)?,
+                },
+            },
         })
     }
 }
@@ -407,6 +414,10 @@ mod tests {
             let e = validate(&format!("[controller]\n{text}\n")).expect_err(text);
             assert!(e.to_string().contains(field), "{text}: {e}");
         }
+        let s = validate("[controller]\nestimator = \"kalman\"\nkalman-accel-noise-m-s2 = 3.0\n").expect("kalman");
+        assert_eq!(s.estimator, EstimatorKind::Kalman { accel_noise_m_s2: 3.0 });
+        let e = validate("[controller]\nestimator = \"kalman\"\nkalman-accel-noise-m-s2 = 0.0\n").expect_err("zero");
+        assert!(e.to_string().contains("controller.kalman-accel-noise-m-s2"), "{e}");
         let e = validate("[controller]\nswitching = \"tanh\"\n").expect_err("unknown law");
         assert!(e.to_string().contains("switching"), "{e}");
     }

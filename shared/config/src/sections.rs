@@ -201,6 +201,17 @@ pub enum SwitchingName {
     SuperTwisting,
 }
 
+/// Velocity estimator names (`cdpr_model::sensing::EstimatorKind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EstimatorName {
+    /// The filtered difference of position fits.
+    #[default]
+    Difference,
+    /// A Kalman filter driven by the controller's own commands.
+    Kalman,
+}
+
 /// The `[controller]` section: which controller, and the model it assumes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -226,6 +237,10 @@ pub struct ControllerSection {
     pub switching_width_m_s: f64,
     /// The super-twisting integral's time to reach Ks, seconds.
     pub twisting_s: f64,
+    /// How a controller reading encoders estimates the velocity: "difference" or "kalman".
+    pub estimator: EstimatorName,
+    /// The Kalman filter's unknown acceleration (disturbance, mass error), m/s^2.
+    pub kalman_accel_noise_m_s2: f64,
 }
 
 impl Default for ControllerSection {
@@ -242,6 +257,8 @@ impl Default for ControllerSection {
             switching: SwitchingName::Sign,
             switching_width_m_s: 0.05,
             twisting_s: 0.05,
+            estimator: EstimatorName::Difference,
+            kalman_accel_noise_m_s2: 2.0,
         }
     }
 }

@@ -17,10 +17,13 @@ use crate::episode::Scenario;
 use crate::gains::{GainError, Gains};
 use crate::law::{Command, ControlLaw, LawError};
 use crate::realism::Sensor;
-use crate::sensing::EstimatorError;
+use crate::sensing::{EstimatorError, EstimatorKind};
 use crate::tick::StateInput;
 use crate::trajectory::Waypoint;
 use crate::{Vec3, Vec4};
+
+/// Missed ticks the estimator predicts across (a longer gap is a restart in all but name).
+const MAX_PREDICTED_GAP: u64 = 1000;
 
 /// How a controller joined a running plant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,6 +76,8 @@ pub struct ControllerSide {
     events: ControllerEvents,
     /// The position and velocity the last command was computed from.
     computed_from: (Vec3, Vec3),
+    /// The last force commanded (the weight before the first).
+    last_force_n: Vec3,
 }
 
 /// The tick after which pending gains take over, and what the bumpless switch starts from.
@@ -94,7 +99,19 @@ impl ControllerSide {
         Ok(Self {
             law: scenario.law(),
             spec: scenario.controller,
-            sensor: Sensor::new(&scenario.realism, scenario.frame, initial_m, scenario.dt_s)?,
+            sensor: {
+                let sensor = Sensor::new(&scenario.realism, scenario.frame, initial_m, scenario.dt_s)?;
+                match scenario.estimator {
+                    EstimatorKind::Difference => sensor,
+                    EstimatorKind::Kalman { accel_noise_m_s2 } => sensor.with_kalman(
+                        accel_noise_m_s2,
+                        &scenario.realism,
+                        scenario.controller_mass_kg(),
+                        scenario.weight_n(),
+                        scenario.dt_s,
+                    )?,
+                }
+            },
             initial_m,
             weight_n: scenario.weight_n(),
             period_s: scenario.dt_s,
@@ -106,6 +123,7 @@ impl ControllerSide {
             swap_at: None,
             events: ControllerEvents::default(),
             computed_from: (initial_m, Vec3::zeros()),
+            last_force_n: scenario.weight_n(),
         })
     }
 
@@ -122,7 +140,13 @@ impl ControllerSide {
         if let Some(last) = self.last_tick
             && state.tick > last + 1
         {
-            self.events.states_missed += state.tick - last - 1;
+            let missed = state.tick - last - 1;
+            self.events.states_missed += missed;
+            // The plant held the last command through the ticks we never saw: the estimator's
+            // prediction (a Kalman filter's) spans them too, the first second of them at most.
+            for _ in 0..missed.min(MAX_PREDICTED_GAP) {
+                self.sensor.commanded(&self.last_force_n);
+            }
         }
         if (state.period_s - self.period_s).abs() > 1e-9 * self.period_s {
             // Gains and integrator are for one period: a state at another gets no command.
@@ -153,6 +177,12 @@ impl ControllerSide {
         let command = self.law.step_on(state.t_s, path, &p, &v, state.period_s);
         self.answered_with = self.gains_version;
         self.computed_from = (p, v);
+        if let Ok(cmd) = &command {
+            self.last_force_n = cmd.force_n;
+        }
+        // The estimator's prediction of the next state (a Kalman filter; nothing otherwise):
+        // with no command the plant holds the last one.
+        self.sensor.commanded(&self.last_force_n);
         match &command {
             Ok(cmd) => {
                 self.events.commands += 1;

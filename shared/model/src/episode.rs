@@ -48,6 +48,8 @@ pub struct Scenario {
     pub realism: Realism,
     /// Commanded tensions at this count as saturated (`controller.tension-max-n`), newtons.
     pub tension_max_n: f64,
+    /// How an encoder controller estimates the velocity.
+    pub estimator: crate::sensing::EstimatorKind,
 }
 
 impl Scenario {
@@ -83,6 +85,7 @@ impl Scenario {
             rejoin_s: 0.0,
             realism: Realism::IDEAL,
             tension_max_n: 150.0,
+            estimator: crate::sensing::EstimatorKind::Difference,
         }
     }
 
@@ -146,6 +149,16 @@ impl Scenario {
     }
 
     /// The end-effector's weight as a force holding it up, newtons.
+    /// The mass the controller's model assumes (the plant's for the fuzzy PID), kg.
+    pub fn controller_mass_kg(&self) -> f64 {
+        match self.controller {
+            ControllerSpec::RobustFuzzyPid { model_mass_kg, .. } | ControllerSpec::Pid { model_mass_kg, .. } => {
+                model_mass_kg
+            }
+            ControllerSpec::FuzzyPid { .. } => self.plant.mass_kg,
+        }
+    }
+
     pub fn weight_n(&self) -> Vec3 {
         Vec3::new(0.0, 0.0, self.plant.mass_kg * self.plant.gravity_m_s2)
     }

@@ -219,6 +219,36 @@ pub struct Sensor {
     noise: Option<(Normal<f64>, ChaCha8Rng)>,
     estimator: Option<PositionEstimator>,
     last: (Vec3, Vec3),
+    /// What the Kalman filter's prediction assumes the commanded forces do.
+    force_model: Option<ForceModel>,
+}
+
+/// The controller's model of how its commanded force reaches the end-effector: through the
+/// loop's delay and the winches' lag (the configured realism), onto the model's mass with
+/// gravity. The Kalman filter predicts with it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ForceModel {
+    inv_mass: f64,
+    gravity_m_s2: Vec3,
+    delay_ticks: usize,
+    ring: [Vec3; MAX_DELAY_TICKS as usize + 1],
+    k: usize,
+    /// `1 - exp(-h / lag)`: the share of the step the lagged force takes per tick (1: no lag).
+    lag_share: f64,
+    force_n: Vec3,
+}
+
+impl ForceModel {
+    /// The acceleration over the coming period after `commanded_n` was commanded.
+    #[inline]
+    fn accel(&mut self, commanded_n: &Vec3) -> Vec3 {
+        let n = self.ring.len();
+        self.ring[self.k % n] = *commanded_n;
+        let reaching = self.ring[(self.k + n - self.delay_ticks) % n];
+        self.k += 1;
+        self.force_n += (reaching - self.force_n) * self.lag_share;
+        self.force_n * self.inv_mass + self.gravity_m_s2
+    }
 }
 
 impl Sensor {
@@ -245,7 +275,59 @@ impl Sensor {
             noise,
             estimator,
             last: (position_m, Vec3::zeros()),
+            force_model: None,
         })
+    }
+
+    /// This sensor with its velocity from a Kalman filter (an encoder sensor; a truth sensor is
+    /// left as it is). The prediction uses the commands ([`Sensor::commanded`]) through the
+    /// delay and the winch lag of `realism`, on a model of mass `mass_kg` under `weight_n`,
+    /// starting from the force that holds it.
+    pub fn with_kalman(
+        mut self,
+        accel_noise_m_s2: f64,
+        realism: &Realism,
+        mass_kg: f64,
+        weight_n: Vec3,
+        dt_s: f64,
+    ) -> Result<Self, EstimatorError> {
+        let Sensing::Encoders {
+            resolution_m, noise_m, ..
+        } = realism.sensing
+        else {
+            return Ok(self);
+        };
+        let settings = crate::sensing::KalmanSettings {
+            accel_noise_m_s2,
+            position_noise_m: crate::sensing::KalmanSettings::position_noise_for(resolution_m, noise_m),
+        };
+        if let Some(e) = self.estimator.take() {
+            self.estimator = Some(e.with_kalman(settings)?);
+        }
+        let lag_share = if realism.actuator_lag_s > 0.0 {
+            1.0 - (-dt_s / realism.actuator_lag_s).exp()
+        } else {
+            1.0
+        };
+        self.force_model = Some(ForceModel {
+            inv_mass: 1.0 / mass_kg,
+            gravity_m_s2: -weight_n / mass_kg,
+            delay_ticks: realism.delay_ticks.min(MAX_DELAY_TICKS) as usize,
+            ring: [weight_n; MAX_DELAY_TICKS as usize + 1],
+            k: 0,
+            lag_share,
+            force_n: weight_n,
+        });
+        Ok(self)
+    }
+
+    /// The force the controller commanded this tick (the Kalman filter predicts the next
+    /// state with it; nothing otherwise).
+    #[inline]
+    pub fn commanded(&mut self, force_n: &Vec3) {
+        if let (Some(m), Some(e)) = (self.force_model.as_mut(), self.estimator.as_mut()) {
+            e.predict(&m.accel(force_n));
+        }
     }
 
     /// The paper's sensor: the true state.
@@ -256,6 +338,7 @@ impl Sensor {
             noise: None,
             estimator: None,
             last: (position_m, Vec3::zeros()),
+            force_model: None,
         }
     }
 
@@ -293,6 +376,12 @@ impl Sensor {
             && e.reset(position_m).is_ok()
         {
             self.last = (position_m, Vec3::zeros());
+            if let Some(m) = self.force_model.as_mut() {
+                // A joining controller's first command holds the weight.
+                let weight_n = -m.gravity_m_s2 / m.inv_mass;
+                m.ring = [weight_n; MAX_DELAY_TICKS as usize + 1];
+                m.force_n = weight_n;
+            }
         }
     }
 }

@@ -38,6 +38,131 @@ impl Encoders {
     }
 }
 
+/// How the controller estimates the velocity from the encoders (a scenario's choice).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EstimatorKind {
+    /// A first-order low-pass of the finite difference of position fits (the realism's
+    /// `velocity_cutoff_hz`).
+    Difference,
+    /// A Kalman filter per axis on (position, velocity), driven by the acceleration its own
+    /// commands give ([`Kalman`]), with `accel_noise_m_s2` of acceleration it does not know.
+    Kalman { accel_noise_m_s2: f64 },
+}
+
+/// The Kalman filter's noise model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KalmanSettings {
+    /// Standard deviation of the acceleration the model does not know (disturbance, mass
+    /// error, the winches' rate limit), m/s^2.
+    pub accel_noise_m_s2: f64,
+    /// Standard deviation of a position fit, m (from the encoders' resolution and noise).
+    pub position_noise_m: f64,
+}
+
+impl KalmanSettings {
+    /// The position noise of a fit from lengths with counts of `resolution_m` and Gaussian
+    /// noise `noise_m`: per length `sqrt(noise^2 + resolution^2 / 12)` (rounding is uniform
+    /// within a count), times 1.5 for the geometry (a fit moves by about that much per metre
+    /// of length error around the paper's circle; see the module's text).
+    pub fn position_noise_for(resolution_m: f64, noise_m: f64) -> f64 {
+        1.5 * (noise_m * noise_m + resolution_m * resolution_m / 12.0).sqrt()
+    }
+}
+
+/// How fast the Kalman filter lets its acceleration bias wander, m/s^2 per sqrt(s): a payload
+/// or a steady disturbance is learnt in about a second.
+pub const BIAS_RANDOM_WALK: f64 = 0.5;
+
+/// A Kalman filter per axis on the state (position, velocity, acceleration bias). Its input is
+/// the acceleration the commanded force gives: `p' = p + v h + (a + b) h^2 / 2`,
+/// `v' = v + (a + b) h`, `b' = b`. The bias absorbs what the model gets steadily wrong (a
+/// payload, so a weight the model's mass does not hold; a slow disturbance); the process noise
+/// is a white acceleration of [`KalmanSettings::accel_noise_m_s2`] and a random walk of the
+/// bias ([`BIAS_RANDOM_WALK`]); the measurement is the position fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kalman {
+    settings: KalmanSettings,
+    h: f64,
+    /// Per axis: (position, velocity, bias).
+    x: [nalgebra::Vector3<f64>; 3],
+    /// Per axis: the covariance of `x`.
+    p: [nalgebra::Matrix3<f64>; 3],
+    f: nalgebra::Matrix3<f64>,
+    q: nalgebra::Matrix3<f64>,
+}
+
+impl Kalman {
+    pub fn new(settings: KalmanSettings, h: f64, position_m: Vec3) -> Self {
+        use nalgebra::{Matrix3, Vector3};
+        let f = Matrix3::new(1.0, h, 0.5 * h * h, 0.0, 1.0, h, 0.0, 0.0, 1.0);
+        let g = Vector3::new(0.5 * h * h, h, 0.0);
+        let qa = settings.accel_noise_m_s2.powi(2);
+        let mut q = g * g.transpose() * qa;
+        q[(2, 2)] += BIAS_RANDOM_WALK.powi(2) * h;
+        let mut k = Kalman {
+            settings,
+            h,
+            x: [Vector3::zeros(); 3],
+            p: [Matrix3::zeros(); 3],
+            f,
+            q,
+        };
+        k.reset(position_m);
+        k
+    }
+
+    /// At `position_m` at rest, as sure of the position as a fit is, of the velocity to
+    /// 0.1 m/s and of the bias to 2 m/s^2.
+    pub fn reset(&mut self, position_m: Vec3) {
+        let r = self.settings.position_noise_m;
+        for a in 0..3 {
+            self.x[a] = nalgebra::Vector3::new(position_m[a], 0.0, 0.0);
+            self.p[a] = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(r * r, 0.01, 4.0));
+        }
+    }
+
+    /// One period with the acceleration `accel_m_s2`.
+    #[inline]
+    pub fn predict(&mut self, accel_m_s2: &Vec3) {
+        let h = self.h;
+        for a in 0..3 {
+            let u = accel_m_s2[a];
+            self.x[a] = self.f * self.x[a] + nalgebra::Vector3::new(0.5 * h * h * u, h * u, 0.0);
+            self.p[a] = self.f * self.p[a] * self.f.transpose() + self.q;
+        }
+    }
+
+    /// The position fit `z_m` taken in.
+    #[inline]
+    pub fn correct(&mut self, z_m: &Vec3) {
+        let r2 = self.settings.position_noise_m.powi(2);
+        for a in 0..3 {
+            let p = self.p[a];
+            let gain = p.column(0) / (p[(0, 0)] + r2);
+            self.x[a] += gain * (z_m[a] - self.x[a][0]);
+            self.p[a] = p - gain * p.row(0);
+        }
+    }
+
+    pub fn position_m(&self) -> Vec3 {
+        Vec3::new(self.x[0][0], self.x[1][0], self.x[2][0])
+    }
+
+    pub fn velocity_m_s(&self) -> Vec3 {
+        Vec3::new(self.x[0][1], self.x[1][1], self.x[2][1])
+    }
+
+    /// The acceleration the model is learnt to get wrong, per axis, m/s^2.
+    pub fn bias_m_s2(&self) -> Vec3 {
+        Vec3::new(self.x[0][2], self.x[1][2], self.x[2][2])
+    }
+
+    /// The filter's own standard deviation of its velocity, per axis, m/s.
+    pub fn velocity_sigma_m_s(&self) -> Vec3 {
+        Vec3::new(self.p[0][(1, 1)], self.p[1][(1, 1)], self.p[2][(1, 1)]).map(f64::sqrt)
+    }
+}
+
 /// Why a [`PositionEstimator`] could not be built or reset.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum EstimatorError {
@@ -47,6 +172,11 @@ pub enum EstimatorError {
     BadCutoff { cutoff_hz: f64 },
     #[error("position {position_m:?} m is not finite")]
     NonFinitePosition { position_m: Vec3 },
+    #[error("Kalman noise {accel_noise_m_s2} m/s^2, {position_noise_m} m: must be finite and positive")]
+    BadKalman {
+        accel_noise_m_s2: f64,
+        position_noise_m: f64,
+    },
 }
 
 /// Position and velocity from cable lengths, one update per sample period.
@@ -63,6 +193,8 @@ pub struct PositionEstimator {
     /// guess then, not something to difference against); otherwise the number of failed
     /// updates since the last fit, so that the next difference spans the time it really took.
     missed_since_fit: Option<u32>,
+    /// The Kalman filter, when it estimates the velocity (else the filtered difference).
+    kalman: Option<Kalman>,
 }
 
 impl PositionEstimator {
@@ -90,9 +222,37 @@ impl PositionEstimator {
             position_m: Vec3::zeros(),
             velocity_m_s: Vec3::zeros(),
             missed_since_fit: None,
+            kalman: None,
         };
         estimator.reset(initial_position_m)?;
         Ok(estimator)
+    }
+
+    /// This estimator with its velocity from a Kalman filter instead of the filtered difference.
+    pub fn with_kalman(mut self, settings: KalmanSettings) -> Result<Self, EstimatorError> {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if !(ok(settings.accel_noise_m_s2) && ok(settings.position_noise_m)) {
+            return Err(EstimatorError::BadKalman {
+                accel_noise_m_s2: settings.accel_noise_m_s2,
+                position_noise_m: settings.position_noise_m,
+            });
+        }
+        self.kalman = Some(Kalman::new(settings, self.dt_s, self.position_m));
+        Ok(self)
+    }
+
+    /// Whether the velocity comes from the Kalman filter.
+    pub fn uses_kalman(&self) -> bool {
+        self.kalman.is_some()
+    }
+
+    /// The Kalman filter's prediction over the coming period with the acceleration the
+    /// commanded force gives (nothing for the filtered difference).
+    #[inline]
+    pub fn predict(&mut self, accel_m_s2: &Vec3) {
+        if let Some(k) = self.kalman.as_mut() {
+            k.predict(accel_m_s2);
+        }
     }
 
     /// Starts again from `position_m` at rest, as when the controller (re)joins: the next fit
@@ -104,6 +264,9 @@ impl PositionEstimator {
         self.position_m = position_m;
         self.velocity_m_s = Vec3::zeros();
         self.missed_since_fit = None;
+        if let Some(k) = self.kalman.as_mut() {
+            k.reset(position_m);
+        }
         Ok(())
     }
 
@@ -117,6 +280,14 @@ impl PositionEstimator {
             }
             return None;
         };
+        if let Some(k) = self.kalman.as_mut() {
+            // The fit corrects the prediction; the warm start stays the fit itself.
+            k.correct(&p);
+            self.position_m = p;
+            self.velocity_m_s = k.velocity_m_s();
+            self.missed_since_fit = Some(0);
+            return Some((k.position_m(), self.velocity_m_s));
+        }
         if let Some(missed) = self.missed_since_fit {
             let elapsed_s = (f64::from(missed) + 1.0) * self.dt_s;
             let raw_m_s = (p - self.position_m) / elapsed_s;
@@ -176,6 +347,51 @@ mod tests {
     fn velocity_bound_m_s(e_max_m: f64) -> f64 {
         let alpha = 1.0 - (-2.0 * PI * DEFAULT_VELOCITY_CUTOFF_HZ * DT_S).exp();
         2.0 * alpha * e_max_m / DT_S
+    }
+
+    #[test]
+    fn on_the_circle_the_kalman_velocity_stays_within_its_own_noise_bound_and_beats_the_difference() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let f = Frame::paper();
+        let path = Trajectory::paper();
+        let noise_m = 5e-5;
+        let settings = KalmanSettings {
+            accel_noise_m_s2: 2.0,
+            position_noise_m: KalmanSettings::position_noise_for(ENCODERS.resolution_m, noise_m),
+        };
+        let start = path.at(0.0);
+        let mut kalman = estimator_at(start.position_m).with_kalman(settings).expect("valid");
+        let mut difference = estimator_at(start.position_m);
+        let normal = Normal::new(0.0, noise_m).expect("normal");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (mut sq_k, mut sq_d, mut n) = (0.0, 0.0, 0.0);
+        let mut sigma = Vec3::zeros();
+        for k in 0..5000 {
+            let t = k as f64 * DT_S;
+            let w = path.at(t);
+            let lengths = f.cable_lengths(&w.position_m).map(|l| l + normal.sample(&mut rng));
+            let read = ENCODERS.quantise(&lengths);
+            let (_, v_k) = kalman.update(&read).expect("fits");
+            let (_, v_d) = difference.update(&read).expect("fits");
+            // The model's input: the path's own acceleration over the coming period.
+            kalman.predict(&path.at(t + 0.5 * DT_S).acceleration_m_s2);
+            if t >= 1.0 {
+                sq_k += (v_k - w.velocity_m_s).norm_squared();
+                sq_d += (v_d - w.velocity_m_s).norm_squared();
+                n += 1.0;
+                sigma = kalman.kalman.as_ref().expect("kalman").velocity_sigma_m_s();
+            }
+        }
+        let (rms_k, rms_d) = ((sq_k / n).sqrt(), (sq_d / n).sqrt());
+        // The filter's steady-state covariance bounds its error (the model knows the true
+        // acceleration, so its assumed 2 m/s^2 of unknown acceleration is a margin).
+        let bound = sigma.norm();
+        assert!(rms_k < bound, "Kalman RMS {rms_k} m/s over its own sigma {bound} m/s");
+        assert!(
+            rms_k < 0.5 * rms_d,
+            "Kalman {rms_k} m/s against the difference's {rms_d} m/s"
+        );
     }
 
     #[test]
