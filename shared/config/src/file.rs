@@ -371,7 +371,7 @@ mod tests {
             }
         );
         assert_eq!(s.disturbance, Disturbance::paper());
-        assert_eq!(s.trajectory, Trajectory::paper());
+        assert_eq!(s.trajectory, Trajectory::paper().into());
         assert_eq!(s.initial, State::at_rest(Vec3::new(2.6, 2.0, 1.5)));
     }
 
@@ -418,6 +418,10 @@ mod tests {
         assert_eq!(s.estimator, EstimatorKind::Kalman { accel_noise_m_s2: 3.0 });
         let e = validate("[controller]\nestimator = \"kalman\"\nkalman-accel-noise-m-s2 = 0.0\n").expect_err("zero");
         assert!(e.to_string().contains("controller.kalman-accel-noise-m-s2"), "{e}");
+        let s = validate("[trajectory]\nease-in-s = 2.0\n").expect("an ease-in");
+        assert_eq!(s.trajectory.ease_in_s, 2.0);
+        let e = validate("[trajectory]\nease-in-s = -1.0\n").expect_err("negative");
+        assert!(e.to_string().contains("trajectory.ease-in-s"), "{e}");
         let e = validate("[controller]\nswitching = \"tanh\"\n").expect_err("unknown law");
         assert!(e.to_string().contains("switching"), "{e}");
     }

@@ -7,7 +7,7 @@ use cdpr_model::dynamics::{Integrator, PlantParams};
 use cdpr_model::fuzzy::{FuzzySpec, LABELS, SETS};
 use cdpr_model::gains::PidGains;
 use cdpr_model::kinematics::Frame;
-use cdpr_model::trajectory::Trajectory;
+use cdpr_model::trajectory::{Path, Trajectory};
 use serde::{Deserialize, Serialize};
 
 /// The `[robot]` section: the frame.
@@ -100,6 +100,9 @@ pub struct TrajectorySection {
     pub from_m: [f64; 3],
     pub to_m: [f64; 3],
     pub move_duration_s: f64,
+    /// Seconds over which the path speed ramps up from rest (`cdpr_model::trajectory::Path`);
+    /// 0: the paper's start, a velocity step.
+    pub ease_in_s: f64,
 }
 
 impl Default for TrajectorySection {
@@ -113,6 +116,7 @@ impl Default for TrajectorySection {
             from_m: [2.6, 2.0, 1.5],
             to_m: [1.8, 2.4, 1.2],
             move_duration_s: 5.0,
+            ease_in_s: 0.0,
         }
     }
 }
@@ -307,8 +311,8 @@ impl Default for FuzzySection {
 }
 
 impl TrajectorySection {
-    pub(crate) fn validate(&self) -> Result<Trajectory, ConfigError> {
-        Ok(match self.kind {
+    pub(crate) fn validate(&self) -> Result<Path, ConfigError> {
+        let shape = match self.kind {
             TrajectoryKind::Circle => Trajectory::Circle {
                 centre_m: vec3_finite("trajectory.centre-m", &self.centre_m)?,
                 radius_m: non_negative("trajectory.radius-m", self.radius_m)?,
@@ -325,6 +329,10 @@ impl TrajectorySection {
                 to_m: vec3_finite("trajectory.to-m", &self.to_m)?,
                 duration_s: positive("trajectory.move-duration-s", self.move_duration_s)?,
             },
+        };
+        Ok(Path {
+            shape,
+            ease_in_s: non_negative("trajectory.ease-in-s", self.ease_in_s)?,
         })
     }
 }

@@ -18,7 +18,7 @@ use crate::safety::SafetySettings;
 use crate::sensing::EstimatorError;
 use crate::tension::{TensionBooks, TensionMethod};
 use crate::tick::TensionCommand;
-use crate::trajectory::{Trajectory, Waypoint};
+use crate::trajectory::{Path, Waypoint};
 use crate::{Vec3, Vec4};
 
 /// Everything one run needs: robot, plant, path, start, disturbance and controller.
@@ -32,7 +32,8 @@ pub struct Scenario {
     pub dt_s: f64,
     /// Control steps in the run.
     pub steps: u64,
-    pub trajectory: Trajectory,
+    /// The path the controller follows (its shape and ease-in).
+    pub trajectory: Path,
     pub initial: State,
     pub disturbance: Disturbance,
     pub controller: ControllerSpec,
@@ -67,7 +68,7 @@ impl Scenario {
             plant_substeps: 1,
             dt_s: 1e-3,
             steps: 20_000,
-            trajectory: Trajectory::paper(),
+            trajectory: Path::paper(),
             initial: State {
                 position_m: Vec3::new(2.6, 2.0, 1.5),
                 velocity_m_s: Vec3::zeros(),
@@ -250,7 +251,7 @@ pub fn run(scenario: &Scenario, sink: &mut impl StepSink) -> Outcome {
 /// them once; a run fed from the table computes exactly what [`run`] computes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reference {
-    trajectory: Trajectory,
+    trajectory: Path,
     disturbance: Disturbance,
     dt_s: f64,
     steps: Vec<(Waypoint, Vec3)>,
@@ -431,7 +432,7 @@ mod tests {
         let mut diverging = s;
         diverging.divergence_limit_m = 0.002;
         let mut other_path = s;
-        other_path.trajectory = Trajectory::PointToPoint {
+        other_path.trajectory.shape = crate::trajectory::Trajectory::PointToPoint {
             from_m: s.initial.position_m,
             to_m: Vec3::new(2.0, 2.2, 1.2),
             duration_s: 5.0,

@@ -10,7 +10,7 @@ use crate::controller::{AnyController, ControlInput, Controller, ControllerSpec}
 use crate::kinematics::{Frame, Jacobian};
 use crate::rejoin::Rejoin;
 use crate::tension::{self, TensionMethod, Tensions};
-use crate::trajectory::{Trajectory, Waypoint};
+use crate::trajectory::{Path, Waypoint};
 
 /// One tick's command and what it was computed from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,7 +41,7 @@ pub enum LawError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControlLaw {
     pub frame: Frame,
-    pub trajectory: Trajectory,
+    pub trajectory: Path,
     pub controller: AnyController,
     pub tension: TensionMethod,
     /// Seconds a way back to the path takes after [`ControlLaw::rejoin`] (0: the reference
@@ -51,7 +51,7 @@ pub struct ControlLaw {
 }
 
 impl ControlLaw {
-    pub fn new(frame: Frame, trajectory: Trajectory, spec: &ControllerSpec, tension: TensionMethod) -> Self {
+    pub fn new(frame: Frame, trajectory: Path, spec: &ControllerSpec, tension: TensionMethod) -> Self {
         Self {
             frame,
             trajectory,

@@ -35,6 +35,64 @@ pub enum Trajectory {
     },
 }
 
+/// A trajectory as it is followed: its shape, entered from rest through a smooth ease-in. Over
+/// the first `ease_in_s` seconds the path speed ramps from 0 to the shape's own with a quintic
+/// blend (zero acceleration at both ends), so the reference starts at rest where the shape
+/// starts with a velocity step; from then on it is the shape delayed by `ease_in_s / 2`.
+/// `ease_in_s = 0` is the shape itself (the paper's start).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Path {
+    pub shape: Trajectory,
+    pub ease_in_s: f64,
+}
+
+impl From<Trajectory> for Path {
+    fn from(shape: Trajectory) -> Self {
+        Path { shape, ease_in_s: 0.0 }
+    }
+}
+
+impl Path {
+    /// The paper's circle, entered with its velocity step.
+    pub fn paper() -> Self {
+        Trajectory::paper().into()
+    }
+
+    /// The desired position, velocity and acceleration at time `t_s`.
+    #[inline(always)]
+    pub fn at(&self, t_s: f64) -> Waypoint {
+        if self.ease_in_s <= 0.0 {
+            return self.shape.at(t_s);
+        }
+        let (tau, rate, rate_dot) = ease(t_s, self.ease_in_s);
+        let w = self.shape.at(tau);
+        Waypoint {
+            position_m: w.position_m,
+            velocity_m_s: w.velocity_m_s * rate,
+            acceleration_m_s2: w.acceleration_m_s2 * (rate * rate) + w.velocity_m_s * rate_dot,
+        }
+    }
+}
+
+/// The eased time `tau(t)` of a ramp over `ease_s`, its rate and the rate's derivative: the
+/// rate is the quintic blend `10 s^3 - 15 s^4 + 6 s^5` of `s = t / ease_s`, and `tau` its
+/// integral.
+#[inline]
+fn ease(t_s: f64, ease_s: f64) -> (f64, f64, f64) {
+    if t_s <= 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    if t_s >= ease_s {
+        return (t_s - 0.5 * ease_s, 1.0, 0.0);
+    }
+    let s = t_s / ease_s;
+    let (s2, s3) = (s * s, s * s * s);
+    let rate = s3 * (10.0 - 15.0 * s + 6.0 * s2);
+    let tau = ease_s * s2 * s2 * (2.5 - 3.0 * s + s2);
+    let rate_dot = 30.0 * s2 * (1.0 - 2.0 * s + s2) / ease_s;
+    (tau, rate, rate_dot)
+}
+
 impl Trajectory {
     /// The paper's circle: centre (1.8, 2, 1.5) m, radius 0.8 m, one turn in 20 s.
     pub fn paper() -> Self {
@@ -125,6 +183,35 @@ mod tests {
                 rise_m_s: 0.05,
             },
         ]
+    }
+
+    #[test]
+    fn an_eased_path_starts_at_rest_and_joins_the_shape_delayed_by_half_the_ease() {
+        let path = Path {
+            shape: Trajectory::paper(),
+            ease_in_s: 2.0,
+        };
+        let start = path.at(0.0);
+        assert_eq!(start.position_m, Trajectory::paper().at(0.0).position_m);
+        assert_eq!(start.velocity_m_s, Vec3::zeros());
+        assert_eq!(start.acceleration_m_s2.norm(), 0.0);
+        for t in [2.0, 3.5, 10.0] {
+            let (a, b) = (path.at(t), Trajectory::paper().at(t - 1.0));
+            assert!((a.position_m - b.position_m).norm() < 1e-12 && (a.velocity_m_s - b.velocity_m_s).norm() < 1e-12);
+        }
+        // The velocity and acceleration are the derivatives of the position (central
+        // differences), through the ramp too; the speed never exceeds the shape's.
+        let h = 1e-5;
+        for k in 1..40 {
+            let t = 0.05 * k as f64;
+            let d = (path.at(t + h).position_m - path.at(t - h).position_m) / (2.0 * h);
+            assert!((d - path.at(t).velocity_m_s).norm() < 1e-6, "t {t}");
+            let dd = (path.at(t + h).velocity_m_s - path.at(t - h).velocity_m_s) / (2.0 * h);
+            assert!((dd - path.at(t).acceleration_m_s2).norm() < 1e-5, "t {t}");
+            assert!(path.at(t).velocity_m_s.norm() <= Trajectory::paper().at(t).velocity_m_s.norm() + 1e-12);
+        }
+        let plain: Path = Trajectory::paper().into();
+        assert_eq!(plain.at(0.3), Trajectory::paper().at(0.3), "no ease: the shape itself");
     }
 
     #[test]
