@@ -88,6 +88,41 @@ fn a_bad_config_field_is_named_with_exit_code_2() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
+/// The workspace check before a run: `evaluate`, `tune`, `reproduce` and the rig's processes
+/// refuse a start or a path the cables cannot hold, with exit code 2, naming the first point.
+#[test]
+fn a_path_outside_the_workspace_is_refused_with_exit_code_2_by_every_tool() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("far.toml");
+    std::fs::write(&path, "[trajectory]\nradius-m = 2.0\n").expect("write");
+    let cfg = path.to_str().expect("utf-8");
+    for (bin, args) in [
+        ("tuner-proc", vec!["evaluate", "--config", cfg]),
+        (
+            "tuner-proc",
+            vec!["tune", "--config", cfg, "--agents", "2", "--iterations", "1"],
+        ),
+        ("tuner-proc", vec!["reproduce", "--config", cfg]),
+        (
+            "plant-proc",
+            vec!["--config", cfg, "--rig", "t-workspace-never-started"],
+        ),
+        (
+            "controller-proc",
+            vec!["--config", cfg, "--rig", "t-workspace-never-started"],
+        ),
+    ] {
+        let o = run(bin, &args);
+        assert_eq!(o.status.code(), Some(2), "{bin} {args:?}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(
+            err.contains("the path at t = 4.") && err.contains("outside the workspace"),
+            "{bin}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
 #[test]
 fn a_gains_file_changes_the_result() {
     let dir = tempfile::tempdir().expect("temp dir");

@@ -21,6 +21,9 @@ pub enum ConfigError {
     },
     #[error("cannot write the {what} as TOML: {message}")]
     Serialise { what: &'static str, message: String },
+    /// The start or the path leaves the wrench-feasible workspace (`cdpr_model::workspace`).
+    #[error("{0}")]
+    Workspace(Box<cdpr_model::workspace::OutsideWorkspace>),
 }
 
 impl ConfigError {

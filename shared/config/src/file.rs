@@ -225,7 +225,7 @@ impl ConfigFile {
             ));
         }
 
-        Ok(Scenario {
+        let scenario = Scenario {
             frame,
             plant,
             integrator,
@@ -248,7 +248,14 @@ impl ConfigFile {
                     accel_noise_m_s2: positive("controller.kalman-accel-noise-m-s2", c.kalman_accel_noise_m_s2)?,
                 },
             },
-        })
+        };
+        // The start and the path within what the cables can hold, with the configured bounds.
+        let (min_n, max_n) = (
+            non_negative("controller.tension-min-n", c.tension_min_n)?,
+            scenario.tension_max_n,
+        );
+        cdpr_model::workspace::check(&scenario, min_n, max_n).map_err(ConfigError::Workspace)?;
+        Ok(scenario)
     }
 }
 
@@ -424,6 +431,19 @@ mod tests {
         assert!(e.to_string().contains("trajectory.ease-in-s"), "{e}");
         let e = validate("[controller]\nswitching = \"tanh\"\n").expect_err("unknown law");
         assert!(e.to_string().contains("switching"), "{e}");
+    }
+
+    #[test]
+    fn a_start_outside_the_workspace_is_refused_naming_the_point_and_the_cables() {
+        let e = validate("[initial-state]\nposition-m = [2.0, 2.0, 2.99]\n").expect_err("too high");
+        assert!(matches!(e, ConfigError::Workspace(_)), "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("the start") && msg.contains("(2.000, 2.000, 2.990)") && msg.contains("cable"),
+            "{msg}"
+        );
+        let e = validate("[trajectory]\nradius-m = 2.5\n").expect_err("the circle leaves the frame");
+        assert!(e.to_string().contains("the path at t = 0 s"), "{e}");
     }
 
     #[test]

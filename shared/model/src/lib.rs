@@ -32,6 +32,7 @@ pub mod sensing;
 pub mod tension;
 pub mod tick;
 pub mod trajectory;
+pub mod workspace;
 
 /// A vector in task space (x, y, z), SI units.
 pub type Vec3 = nalgebra::Vector3<f64>;
