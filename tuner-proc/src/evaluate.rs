@@ -61,6 +61,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 name, p.itae[a], p.rmse_m[a], p.mae_m[a]
             );
         }
+        let a = &outcome.after_start;
+        println!(
+            "{:<8} {:>10.4} {:>12.4e} {:>10.5}   (from 1 s past the ease-in on)",
+            "after start", a.itae, a.rmse_m, a.mae_m
+        );
         println!("steps with a negative tension: {}", outcome.negative_tension_steps);
         let t = &outcome.tension;
         println!(

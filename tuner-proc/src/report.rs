@@ -11,12 +11,22 @@ pub struct AxisJson {
     pub mae_m: [f64; 3],
 }
 
+/// ITAE, RMSE and MAE after the start.
+#[derive(Serialize)]
+pub struct AfterStartJson {
+    pub itae: f64,
+    pub rmse_m: f64,
+    pub mae_m: f64,
+}
+
 /// The metrics of one episode.
 #[derive(Serialize)]
 pub struct EpisodeJson {
     pub itae: f64,
     pub rmse_m: f64,
     pub mae_m: f64,
+    /// ITAE, RMSE and MAE after the start (1 s past the ease-in).
+    pub after_start: AfterStartJson,
     pub negative_tension_steps: u64,
     /// What the tensions did: applied negative, slack, saturated, infeasible.
     pub tension: cdpr_model::tension::TensionBooks,
@@ -34,6 +44,11 @@ impl From<&Outcome> for EpisodeJson {
             itae: m.itae,
             rmse_m: m.rmse_m,
             mae_m: m.mae_m,
+            after_start: AfterStartJson {
+                itae: o.after_start.itae,
+                rmse_m: o.after_start.rmse_m,
+                mae_m: o.after_start.mae_m,
+            },
             negative_tension_steps: o.negative_tension_steps,
             tension: o.tension,
             activity: o.activity,

@@ -211,6 +211,8 @@ pub enum Divergence {
 pub struct Outcome {
     /// Over the steps that ran.
     pub metrics: Metrics,
+    /// Over the steps after the start (1 s past the ease-in), the start's error left out.
+    pub after_start: Metrics,
     /// Steps in which any commanded tension was negative.
     pub negative_tension_steps: u64,
     /// What the tensions did (applied negative, slack, saturated, infeasible).
@@ -225,6 +227,7 @@ impl Outcome {
     fn unusable(error: EstimatorError) -> Self {
         Outcome {
             metrics: MetricsAccumulator::new(1.0).finish(),
+            after_start: MetricsAccumulator::new(1.0).finish(),
             negative_tension_steps: 0,
             tension: TensionBooks::default(),
             activity: crate::activity::Activity::default(),
@@ -407,6 +410,7 @@ impl<'a> Runner<'a> {
         let books = self.plant.books();
         Outcome {
             metrics: self.plant.metrics(),
+            after_start: self.plant.metrics_after_start(),
             negative_tension_steps: books.commanded_negative_steps,
             tension: books.tension,
             activity: self.plant.activity(),
@@ -423,6 +427,28 @@ mod tests {
     /// The paper's setup (the defaults are the realistic one).
     fn base() -> Scenario {
         Scenario::paper()
+    }
+
+    #[test]
+    fn the_books_after_the_start_leave_the_starts_error_out() {
+        // The paper's velocity step makes the start's error the run's largest.
+        let o = run(&Scenario::paper().realistic(), &mut ());
+        assert!(
+            o.after_start.mae_m < 0.6 * o.metrics.mae_m,
+            "{:?} vs {:?}",
+            o.after_start,
+            o.metrics
+        );
+        assert!(o.after_start.rmse_m > 0.0 && o.after_start.rmse_m < o.metrics.rmse_m);
+        // With an ease-in the count starts later, 1 s past it.
+        let mut eased = Scenario::paper().realistic();
+        eased.trajectory.ease_in_s = 2.0;
+        let e = run(&eased, &mut ());
+        assert!(
+            e.metrics.mae_m < 0.5 * o.metrics.mae_m,
+            "the ease-in takes the step out: {:?}",
+            e.metrics
+        );
     }
 
     #[test]

@@ -135,6 +135,9 @@ pub struct PlantSide {
     held: TensionCommand,
     books: PlantBooks,
     metrics: MetricsAccumulator,
+    /// The metrics after the start: from [`crate::activity::SETTLING_S`] past the ease-in on.
+    after_start: MetricsAccumulator,
+    after_start_s: f64,
     activity: ActivityAccumulator,
     recovery: Recovery,
 }
@@ -186,6 +189,8 @@ impl PlantSide {
             },
             books: PlantBooks::default(),
             metrics: MetricsAccumulator::new(scenario.dt_s),
+            after_start: MetricsAccumulator::new(scenario.dt_s),
+            after_start_s: scenario.trajectory.ease_in_s + crate::activity::SETTLING_S,
             activity: ActivityAccumulator::new(scenario.dt_s, crate::activity::SETTLING_S),
             recovery: Recovery::new(schedule),
         })
@@ -301,6 +306,9 @@ impl PlantSide {
         let position_m = self.plant.state.position_m;
         let error_m = inputs.desired_m - position_m;
         self.metrics.push(t_s, &error_m);
+        if t_s >= self.after_start_s {
+            self.after_start.push(t_s, &error_m);
+        }
         let error2_m2 = error_m.norm_squared();
         self.books.max_error2_m2 = self.books.max_error2_m2.max(error2_m2);
         self.recovery.tick(t_s, error2_m2);
@@ -408,6 +416,16 @@ impl PlantSide {
     /// The tension activity so far (`crate::activity`).
     pub fn activity(&self) -> Activity {
         self.activity.finish()
+    }
+
+    /// The metrics after the start (see [`PlantSide::after_start_s`]).
+    pub fn metrics_after_start(&self) -> Metrics {
+        self.after_start.finish()
+    }
+
+    /// From when the metrics after the start count: 1 s past the ease-in.
+    pub fn after_start_s(&self) -> f64 {
+        self.after_start_s
     }
 
     pub fn metrics(&self) -> Metrics {

@@ -652,6 +652,7 @@ impl PlantLoop<'_> {
             stopped_early,
             latency_us: RunReport::latency(&self.histograms.all),
             tracking: RunReport::tracking(&self.side.metrics()),
+            tracking_after_start: RunReport::tracking(&self.side.metrics_after_start()),
             negative_tension_steps: books.tension.negative_applied,
             tension: books.tension,
             activity: self.side.activity(),

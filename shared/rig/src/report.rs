@@ -175,7 +175,7 @@ impl From<&SafeStateEntry> for SafeStateRow {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct TrackingJson {
     pub itae: f64,
     pub rmse_m: f64,
@@ -205,6 +205,9 @@ pub struct RunReport {
     pub stopped_early: bool,
     pub latency_us: BTreeMap<String, Percentiles>,
     pub tracking: TrackingJson,
+    /// The same after the start: from 1 s past the ease-in on.
+    #[serde(default)]
+    pub tracking_after_start: TrackingJson,
     /// Ticks in which a negative tension was applied.
     pub negative_tension_steps: u64,
     /// What the tensions did: applied negative, slack, saturated (at controller.tension-max-n),
@@ -338,6 +341,11 @@ impl RunReport {
         s += &format!(
             "tracking: ITAE {:.6}, RMSE {:.4e} m, MAE {:.5} m; steps with a negative tension {}\n",
             self.tracking.itae, self.tracking.rmse_m, self.tracking.mae_m, self.negative_tension_steps
+        );
+        let a = &self.tracking_after_start;
+        s += &format!(
+            "tracking after the start (1 s past the ease-in): RMSE {:.4e} m, MAE {:.5} m\n",
+            a.rmse_m, a.mae_m
         );
         let t = &self.tension;
         s += &format!(
