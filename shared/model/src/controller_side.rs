@@ -152,6 +152,8 @@ impl ControllerSide {
             // Gains and integrator are for one period: a state at another gets no command.
             self.events.wrong_period += 1;
             self.events.no_command += 1;
+            // The plant holds the last command: the estimator's prediction goes on.
+            self.sensor.commanded(&self.last_force_n);
             self.last_tick = Some(state.tick);
             self.answered_with = self.gains_version;
             return Err(LawError::WrongPeriod {

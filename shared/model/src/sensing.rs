@@ -281,6 +281,16 @@ impl PositionEstimator {
             return None;
         };
         if let Some(k) = self.kalman.as_mut() {
+            if self.missed_since_fit.is_none() {
+                // The first fit after a start or a restart: the position was a guess, so the
+                // filter starts from the fit at rest (else it would average the guess in and
+                // read the jump as a velocity).
+                k.reset(p);
+                self.position_m = p;
+                self.velocity_m_s = Vec3::zeros();
+                self.missed_since_fit = Some(0);
+                return Some((p, Vec3::zeros()));
+            }
             // The fit corrects the prediction; the warm start stays the fit itself.
             k.correct(&p);
             self.position_m = p;
@@ -392,6 +402,27 @@ mod tests {
             rms_k < 0.5 * rms_d,
             "Kalman {rms_k} m/s against the difference's {rms_d} m/s"
         );
+    }
+
+    #[test]
+    fn a_kalman_filter_restarted_away_from_the_end_effector_starts_from_its_first_fit() {
+        let f = Frame::paper();
+        let settings = KalmanSettings {
+            accel_noise_m_s2: 2.0,
+            position_noise_m: KalmanSettings::position_noise_for(ENCODERS.resolution_m, 5e-5),
+        };
+        // A controller joining a running plant restarts at the configured start, 0.8 m away.
+        let mut e = estimator_at(Vec3::new(2.6, 2.0, 1.5))
+            .with_kalman(settings)
+            .expect("valid");
+        let there = Vec3::new(1.8, 2.8, 1.5);
+        let (p, v) = e.update(&f.cable_lengths(&there)).expect("fits");
+        assert!((p - there).norm() < 1e-6 && v == Vec3::zeros(), "{p} {v}");
+        for _ in 0..50 {
+            e.predict(&Vec3::zeros());
+            let (p, v) = e.update(&f.cable_lengths(&there)).expect("fits");
+            assert!((p - there).norm() < 1e-6 && v.norm() < 1e-3, "{p} {v}");
+        }
     }
 
     #[test]

@@ -52,12 +52,15 @@ pub struct TensionMessage {
     pub tick: u64,
     pub t_s: f64,
     /// The controller's answer to this tick (null: none in time).
+    #[serde(default, deserialize_with = "null_is_nan::maybe_numbers")]
     pub commanded_n: Option<[f64; 4]>,
+    #[serde(default, deserialize_with = "null_is_nan::maybe_numbers")]
     pub force_n: Option<[f64; 3]>,
     pub force_error_n: Option<f64>,
     pub status: Option<u64>,
     pub gains_version: Option<u64>,
     /// What the winches applied.
+    #[serde(deserialize_with = "null_is_nan::numbers")]
     pub applied_n: [f64; 4],
 }
 
@@ -129,11 +132,17 @@ pub struct AnswerMessage {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GainsMessage {
     pub version: u64,
+    #[serde(deserialize_with = "null_is_nan::numbers")]
     pub kp: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
     pub ki: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
     pub kd: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
     pub ko: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
     pub c: [f64; 3],
+    #[serde(deserialize_with = "null_is_nan::numbers")]
     pub ks: [f64; 3],
 }
 
@@ -446,6 +455,17 @@ mod null_is_nan {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
     }
 
+    /// An array that may be null as a whole (nothing that tick); within it, null is NaN.
+    pub fn maybe_numbers<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<Option<[f64; N]>, D::Error> {
+        let Some(v) = Option::<Vec<Option<f64>>>::deserialize(d)? else {
+            return Ok(None);
+        };
+        if v.len() != N {
+            return Err(serde::de::Error::invalid_length(v.len(), &"a fixed-length array"));
+        }
+        Ok(Some(std::array::from_fn(|i| v[i].unwrap_or(f64::NAN))))
+    }
+
     pub fn numbers<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
         let v = Vec::<Option<f64>>::deserialize(d)?;
         if v.len() != N {
@@ -563,6 +583,26 @@ mod tests {
             (s.tick, s.t_s, s.period_s, s.position_m),
             (7, 0.007, 1e-3, r.shown.position_m)
         );
+        // A hostile push with a NaN gain, and a tick without an answer, read back too.
+        let mut g = GainsMessage::of(&GainsSample {
+            version: 2,
+            kp: [1.0; 3],
+            ki: [1.0; 3],
+            kd: [1.0; 3],
+            ko: [1.0; 3],
+            c: [1.0; 3],
+            ks: [1.0; 3],
+        });
+        g.kp[1] = f64::NAN;
+        let back: GainsMessage = serde_json::from_str(&serde_json::to_string(&g).expect("json")).expect("reads");
+        assert!(back.kp[1].is_nan() && back.kp[0] == 1.0);
+        let mut none = record();
+        none.answer = None;
+        none.applied_n[2] = f64::INFINITY;
+        let t = TickMessages::of(&none).tension;
+        let back: TensionMessage = serde_json::from_str(&serde_json::to_string(&t).expect("json")).expect("reads");
+        assert_eq!((back.commanded_n, back.status), (None, None));
+        assert!(back.applied_n[2].is_nan());
     }
 
     #[test]

@@ -59,6 +59,8 @@ pub struct Writer {
     /// The last gains version recorded (a push can reach the recorder twice: as history and
     /// as it is sent).
     last_gains: Option<u64>,
+    /// The last tick written (events are logged at its time, on the ticks' time line).
+    last_tick: u64,
 }
 
 impl Writer {
@@ -129,6 +131,7 @@ impl Writer {
             buffer: Vec::with_capacity(1024),
             written: Written::default(),
             last_gains: None,
+            last_tick: 0,
         })
     }
 
@@ -142,6 +145,7 @@ impl Writer {
         match entry {
             Entry::Tick(r) => {
                 let tick = r.shown.tick;
+                self.last_tick = tick;
                 if tick % self.every != 0 {
                     return;
                 }
@@ -164,9 +168,8 @@ impl Writer {
                 if self.last_gains.replace(g.version) == Some(g.version) {
                     return;
                 }
-                let at = std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map_or(0, |d| d.as_nanos() as u64);
+                // On the ticks' time line: when the recorder saw it, the tick it had reached.
+                let at = self.time_of(self.last_tick);
                 self.log(channels::GAINS, &GainsMessage::of(g), at);
             }
         }
