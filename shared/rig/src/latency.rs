@@ -174,6 +174,15 @@ pub fn write_hgrm(h: &Histogram<u64>, w: &mut impl Write) -> std::io::Result<()>
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_recordings_stage_order_is_the_books() {
+        // The plant's loop stores each tick's stage at `stage as usize`; the recording names
+        // the slots by `cdpr_record::frame::STAGES`.
+        for (i, s) in super::Stage::ALL.iter().enumerate() {
+            assert_eq!(*s as usize, i);
+            assert_eq!(s.name(), cdpr_record::frame::STAGES[i]);
+        }
+    }
     use super::*;
 
     #[test]
