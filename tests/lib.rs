@@ -88,3 +88,22 @@ pub fn read_trace(dir: &std::path::Path) -> Vec<Vec<f64>> {
         .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
         .collect()
 }
+
+/// A lockstep rig run of `seconds` on a rig of its own (named after `test`), recorded into
+/// `dir/run.mcap`; the plant must succeed. Returns the recording's path.
+pub fn recorded_lockstep_run(test: &str, seconds: u32, dir: &std::path::Path) -> PathBuf {
+    let mcap = dir.join("run.mcap");
+    let mut r = rig_run(&unique_rig(test), dir);
+    r.plant_args = vec![
+        "--mode".into(),
+        "lockstep".into(),
+        "--duration".into(),
+        seconds.to_string(),
+        "--record".into(),
+        mcap.to_string_lossy().into_owned(),
+    ];
+    r.limit = std::time::Duration::from_secs(120);
+    let o = launch(&r);
+    assert!(o.plant.status.success(), "{}", stderr(&o.plant));
+    mcap
+}

@@ -2,7 +2,7 @@
 //! libraries nobody here wrote (PyPI's mcap, a websockets client speaking Foxglove's
 //! protocol), in the venv that scripts/python-env.sh makes (the test command makes it first).
 
-use cdpr_tests::{Proc, launch, report, rig_run, stderr, stdout, unique_rig};
+use cdpr_tests::{Proc, launch, recorded_lockstep_run, report, rig_run, stderr, stdout, unique_rig};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -134,21 +134,7 @@ fn a_python_observer_watches_a_running_rig_and_cannot_disturb_it() {
 #[test]
 fn an_independent_reader_finds_all_20000_ticks_of_a_20_s_recording() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let mcap = dir.path().join("run.mcap");
-    let mut r = rig_run(&unique_rig("py-mcap"), dir.path());
-    r.plant_args = [
-        "--mode",
-        "lockstep",
-        "--duration",
-        "20",
-        "--record",
-        mcap.to_str().expect("utf-8"),
-    ]
-    .map(String::from)
-    .to_vec();
-    r.limit = LONG;
-    let o = launch(&r);
-    assert!(o.plant.status.success(), "{}", stderr(&o.plant));
+    let mcap = recorded_lockstep_run("py-mcap", 20, dir.path());
     let check = py(
         "python/tools/check_mcap.py",
         &[mcap.to_str().expect("utf-8"), "--ticks", "20000"],

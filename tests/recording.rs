@@ -2,7 +2,7 @@
 //! controller (tuner-proc replay), each test on its own rig name.
 
 use cdpr_record::channels::PER_TICK;
-use cdpr_tests::{Proc, launch, report, rig_run, run, stderr, stdout, unique_rig};
+use cdpr_tests::{Proc, recorded_lockstep_run, report, run, stderr, stdout, unique_rig};
 use std::path::Path;
 use std::time::Duration;
 
@@ -32,21 +32,7 @@ fn assert_every_tick(mcap: &Path, ticks: u64) -> cdpr_record::reader::Reading {
 #[test]
 fn a_recorded_lockstep_run_replays_identically_and_other_gains_show_where_they_differ() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let mcap = dir.path().join("run.mcap");
-    let mut r = rig_run(&unique_rig("replay"), dir.path());
-    r.plant_args = [
-        "--mode",
-        "lockstep",
-        "--duration",
-        "3",
-        "--record",
-        mcap.to_str().expect("utf-8"),
-    ]
-    .map(String::from)
-    .to_vec();
-    r.limit = LONG;
-    let o = launch(&r);
-    assert!(o.plant.status.success(), "{}", stderr(&o.plant));
+    let mcap = recorded_lockstep_run("replay", 3, dir.path());
     let reading = assert_every_tick(&mcap, 3000);
     assert_eq!(reading.answers.len(), 3000, "every tick answered in lockstep");
     let rec = report(dir.path()).recording.expect("the report tells the recording");
