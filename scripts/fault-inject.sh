@@ -1,26 +1,30 @@
 #!/usr/bin/env bash
-# Fault scenarios on the rig: scripts/fault-inject.sh [--out DIR] [--duration S] [--plant paper|realistic] SCENARIO...
+# Fault scenarios on the rig: scripts/fault-inject.sh [--out DIR] [--duration S] [--plant paper|realistic] [--config FILE] SCENARIO...
 # Scenarios: kill-controller, stop-controller, drop-5pct, delay-3, noise-1mm, payload-20pct,
-# cable-slack, nan-state, or all. Each runs the paper's robust fuzzy PID with the paper's
+# cable-slack, nan-state, or all. Each runs the robust fuzzy PID with the paper's gains and
 # disturbance for 10 s (the fault at 2-8 s, or at 4 s for the short ones and the process
-# faults), plant and controller placed as in the soak, with feasible tensions (1-150 N), a
-# bumpless start and a plant that refuses negative tensions (rig.negative-tensions = "refuse").
-# --plant paper (the default): on the paper's plant (the true state, ideal winches), where each
-# fault's effect stands alone; --plant realistic: on the rig's defaults (encoders, winch lag,
-# loop delay), where sensor faults reach the controller through the cable lengths.
+# faults), plant and controller placed as in the soak, with the defaults' control stack
+# (docs/winches.md), a bumpless start and a plant that refuses negative tensions.
+# --plant paper (the default without --config): on the paper's plant (the true state, ideal
+# winches), where each fault's effect stands alone; --plant realistic: on the realistic plant
+# (encoders, winch lag, loop delay), where sensor faults reach the controller through the
+# cable lengths. --config FILE: the runs' configuration (gains, controller, plant); the
+# script sets only the placement, the negative-tension rule, the bumpless start and, if
+# given, --plant's setting. DIR/rig.toml is the configuration the runs used, every key.
 # Prints a table per scenario (tuner-proc fault-report) and writes DIR/faults.json;
 # DIR/<scenario>/ holds each run's report.json and logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
-out=""; duration=10; plant=paper; wanted=()
+out=""; duration=10; plant=""; config=""; wanted=()
 all=(kill-controller stop-controller drop-5pct delay-3 noise-1mm payload-20pct cable-slack nan-state)
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;
     --duration) duration="$2"; shift 2 ;;
     --plant) plant="$2"; shift 2 ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    --config) config="$2"; shift 2 ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     all) wanted+=("${all[@]}"); shift ;;
     -*) echo "fault-inject.sh: unknown option: $1 (see --help)" >&2; exit 2 ;;
     *) case " ${all[*]} " in *" $1 "*) wanted+=("$1") ;; *) echo "fault-inject.sh: unknown scenario '$1'; one of: ${all[*]} all" >&2; exit 2 ;; esac; shift ;;
@@ -28,15 +32,24 @@ while [ $# -gt 0 ]; do
 done
 [ ${#wanted[@]} -gt 0 ] || { echo "fault-inject.sh: name a scenario (or all); see --help" >&2; exit 2; }
 [[ "$duration" =~ ^[0-9]+$ ]] && [ "$duration" -ge 6 ] || { echo "fault-inject.sh: --duration must be a whole number of seconds, at least 6" >&2; exit 2; }
-case "$plant" in paper) setting=ideal ;; realistic) setting=realistic ;; *) echo "fault-inject.sh: --plant must be paper or realistic, not '$plant'" >&2; exit 2 ;; esac
+[ -n "$plant" ] || [ -n "$config" ] || plant=paper
+case "$plant" in paper) setting=(--set realism.setting=ideal) ;; realistic) setting=(--set realism.setting=realistic) ;; "") setting=() ;; *) echo "fault-inject.sh: --plant must be paper or realistic, not '$plant'" >&2; exit 2 ;; esac
+base=()
+if [ -n "$config" ]; then
+  [ -f "$config" ] || { echo "fault-inject.sh: --config $config: no such file" >&2; exit 2; }
+  base=(--config "$config")
+fi
 [ -n "$out" ] || out="runs/faults-$(date +%Y%m%d-%H%M%S)"
 mkdir -p "$out"
 build_rig
 # The soak's placement (plant and controller on the last CPU at SCHED_FIFO 80, where permitted):
 # a stall of the machine then stalls both, and the plant's wait for late ticks (rig.late-plant)
 # keeps the loop closed through it.
-rig_config "$out/rig.toml" "$(($(nproc) - 1))" "$(($(nproc) - 1))" 80
-printf 'negative-tensions = "refuse"\n[controller]\ntension = "feasible"\nbumpless-start = true\n[realism]\nsetting = "%s"\n' "$setting" >> "$out/rig.toml"
+cpu=$(($(nproc) - 1))
+"$bin/tuner-proc" print-config "${base[@]}" --set rig.plant-cpu=$cpu --set rig.controller-cpu=$cpu \
+  --set rig.fifo-priority=80 --set rig.lock-memory=true --set rig.negative-tensions=refuse \
+  --set controller.bumpless-start=true "${setting[@]}" > "$out/rig.toml" \
+  || { echo "fault-inject.sh: the configuration was refused (above)" >&2; exit 2; }
 
 pids=()
 trap 'echo "fault-inject.sh: stopping" >&2; for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done; exit 130' INT TERM

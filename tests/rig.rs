@@ -262,7 +262,7 @@ fn a_plant_without_a_controller_says_what_is_missing() {
 }
 
 #[test]
-fn live_gains_take_effect_without_a_jump() {
+fn live_gains_take_effect_without_a_jump_and_gains_outside_the_envelope_are_refused_to_the_pusher() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("gains");
     let gains = dir.path().join("gains.toml");
@@ -274,7 +274,8 @@ fn live_gains_take_effect_without_a_jump() {
     // tens of newtons from tick to tick and hide a jump of the switch's size.
     std::fs::write(
         &cfg,
-        "[controller]\nkind = \"fuzzy-pid\"\n[realism]\nsetting = \"ideal\"\n",
+        // Half again the paper's ko is beyond the tuner's bound: the envelope is widened.
+        "[controller]\nkind = \"fuzzy-pid\"\n[realism]\nsetting = \"ideal\"\n[gains-envelope]\nko = [0.1, 200.0]\n",
     )
     .expect("write");
     let cfg = cfg.to_str().expect("utf-8");
@@ -300,8 +301,23 @@ fn live_gains_take_effect_without_a_jump() {
         &["push", gains.to_str().expect("utf-8"), "--rig", &rig, "--config", cfg],
     );
     assert!(push.status.success(), "push: {}", stderr(&push));
-    let (p, _c, _d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
+    // Beyond the configured envelope: refused by the running controller, and the pusher hears why.
+    let wild = dir.path().join("wild.toml");
+    std::fs::write(&wild, "ko = [121.125, 132.02415, 1186.035]\n").expect("write");
+    let refused = run(
+        "tuner-proc",
+        &["push", wild.to_str().expect("utf-8"), "--rig", &rig, "--config", cfg],
+    );
+    assert_eq!(refused.status.code(), Some(2), "push: {}", stderr(&refused));
+    assert!(
+        stderr(&refused).contains("refused")
+            && stderr(&refused).contains("ko[2] = 1186.035: outside the safe envelope [0.1, 200]"),
+        "{}",
+        stderr(&refused)
+    );
+    let (p, c, _d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
     assert!(p.status.success(), "{}", stderr(&p));
+    assert!(stderr(&c).contains("1 gains pushes rejected"), "{}", stderr(&c));
     let trace = std::fs::read_to_string(dir.path().join("trace.csv")).expect("trace");
     let rows: Vec<Vec<f64>> = trace
         .lines()
@@ -354,11 +370,14 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
     // The defaults: the controller estimates the state from the winches' cable lengths, which
     // the bridge publishes as a drive's encoders would; the same library code is the reference.
     let scenario = cdpr_config::ConfigFile::default().validate().expect("defaults");
-    let mut reference = scenario.law();
-    let mut sensor =
+    assert!(
         cdpr_model::realism::Sensor::new(&scenario.realism, scenario.frame, scenario.initial.position_m, 1e-3)
-            .expect("sensor");
-    assert!(sensor.uses_encoders(), "the default controller reads encoders");
+            .expect("sensor")
+            .uses_encoders(),
+        "the default controller reads encoders"
+    );
+    // The controller side of the library, estimator (the Kalman filter) and all.
+    let mut reference = cdpr_model::controller_side::ControllerSide::new(&scenario).expect("controller side");
     let states = [
         (Vec3::new(2.6, 2.0, 1.5), Vec3::zeros()),
         (Vec3::new(2.59, 2.01, 1.49), Vec3::new(0.0, 0.2, -0.01)),
@@ -386,8 +405,10 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
             assert!(start.elapsed() < Duration::from_secs(20), "no tension for tick {k}");
             std::thread::sleep(Duration::from_micros(100));
         };
-        let (seen_p, seen_v) = sensor.estimate(&scenario.frame.cable_lengths(p));
-        let expected = reference.step(k as f64 * 1e-3, &seen_p, &seen_v, 1e-3).expect("law");
+        let expected = reference
+            .step(&cdpr_rig::convert::state_input(&sample), None)
+            .expect("a command");
+        reference.end_tick();
         assert_eq!(t.tick, k as u64);
         assert_eq!(t.tensions_n, <[f64; 4]>::from(expected.tensions.tensions_n), "tick {k}");
     }

@@ -116,7 +116,8 @@ fn a_path_outside_the_workspace_is_refused_with_exit_code_2_by_every_tool() {
         assert_eq!(o.status.code(), Some(2), "{bin} {args:?}: {}", stderr(&o));
         let err = stderr(&o);
         assert!(
-            err.contains("the path at t = 4.") && err.contains("outside the workspace"),
+            // 1.53 s past the edge of the paper's circle, behind by half the 2 s ease-in.
+            err.contains("the path at t = 5.53 s") && err.contains("outside the workspace"),
             "{bin}: {err}"
         );
         assert!(!err.contains("panicked"), "{err}");

@@ -5,13 +5,15 @@ Each type carries the exact Rust type name iceoryx2 checks (``type_name()``: PyP
 is left at iceoryx2-python's default, which is the Rust side's ``()``: type name ``"()"``,
 size 0, alignment 1. Never call ``set_user_header`` on these services.
 
-All fields are u64 or f64 (``[f64; n]`` is ``c_double * n``): no padding anywhere.
+All fields are u64, f64 or bytes (``[f64; n]`` is ``c_double * n``, ``[u8; n]`` is
+``c_uint8 * n``): no padding anywhere.
 """
 
 import ctypes
 
 c_u64 = ctypes.c_uint64
 c_f64 = ctypes.c_double
+c_u8 = ctypes.c_uint8
 
 #: ``StateSample.flags``: the run has ended, no more ticks follow.
 STATE_END = 1
@@ -21,6 +23,11 @@ STATE_BRAKED = 2
 TENSION_OK = 0
 #: ``TensionSample.status``: no command could be computed: do not apply.
 TENSION_NO_COMMAND = 1
+
+#: ``GainsReplySample.status``: the gains were taken (in use after the next commanded tick).
+GAINS_ACCEPTED = 0
+#: ``GainsReplySample.status``: the gains were refused; ``reason`` says why.
+GAINS_REFUSED = 1
 
 #: Fault slots in a DisturbanceSample.
 FAULT_SLOTS = 16
@@ -140,6 +147,22 @@ class GainsSample(_Sample):
     ]
 
 
+class GainsReplySample(_Sample):
+    """Controller to pushers: each gains push accepted or refused, and why."""
+
+    _type_name = "cdpr::GainsReplySample.v1"
+    _fields_ = [
+        ("version", c_u64),
+        ("status", c_u64),
+        ("reason", c_u8 * 240),
+    ]
+
+    def reason_text(self) -> str:
+        """The reason, UTF-8 up to its first NUL byte."""
+        raw = bytes(self.reason)
+        return raw.split(b"\0", 1)[0].decode("utf-8", errors="replace")
+
+
 class StopSample(_Sample):
     """Any process to all: stop the run."""
 
@@ -150,5 +173,8 @@ class StopSample(_Sample):
 #: Every sample type, by its Rust struct name.
 ALL = {
     t.__name__: t
-    for t in (StateSample, TensionSample, DisturbanceSample, FaultSlot, GainsSample, StopSample)
+    for t in (
+        StateSample, TensionSample, DisturbanceSample, FaultSlot, GainsSample, GainsReplySample,
+        StopSample,
+    )
 }

@@ -14,6 +14,7 @@ import iceoryx2 as iox2
 
 from .samples import (
     DisturbanceSample,
+    GainsReplySample,
     GainsSample,
     StateSample,
     StopSample,
@@ -28,6 +29,7 @@ TOPICS = {
     "tension": (TensionSample, 1, 64, 0),
     "disturbance": (DisturbanceSample, 4, 4, 1),
     "gains": (GainsSample, 4, 4, 1),
+    "gains_reply": (GainsReplySample, 1, 8, 0),
     "stop": (StopSample, 4, 4, 0),
 }
 MAX_SUBSCRIBERS = 8

@@ -19,7 +19,7 @@ DOC = HERE.parent.parent / "docs" / "ipc.md"
 HEADING = re.compile(r"^### `(\w+)` \(`([^`]+)`\): (\d+) bytes\s*$")
 
 #: ctypes element type -> the doc's type cell
-SCALARS = {ctypes.c_uint64: "u64", ctypes.c_double: "f64"}
+SCALARS = {ctypes.c_uint64: "u64", ctypes.c_double: "f64", ctypes.c_uint8: "u8"}
 
 
 def documented(text):

@@ -44,12 +44,21 @@ enum Command {
     LatencyReport(latency_report::Args),
     /// Summarise a soak's run directory (scripts/soak.sh): soak.json, soak.txt and plots.
     SoakReport(soak_report::Args),
-    /// Print the default configuration (every key; the realistic setting) as TOML.
+    /// Print the default configuration (every key; the realistic setting) as TOML, or a
+    /// configuration file with every key filled in, checked.
     PrintConfig {
-        /// The paper's own setup instead: its ideal plant, the pseudo-inverse distribution and
-        /// the start from a zero integrator (what Table 3 was run on).
-        #[arg(long)]
+        /// The paper's own setup instead: its ideal plant, the pseudo-inverse distribution,
+        /// eq 27's sign, the velocity step at the start and the start from a zero integrator
+        /// (what Table 3 was run on).
+        #[arg(long, conflicts_with = "config")]
         paper: bool,
+        /// A configuration file to start from instead of the defaults.
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Sets SECTION.KEY to VALUE (a TOML value; a bare word is a string), after the file:
+        /// for example `--set controller.estimator=difference`. May be repeated.
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        settings: Vec<String>,
     },
 }
 
@@ -67,12 +76,25 @@ impl Cli {
             Command::SoakReport(args) => soak_report::run(&args),
             Command::LatencyReport(args) => latency_report::run(&args),
             Command::FaultReport(args) => fault_report::run(&args),
-            Command::PrintConfig { paper } => {
-                let file = if paper {
-                    cdpr_config::ConfigFile::paper()
-                } else {
-                    cdpr_config::ConfigFile::default()
+            Command::PrintConfig {
+                paper,
+                config,
+                settings,
+            } => {
+                let mut file = match (&config, paper) {
+                    (Some(path), _) => cdpr_config::ConfigFile::load(path)?,
+                    (None, true) => cdpr_config::ConfigFile::paper(),
+                    (None, false) => cdpr_config::ConfigFile::default(),
                 };
+                for setting in &settings {
+                    let (key, value) = setting.split_once('=').ok_or_else(|| Failure {
+                        code: 2,
+                        message: format!("--set {setting:?}: expected SECTION.KEY=VALUE"),
+                    })?;
+                    file = file.with_setting(key.trim(), value.trim())?;
+                }
+                // What is printed is what the rig would run: checked like any configuration.
+                file.validate()?;
                 print!("{}", file.to_toml()?);
                 Ok(())
             }

@@ -73,6 +73,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             t.saturated_steps, t.infeasible_steps, t.max_force_error_n
         );
         println!("{}", outcome.activity.line());
+        println!("{}", outcome.estimate.line());
         if let Some(dir) = &args.plot {
             println!("plots: {}", dir.display());
         }

@@ -47,6 +47,8 @@ struct Score {
     /// The same two of the applied tensions (after the winches).
     applied_activity_n_s: f64,
     applied_step_rms_n: f64,
+    /// RMS of the controller's velocity error against the truth, m/s (`cdpr_model::estimation`).
+    velocity_error_m_s: f64,
     diverged: bool,
 }
 
@@ -63,6 +65,7 @@ impl Score {
             step_rms_n: o.activity.commanded.max_rms_step_n(),
             applied_activity_n_s: o.activity.applied.max_total_variation_n_s(),
             applied_step_rms_n: o.activity.applied.max_rms_step_n(),
+            velocity_error_m_s: o.estimate.velocity_rmse_m_s,
             diverged: o.diverged.is_some(),
         }
     }
@@ -85,6 +88,7 @@ impl Score {
             step_rms_n: med(|s| s.step_rms_n),
             applied_activity_n_s: med(|s| s.applied_activity_n_s),
             applied_step_rms_n: med(|s| s.applied_step_rms_n),
+            velocity_error_m_s: med(|s| s.velocity_error_m_s),
             diverged: all.iter().any(|s| s.diverged),
         }
     }
@@ -163,11 +167,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         return Ok(());
     }
     println!(
-        "robust fuzzy PID, the paper's disturbance; realistic plant: median of {} realisations; activity: the busiest cable's commanded and applied tension after 1 s (total variation per second, RMS tick-to-tick change)",
+        "robust fuzzy PID, the paper's disturbance; realistic plant: median of {} realisations; activity: the busiest cable's commanded and applied tension after 1 s (total variation per second, RMS tick-to-tick change); v error: the controller's velocity estimate against the truth, RMS after 1 s",
         args.seeds
     );
     println!(
-        "{:<14} {:<10} {:>10} {:>11} {:>9} {:>10} {:>8} {:>10} {:>10} {:>9} {:>10} {:>9}",
+        "{:<14} {:<10} {:>10} {:>11} {:>9} {:>10} {:>8} {:>10} {:>10} {:>9} {:>10} {:>9} {:>12}",
         "gains",
         "plant",
         "ITAE",
@@ -179,12 +183,13 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         "commanded",
         "step RMS",
         "applied",
-        "step RMS"
+        "step RMS",
+        "v error"
     );
     for r in &rows {
         for (plant, s) in [("ideal", &r.ideal), ("realistic", &r.realistic)] {
             println!(
-                "{:<14} {:<10} {:>10.6} {:>11.4} {:>9.3} {:>10} {:>8} {:>10} {:>6.0} N/s {:>7.3} N {:>6.0} N/s {:>7.3} N{}",
+                "{:<14} {:<10} {:>10.6} {:>11.4} {:>9.3} {:>10} {:>8} {:>10} {:>6.0} N/s {:>7.3} N {:>6.0} N/s {:>7.3} N {:>6.2} mm/s{}",
                 r.gains,
                 plant,
                 s.itae,
@@ -197,6 +202,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 s.step_rms_n,
                 s.applied_activity_n_s,
                 s.applied_step_rms_n,
+                s.velocity_error_m_s * 1e3,
                 if s.diverged { "  diverged" } else { "" }
             );
         }

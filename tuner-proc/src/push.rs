@@ -1,9 +1,10 @@
 //! `tuner-proc push FILE`: sends gains to a running controller and waits until its tensions
-//! report them in use (applied at a tick boundary, bumplessly).
+//! report them in use (applied at a tick boundary, bumplessly), or until its reply says why
+//! it refused them (outside the configured `[gains-envelope]`, or invalid): exit code 2.
 
 use crate::Failure;
 use cdpr_config::{GainsTable, load};
-use cdpr_ipc::samples::{GainsSample, TensionSample};
+use cdpr_ipc::samples::{GAINS_REFUSED, GainsReplySample, GainsSample, TensionSample};
 use cdpr_ipc::services::{self, Topic};
 use cdpr_rig::clock::monotonic_ns;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -42,6 +43,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let node = services::node("tuner-push").map_err(ipc)?;
     let publisher = services::publisher::<GainsSample>(&node, &rig.name, Topic::Gains).map_err(ipc)?;
     let tensions = services::subscriber::<TensionSample>(&node, &rig.name, Topic::Tension).map_err(ipc)?;
+    let replies = services::subscriber::<GainsReplySample>(&node, &rig.name, Topic::GainsReply).map_err(ipc)?;
     let version = monotonic_ns().max(1);
     publisher
         .send_copy(cdpr_rig::convert::gains_sample(version, &gains))
@@ -50,6 +52,19 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let limit = Duration::from_secs_f64(args.timeout.max(0.0));
     while started.elapsed() < limit {
         let _ = publisher.update_connections();
+        while let Ok(Some(r)) = replies.receive() {
+            let reply = r.payload();
+            if reply.version == version && reply.status == GAINS_REFUSED {
+                return Err(Failure {
+                    code: 2,
+                    message: format!(
+                        "the controller on rig {:?} refused gains version {version}: {}",
+                        rig.name,
+                        reply.reason()
+                    ),
+                });
+            }
+        }
         while let Ok(Some(t)) = tensions.receive() {
             if t.payload().gains_version == version {
                 println!(

@@ -32,6 +32,10 @@ pub struct EpisodeJson {
     pub tension: cdpr_model::tension::TensionBooks,
     /// How much the tensions and the force moved from tick to tick, after the first second.
     pub activity: cdpr_model::activity::Activity,
+    /// How far the controller's state estimate was from the truth, after the first second;
+    /// left out where the controller was shown the true state (the paper's plant).
+    #[serde(skip_serializing_if = "cdpr_model::estimation::EstimateError::is_exact")]
+    pub estimate: cdpr_model::estimation::EstimateError,
     pub steps: u64,
     pub diverged: Option<String>,
     pub per_axis: AxisJson,
@@ -52,6 +56,7 @@ impl From<&Outcome> for EpisodeJson {
             negative_tension_steps: o.negative_tension_steps,
             tension: o.tension,
             activity: o.activity,
+            estimate: o.estimate,
             steps: o.steps_run,
             diverged: o.diverged.map(|d| describe(&d)),
             per_axis: AxisJson {

@@ -28,10 +28,11 @@ struct ReproduceJson {
     cases: Vec<CaseJson>,
 }
 
-/// Runs the four cases on the configured scenario, always on the paper's plant (ideal
-/// plant, pseudo-inverse, zero start: `Scenario::on_papers_plant`), as Table 3 was run.
+/// Runs the four cases on the configured scenario, always as Table 3 was run (the ideal plant,
+/// the pseudo-inverse, a zero start, eq 27's sign and the velocity step at the start:
+/// `Scenario::as_in_the_paper`).
 pub fn run(files: &cdpr_rig::cli::ScenarioArgs, json: bool) -> Result<(), Failure> {
-    let base = files.scenario()?.on_papers_plant();
+    let base = files.scenario()?.as_in_the_paper();
     let outcomes: Vec<(Case, Outcome)> = Case::ALL
         .iter()
         .map(|&c| (c, episode::run(&c.scenario(&base), &mut ())))

@@ -1,7 +1,7 @@
 //! The whole configuration file, and its validation into the model's scenario.
 
 use crate::check::*;
-use crate::gains::GainsTable;
+use crate::gains::{EnvelopeSection, GainsTable};
 use crate::realism::{RealismSection, RealismSetting};
 use crate::rig::RigSection;
 use crate::sections::*;
@@ -31,6 +31,7 @@ pub struct ConfigFile {
     pub disturbance: DisturbanceSection,
     pub controller: ControllerSection,
     pub gains: GainsTable,
+    pub gains_envelope: EnvelopeSection,
     pub pid: PidSection,
     pub fuzzy: FuzzySection,
     pub realism: RealismSection,
@@ -49,6 +50,7 @@ impl Default for ConfigFile {
             controller: Default::default(),
             // Every key is there, so that the printed defaults document them.
             gains: GainsTable::from(&Gains::paper()),
+            gains_envelope: Default::default(),
             pid: Default::default(),
             fuzzy: Default::default(),
             realism: Default::default(),
@@ -59,15 +61,19 @@ impl Default for ConfigFile {
 
 impl ConfigFile {
     /// The paper's own setup: its ideal plant (cables that push, the true state, no delay),
-    /// the pseudo-inverse distribution, the start from a zero integrator and no planned way
-    /// back after a brake (the paper has none); everything else as the defaults (the paper's
-    /// values).
+    /// the pseudo-inverse distribution, eq 27's `sign`, the filtered-difference estimator (used
+    /// only with encoders), the circle's velocity step at the start, the start from a zero
+    /// integrator and no planned way back after a brake (the paper has none); everything else
+    /// as the defaults (the paper's values).
     pub fn paper() -> Self {
         let mut file = Self::default();
         file.realism.setting = RealismSetting::Ideal;
         file.controller.tension = TensionName::PseudoInverse;
         file.controller.bumpless_start = false;
         file.controller.rejoin_s = 0.0;
+        file.controller.switching = SwitchingName::Sign;
+        file.controller.estimator = EstimatorName::Difference;
+        file.trajectory.ease_in_s = 0.0;
         file
     }
 
@@ -88,6 +94,41 @@ impl ConfigFile {
             what: "configuration",
             message: e.to_string(),
         })
+    }
+
+    /// This configuration with `key` (`section.key`, as in the file) set to `value`, which is
+    /// read as a TOML value (`0.5`, `[1.0, 2.0, 3.0]`, `true`, `"kalman"`; a bare word that is
+    /// not one is taken as a string). An unknown key or a value of the wrong type is refused by
+    /// name; the values themselves are checked by [`ConfigFile::validate`].
+    pub fn with_setting(&self, key: &str, value: &str) -> Result<Self, ConfigError> {
+        let origin = Path::new("--set");
+        let (section, field) = key.split_once('.').ok_or_else(|| {
+            ConfigError::invalid(
+                key,
+                value,
+                "must be SECTION.KEY, as in the file (for example controller.estimator)",
+            )
+        })?;
+        let value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+            Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(value.to_string())),
+            Err(_) => toml::Value::String(value.to_string()),
+        };
+        let mut table = toml::Table::try_from(self).map_err(|e| ConfigError::Serialise {
+            what: "configuration",
+            message: e.to_string(),
+        })?;
+        let part = table
+            .entry(section)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let toml::Value::Table(part) = part else {
+            return Err(ConfigError::invalid(key, value, format!("{section} is not a section")));
+        };
+        part.insert(field.to_string(), value);
+        let text = toml::to_string(&table).map_err(|e| ConfigError::Serialise {
+            what: "configuration",
+            message: e.to_string(),
+        })?;
+        parse_str(&text, origin)
     }
 
     /// Checks every field and builds the scenario.
@@ -170,6 +211,12 @@ impl ConfigFile {
         let model_gravity_m_s2 = non_negative("controller.model-gravity-m-s2", c.model_gravity_m_s2)?;
         let fuzzy = FuzzySystem::new(&self.fuzzy.validate()?);
         let gains = self.gains.resolve(&Gains::paper(), "gains.")?;
+        // Checked whichever law, estimator and distribution use them, so that a bad value is
+        // named before someone switches to the option that reads it.
+        let width_m_s = positive("controller.switching-width-m-s", c.switching_width_m_s)?;
+        let twisting_s = positive("controller.twisting-s", c.twisting_s)?;
+        let accel_noise_m_s2 = positive("controller.kalman-accel-noise-m-s2", c.kalman_accel_noise_m_s2)?;
+        let tension_rate_n_s = positive("controller.tension-rate-n-s", c.tension_rate_n_s)?;
         let controller = match c.kind {
             ControllerKind::FuzzyPid => ControllerSpec::FuzzyPid { gains, fuzzy },
             ControllerKind::RobustFuzzyPid => ControllerSpec::RobustFuzzyPid {
@@ -178,12 +225,10 @@ impl ConfigFile {
                 model_mass_kg,
                 switching: match c.switching {
                     SwitchingName::Sign => Switching::Sign,
-                    SwitchingName::BoundaryLayer => Switching::BoundaryLayer {
-                        width_m_s: positive("controller.switching-width-m-s", c.switching_width_m_s)?,
-                    },
+                    SwitchingName::BoundaryLayer => Switching::BoundaryLayer { width_m_s },
                     SwitchingName::SuperTwisting => Switching::SuperTwisting {
-                        width_m_s: positive("controller.switching-width-m-s", c.switching_width_m_s)?,
-                        time_s: positive("controller.twisting-s", c.twisting_s)?,
+                        width_m_s,
+                        time_s: twisting_s,
                     },
                 },
             },
@@ -199,7 +244,7 @@ impl ConfigFile {
         };
         let tension = match c.tension {
             TensionName::PseudoInverse => TensionMethod::PseudoInverse,
-            TensionName::Feasible | TensionName::FeasibleMidpoint => {
+            TensionName::Feasible | TensionName::FeasibleMidpoint | TensionName::RateLimited => {
                 let min_n = non_negative("controller.tension-min-n", c.tension_min_n)?;
                 let max_n = positive("controller.tension-max-n", c.tension_max_n)?;
                 if max_n <= min_n {
@@ -209,10 +254,14 @@ impl ConfigFile {
                         "must be above controller.tension-min-n",
                     ));
                 }
-                if c.tension == TensionName::Feasible {
-                    TensionMethod::Feasible { min_n, max_n }
-                } else {
-                    TensionMethod::FeasibleMidpoint { min_n, max_n }
+                match c.tension {
+                    TensionName::Feasible => TensionMethod::Feasible { min_n, max_n },
+                    TensionName::FeasibleMidpoint => TensionMethod::FeasibleMidpoint { min_n, max_n },
+                    _ => TensionMethod::RateLimited {
+                        min_n,
+                        max_n,
+                        max_step_n: tension_rate_n_s * dt_s,
+                    },
                 }
             }
         };
@@ -242,11 +291,10 @@ impl ConfigFile {
             rejoin_s: non_negative("controller.rejoin-s", c.rejoin_s)?,
             realism: self.realism.validate()?,
             tension_max_n: positive("controller.tension-max-n", c.tension_max_n)?,
+            gains_envelope: self.gains_envelope.validate()?,
             estimator: match c.estimator {
                 EstimatorName::Difference => EstimatorKind::Difference,
-                EstimatorName::Kalman => EstimatorKind::Kalman {
-                    accel_noise_m_s2: positive("controller.kalman-accel-noise-m-s2", c.kalman_accel_noise_m_s2)?,
-                },
+                EstimatorName::Kalman => EstimatorKind::Kalman { accel_noise_m_s2 },
             },
         };
         // The start and the path within what the cables can hold, with the configured bounds.
@@ -293,6 +341,8 @@ mod tests {
                 "rig.plant-cpu", "rig.fifo-priority", "fuzzy.sigma", "trajectory.radius-m",
                 "realism.actuator-lag-s", "realism.tension-rate-n-s", "realism.delay-ticks",
                 "realism.payload-factor", "realism.velocity-cutoff-hz", "realism.length-noise-m",
+                "controller.tension-rate-n-s", "controller.switching-width-m-s", "controller.twisting-s",
+                "controller.kalman-accel-noise-m-s2", "trajectory.ease-in-s",
             ]),
             value in prop_oneof![
                 prop::num::f64::ANY.prop_map(|v| format!("{v:?}")),
@@ -315,10 +365,77 @@ mod tests {
     }
 
     #[test]
+    fn every_new_control_option_is_refused_by_name_when_out_of_range_whichever_is_selected() {
+        for (section, key, value) in [
+            ("controller", "tension-rate-n-s", "0.0"),
+            ("controller", "switching-width-m-s", "-0.01"),
+            ("controller", "twisting-s", "0.0"),
+            ("controller", "kalman-accel-noise-m-s2", "nan"),
+            ("trajectory", "ease-in-s", "-1.0"),
+            ("gains-envelope", "ko", "[10.0, 1.0]"),
+            ("gains-envelope", "c", "[-1.0, 1.0]"),
+            ("gains-envelope", "ks", "[0.0, inf]"),
+        ] {
+            // With the paper's sign, difference and pseudo-inverse selected too: the value is
+            // checked though nothing reads it.
+            for selection in [
+                "",
+                "[controller]\nswitching = \"sign\"\nestimator = \"difference\"\ntension = \"pseudo-inverse\"\n",
+            ] {
+                let text = if section == "controller" && !selection.is_empty() {
+                    format!("{selection}{key} = {value}\n")
+                } else {
+                    format!("{selection}[{section}]\n{key} = {value}\n")
+                };
+                let e = validate(&text).expect_err(&text);
+                assert!(e.to_string().contains(&format!("{section}.{key}")), "{text}: {e}");
+            }
+        }
+        let s = validate("[gains-envelope]\nko = [0.0, 200.0]\n").expect("a wider envelope");
+        assert_eq!(s.gains_envelope.ranges[3], (0.0, 200.0));
+        assert_eq!(
+            validate("").expect("defaults").gains_envelope,
+            cdpr_model::gains::Envelope::tuner()
+        );
+    }
+
+    #[test]
+    fn a_setting_from_the_command_line_overrides_its_key_and_is_refused_by_name_when_unknown() {
+        let f = ConfigFile::default()
+            .with_setting("controller.estimator", "difference")
+            .and_then(|f| f.with_setting("rig.plant-cpu", "1"))
+            .and_then(|f| f.with_setting("controller.tension-max-n", "120.0"))
+            .expect("known keys");
+        assert_eq!(f.controller.estimator, EstimatorName::Difference);
+        assert_eq!((f.rig.plant_cpu, f.controller.tension_max_n), (1, 120.0));
+        // Everything else is as it was.
+        let back = f.with_setting("controller.estimator", "\"kalman\"").expect("quoted");
+        let mut expected = ConfigFile::default();
+        (expected.rig.plant_cpu, expected.controller.tension_max_n) = (1, 120.0);
+        assert_eq!(back, expected);
+        for (key, value, named) in [
+            ("controller.estimater", "kalman", "estimater"),
+            ("controller.tension-max-n", "\"lots\"", "tension-max-n"),
+            ("estimator", "kalman", "estimator"),
+        ] {
+            let e = ConfigFile::default().with_setting(key, value).expect_err(key);
+            assert!(e.to_string().contains(named), "{key}: {e}");
+        }
+    }
+
+    #[test]
     fn the_tension_distribution_is_named_in_the_controller_section() {
         let bounds = |text: &str| validate(text).expect("valid").tension;
         assert_eq!(
             bounds(""),
+            TensionMethod::RateLimited {
+                min_n: 1.0,
+                max_n: 150.0,
+                max_step_n: 20.0
+            }
+        );
+        assert_eq!(
+            bounds("[controller]\ntension = \"feasible\"\n"),
             TensionMethod::Feasible {
                 min_n: 1.0,
                 max_n: 150.0
@@ -335,6 +452,17 @@ mod tests {
             bounds("[controller]\ntension = \"pseudo-inverse\"\n"),
             TensionMethod::PseudoInverse
         );
+        assert_eq!(
+            bounds("[controller]\ntension = \"rate-limited\"\ntension-rate-n-s = 5000.0\n"),
+            TensionMethod::RateLimited {
+                min_n: 1.0,
+                max_n: 150.0,
+                max_step_n: 5.0
+            }
+        );
+        let e = validate("[controller]\ntension = \"rate-limited\"\ntension-rate-n-s = -1.0\n")
+            .expect_err("a negative rate");
+        assert!(e.to_string().contains("controller.tension-rate-n-s"), "{e}");
         let e = validate("[controller]\ntension = \"feasible-midpoint\"\ntension-max-n = 0.5\n")
             .expect_err("max below min");
         assert!(e.to_string().contains("controller.tension-max-n"), "{e}");
@@ -365,7 +493,7 @@ mod tests {
     }
 
     #[test]
-    fn an_empty_file_is_the_paper_setup() {
+    fn an_empty_file_is_the_paper_setup_with_a_control_stack_for_winches() {
         let s = validate("").expect("defaults are valid");
         assert_eq!(s.steps, 20_000);
         assert_eq!(
@@ -374,11 +502,37 @@ mod tests {
                 gains: Gains::paper(),
                 fuzzy: FuzzySystem::default(),
                 model_mass_kg: 5.0,
-                switching: Switching::Sign,
+                switching: Switching::BoundaryLayer { width_m_s: 0.01 },
             }
         );
+        assert_eq!(s.estimator, EstimatorKind::Kalman { accel_noise_m_s2: 0.25 });
         assert_eq!(s.disturbance, Disturbance::paper());
-        assert_eq!(s.trajectory, Trajectory::paper().into());
+        assert_eq!(
+            s.trajectory,
+            cdpr_model::trajectory::Path {
+                shape: Trajectory::paper(),
+                ease_in_s: 2.0
+            }
+        );
+        // The paper's own setup keeps the paper's law, estimator, distribution and start.
+        let p = ConfigFile::paper().validate().expect("the paper's");
+        assert_eq!(
+            p.controller
+                .with_switching(Switching::BoundaryLayer { width_m_s: 0.01 }),
+            s.controller
+        );
+        assert!(matches!(
+            p.controller,
+            ControllerSpec::RobustFuzzyPid {
+                switching: Switching::Sign,
+                ..
+            }
+        ));
+        assert_eq!(
+            (p.estimator, p.tension),
+            (EstimatorKind::Difference, TensionMethod::PseudoInverse)
+        );
+        assert_eq!(p.trajectory, Trajectory::paper().into());
         assert_eq!(s.initial, State::at_rest(Vec3::new(2.6, 2.0, 1.5)));
     }
 
@@ -398,7 +552,7 @@ mod tests {
             s.controller,
             ControllerSpec::RobustFuzzyPid {
                 switching: Switching::SuperTwisting {
-                    width_m_s: 0.05,
+                    width_m_s: 0.01,
                     time_s: 0.1
                 },
                 ..

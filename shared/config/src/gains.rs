@@ -5,7 +5,7 @@
 
 use crate::check::{ConfigError, parse_str};
 use cdpr_model::Vec3;
-use cdpr_model::gains::Gains;
+use cdpr_model::gains::{Envelope, GainError, Gains};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -25,6 +25,60 @@ pub struct GainsTable {
     pub c: Option<[f64; 3]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ks: Option<[f64; 3]>,
+}
+
+/// The `[gains-envelope]` section: the range `[min, max]` of each gain vector's values that a
+/// running controller accepts from a push (`cdpr_model::gains::Envelope`; by default the
+/// tuner's bounds).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct EnvelopeSection {
+    pub kp: [f64; 2],
+    pub ki: [f64; 2],
+    pub kd: [f64; 2],
+    pub ko: [f64; 2],
+    pub c: [f64; 2],
+    pub ks: [f64; 2],
+}
+
+impl Default for EnvelopeSection {
+    fn default() -> Self {
+        let r = Envelope::tuner().ranges.map(|(min, max)| [min, max]);
+        Self {
+            kp: r[0],
+            ki: r[1],
+            kd: r[2],
+            ko: r[3],
+            c: r[4],
+            ks: r[5],
+        }
+    }
+}
+
+impl EnvelopeSection {
+    pub(crate) fn validate(&self) -> Result<Envelope, ConfigError> {
+        let named = [
+            ("kp", self.kp),
+            ("ki", self.ki),
+            ("kd", self.kd),
+            ("ko", self.ko),
+            ("c", self.c),
+            ("ks", self.ks),
+        ];
+        let mut ranges = [(0.0, 0.0); 6];
+        for (range, (name, [min, max])) in ranges.iter_mut().zip(named) {
+            let key = format!("gains-envelope.{name}");
+            if !(min.is_finite() && max.is_finite() && min >= 0.0 && min <= max) {
+                return Err(ConfigError::invalid(
+                    key,
+                    format!("[{min}, {max}]"),
+                    "must be [min, max] with 0 <= min <= max, both finite",
+                ));
+            }
+            *range = (min, max);
+        }
+        Ok(Envelope { ranges })
+    }
 }
 
 /// A gains file with its vectors under a `[gains]` header, as in a configuration.
@@ -102,12 +156,14 @@ impl GainsTable {
             c: v(self.c, base.c),
             ks: v(self.ks, base.ks),
         };
-        g.check().map_err(|e| {
-            ConfigError::invalid(
-                format!("{prefix}{}[{}]", e.name, e.axis),
-                e.value,
-                "must be zero or positive, and finite",
-            )
+        g.check().map_err(|e| match e {
+            GainError::Invalid { name, axis, value } | GainError::OutsideEnvelope { name, axis, value, .. } => {
+                ConfigError::invalid(
+                    format!("{prefix}{name}[{axis}]"),
+                    value,
+                    "must be zero or positive, and finite",
+                )
+            }
         })?;
         Ok(g)
     }

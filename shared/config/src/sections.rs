@@ -116,7 +116,7 @@ impl Default for TrajectorySection {
             from_m: [2.6, 2.0, 1.5],
             to_m: [1.8, 2.4, 1.2],
             move_duration_s: 5.0,
-            ease_in_s: 0.0,
+            ease_in_s: 2.0,
         }
     }
 }
@@ -184,12 +184,15 @@ pub enum ControllerKind {
 pub enum TensionName {
     /// The paper's `pinv(-J^T) f`, which asks cables to push at times.
     PseudoInverse,
-    /// Tensions within [tension-min-n, tension-max-n] (the null-space distribution): the
-    /// default, as real cables only pull.
-    #[default]
+    /// Tensions within [tension-min-n, tension-max-n] (the null-space distribution), as real
+    /// cables only pull.
     Feasible,
     /// The same at the middle of the null-space coefficient's feasible interval.
     FeasibleMidpoint,
+    /// Feasible tensions that each winch reaches within one tick from the last command
+    /// (`tension-rate-n-s`): the default.
+    #[default]
+    RateLimited,
 }
 
 /// Switching law names (eq 27's switching term, `cdpr_model::controller::Switching`).
@@ -197,9 +200,9 @@ pub enum TensionName {
 #[serde(rename_all = "kebab-case")]
 pub enum SwitchingName {
     /// The paper's `Ks sign(sigma)`.
-    #[default]
     Sign,
-    /// `Ks sat(sigma / switching-width-m-s)`.
+    /// `Ks sat(sigma / switching-width-m-s)`: the default.
+    #[default]
     BoundaryLayer,
     /// The super-twisting law (`switching-width-m-s`, `twisting-s`).
     SuperTwisting,
@@ -210,9 +213,9 @@ pub enum SwitchingName {
 #[serde(rename_all = "kebab-case")]
 pub enum EstimatorName {
     /// The filtered difference of position fits.
-    #[default]
     Difference,
-    /// A Kalman filter driven by the controller's own commands.
+    /// A Kalman filter driven by the controller's own commands: the default.
+    #[default]
     Kalman,
 }
 
@@ -227,6 +230,9 @@ pub struct ControllerSection {
     /// Bounds of the feasible distribution, newtons.
     pub tension_min_n: f64,
     pub tension_max_n: f64,
+    /// The winches' largest rate of change of tension that the rate-limited distribution
+    /// plans with, N/s.
+    pub tension_rate_n_s: f64,
     /// Start with the integrator set so that the first command holds the end-effector's
     /// weight (false: the paper's start from a zero integrator, whose first commands ask
     /// cables to push).
@@ -253,16 +259,17 @@ impl Default for ControllerSection {
             kind: ControllerKind::RobustFuzzyPid,
             model_mass_kg: 5.0,
             model_gravity_m_s2: 9.81,
-            tension: TensionName::Feasible,
+            tension: TensionName::RateLimited,
             tension_min_n: 1.0,
             tension_max_n: 150.0,
+            tension_rate_n_s: 20_000.0,
             bumpless_start: true,
             rejoin_s: 1.0,
-            switching: SwitchingName::Sign,
-            switching_width_m_s: 0.05,
+            switching: SwitchingName::BoundaryLayer,
+            switching_width_m_s: 0.01,
             twisting_s: 0.05,
-            estimator: EstimatorName::Difference,
-            kalman_accel_noise_m_s2: 2.0,
+            estimator: EstimatorName::Kalman,
+            kalman_accel_noise_m_s2: 0.25,
         }
     }
 }

@@ -134,6 +134,80 @@ pub struct GainsSample {
     pub ks: [f64; 3],
 }
 
+/// [`GainsReplySample::status`]: the gains were taken; they are in use after the next tick
+/// that gives a command (its tension sample carries their version).
+pub const GAINS_ACCEPTED: u64 = 0;
+/// [`GainsReplySample::status`]: the gains were refused; the controller keeps its own.
+pub const GAINS_REFUSED: u64 = 1;
+
+/// Controller to pushers: what became of a gains push, one reply per [`GainsSample`] received.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("cdpr::GainsReplySample.v1")]
+pub struct GainsReplySample {
+    /// The version of the push this answers.
+    pub version: u64,
+    /// [`GAINS_ACCEPTED`] or [`GAINS_REFUSED`].
+    pub status: u64,
+    /// Why the gains were refused (the value and the bound it broke), UTF-8, padded with NUL
+    /// bytes; empty when accepted.
+    pub reason: [u8; 240],
+}
+
+impl GainsReplySample {
+    /// A reply to push `version`; `reason` (refused) is cut at 240 bytes, on a character
+    /// boundary. Writes into the sample, without allocating.
+    pub fn new(version: u64, refusal: Option<&dyn std::fmt::Display>) -> Self {
+        let mut reply = Self {
+            version,
+            status: if refusal.is_some() {
+                GAINS_REFUSED
+            } else {
+                GAINS_ACCEPTED
+            },
+            reason: [0; 240],
+        };
+        if let Some(why) = refusal {
+            let mut w = Truncating {
+                buf: &mut reply.reason,
+                len: 0,
+            };
+            let _ = std::fmt::write(&mut w, format_args!("{why}"));
+        }
+        reply
+    }
+
+    /// The reason, up to its first NUL byte.
+    pub fn reason(&self) -> &str {
+        let end = self.reason.iter().position(|&b| b == 0).unwrap_or(self.reason.len());
+        // Written whole characters only; a foreign writer's bad bytes read as cut there.
+        match std::str::from_utf8(&self.reason[..end]) {
+            Ok(s) => s,
+            Err(e) => std::str::from_utf8(&self.reason[..e.valid_up_to()]).unwrap_or_default(),
+        }
+    }
+}
+
+/// A `fmt::Write` into a fixed buffer that keeps what fits, whole characters only.
+struct Truncating<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+}
+
+impl std::fmt::Write for Truncating<'_> {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        for c in s.chars() {
+            let n = c.len_utf8();
+            if self.len + n > self.buf.len() {
+                break;
+            }
+            c.encode_utf8(&mut self.buf[self.len..self.len + n]);
+            self.len += n;
+        }
+        Ok(())
+    }
+}
+
 /// Any process to all: stop the run (Ctrl-C in one process stops them all).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -193,10 +267,23 @@ mod tests {
     }
 
     #[test]
+    fn a_gains_reply_carries_its_reason_cut_on_a_character_boundary() {
+        let ok = GainsReplySample::new(7, None);
+        assert_eq!((ok.version, ok.status, ok.reason()), (7, GAINS_ACCEPTED, ""));
+        let why = "ko[2] = 790.69: outside the safe envelope [0.1, 100]";
+        let refused = GainsReplySample::new(8, Some(&why));
+        assert_eq!((refused.status, refused.reason()), (GAINS_REFUSED, why));
+        // 239 ASCII bytes and a two-byte character: the character does not fit and is left out.
+        let long = format!("{}é and more", "a".repeat(239));
+        let cut = GainsReplySample::new(9, Some(&long));
+        assert_eq!(cut.reason(), "a".repeat(239));
+    }
+
+    #[test]
     fn the_byte_layout_tables_in_docs_ipc_md_are_the_types() {
         let doc =
             std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/ipc.md")).expect("docs/ipc.md");
-        let types: [(&str, Rows, usize, usize); 6] = [
+        let types: [(&str, Rows, usize, usize); 7] = [
             (
                 "StateSample",
                 fields!(StateSample: tick, scheduled_ns, sent_ns, flags, t_s, period_s, position_m,
@@ -229,6 +316,12 @@ mod tests {
                 fields!(GainsSample: version, kp, ki, kd, ko, c, ks),
                 size_of::<GainsSample>(),
                 align_of::<GainsSample>(),
+            ),
+            (
+                "GainsReplySample",
+                fields!(GainsReplySample: version, status, reason),
+                size_of::<GainsReplySample>(),
+                align_of::<GainsReplySample>(),
             ),
             (
                 "StopSample",

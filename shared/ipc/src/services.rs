@@ -6,7 +6,7 @@
 //! event service of the same name, notified after every sample, that the peer waits on.
 
 use crate::IpcError;
-use crate::samples::{DisturbanceSample, GainsSample, StateSample, StopSample, TensionSample};
+use crate::samples::{DisturbanceSample, GainsReplySample, GainsSample, StateSample, StopSample, TensionSample};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -16,7 +16,7 @@ use std::fmt::Debug;
 
 pub type Service = ipc::Service;
 
-/// The five services of a rig.
+/// The six services of a rig.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Topic {
     /// Plant to controller, every tick ([`StateSample`]).
@@ -27,6 +27,8 @@ pub enum Topic {
     Disturbance,
     /// tuner-proc to controller ([`GainsSample`]).
     Gains,
+    /// Controller to pushers: each push accepted or refused, and why ([`GainsReplySample`]).
+    GainsReply,
     /// Any process to all ([`StopSample`]).
     Stop,
 }
@@ -38,6 +40,7 @@ impl Topic {
             Topic::Tension => "tension",
             Topic::Disturbance => "disturbance",
             Topic::Gains => "gains",
+            Topic::GainsReply => "gains_reply",
             Topic::Stop => "stop",
         }
     }
@@ -52,7 +55,7 @@ impl Topic {
     /// it creates its publisher. The other topics take several.
     pub fn max_publishers(self) -> usize {
         match self {
-            Topic::State | Topic::Tension => 1,
+            Topic::State | Topic::Tension | Topic::GainsReply => 1,
             Topic::Disturbance | Topic::Gains | Topic::Stop => 4,
         }
     }
@@ -64,6 +67,8 @@ impl Topic {
             Topic::State | Topic::Tension => (64, 0),
             Topic::Disturbance | Topic::Gains => (4, 1),
             Topic::Stop => (4, 0),
+            // A pusher subscribes before it pushes: no history needed, a few in flight.
+            Topic::GainsReply => (8, 0),
         }
     }
 }
@@ -181,6 +186,7 @@ pub fn payload_type(topic: Topic) -> &'static str {
         Topic::Tension => std::any::type_name::<TensionSample>(),
         Topic::Disturbance => std::any::type_name::<DisturbanceSample>(),
         Topic::Gains => std::any::type_name::<GainsSample>(),
+        Topic::GainsReply => std::any::type_name::<GainsReplySample>(),
         Topic::Stop => std::any::type_name::<StopSample>(),
     }
 }

@@ -305,6 +305,24 @@ impl ControllerSpec {
         }
     }
 
+    /// The same spec with the robust fuzzy PID's switching law replaced (the others have none).
+    pub fn with_switching(self, law: Switching) -> Self {
+        match self {
+            ControllerSpec::RobustFuzzyPid {
+                gains,
+                fuzzy,
+                model_mass_kg,
+                ..
+            } => ControllerSpec::RobustFuzzyPid {
+                gains,
+                fuzzy,
+                model_mass_kg,
+                switching: law,
+            },
+            other => other,
+        }
+    }
+
     /// The (robust) fuzzy PID's gains; `None` for the PID baseline, which has its own.
     pub fn fuzzy_gains(&self) -> Option<Gains> {
         match *self {

@@ -14,7 +14,7 @@
 
 use crate::controller::ControllerSpec;
 use crate::episode::Scenario;
-use crate::gains::{GainError, Gains};
+use crate::gains::{Envelope, GainError, Gains};
 use crate::law::{Command, ControlLaw, LawError};
 use crate::realism::Sensor;
 use crate::sensing::{EstimatorError, EstimatorKind};
@@ -71,6 +71,8 @@ pub struct ControllerSide {
     /// The gains version the last command was computed with.
     answered_with: u64,
     pending: Option<(u64, Gains)>,
+    /// What offered gains must lie within.
+    envelope: Envelope,
     /// Where pending gains take over: the last commanded tick's state and force.
     swap_at: Option<SwapPoint>,
     events: ControllerEvents,
@@ -120,6 +122,7 @@ impl ControllerSide {
             gains_version: 0,
             answered_with: 0,
             pending: None,
+            envelope: scenario.gains_envelope,
             swap_at: None,
             events: ControllerEvents::default(),
             computed_from: (initial_m, Vec3::zeros()),
@@ -246,10 +249,10 @@ impl ControllerSide {
     }
 
     /// New gains of `version`, to take over after the next tick that gives a command. Gains
-    /// that fail [`Gains::check`] are refused (and counted); a version already in use is
-    /// ignored.
+    /// that fail [`Gains::check`] or lie outside the scenario's envelope are refused (and
+    /// counted): the error says which value and why; a version already in use is ignored.
     pub fn offer_gains(&mut self, version: u64, gains: Gains) -> Result<(), GainError> {
-        if let Err(e) = gains.check() {
+        if let Err(e) = self.envelope.check(&gains) {
             self.events.gains_rejected += 1;
             self.events.last_rejected = Some((version, e));
             return Err(e);

@@ -51,6 +51,8 @@ pub struct Scenario {
     pub tension_max_n: f64,
     /// How an encoder controller estimates the velocity.
     pub estimator: crate::sensing::EstimatorKind,
+    /// The gains a running controller accepts from a push.
+    pub gains_envelope: crate::gains::Envelope,
 }
 
 impl Scenario {
@@ -87,18 +89,33 @@ impl Scenario {
             realism: Realism::IDEAL,
             tension_max_n: 150.0,
             estimator: crate::sensing::EstimatorKind::Difference,
+            gains_envelope: crate::gains::Envelope::tuner(),
         }
     }
 
     /// This scenario in the realistic setting, the rig's default (`cdpr_config`'s defaults
-    /// validate to `Scenario::paper().realistic()`): the realistic plant, feasible tensions in
-    /// [1, 150] N, a bumpless start and a 1 s way back to the path after a brake.
+    /// validate to `Scenario::paper().realistic()`): the realistic plant, and a control stack
+    /// that real winches can follow (docs/winches.md):
+    /// - feasible tensions in [1, 150] N that each winch reaches within a tick at 20 kN/s;
+    /// - a Kalman filter for the state (0.25 m/s^2 of unknown acceleration);
+    /// - eq 27's switching term in a boundary layer 0.01 m/s wide;
+    /// - the path speed eased in from rest over 2 s;
+    /// - a bumpless start and a 1 s way back to the path after a brake.
     pub fn realistic(&self) -> Scenario {
         Scenario {
             realism: Realism::realistic(),
-            tension: TensionMethod::Feasible {
+            tension: TensionMethod::RateLimited {
                 min_n: 1.0,
                 max_n: 150.0,
+                max_step_n: 20_000.0 * self.dt_s,
+            },
+            estimator: crate::sensing::EstimatorKind::Kalman { accel_noise_m_s2: 0.25 },
+            controller: self
+                .controller
+                .with_switching(crate::controller::Switching::BoundaryLayer { width_m_s: 0.01 }),
+            trajectory: Path {
+                ease_in_s: 2.0,
+                ..self.trajectory
             },
             bumpless_start: true,
             rejoin_s: 1.0,
@@ -122,7 +139,8 @@ impl Scenario {
 
     /// This scenario on the paper's plant, as its Table 3 was run: the ideal plant, the
     /// pseudo-inverse distribution, a start from a zero integrator and no planned way back
-    /// after a brake (`cdpr_config::ConfigFile::paper`).
+    /// after a brake. The controller's switching law, estimator and the path's ease-in stay
+    /// as configured ([`Scenario::as_in_the_paper`] resets them too).
     pub fn on_papers_plant(&self) -> Scenario {
         Scenario {
             realism: Realism::IDEAL,
@@ -130,6 +148,22 @@ impl Scenario {
             bumpless_start: false,
             rejoin_s: 0.0,
             ..*self
+        }
+    }
+
+    /// This scenario run exactly as the paper's Table 3 was: [`Scenario::on_papers_plant`]
+    /// with eq 27's `sign`, the filtered-difference estimator and the circle's velocity step
+    /// at the start (`cdpr_config::ConfigFile::paper` validates to `Scenario::paper()`, which
+    /// this leaves unchanged).
+    pub fn as_in_the_paper(&self) -> Scenario {
+        Scenario {
+            controller: self.controller.with_switching(crate::controller::Switching::Sign),
+            estimator: crate::sensing::EstimatorKind::Difference,
+            trajectory: Path {
+                ease_in_s: 0.0,
+                ..self.trajectory
+            },
+            ..self.on_papers_plant()
         }
     }
 
@@ -219,6 +253,8 @@ pub struct Outcome {
     pub tension: TensionBooks,
     /// How much the tensions and the force moved from tick to tick.
     pub activity: crate::activity::Activity,
+    /// How far the controller's state estimate was from the truth.
+    pub estimate: crate::estimation::EstimateError,
     pub steps_run: u64,
     pub diverged: Option<Divergence>,
 }
@@ -231,6 +267,7 @@ impl Outcome {
             negative_tension_steps: 0,
             tension: TensionBooks::default(),
             activity: crate::activity::Activity::default(),
+            estimate: crate::estimation::EstimateError::default(),
             steps_run: 0,
             diverged: Some(Divergence::Unusable { error }),
         }
@@ -374,6 +411,7 @@ impl<'a> Runner<'a> {
             force_n: cmd.force_n,
             force_error_n: cmd.tensions.force_error_n,
             gains_version: self.controller.answered_with(),
+            estimated_m: self.controller.computed_from(),
         };
         let accepted = (self.plant.receive(k, &command) == Receipt::Accepted).then_some(command);
         let inputs = TickInputs {
@@ -414,6 +452,7 @@ impl<'a> Runner<'a> {
             negative_tension_steps: books.commanded_negative_steps,
             tension: books.tension,
             activity: self.plant.activity(),
+            estimate: self.plant.estimate(),
             steps_run: self.k,
             diverged: self.diverged,
         }
@@ -430,9 +469,17 @@ mod tests {
     }
 
     #[test]
+    fn the_realistic_defaults_run_as_in_the_paper_are_the_papers_scenario() {
+        assert_eq!(Scenario::paper().realistic().as_in_the_paper(), Scenario::paper());
+        assert_eq!(Scenario::paper().as_in_the_paper(), Scenario::paper());
+    }
+
+    #[test]
     fn the_books_after_the_start_leave_the_starts_error_out() {
         // The paper's velocity step makes the start's error the run's largest.
-        let o = run(&Scenario::paper().realistic(), &mut ());
+        let mut stepped = Scenario::paper().realistic();
+        stepped.trajectory.ease_in_s = 0.0;
+        let o = run(&stepped, &mut ());
         assert!(
             o.after_start.mae_m < 0.6 * o.metrics.mae_m,
             "{:?} vs {:?}",

@@ -66,13 +66,85 @@ impl Gains {
     }
 }
 
-/// A gain no controller may run with: which vector, which axis, and the value.
+/// Why a set of gains was refused: which vector, which axis, the value, and what it broke.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error("{name}[{axis}] = {value}: must be zero or positive, and finite")]
-pub struct GainError {
-    pub name: &'static str,
-    pub axis: usize,
-    pub value: f64,
+pub enum GainError {
+    /// No controller may run with it.
+    #[error("{name}[{axis}] = {value}: must be zero or positive, and finite")]
+    Invalid {
+        name: &'static str,
+        axis: usize,
+        value: f64,
+    },
+    /// Outside the range a running controller accepts from a push.
+    #[error("{name}[{axis}] = {value}: outside the safe envelope [{min}, {max}] (gains-envelope.{name})")]
+    OutsideEnvelope {
+        name: &'static str,
+        axis: usize,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+}
+
+impl GainError {
+    /// The vector and axis of the refused value.
+    pub fn at(&self) -> (&'static str, usize) {
+        match *self {
+            GainError::Invalid { name, axis, .. } | GainError::OutsideEnvelope { name, axis, .. } => (name, axis),
+        }
+    }
+}
+
+/// The range, inclusive, of each gain that a running controller accepts from a push, per
+/// vector in the order of [`Gains::named`]. By default the tuner's search bounds, so that any
+/// gains the tuner can find are accepted and a typing error of a factor of a thousand is not.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Envelope {
+    pub ranges: [(f64, f64); 6],
+}
+
+impl Envelope {
+    /// The tuner's bounds for the fuzzy PID gains kp, ki, kd and ko (phase 1).
+    pub const FUZZY_GAINS: (f64, f64) = (0.1, 100.0);
+    /// The tuner's bounds for the sliding-surface slope c (phase 2).
+    pub const SLIDING_SLOPE: (f64, f64) = (0.001, 10.0);
+    /// The switching gain Ks, which the tuner does not search: up to 50 N (the paper's 7 N
+    /// sevenfold), a third of the default largest tension.
+    pub const SWITCHING_GAIN: (f64, f64) = (0.0, 50.0);
+
+    /// The tuner's bounds (see [`Envelope`]).
+    pub const fn tuner() -> Self {
+        let f = Self::FUZZY_GAINS;
+        Self {
+            ranges: [f, f, f, f, Self::SLIDING_SLOPE, Self::SWITCHING_GAIN],
+        }
+    }
+
+    /// `gains` checked ([`Gains::check`]) and within the envelope.
+    pub fn check(&self, gains: &Gains) -> Result<(), GainError> {
+        gains.check()?;
+        for ((name, v), (min, max)) in gains.named().into_iter().zip(self.ranges) {
+            for (axis, &value) in v.iter().enumerate() {
+                if !(min..=max).contains(&value) {
+                    return Err(GainError::OutsideEnvelope {
+                        name,
+                        axis,
+                        value,
+                        min,
+                        max,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for Envelope {
+    fn default() -> Self {
+        Self::tuner()
+    }
 }
 
 impl Gains {
@@ -82,7 +154,7 @@ impl Gains {
         for (name, v) in self.named() {
             for (axis, &value) in v.iter().enumerate() {
                 if !(value.is_finite() && value >= 0.0) {
-                    return Err(GainError { name, axis, value });
+                    return Err(GainError::Invalid { name, axis, value });
                 }
             }
         }
@@ -129,7 +201,7 @@ mod tests {
         g.kd.y = -1.0;
         assert_eq!(
             g.check(),
-            Err(GainError {
+            Err(GainError::Invalid {
                 name: "kd",
                 axis: 1,
                 value: -1.0
@@ -137,7 +209,40 @@ mod tests {
         );
         g.kd.y = 1.0;
         g.ks.z = f64::NAN;
-        assert_eq!(g.check().map_err(|e| (e.name, e.axis)), Err(("ks", 2)));
+        assert_eq!(g.check().map_err(|e| e.at()), Err(("ks", 2)));
+    }
+
+    #[test]
+    fn the_envelope_refuses_gains_outside_the_tuners_bounds_by_vector_axis_and_range() {
+        let envelope = Envelope::tuner();
+        assert_eq!(envelope.check(&Gains::paper()), Ok(()));
+        let mut g = Gains::paper();
+        g.ko.z = 790.69;
+        let e = envelope.check(&g).expect_err("ten times the tuner's bound");
+        assert_eq!(
+            e,
+            GainError::OutsideEnvelope {
+                name: "ko",
+                axis: 2,
+                value: 790.69,
+                min: 0.1,
+                max: 100.0
+            }
+        );
+        assert!(e.to_string().contains("gains-envelope.ko"), "{e}");
+        // The bounds themselves are inside; an invalid value is refused as invalid first.
+        g.ko.z = 100.0;
+        g.c.x = 0.001;
+        assert_eq!(envelope.check(&g), Ok(()));
+        g.ks.y = f64::NAN;
+        assert!(matches!(
+            envelope.check(&g),
+            Err(GainError::Invalid {
+                name: "ks",
+                axis: 1,
+                ..
+            })
+        ));
     }
 
     #[test]

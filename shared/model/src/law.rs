@@ -5,12 +5,12 @@
 //! controller, then `T` from `f`. The offline episode, the tuner and controller-proc all call
 //! [`ControlLaw::step`], which is what makes a lockstep rig run reproduce the offline one.
 
-use crate::Vec3;
 use crate::controller::{AnyController, ControlInput, Controller, ControllerSpec};
 use crate::kinematics::{Frame, Jacobian};
 use crate::rejoin::Rejoin;
 use crate::tension::{self, TensionMethod, Tensions};
 use crate::trajectory::{Path, Waypoint};
+use crate::{Vec3, Vec4};
 
 /// One tick's command and what it was computed from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +48,8 @@ pub struct ControlLaw {
     /// steps straight back onto the path, as in the paper).
     pub rejoin_s: f64,
     rejoin: Option<Rejoin>,
+    /// The tensions of the last command (what a rate-limited distribution starts from).
+    last_tensions_n: Option<Vec4>,
 }
 
 impl ControlLaw {
@@ -59,6 +61,7 @@ impl ControlLaw {
             tension,
             rejoin_s: 0.0,
             rejoin: None,
+            last_tensions_n: None,
         }
     }
 
@@ -152,10 +155,16 @@ impl ControlLaw {
             TensionMethod::PseudoInverse => tension::pseudo_inverse(&j, &force_n),
             TensionMethod::Feasible { min_n, max_n } => tension::feasible(&j, &force_n, min_n, max_n),
             TensionMethod::FeasibleMidpoint { min_n, max_n } => tension::feasible_midpoint(&j, &force_n, min_n, max_n),
+            TensionMethod::RateLimited {
+                min_n,
+                max_n,
+                max_step_n,
+            } => tension::rate_limited(&j, &force_n, min_n, max_n, max_step_n, self.last_tensions_n.as_ref()),
         }
         .ok_or(LawError::Singular {
             position_m: *position_m,
         })?;
+        self.last_tensions_n = Some(tensions.tensions_n);
         Ok(Command {
             desired_m: desired.position_m,
             error_m: input.error_m,

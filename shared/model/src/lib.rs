@@ -16,6 +16,7 @@ pub mod controller_side;
 pub mod disturbance;
 pub mod dynamics;
 pub mod episode;
+pub mod estimation;
 pub mod fault;
 pub mod fuzzy;
 pub mod gains;

@@ -20,6 +20,7 @@
 use crate::activity::{Activity, ActivityAccumulator};
 use crate::dynamics::{Plant, PlantError};
 use crate::episode::Scenario;
+use crate::estimation::{EstimateAccumulator, EstimateError};
 use crate::fault::{DELAY_MAX_TICKS, Fault, Injector, MAX_FAULTS, Schedule};
 use crate::kinematics::{Frame, Jacobian};
 use crate::metrics::{Metrics, MetricsAccumulator};
@@ -139,6 +140,8 @@ pub struct PlantSide {
     after_start: MetricsAccumulator,
     after_start_s: f64,
     activity: ActivityAccumulator,
+    /// The controller's estimate against the truth.
+    estimate: EstimateAccumulator,
     recovery: Recovery,
 }
 
@@ -186,12 +189,14 @@ impl PlantSide {
                 force_n: weight_n,
                 force_error_n: 0.0,
                 gains_version: 0,
+                estimated_m: (scenario.initial.position_m, scenario.initial.velocity_m_s),
             },
             books: PlantBooks::default(),
             metrics: MetricsAccumulator::new(scenario.dt_s),
             after_start: MetricsAccumulator::new(scenario.dt_s),
             after_start_s: scenario.trajectory.ease_in_s + crate::activity::SETTLING_S,
             activity: ActivityAccumulator::new(scenario.dt_s, crate::activity::SETTLING_S),
+            estimate: EstimateAccumulator::new(crate::activity::SETTLING_S),
             recovery: Recovery::new(schedule),
         })
     }
@@ -304,6 +309,11 @@ impl PlantSide {
         let braked = self.watchdog.tick(k, t_s, applied.is_some(), excused);
 
         let position_m = self.plant.state.position_m;
+        if let Some(c) = accepted.as_ref().filter(|c| c.ok) {
+            let (p, v) = &c.estimated_m;
+            self.estimate
+                .push(t_s, (p, v), (&position_m, &self.plant.state.velocity_m_s));
+        }
         let error_m = inputs.desired_m - position_m;
         self.metrics.push(t_s, &error_m);
         if t_s >= self.after_start_s {
@@ -413,6 +423,11 @@ impl PlantSide {
     }
 
     /// The tracking metrics over the ticks stepped so far.
+    /// The controller's estimate against the truth so far (`crate::estimation`).
+    pub fn estimate(&self) -> EstimateError {
+        self.estimate.finish()
+    }
+
     /// The tension activity so far (`crate::activity`).
     pub fn activity(&self) -> Activity {
         self.activity.finish()
@@ -493,6 +508,7 @@ mod tests {
                     force_n: c.force_n,
                     force_error_n: c.tensions.force_error_n,
                     gains_version: version,
+                    estimated_m: r.controller.computed_from(),
                 },
                 Err(_) => TensionCommand {
                     tick: k,
@@ -501,6 +517,7 @@ mod tests {
                     force_n: Vec3::zeros(),
                     force_error_n: 0.0,
                     gains_version: version,
+                    estimated_m: (Vec3::repeat(f64::NAN), Vec3::repeat(f64::NAN)),
                 },
             };
             r.commands.push(command);
@@ -541,28 +558,29 @@ mod tests {
     #[test]
     fn a_controller_gone_for_100_ms_brakes_the_plant_after_20_ms_and_the_way_back_recovers() {
         let mut s = Scenario::paper().realistic();
-        s.steps = 6000;
-        let gone = 1000..1100;
+        s.steps = 8000;
+        // Past the ease-in, where the path moves at full speed.
+        let gone = 3000..3100;
         let safety = SafetySettings::default();
         let r = drive(&s, &safety, &[], s.steps, |k, c| (!gone.contains(&k)).then_some(c));
         let w = r.plant.watchdog();
         assert_eq!(w.entry_count, 1, "{:?}", w.entries);
-        // Twenty quiet ticks (1000..=1019) brake the plant; ten good ones (1100..=1109) free it.
-        assert_eq!(w.entries[0].tick, 1019);
-        assert_eq!(w.entries[0].left_tick, Some(1109));
-        assert!(r.outcomes[1019..1109].iter().all(|o| o.braked));
-        assert!(!r.outcomes[1018].braked && !r.outcomes[1109].braked);
+        // Twenty quiet ticks (3000..=3019) brake the plant; ten good ones (3100..=3109) free it.
+        assert_eq!(w.entries[0].tick, 3019);
+        assert_eq!(w.entries[0].left_tick, Some(3109));
+        assert!(r.outcomes[3019..3109].iter().all(|o| o.braked));
+        assert!(!r.outcomes[3018].braked && !r.outcomes[3109].braked);
         // The brakes hold the end-effector still while the path moves on.
-        assert!(r.sensed[1020..1110].iter().all(|x| x.braked));
+        assert!(r.sensed[3020..3110].iter().all(|x| x.braked));
         let at = |k: usize| s.trajectory.at(k as f64 * s.dt_s).position_m - r.outcomes[k].error_m;
-        for k in 1020..1109 {
-            assert!((at(k) - at(1020)).norm() < 1e-12, "tick {k}: {:?}", at(k) - at(1020));
+        for k in 3020..3109 {
+            assert!((at(k) - at(3020)).norm() < 1e-12, "tick {k}: {:?}", at(k) - at(3020));
         }
-        assert!((r.outcomes[1108].error_m - r.outcomes[1020].error_m).norm() > 0.02);
+        assert!((r.outcomes[3108].error_m - r.outcomes[3020].error_m).norm() > 0.02);
         // The controller saw the brakes and planned its way back: under 5 mm within 2 s.
         let (recovery_s, recovered) = r.plant.recovery(s.duration_s());
         assert!(recovered && recovery_s.expect("a fault ended") < 2.0, "{recovery_s:?}");
-        let back = r.outcomes[1109..]
+        let back = r.outcomes[3109..]
             .iter()
             .position(|o| o.error2_m2.sqrt() <= RECOVERED_BELOW_M);
         assert!(back.is_some_and(|n| n < 2000), "{back:?}");
@@ -710,6 +728,7 @@ mod tests {
             force_n: Vec3::zeros(),
             force_error_n: 0.0,
             gains_version: 0,
+            estimated_m: (Vec3::zeros(), Vec3::zeros()),
         };
         assert_eq!(p.receive(0, &c), Receipt::Accepted);
         assert_eq!(p.receive(0, &TensionCommand { tick: 1, ..c }), Receipt::Early);

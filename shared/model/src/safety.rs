@@ -286,6 +286,7 @@ mod tests {
             force_n: Vec3::zeros(),
             force_error_n: 0.0,
             gains_version: 0,
+            estimated_m: (Vec3::zeros(), Vec3::zeros()),
         }
     }
 
@@ -399,6 +400,7 @@ mod tests {
             let mut w = Watchdog::new(&settings, 1e-3);
             let command = TensionCommand {
                 tick: 0, ok, tensions_n: Vec4::from(t), force_n: Vec3::from(f), force_error_n: 0.0, gains_version: 0,
+                estimated_m: (Vec3::zeros(), Vec3::zeros()),
             };
             let valid = ok
                 && t.iter().chain(&f).all(|v| v.is_finite())

@@ -21,6 +21,10 @@ pub enum TensionMethod {
     /// interval (see [`feasible_midpoint`]): away from the interval's ends, where the minimum
     /// norm often sits with a cable at `min_n`, at the price of higher tensions.
     FeasibleMidpoint { min_n: f64, max_n: f64 },
+    /// [`TensionMethod::Feasible`] with each cable's bounds tightened to what its winch
+    /// reaches within one tick from the tensions commanded the tick before (see
+    /// [`rate_limited`]).
+    RateLimited { min_n: f64, max_n: f64, max_step_n: f64 },
 }
 
 /// Where in the feasible interval of the null-space coefficient the tensions are taken.
@@ -53,6 +57,18 @@ pub struct TensionBooks {
     pub infeasible_steps: u64,
     /// The largest distance between the requested force and the one the tensions produce, N.
     pub max_force_error_n: f64,
+}
+
+impl TensionMethod {
+    /// The bounds of the distribution, if it keeps its tensions within bounds.
+    pub fn bounds_n(&self) -> Option<(f64, f64)> {
+        match *self {
+            TensionMethod::PseudoInverse => None,
+            TensionMethod::Feasible { min_n, max_n }
+            | TensionMethod::FeasibleMidpoint { min_n, max_n }
+            | TensionMethod::RateLimited { min_n, max_n, .. } => Some((min_n, max_n)),
+        }
+    }
 }
 
 impl TensionBooks {
@@ -105,12 +121,18 @@ pub fn null_vector(j: &Jacobian) -> Vec4 {
 /// the pseudo-inverse solution and `n` the null vector. Each cable bounds lambda to an
 /// interval; where the intervals meet, the lambda closest to 0 is the minimum-norm feasible
 /// choice (`T_p` is orthogonal to `n`). Where they do not, no feasible tensions exist: the
-/// lambda that minimises the largest bound violation is taken, the tensions are clipped to
-/// the bounds, and the force error of the result is reported (`force_error_n > 0`).
+/// tensions within the bounds whose force is closest to the requested one are taken
+/// ([`closest`]), and their force error is reported (`force_error_n > 0`).
 /// `None` where `J` has lost rank.
 #[inline(always)]
 pub fn feasible(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64) -> Option<Tensions> {
-    feasible_choosing(j, force_n, min_n, max_n, Choice::MinimumNorm)
+    feasible_within(
+        j,
+        force_n,
+        &Vec4::repeat(min_n),
+        &Vec4::repeat(max_n),
+        Choice::MinimumNorm,
+    )
 }
 
 /// [`feasible`] with lambda at the middle of its feasible interval instead of the point
@@ -118,11 +140,34 @@ pub fn feasible(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64) -> Option<
 /// are handled as in [`feasible`].
 #[inline(always)]
 pub fn feasible_midpoint(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64) -> Option<Tensions> {
-    feasible_choosing(j, force_n, min_n, max_n, Choice::Midpoint)
+    feasible_within(j, force_n, &Vec4::repeat(min_n), &Vec4::repeat(max_n), Choice::Midpoint)
+}
+
+/// [`feasible`] for winches that change their tension by at most `max_step_n` per tick: each
+/// cable's bounds are tightened to what its winch reaches from `last_n`, the tensions
+/// commanded the tick before (none: the first command, the plain bounds).
+#[inline(always)]
+pub fn rate_limited(
+    j: &Jacobian,
+    force_n: &Vec3,
+    min_n: f64,
+    max_n: f64,
+    max_step_n: f64,
+    last_n: Option<&Vec4>,
+) -> Option<Tensions> {
+    let (lo, hi) = match last_n {
+        // Within [min_n, max_n] however far the last tensions were from them.
+        Some(last) => (
+            last.map(|t| (t - max_step_n).clamp(min_n, max_n)),
+            last.map(|t| (t + max_step_n).clamp(min_n, max_n)),
+        ),
+        None => (Vec4::repeat(min_n), Vec4::repeat(max_n)),
+    };
+    feasible_within(j, force_n, &lo, &hi, Choice::MinimumNorm)
 }
 
 #[inline(always)]
-fn feasible_choosing(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64, choice: Choice) -> Option<Tensions> {
+fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choice: Choice) -> Option<Tensions> {
     let tp = pseudo_inverse(j, force_n)?.tensions_n;
     let n = null_vector(j);
     let scale = n.norm();
@@ -135,59 +180,118 @@ fn feasible_choosing(j: &Jacobian, force_n: &Vec3, min_n: f64, max_n: f64, choic
         if n[i].abs() < 1e-12 {
             continue;
         }
-        let (a, b) = ((min_n - tp[i]) / n[i], (max_n - tp[i]) / n[i]);
+        let (a, b) = ((lo_n[i] - tp[i]) / n[i], (hi_n[i] - tp[i]) / n[i]);
         let (a, b) = if n[i] > 0.0 { (a, b) } else { (b, a) };
         lo = lo.max(a);
         hi = hi.min(b);
     }
-    let inside = |t: &Vec4| t.iter().all(|&v| v >= min_n - 1e-9 && v <= max_n + 1e-9);
-    let lambda = if lo <= hi {
-        match choice {
+    if lo <= hi {
+        let lambda = match choice {
             Choice::MinimumNorm => 0.0f64.clamp(lo, hi),
             // An unbounded side (no cable limits lambda one way) has no middle.
             Choice::Midpoint if lo.is_finite() && hi.is_finite() => 0.5 * (lo + hi),
             Choice::Midpoint => 0.0f64.clamp(lo, hi),
+        };
+        let t = tp + n * lambda;
+        let inside = (0..4).all(|i| t[i] >= lo_n[i] - 1e-9 && t[i] <= hi_n[i] + 1e-9);
+        if inside {
+            return Some(Tensions {
+                tensions_n: t,
+                any_negative: t.iter().any(|&v| v < 0.0),
+                force_error_n: 0.0,
+            });
         }
-    } else {
-        least_violation(&tp, &n, min_n, max_n, lo, hi)
-    };
-    let t = tp + n * lambda;
-    if lo <= hi && inside(&t) {
-        return Some(Tensions {
-            tensions_n: t,
-            any_negative: t.iter().any(|&v| v < 0.0),
-            force_error_n: 0.0,
-        });
     }
-    let clipped = t.map(|v| v.clamp(min_n, max_n));
+    let t = closest(j, force_n, lo_n, hi_n);
     Some(Tensions {
-        tensions_n: clipped,
-        any_negative: clipped.iter().any(|&v| v < 0.0),
-        force_error_n: (cable_force(j, &clipped) - force_n).norm().max(f64::MIN_POSITIVE),
+        tensions_n: t,
+        any_negative: t.iter().any(|&v| v < 0.0),
+        force_error_n: (cable_force(j, &t) - force_n).norm().max(f64::MIN_POSITIVE),
     })
 }
 
-/// The lambda in `[hi, lo]` (the crossed interval) minimising the largest violation of the
-/// bounds by `tp + lambda n`: the violation is piecewise linear and convex in lambda, so a
-/// few golden-section steps find it.
-fn least_violation(tp: &Vec4, n: &Vec4, min_n: f64, max_n: f64, lo: f64, hi: f64) -> f64 {
-    let violation = |l: f64| {
-        (tp + n * l)
-            .iter()
-            .map(|&v| (min_n - v).max(v - max_n).max(0.0))
-            .fold(0.0, f64::max)
-    };
-    let (mut a, mut b) = (hi.min(lo), hi.max(lo));
-    const G: f64 = 0.618_033_988_749_895;
-    for _ in 0..60 {
-        let (c, d) = (b - G * (b - a), a + G * (b - a));
-        if violation(c) <= violation(d) {
-            b = d;
-        } else {
-            a = c;
+/// The tensions within the bounds `[lo_n, hi_n]` whose force `-J^T T` is closest to `force_n`:
+/// the box-constrained least-squares problem `min |-J^T T - f|^2` in four unknowns, solved
+/// exactly. Its minimum lies inside one face of the box (each cable free, at its lower or at
+/// its upper bound), where it is the least-squares solution in the free cables. Every face is
+/// tried (80 of them: the face with all four free holds the exact solutions, and the caller
+/// has found none inside the box), and the best solution that lies within the bounds is
+/// taken. A face whose free cables' directions are linearly dependent is skipped: inside the
+/// workspace that happens only in the anchor plane, where `J` has lost rank. Allocation-free.
+pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
+    // Column i: the force of cable i per newton of its tension.
+    let a = -j.transpose();
+    let (mut best, mut best_residual) = (*lo_n, f64::INFINITY);
+    // Face code: a base-3 digit per cable, 0 free, 1 at its lower bound, 2 at its upper.
+    for code in 0..81u32 {
+        let digits: [u32; 4] = std::array::from_fn(|i| code / 3u32.pow(i as u32) % 3);
+        if digits == [0; 4] {
+            continue;
+        }
+        let (mut t, mut r) = (Vec4::zeros(), *force_n);
+        let (mut free, mut k) = ([0usize; 3], 0);
+        for (i, &digit) in digits.iter().enumerate() {
+            if digit == 0 {
+                free[k] = i;
+                k += 1;
+                continue;
+            }
+            t[i] = if digit == 1 { lo_n[i] } else { hi_n[i] };
+            r -= a.column(i) * t[i];
+        }
+        let Some(x) = least_squares(&a, &free[..k], &r) else {
+            continue;
+        };
+        let mut inside = true;
+        for (m, &i) in free[..k].iter().enumerate() {
+            // Within a rounding error of a bound counts as at it.
+            let slack = 1e-9 * (1.0 + lo_n[i].abs().max(hi_n[i].abs()));
+            inside &= x[m] >= lo_n[i] - slack && x[m] <= hi_n[i] + slack;
+            t[i] = x[m].clamp(lo_n[i], hi_n[i]);
+        }
+        if !inside {
+            continue;
+        }
+        let residual = (a * t - force_n).norm_squared();
+        if residual < best_residual {
+            (best, best_residual) = (t, residual);
         }
     }
-    0.5 * (a + b)
+    best
+}
+
+/// The least-squares solution `x` of `sum_m a[free[m]] x_m = r` (up to three columns of `a`),
+/// by the normal equations; `None` where the columns are linearly dependent.
+#[inline]
+fn least_squares(a: &nalgebra::Matrix3x4<f64>, free: &[usize], r: &Vec3) -> Option<[f64; 3]> {
+    let col = |m: usize| a.column(free[m]);
+    let g = |p: usize, q: usize| col(p).dot(&col(q));
+    let b = |p: usize| col(p).dot(r);
+    match free.len() {
+        0 => Some([0.0; 3]),
+        1 => {
+            let g00 = g(0, 0);
+            (g00 > 1e-12).then(|| [b(0) / g00, 0.0, 0.0])
+        }
+        2 => {
+            let (g00, g01, g11) = (g(0, 0), g(0, 1), g(1, 1));
+            let det = g00 * g11 - g01 * g01;
+            (det > 1e-12 * g00 * g11).then(|| {
+                let (b0, b1) = (b(0), b(1));
+                [(g11 * b0 - g01 * b1) / det, (g00 * b1 - g01 * b0) / det, 0.0]
+            })
+        }
+        _ => {
+            // Three columns of a rank-3 matrix: a square system, solved directly.
+            let m = nalgebra::Matrix3::from_columns(&[col(0).into_owned(), col(1).into_owned(), col(2).into_owned()]);
+            let det = m.determinant();
+            let scale = col(0).norm() * col(1).norm() * col(2).norm();
+            if det.is_nan() || det.abs() <= 1e-12 * scale {
+                return None;
+            }
+            m.lu().solve(r).map(|x| [x.x, x.y, x.z])
+        }
+    }
 }
 
 /// `(J^T J)^-1 f` by the adjugate of the symmetric 3x3 `J^T J` (a general factorisation was a
@@ -271,6 +375,89 @@ mod tests {
                     (tp + nn * l).iter().all(|&v| (min..=max).contains(&v))
                 });
                 prop_assert!(!found, "feasible tensions exist but were not found: {t:?}");
+            }
+        }
+    }
+
+    /// The reference: `min |-J^T T - f|^2` over `lo <= T <= hi`, solved by clarabel (an
+    /// interior-point solver nobody here wrote), in units of 100 N so that its tolerances
+    /// reach well below 1e-6 N.
+    fn reference_closest(j: &Jacobian, f: &Vec3, lo: &Vec4, hi: &Vec4) -> Vec4 {
+        use clarabel::algebra::CscMatrix;
+        use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
+        const UNIT: f64 = 100.0;
+        let a = -j.transpose();
+        let p = a.transpose() * a;
+        let q = -(a.transpose() * (f / UNIT));
+        let rows = |m: &nalgebra::Matrix4<f64>| -> [[f64; 4]; 4] {
+            std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
+        };
+        // The upper triangle of P, as clarabel takes it.
+        let p = CscMatrix::from(&rows(&p.upper_triangle()));
+        let mut box_rows = [[0.0; 4]; 8];
+        let mut b = [0.0; 8];
+        for i in 0..4 {
+            (box_rows[i][i], b[i]) = (1.0, hi[i] / UNIT);
+            (box_rows[4 + i][i], b[4 + i]) = (-1.0, -lo[i] / UNIT);
+        }
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(1e-14)
+            .tol_gap_rel(1e-14)
+            .tol_feas(1e-13)
+            .tol_ktratio(1e-12)
+            .max_iter(400)
+            .build()
+            .expect("settings");
+        let mut solver = DefaultSolver::new(
+            &p,
+            q.as_slice(),
+            &CscMatrix::from(&box_rows),
+            &b,
+            &[NonnegativeConeT(8)],
+            settings,
+        )
+        .expect("a well-formed problem");
+        solver.solve();
+        assert!(
+            matches!(
+                solver.solution.status,
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+            ),
+            "clarabel: {:?}",
+            solver.solution.status
+        );
+        Vec4::from_iterator(solver.solution.x.iter().map(|x| x * UNIT))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(3000))]
+        /// Over random positions, forces (most of them out of reach) and per-cable bounds (the
+        /// rate-limited distribution's), the distribution's force is the reference solver's
+        /// closest force to 1e-6 N, and never farther from the request than the reference's.
+        #[test]
+        fn the_closest_tensions_match_a_reference_solver_to_a_micronewton(
+            x in 0.2..3.8f64, y in 0.2..3.8f64, z in 0.2..2.7f64,
+            fx in -300.0..300.0f64, fy in -300.0..300.0f64, fz in -200.0..400.0f64,
+            last in prop::array::uniform4(1.0..150.0f64),
+            step in prop_oneof![Just(f64::INFINITY), 0.5..40.0f64],
+        ) {
+            let j = Frame::paper().jacobian(&Vec3::new(x, y, z)).expect("inside");
+            let f = Vec3::new(fx, fy, fz);
+            let (min, max) = (1.0, 150.0);
+            let ours = rate_limited(&j, &f, min, max, step, Some(&Vec4::from(last))).expect("full rank");
+            let lo = Vec4::from(last.map(|t| (t - step).clamp(min, max)));
+            let hi = Vec4::from(last.map(|t| (t + step).clamp(min, max)));
+            prop_assert!((0..4).all(|i| ours.tensions_n[i] >= lo[i] - 1e-9 && ours.tensions_n[i] <= hi[i] + 1e-9), "{ours:?} outside {lo:?}..{hi:?}");
+            let reference = reference_closest(&j, &f, &lo, &hi);
+            let (our_force, their_force) = (cable_force(&j, &ours.tensions_n), cable_force(&j, &reference));
+            prop_assert!((our_force - their_force).norm() < 1e-6, "ours {our_force:?}, the reference's {their_force:?} (f = {f:?})");
+            prop_assert!((our_force - f).norm() <= (their_force - f).norm() + 1e-9);
+            // The error reported is the force's: zero only where the force is the request.
+            if ours.force_error_n == 0.0 {
+                prop_assert!((our_force - f).norm() < 1e-9, "{ours:?}");
+            } else {
+                prop_assert!((ours.force_error_n - (our_force - f).norm()).abs() < 1e-9, "{ours:?}");
             }
         }
     }

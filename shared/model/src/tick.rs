@@ -38,4 +38,7 @@ pub struct TensionCommand {
     pub force_error_n: f64,
     /// The gains version in use (0: the configured gains).
     pub gains_version: u64,
+    /// The position and velocity the command was computed from (the controller's estimate,
+    /// or the state it was shown), metres and m/s.
+    pub estimated_m: (Vec3, Vec3),
 }

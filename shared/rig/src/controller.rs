@@ -8,7 +8,9 @@ use crate::RigError;
 use crate::clock::{monotonic_ns, wait_readable_until_ns};
 use crate::convert;
 use cdpr_config::RigSection;
-use cdpr_ipc::samples::{GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample};
+use cdpr_ipc::samples::{
+    GainsReplySample, GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
+};
 use cdpr_ipc::services::{self, StopLine, Topic};
 use cdpr_model::Vec3;
 use cdpr_model::controller_side::{ControllerEvents, ControllerSide};
@@ -169,6 +171,8 @@ fn serve(
     let stop_line = StopLine::open(&node, rig)?;
     let tension_pub = services::publisher::<TensionSample>(&node, rig, Topic::Tension)?;
     let tension_notifier = services::notifier(&node, rig, Topic::Tension)?;
+    // After the tension publisher: a second controller is refused there, by name.
+    let gains_reply_pub = services::publisher::<GainsReplySample>(&node, rig, Topic::GainsReply)?;
 
     let mut run_ended = false;
     let mut seen_any = false;
@@ -192,8 +196,16 @@ fn serve(
             }
         }
         while let Ok(Some(g)) = gains_sub.receive() {
-            // A refusal is counted by the controller side (and said after the run).
-            let _ = side.offer_gains(g.payload().version, convert::gains(g.payload()));
+            // The pusher hears the answer; a refusal is also counted (and said after the run).
+            let version = g.payload().version;
+            let offered = side.offer_gains(version, convert::gains(g.payload()));
+            let reply = match &offered {
+                Ok(()) => GainsReplySample::new(version, None),
+                Err(e) => GainsReplySample::new(version, Some(e)),
+            };
+            gains_reply_pub
+                .send_copy(reply)
+                .map_err(|e| RigError::ipc("replying to a gains push", e))?;
         }
         let mut any = false;
         while let Ok(Some(sample)) = state_sub.receive() {

@@ -52,6 +52,7 @@ pub fn command(t: &TensionSample) -> TensionCommand {
         force_n: t.force_n.into(),
         force_error_n: t.force_error_n,
         gains_version: t.gains_version,
+        estimated_m: (t.estimated_position_m.into(), t.estimated_velocity_m_s.into()),
     }
 }
 

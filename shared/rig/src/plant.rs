@@ -656,6 +656,7 @@ impl PlantLoop<'_> {
             negative_tension_steps: books.tension.negative_applied,
             tension: books.tension,
             activity: self.side.activity(),
+            estimate: self.side.estimate(),
             faults,
             warnings: std::mem::take(&mut self.warnings),
             recording: None,

@@ -1,11 +1,13 @@
 //! plant-proc's recorder: the loop pushes a copy of each tick ([`Entry`]) into a preallocated
-//! wait-free queue ([`Tap::push`]: no allocation, no lock, no system call; when the queue is
-//! full the entry is counted as dropped, the loop never waits), and a thread of its own turns
-//! the entries into the recording's messages (`cdpr_record::writer`): the MCAP file and the
-//! live Foxglove view. The thread runs as SCHED_IDLE on any CPU (it neither inherits the loop's
-//! pinning and priority nor competes with the loops: they preempt it at once), wakes every
-//! 20 ms to write what queued up, and also records the gains pushes it sees on the rig's gains
-//! topic.
+//! wait-free queue ([`Tap::push`]: no allocation, no lock, no system call; in real time, when
+//! the queue is full the entry is counted as dropped, the loop never waits), and a thread of
+//! its own turns the entries into the recording's messages (`cdpr_record::writer`): the MCAP
+//! file and the live Foxglove view. In real time the thread runs as SCHED_IDLE on any CPU (it
+//! neither inherits the loop's pinning and priority nor competes with the loops: they preempt
+//! it at once). A lockstep run has no deadline: there the thread runs at normal priority and
+//! the loop waits for room in a full queue, so nothing is lost however busy the machine is.
+//! The thread wakes every 20 ms to write what queued up, and also records the gains pushes it
+//! sees on the rig's gains topic.
 
 use crate::RigError;
 use cdpr_ipc::samples::GainsSample;
@@ -28,14 +30,28 @@ pub const QUEUE_ENTRIES: usize = 8192;
 pub struct Tap {
     producer: rtrb::Producer<Entry>,
     dropped: Arc<AtomicU64>,
+    /// Wait for room instead of dropping (a lockstep run).
+    lossless: bool,
 }
 
 impl Tap {
-    /// Hands `entry` to the recorder, or counts it as dropped when the queue is full.
+    /// Hands `entry` to the recorder. When the queue is full: in real time the entry is
+    /// counted as dropped; in lockstep the loop sleeps until the writer made room.
     #[inline]
     pub fn push(&mut self, entry: Entry) {
-        if self.producer.push(entry).is_err() {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
+        let mut entry = entry;
+        loop {
+            match self.producer.push(entry) {
+                Ok(()) => return,
+                Err(rtrb::PushError::Full(back)) if self.lossless => {
+                    entry = back;
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+                Err(_) => {
+                    self.dropped.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+            }
         }
     }
 }
@@ -68,10 +84,13 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
     let opts = options.clone();
     let rig = run.rig.clone();
     let gone = dropped.clone();
+    let lossless = run.mode == crate::Mode::Lockstep.name();
     let thread = std::thread::Builder::new()
         .name("recorder".into())
         .spawn(move || {
-            crate::realtime::background_thread();
+            if !lossless {
+                crate::realtime::background_thread();
+            }
             let mut writer = match Writer::open(&opts, &run) {
                 Ok(w) => {
                     let _ = ready_tx.send(Ok(w.live_port()));
@@ -129,6 +148,7 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
         Tap {
             producer,
             dropped: dropped.clone(),
+            lossless,
         },
         Recorder {
             thread,

@@ -217,6 +217,10 @@ pub struct RunReport {
     /// after the first second (`cdpr_model::activity`).
     #[serde(default)]
     pub activity: cdpr_model::activity::Activity,
+    /// How far the controller's state estimate was from the true state, after the first
+    /// second (`cdpr_model::estimation`; zero where it was shown the true state).
+    #[serde(default)]
+    pub estimate: cdpr_model::estimation::EstimateError,
     pub faults: FaultReport,
     pub warnings: Vec<String>,
     /// What the recording kept, when the run was recorded.
@@ -353,6 +357,8 @@ impl RunReport {
             t.negative_applied, t.slack_steps, t.saturated_steps, t.infeasible_steps, t.max_force_error_n
         );
         s += &self.activity.line();
+        s.push('\n');
+        s += &self.estimate.line();
         s.push('\n');
         let f = &self.faults;
         if !f.schedule.is_empty() || f.safe_state_entries > 0 || f.refused.total() > 0 {

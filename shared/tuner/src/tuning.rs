@@ -11,7 +11,7 @@
 use crate::optimiser::Bounds;
 use cdpr_model::Vec3;
 use cdpr_model::episode::{self, Outcome, Reference, Scenario};
-use cdpr_model::gains::Gains;
+use cdpr_model::gains::{Envelope, Gains};
 use cdpr_model::paper::Case;
 use cdpr_model::realism::Realism;
 
@@ -98,8 +98,8 @@ impl Phase {
     /// The paper's search box.
     pub fn paper_bounds(self) -> Bounds {
         match self {
-            Phase::FuzzyGains => Bounds::uniform(12, 0.1, 100.0),
-            Phase::SlidingSlope => Bounds::uniform(3, 0.001, 10.0),
+            Phase::FuzzyGains => Bounds::uniform(12, Envelope::FUZZY_GAINS.0, Envelope::FUZZY_GAINS.1),
+            Phase::SlidingSlope => Bounds::uniform(3, Envelope::SLIDING_SLOPE.0, Envelope::SLIDING_SLOPE.1),
         }
     }
 
