@@ -62,9 +62,10 @@ fn lockstep_reproduces_the_offline_evaluation() {
 }
 
 /// The realistic setting (encoders, winch lag and rate limit, the loop delay, pull-only
-/// cables, feasible tensions), with the Kalman estimator and a boundary layer, runs the same
-/// library code in the rig's processes as offline: lockstep reproduces `evaluate` with it
-/// too, tension books and activity included.
+/// cables), with the defaults' stack (the Kalman estimator, a boundary layer, the ease-in,
+/// rate-limited tensions) but no length noise, runs the same library code in the rig's
+/// processes as offline: lockstep reproduces `evaluate` with it too, tension books, activity
+/// and the estimate's error included.
 #[test]
 fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -73,9 +74,7 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
     // Without length noise, so that the run differs from the defaults' by more than the noise.
     std::fs::write(
         &cfg,
-        "[simulation]\nduration-s = 5.0\n[realism]\nsetting = \"realistic\"\nlength-noise-m = 0.0\n\
-         [controller]\ntension = \"feasible\"\nbumpless-start = true\nestimator = \"kalman\"\n\
-         switching = \"boundary-layer\"\n",
+        "[simulation]\nduration-s = 5.0\n[realism]\nsetting = \"realistic\"\nlength-noise-m = 0.0\n",
     )
     .expect("config");
     let cfg = cfg.to_str().expect("utf-8");
@@ -114,6 +113,14 @@ fn lockstep_reproduces_the_offline_evaluation_in_the_realistic_setting() {
     assert!(
         off_a < 500.0,
         "the Kalman filter and the layer keep the tensions calm: {off_a} N/s"
+    );
+    let estimate: cdpr_model::estimation::EstimateError =
+        serde_json::from_value(e["estimate"].clone()).expect("the estimate's books");
+    let (rig_v, off_v) = (r.estimate.velocity_rmse_m_s, estimate.velocity_rmse_m_s);
+    assert!(off_v > 0.0 && estimate.samples == 4000, "{estimate:?}");
+    assert!(
+        ((rig_v - off_v) / off_v).abs() < 1e-9,
+        "velocity error: rig {rig_v} vs offline {off_v}"
     );
 }
 
