@@ -14,6 +14,7 @@
 # Prints a table per scenario (tuner-proc fault-report) and writes DIR/faults.json;
 # DIR/<scenario>/ holds each run's report.json and logs.
 set -euo pipefail
+caller=$PWD
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
 out=""; duration=10; plant=""; config=""; wanted=()
@@ -36,6 +37,7 @@ done
 case "$plant" in paper) setting=(--set realism.setting=ideal) ;; realistic) setting=(--set realism.setting=realistic) ;; "") setting=() ;; *) echo "fault-inject.sh: --plant must be paper or realistic, not '$plant'" >&2; exit 2 ;; esac
 base=()
 if [ -n "$config" ]; then
+  case "$config" in /*) ;; *) config="$caller/$config" ;; esac
   [ -f "$config" ] || { echo "fault-inject.sh: --config $config: no such file" >&2; exit 2; }
   base=(--config "$config")
 fi

@@ -118,9 +118,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             base.realism
         },
         tension: match base.tension {
-            TensionMethod::PseudoInverse => TensionMethod::Feasible {
+            // The realistic defaults' distribution (`Scenario::realistic`).
+            TensionMethod::PseudoInverse => TensionMethod::RateLimited {
                 min_n: 1.0,
                 max_n: base.tension_max_n,
+                max_step_n: 20_000.0 * base.dt_s,
             },
             feasible => feasible,
         },

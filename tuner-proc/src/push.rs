@@ -55,6 +55,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         while let Ok(Some(r)) = replies.receive() {
             let reply = r.payload();
             if reply.version == version && reply.status == GAINS_REFUSED {
+                // As after an accepted push: observers polling slowly (the recorder) see it too.
+                std::thread::sleep(OBSERVERS_LINGER);
                 return Err(Failure {
                     code: 2,
                     message: format!(

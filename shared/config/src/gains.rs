@@ -5,7 +5,7 @@
 
 use crate::check::{ConfigError, parse_str};
 use cdpr_model::Vec3;
-use cdpr_model::gains::{Envelope, GainError, Gains};
+use cdpr_model::gains::{Envelope, Gains};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -156,14 +156,14 @@ impl GainsTable {
             c: v(self.c, base.c),
             ks: v(self.ks, base.ks),
         };
-        g.check().map_err(|e| match e {
-            GainError::Invalid { name, axis, value } | GainError::OutsideEnvelope { name, axis, value, .. } => {
-                ConfigError::invalid(
-                    format!("{prefix}{name}[{axis}]"),
-                    value,
-                    "must be zero or positive, and finite",
-                )
-            }
+        // `check` refuses only invalid values (the envelope is for pushes).
+        g.check().map_err(|e| {
+            let (name, axis) = e.at();
+            ConfigError::invalid(
+                format!("{prefix}{name}[{axis}]"),
+                e.value(),
+                "must be zero or positive, and finite",
+            )
         })?;
         Ok(g)
     }

@@ -94,6 +94,13 @@ impl GainError {
             GainError::Invalid { name, axis, .. } | GainError::OutsideEnvelope { name, axis, .. } => (name, axis),
         }
     }
+
+    /// The refused value.
+    pub fn value(&self) -> f64 {
+        match *self {
+            GainError::Invalid { value, .. } | GainError::OutsideEnvelope { value, .. } => value,
+        }
+    }
 }
 
 /// The range, inclusive, of each gain that a running controller accepts from a push, per

@@ -59,18 +59,6 @@ pub struct TensionBooks {
     pub max_force_error_n: f64,
 }
 
-impl TensionMethod {
-    /// The bounds of the distribution, if it keeps its tensions within bounds.
-    pub fn bounds_n(&self) -> Option<(f64, f64)> {
-        match *self {
-            TensionMethod::PseudoInverse => None,
-            TensionMethod::Feasible { min_n, max_n }
-            | TensionMethod::FeasibleMidpoint { min_n, max_n }
-            | TensionMethod::RateLimited { min_n, max_n, .. } => Some((min_n, max_n)),
-        }
-    }
-}
-
 impl TensionBooks {
     /// One step: the distribution's `commanded` tensions against the upper limit `max_n`, and
     /// what the winches `applied` (`slack`: a cable went slack instead of pushing).
@@ -214,10 +202,13 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
 /// the box-constrained least-squares problem `min |-J^T T - f|^2` in four unknowns, solved
 /// exactly. Its minimum lies inside one face of the box (each cable free, at its lower or at
 /// its upper bound), where it is the least-squares solution in the free cables. Every face is
-/// tried (80 of them: the face with all four free holds the exact solutions, and the caller
-/// has found none inside the box), and the best solution that lies within the bounds is
-/// taken. A face whose free cables' directions are linearly dependent is skipped: inside the
-/// workspace that happens only in the anchor plane, where `J` has lost rank. Allocation-free.
+/// tried, and the best solution that lies within the bounds is taken. A face whose free
+/// cables' directions are linearly dependent is skipped: from any point of it one can move
+/// along their null space, at the same residual, to a face with fewer free cables, which is
+/// tried too. So the face with all four free is skipped (four directions in 3-D are always
+/// dependent), leaving 80; three dependent directions happen only in the anchor plane, where
+/// `J` has lost rank. Allocation-free. The bounds must be finite with `lo_n <= hi_n` (what the
+/// distributions pass); a NaN force gives tensions within the bounds.
 pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
     // Column i: the force of cable i per newton of its tension.
     let a = -j.transpose();

@@ -203,9 +203,10 @@ fn serve(
                 Ok(()) => GainsReplySample::new(version, None),
                 Err(e) => GainsReplySample::new(version, Some(e)),
             };
-            gains_reply_pub
-                .send_copy(reply)
-                .map_err(|e| RigError::ipc("replying to a gains push", e))?;
+            // The reply is advice to the pusher: a failed one (a pusher gone) costs the run nothing.
+            if let Err(e) = gains_reply_pub.send_copy(reply) {
+                on_message(&format!("could not answer gains push version {version}: {e:?}"));
+            }
         }
         let mut any = false;
         while let Ok(Some(sample)) = state_sub.receive() {

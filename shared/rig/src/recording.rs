@@ -4,8 +4,10 @@
 //! its own turns the entries into the recording's messages (`cdpr_record::writer`): the MCAP
 //! file and the live Foxglove view. In real time the thread runs as SCHED_IDLE on any CPU (it
 //! neither inherits the loop's pinning and priority nor competes with the loops: they preempt
-//! it at once). A lockstep run has no deadline: there the thread runs at normal priority and
-//! the loop waits for room in a full queue, so nothing is lost however busy the machine is.
+//! it at once). A lockstep run has no deadline: there the thread keeps the plant process's own
+//! scheduling (its CPU and priority, if `[rig]` set them) and the loop waits for room in a full
+//! queue, so nothing is lost however busy the machine is (a writer that died is the
+//! exception: its entries are then counted as dropped).
 //! The thread wakes every 20 ms to write what queued up, and also records the gains pushes it
 //! sees on the rig's gains topic.
 
@@ -43,7 +45,8 @@ impl Tap {
         loop {
             match self.producer.push(entry) {
                 Ok(()) => return,
-                Err(rtrb::PushError::Full(back)) if self.lossless => {
+                // A writer that is gone never makes room: count the entry as dropped instead.
+                Err(rtrb::PushError::Full(back)) if self.lossless && !self.producer.is_abandoned() => {
                     entry = back;
                     std::thread::sleep(std::time::Duration::from_millis(1));
                 }
