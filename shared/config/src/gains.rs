@@ -57,14 +57,8 @@ impl Default for EnvelopeSection {
 
 impl EnvelopeSection {
     pub(crate) fn validate(&self) -> Result<Envelope, ConfigError> {
-        let named = [
-            ("kp", self.kp),
-            ("ki", self.ki),
-            ("kd", self.kd),
-            ("ko", self.ko),
-            ("c", self.c),
-            ("ks", self.ks),
-        ];
+        let given = [self.kp, self.ki, self.kd, self.ko, self.c, self.ks];
+        let named = Gains::NAMES.into_iter().zip(given);
         let mut ranges = [(0.0, 0.0); 6];
         for (range, (name, [min, max])) in ranges.iter_mut().zip(named) {
             let key = format!("gains-envelope.{name}");

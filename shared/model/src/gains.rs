@@ -53,16 +53,13 @@ impl Gains {
         self
     }
 
+    /// The six vectors' names, in the order of [`Gains::named`] (and of a file's keys).
+    pub const NAMES: [&'static str; 6] = ["kp", "ki", "kd", "ko", "c", "ks"];
+
     /// Named gain vectors, for messages and files.
     pub fn named(&self) -> [(&'static str, Vec3); 6] {
-        [
-            ("kp", self.kp),
-            ("ki", self.ki),
-            ("kd", self.kd),
-            ("ko", self.ko),
-            ("c", self.c),
-            ("ks", self.ks),
-        ]
+        let v = [self.kp, self.ki, self.kd, self.ko, self.c, self.ks];
+        std::array::from_fn(|i| (Self::NAMES[i], v[i]))
     }
 }
 
