@@ -487,7 +487,11 @@ fn a_second_plant_or_controller_on_a_running_rig_is_refused_and_the_rig_is_unhar
     assert!(d.status.success(), "{}", stderr(&d));
     let r = report(dir.path().join("run").as_path());
     assert_eq!((r.ticks, r.lost_samples, r.rejected_tensions), (6000, 0, 0));
-    assert!(r.late_tensions < 600, "no second answers: {} late", r.late_tensions);
+    // A second controller let in would answer every tick from its start, 1.5 s in: about
+    // 4,500 answers, each late behind the first's. The first controller's own late answers
+    // under this suite's parallel load have reached 2,476 on a 2-core VM (real time); the
+    // refusals above are the exact check, this one a coarse second.
+    assert!(r.late_tensions < 4000, "no second answers: {} late", r.late_tensions);
     let offline: Value =
         serde_json::from_str(&stdout(&run("tuner-proc", &["evaluate", "--json", "--config", cfg]))).expect("json");
     let off = f(&offline, "rmse_m");
