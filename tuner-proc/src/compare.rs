@@ -11,7 +11,6 @@ use cdpr_tuner::optimiser::{
 };
 use cdpr_tuner::tuning::{Objective, ObjectiveSettings, Phase};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -141,13 +140,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let mut evaluate = |xs: &[Vec<f64>], out: &mut [f64]| {
-        pool.install(|| {
-            xs.par_iter()
-                .zip(out.par_iter_mut())
-                .for_each(|(x, o)| *o = objective.score(x))
-        })
-    };
+    let mut evaluate = |xs: &[Vec<f64>], out: &mut [f64]| pool.install(|| objective.score_all(xs, out));
     let mut algorithms = Vec::new();
     for (name, algorithm) in ALGORITHMS {
         let mut best = Vec::new();

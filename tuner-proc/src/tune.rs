@@ -10,7 +10,6 @@ use cdpr_model::paper::Case;
 use cdpr_tuner::optimiser::{DaSchedule, DaSettings, DaVariant, Progress, RunResult, dragonfly};
 use cdpr_tuner::tuning::{Metric, Objective, ObjectiveSettings, Phase};
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -258,11 +257,7 @@ fn run_phase(
     let started = Instant::now();
     let mut failure: Option<Failure> = None;
     let mut evaluate = |xs: &[Vec<f64>], out: &mut [f64]| match in_loop {
-        None => pool.install(|| {
-            xs.par_iter()
-                .zip(out.par_iter_mut())
-                .for_each(|(x, o)| *o = objective.score(x))
-        }),
+        None => pool.install(|| objective.score_all(xs, out)),
         Some(rig) => {
             for (x, o) in xs.iter().zip(out.iter_mut()) {
                 // After a failed run the remaining candidates are not run; the phase then fails.

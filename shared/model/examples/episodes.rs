@@ -1,15 +1,18 @@
 //! Runs N episodes of the tuner's path (waypoints and disturbances from a table) on the paper's
-//! plant or the realistic one, for instruction counts under `valgrind --tool=callgrind`, which
-//! count the same on a busy machine (`scripts/episode-cost.sh`).
+//! plant or the realistic one, one at a time (`scalar`) or in SIMD lanes (`lanes`,
+//! `cdpr_model::batch`), for instruction counts under `valgrind --tool=callgrind`, which count
+//! the same on a busy machine (`scripts/episode-cost.sh`).
 //!
-//! `episodes [paper|realistic] [N]`
+//! `episodes [paper|realistic] [N] [scalar|lanes]`
 
+use cdpr_model::batch;
 use cdpr_model::episode::{self, Reference, Scenario};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let plant = args.next().unwrap_or_else(|| "paper".into());
     let n: u32 = args.next().and_then(|v| v.parse().ok()).unwrap_or(10);
+    let path = args.next().unwrap_or_else(|| "scalar".into());
     let scenario = match plant.as_str() {
         "paper" => Scenario::paper(),
         "realistic" => Scenario::paper().realistic(),
@@ -19,11 +22,27 @@ fn main() {
         }
     };
     let reference = Reference::new(&scenario);
-    let mut itae = 0.0;
-    for _ in 0..n {
-        itae += std::hint::black_box(episode::run_from(&scenario, &reference))
-            .metrics
-            .itae;
-    }
-    println!("{plant}: {n} episodes, mean ITAE {:.6}", itae / f64::from(n));
+    let itae: f64 = match path.as_str() {
+        "scalar" => (0..n)
+            .map(|_| {
+                std::hint::black_box(episode::run_from(&scenario, &reference))
+                    .metrics
+                    .itae
+            })
+            .sum(),
+        "lanes" => {
+            // The noise drawn once, as the tuner draws it.
+            let reference = reference.with_noise(&[scenario.realism]);
+            let scenarios = vec![scenario; n as usize];
+            batch::run(std::hint::black_box(&scenarios), &reference)
+                .iter()
+                .map(|s| s.itae)
+                .sum()
+        }
+        other => {
+            eprintln!("episodes: path {other:?}: scalar or lanes");
+            std::process::exit(2);
+        }
+    };
+    println!("{plant} ({path}): {n} episodes, mean ITAE {:.6}", itae / f64::from(n));
 }

@@ -259,7 +259,39 @@ pub struct Outcome {
     pub diverged: Option<Divergence>,
 }
 
+/// What a tuner scores of a run (`cdpr_tuner`'s objective): the tracking metrics and the
+/// books its penalties count. The batched episodes (`crate::batch`) give exactly this.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Summary {
+    /// Over the steps that ran, as [`Metrics`].
+    pub itae: f64,
+    pub rmse_m: f64,
+    pub mae_m: f64,
+    /// Steps in which any commanded tension was negative.
+    pub negative_tension_steps: u64,
+    /// Steps in which a commanded tension reached the upper limit.
+    pub saturated_steps: u64,
+    /// The busiest cable's commanded total variation per second after the settling time, N/s.
+    pub commanded_activity_n_s: f64,
+    pub steps_run: u64,
+    pub diverged: bool,
+}
+
 impl Outcome {
+    /// What a tuner scores of this run.
+    pub fn summary(&self) -> Summary {
+        Summary {
+            itae: self.metrics.itae,
+            rmse_m: self.metrics.rmse_m,
+            mae_m: self.metrics.mae_m,
+            negative_tension_steps: self.negative_tension_steps,
+            saturated_steps: self.tension.saturated_steps,
+            commanded_activity_n_s: self.activity.commanded.max_total_variation_n_s(),
+            steps_run: self.steps_run,
+            diverged: self.diverged.is_some(),
+        }
+    }
+
     fn unusable(error: EstimatorError) -> Self {
         Outcome {
             metrics: MetricsAccumulator::new(1.0).finish(),
@@ -295,6 +327,17 @@ pub struct Reference {
     disturbance: Disturbance,
     dt_s: f64,
     steps: Vec<(Waypoint, Vec3)>,
+    /// The encoders' noise of some realisations, drawn once ([`Reference::with_noise`]).
+    noise: Vec<NoiseTrack>,
+}
+
+/// The noise a realisation's encoders add, tick by tick, drawn as `realism::Sensor` draws it.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct NoiseTrack {
+    pub(crate) seed: u64,
+    pub(crate) noise_m: f64,
+    /// Per tick, per cable, metres.
+    pub(crate) draws: Vec<[f64; 4]>,
 }
 
 impl Reference {
@@ -311,7 +354,50 @@ impl Reference {
             disturbance: scenario.disturbance,
             dt_s: scenario.dt_s,
             steps,
+            noise: Vec::new(),
         }
+    }
+
+    /// This table with the encoders' noise of each of `realisms` drawn for its steps, so that
+    /// the batched episodes (`crate::batch`) read it instead of drawing it again for every
+    /// candidate. The draws are the sensor's own: the same generator, seed and order.
+    pub fn with_noise(mut self, realisms: &[crate::realism::Realism]) -> Self {
+        use rand_chacha::rand_core::SeedableRng;
+        use rand_distr::Distribution;
+        for r in realisms {
+            let crate::realism::Sensing::Encoders { noise_m, .. } = r.sensing else {
+                continue;
+            };
+            let Some(normal) = rand_distr::Normal::new(0.0, noise_m).ok().filter(|_| noise_m > 0.0) else {
+                continue;
+            };
+            if self.noise_for(r.seed, noise_m).is_some() {
+                continue;
+            }
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(r.seed);
+            let draws = (0..self.steps.len())
+                .map(|_| std::array::from_fn(|_| normal.sample(&mut rng)))
+                .collect();
+            self.noise.push(NoiseTrack {
+                seed: r.seed,
+                noise_m,
+                draws,
+            });
+        }
+        self
+    }
+
+    /// The noise drawn for the encoders of seed `seed` and noise `noise_m`, if drawn.
+    pub(crate) fn noise_for(&self, seed: u64, noise_m: f64) -> Option<&[[f64; 4]]> {
+        self.noise
+            .iter()
+            .find(|t| t.seed == seed && t.noise_m == noise_m)
+            .map(|t| t.draws.as_slice())
+    }
+
+    /// The waypoint and the disturbance of each step.
+    pub(crate) fn steps(&self) -> &[(Waypoint, Vec3)] {
+        &self.steps
     }
 
     /// Whether this table holds `scenario`'s inputs.

@@ -157,48 +157,75 @@ impl FuzzySystem {
     /// operations of [`FuzzySystem::infer`] in the same order, so the results are the same.
     #[inline(always)]
     pub fn infer3(&self, x1: [f64; 3], x2: [f64; 3]) -> [f64; 3] {
-        let Some((d_over_var, prefactor)) = &self.even else {
-            return [0, 1, 2].map(|a| self.infer(x1[a], x2[a]));
-        };
-        // Lanes 0-3: the first input of each axis; lanes 4-7: the second.
-        let mut args = [0.0; 2 * LANES];
-        for a in 0..3 {
-            args[a] = x1[a].clamp(-1.0, 1.0) * d_over_var;
-            args[a + LANES] = x2[a].clamp(-1.0, 1.0) * d_over_var;
+        let pad = |x: [f64; 3]| [x[0], x[1], x[2], 0.0];
+        match self.infer_lanes::<LANES>(pad(x1), pad(x2)) {
+            Some(y) => [y[0], y[1], y[2]],
+            None => [0, 1, 2].map(|a| self.infer(x1[a], x2[a])),
         }
-        let r = exp_lanes(args);
+    }
+
+    /// Whether [`FuzzySystem::infer_lanes`] can run (the one-exponential form is exact).
+    pub(crate) fn has_lanes(&self) -> bool {
+        self.even.is_some()
+    }
+
+    /// [`FuzzySystem::infer`] for `N` independent input pairs side by side (the three axes of
+    /// a step, or the axes of several candidates' steps), each lane doing the operations of
+    /// [`FuzzySystem::infer`] in the same order, so the results are the same; `None` where the
+    /// one-exponential form does not apply ([`FuzzySystem::has_lanes`]).
+    #[inline(always)]
+    pub(crate) fn infer_lanes<const N: usize>(&self, x1: [f64; N], x2: [f64; N]) -> Option<[f64; N]> {
+        let (d_over_var, prefactor) = self.even.as_ref()?;
+        let (mut a1, mut a2) = ([0.0; N], [0.0; N]);
+        for l in 0..N {
+            a1[l] = x1[l].clamp(-1.0, 1.0) * d_over_var;
+            a2[l] = x2[l].clamp(-1.0, 1.0) * d_over_var;
+        }
+        let (r1, r2) = (exp_lanes(a1), exp_lanes(a2));
         // w[k][lane] = prefactor[k] * r^k, as `memberships` forms it.
-        let mut w = [[0.0; 2 * LANES]; SETS];
-        let mut p = [1.0; 2 * LANES];
-        w[0] = [prefactor[0]; 2 * LANES];
-        for k in 1..SETS {
-            for l in 0..2 * LANES {
-                p[l] *= r[l];
-                w[k][l] = prefactor[k] * p[l];
-            }
-        }
-        // `defuzzify` lane by lane.
-        let mut num = [0.0; LANES];
-        for (row, wi) in self.table.iter().zip(&w) {
-            let mut acc = [0.0; LANES];
-            for (&g, wj) in row.iter().zip(&w) {
-                for l in 0..LANES {
-                    acc[l] += g * wj[l + LANES];
+        let weights = |r: [f64; N]| {
+            let mut w = [[0.0; N]; SETS];
+            let mut p = [1.0; N];
+            w[0] = [prefactor[0]; N];
+            for k in 1..SETS {
+                for l in 0..N {
+                    p[l] *= r[l];
+                    w[k][l] = prefactor[k] * p[l];
                 }
             }
-            for l in 0..LANES {
+            w
+        };
+        let (w1, w2) = (weights(r1), weights(r2));
+        // `defuzzify` lane by lane.
+        let mut num = [0.0; N];
+        for (row, wi) in self.table.iter().zip(&w1) {
+            let mut acc = [0.0; N];
+            for (&g, wj) in row.iter().zip(&w2) {
+                // A zero singleton adds +0 to a sum that is never -0 (it starts at +0 and
+                // every other term is non-zero): skipping it changes no bit.
+                if g == 0.0 {
+                    continue;
+                }
+                for l in 0..N {
+                    acc[l] += g * wj[l];
+                }
+            }
+            for l in 0..N {
                 num[l] += wi[l] * acc[l];
             }
         }
-        let (mut s1, mut s2) = ([0.0; LANES], [0.0; LANES]);
-        for wk in &w {
-            for l in 0..LANES {
-                s1[l] += wk[l];
-                s2[l] += wk[l + LANES];
+        let (mut s1, mut s2) = ([0.0; N], [0.0; N]);
+        for (a, b) in w1.iter().zip(&w2) {
+            for l in 0..N {
+                s1[l] += a[l];
+                s2[l] += b[l];
             }
         }
-        let out = |a: usize| (num[a] / (s1[a] * s2[a])).clamp(self.min_out, self.max_out);
-        [out(0), out(1), out(2)]
+        let mut y = [0.0; N];
+        for l in 0..N {
+            y[l] = (num[l] / (s1[l] * s2[l])).clamp(self.min_out, self.max_out);
+        }
+        Some(y)
     }
 
     /// Eq 17 from the membership weights of both inputs.

@@ -107,6 +107,16 @@ impl Realism {
         }
     }
 
+    /// The share of the remaining gap a winch's tension closes per tick of `dt_s`:
+    /// `1 - exp(-dt / lag)` (1: no lag).
+    pub fn lag_share(&self, dt_s: f64) -> f64 {
+        if self.actuator_lag_s > 0.0 {
+            1.0 - (-dt_s / self.actuator_lag_s).exp()
+        } else {
+            1.0
+        }
+    }
+
     /// Whether this is the paper's plant (the ideal cables, the true state, no delay).
     pub fn is_ideal(&self) -> bool {
         *self == Self::IDEAL
@@ -133,11 +143,7 @@ pub struct Winches {
 impl Winches {
     /// Winches holding `initial_n`, stepped every `dt_s`.
     pub fn new(realism: &Realism, dt_s: f64, initial_n: Vec4) -> Self {
-        let alpha = if realism.actuator_lag_s > 0.0 {
-            1.0 - (-dt_s / realism.actuator_lag_s).exp()
-        } else {
-            1.0
-        };
+        let alpha = realism.lag_share(dt_s);
         let initial_n = if realism.pull_only {
             initial_n.map(|v| v.max(0.0))
         } else {
@@ -304,11 +310,7 @@ impl Sensor {
         if let Some(e) = self.estimator.take() {
             self.estimator = Some(e.with_kalman(settings)?);
         }
-        let lag_share = if realism.actuator_lag_s > 0.0 {
-            1.0 - (-dt_s / realism.actuator_lag_s).exp()
-        } else {
-            1.0
-        };
+        let lag_share = realism.lag_share(dt_s);
         self.force_model = Some(ForceModel {
             inv_mass: 1.0 / mass_kg,
             gravity_m_s2: -weight_n / mass_kg,

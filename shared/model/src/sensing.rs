@@ -135,13 +135,26 @@ impl Kalman {
     /// The position fit `z_m` taken in.
     #[inline]
     pub fn correct(&mut self, z_m: &Vec3) {
-        let r2 = self.settings.position_noise_m.powi(2);
         for a in 0..3 {
             let p = self.p[a];
-            let gain = p.column(0) / (p[(0, 0)] + r2);
+            let gain = self.gain(a);
             self.x[a] += gain * (z_m[a] - self.x[a][0]);
             self.p[a] = p - gain * p.row(0);
         }
+    }
+
+    /// The gain the next correction of axis `a` applies to (position, velocity, bias). The
+    /// covariance, and so the gain, does not depend on the measurements: filters started and
+    /// stepped alike share it (the batched episode computes it once for all its lanes).
+    #[inline]
+    pub(crate) fn gain(&self, a: usize) -> nalgebra::Vector3<f64> {
+        let p = self.p[a];
+        p.column(0) / (p[(0, 0)] + self.settings.position_noise_m.powi(2))
+    }
+
+    /// The state transition over one period.
+    pub(crate) fn transition(&self) -> &nalgebra::Matrix3<f64> {
+        &self.f
     }
 
     pub fn position_m(&self) -> Vec3 {
@@ -218,7 +231,7 @@ impl PositionEstimator {
         let mut estimator = Self {
             frame,
             dt_s,
-            alpha: 1.0 - (-2.0 * PI * velocity_cutoff_hz * dt_s).exp(),
+            alpha: Self::filter_share(velocity_cutoff_hz, dt_s),
             position_m: Vec3::zeros(),
             velocity_m_s: Vec3::zeros(),
             missed_since_fit: None,
@@ -226,6 +239,11 @@ impl PositionEstimator {
         };
         estimator.reset(initial_position_m)?;
         Ok(estimator)
+    }
+
+    /// How much of a new raw velocity the filter at `velocity_cutoff_hz` takes per sample.
+    pub(crate) fn filter_share(velocity_cutoff_hz: f64, dt_s: f64) -> f64 {
+        1.0 - (-2.0 * PI * velocity_cutoff_hz * dt_s).exp()
     }
 
     /// This estimator with its velocity from a Kalman filter instead of the filtered difference.

@@ -10,10 +10,12 @@
 
 use crate::optimiser::Bounds;
 use cdpr_model::Vec3;
-use cdpr_model::episode::{self, Outcome, Reference, Scenario};
+use cdpr_model::batch;
+use cdpr_model::episode::{self, Outcome, Reference, Scenario, Summary};
 use cdpr_model::gains::{Envelope, Gains};
 use cdpr_model::paper::Case;
 use cdpr_model::realism::Realism;
+use rayon::prelude::*;
 
 /// Which tracking metric is minimised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -59,22 +61,27 @@ impl Default for ObjectiveSettings {
 pub const DIVERGED_SCORE: f64 = 1e3;
 
 impl ObjectiveSettings {
-    /// The score of one outcome of a scenario with `steps` steps (lower is better).
-    pub fn score(&self, outcome: &Outcome, steps: u64) -> f64 {
-        if outcome.diverged.is_some() {
-            let missed = 1.0 - outcome.steps_run as f64 / steps.max(1) as f64;
+    /// The score of one run of a scenario with `steps` steps (lower is better), from what
+    /// it [`Summary`] says.
+    pub fn score(&self, run: &Summary, steps: u64) -> f64 {
+        if run.diverged {
+            let missed = 1.0 - run.steps_run as f64 / steps.max(1) as f64;
             return DIVERGED_SCORE * (1.0 + missed);
         }
-        let m = &outcome.metrics;
         let value = match self.metric {
-            Metric::Itae => m.itae,
-            Metric::Rmse => m.rmse_m,
-            Metric::Mae => m.mae_m,
+            Metric::Itae => run.itae,
+            Metric::Rmse => run.rmse_m,
+            Metric::Mae => run.mae_m,
         };
         value
-            + self.negative_tension_penalty * outcome.negative_tension_steps as f64
-            + self.saturation_penalty * outcome.tension.saturated_steps as f64 / steps.max(1) as f64
-            + self.activity_penalty * outcome.activity.commanded.max_total_variation_n_s() * 1e-3
+            + self.negative_tension_penalty * run.negative_tension_steps as f64
+            + self.saturation_penalty * run.saturated_steps as f64 / steps.max(1) as f64
+            + self.activity_penalty * run.commanded_activity_n_s * 1e-3
+    }
+
+    /// [`ObjectiveSettings::score`] of a whole outcome.
+    pub fn score_outcome(&self, outcome: &Outcome, steps: u64) -> f64 {
+        self.score(&outcome.summary(), steps)
     }
 }
 
@@ -163,32 +170,72 @@ pub struct Objective {
 impl Objective {
     pub fn new(phase: Phase, base: &Scenario, fixed: Gains, settings: ObjectiveSettings) -> Self {
         let scenario = phase.case(settings.disturbed).scenario(base);
+        let realisations: Vec<Realism> = (0..settings.realisations)
+            .map(|i| scenario.realism.realisation(i))
+            .collect();
+        let noise = if realisations.is_empty() {
+            vec![scenario.realism]
+        } else {
+            realisations.clone()
+        };
         Self {
             phase,
-            reference: Reference::new(&scenario),
-            realisations: (0..settings.realisations)
-                .map(|i| scenario.realism.realisation(i))
-                .collect(),
+            reference: Reference::new(&scenario).with_noise(&noise),
+            realisations,
             scenario,
             fixed,
             settings,
         }
     }
 
-    /// The score of candidate `x` (lower is better): the mean over the realisations.
+    /// The score of candidate `x` (lower is better): the mean over the realisations. The
+    /// scalar reference of [`Objective::score_all`].
     pub fn score(&self, x: &[f64]) -> f64 {
+        let runs: Vec<Summary> = self
+            .episodes_for(x)
+            .iter()
+            .map(|s| episode::run_from(s, &self.reference).summary())
+            .collect();
+        self.mean_score(&runs)
+    }
+
+    /// The scores of the candidates `xs` into `out`, exactly [`Objective::score`] of each: their
+    /// episodes run in SIMD lanes (`cdpr_model::batch`), lane groups spread over the threads of
+    /// the current rayon pool. Every episode's result is its own whatever it shares a group
+    /// with, so the scores do not depend on the number of threads.
+    pub fn score_all(&self, xs: &[Vec<f64>], out: &mut [f64]) {
+        let per = self.realisations.len().max(1);
+        let episodes: Vec<Scenario> = xs.iter().flat_map(|x| self.episodes_for(x)).collect();
+        let runs: Vec<Summary> = episodes
+            .par_chunks(batch::LANES)
+            .flat_map_iter(|group| batch::run(group, &self.reference))
+            .collect();
+        for (o, runs) in out.iter_mut().zip(runs.chunks(per)) {
+            *o = self.mean_score(runs);
+        }
+    }
+
+    /// The episodes candidate `x` is scored on: one per realisation (the scenario itself
+    /// without realisations).
+    fn episodes_for(&self, x: &[f64]) -> Vec<Scenario> {
         let s = self.scenario_for(x);
         if self.realisations.is_empty() {
-            return self.settings.score(&episode::run_from(&s, &self.reference), s.steps);
+            return vec![s];
         }
-        let total: f64 = self
-            .realisations
+        self.realisations
             .iter()
-            .map(|&realism| {
-                let r = Scenario { realism, ..s };
-                self.settings.score(&episode::run_from(&r, &self.reference), r.steps)
-            })
-            .sum();
+            .map(|&realism| Scenario { realism, ..s })
+            .collect()
+    }
+
+    /// The mean score of a candidate's runs (summed in order, then divided: the one score
+    /// without realisations).
+    fn mean_score(&self, runs: &[Summary]) -> f64 {
+        let steps = self.scenario.steps;
+        if self.realisations.is_empty() {
+            return self.settings.score(&runs[0], steps);
+        }
+        let total: f64 = runs.iter().map(|r| self.settings.score(r, steps)).sum();
         total / self.realisations.len() as f64
     }
 
@@ -216,6 +263,44 @@ mod tests {
         let o = Objective::new(Phase::FuzzyGains, &base(), Gains::paper(), ObjectiveSettings::default());
         let direct = episode::run(&Case::FuzzyPid.scenario(&base()), &mut ());
         assert_eq!(o.score(&Phase::FuzzyGains.vector(&Gains::paper())), direct.metrics.itae);
+    }
+
+    #[test]
+    fn the_batched_scores_are_the_scalar_ones_whatever_the_threads() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let realistic = base().realistic();
+        for (phase, scenario, realisations) in [(Phase::FuzzyGains, base(), 0), (Phase::SlidingSlope, realistic, 3)] {
+            let settings = ObjectiveSettings {
+                metric: Metric::Rmse,
+                disturbed: true,
+                saturation_penalty: 0.01,
+                activity_penalty: 0.001,
+                realisations,
+                ..Default::default()
+            };
+            let o = Objective::new(phase, &scenario, Gains::paper(), settings);
+            let bounds = phase.paper_bounds();
+            // More candidates than a lane group: a full group and a padded one.
+            let xs: Vec<Vec<f64>> = (0..cdpr_model::batch::LANES + 3)
+                .map(|_| {
+                    (0..phase.dim())
+                        .map(|d| rng.random_range(bounds.lower[d]..bounds.upper[d]))
+                        .collect()
+                })
+                .collect();
+            let scalar: Vec<f64> = xs.iter().map(|x| o.score(x)).collect();
+            assert!(scalar.iter().any(|&v| v < 1.0), "{scalar:?}");
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("pool");
+                let mut batched = vec![0.0; xs.len()];
+                pool.install(|| o.score_all(&xs, &mut batched));
+                assert_eq!(batched, scalar, "{phase:?}, {threads} threads");
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,1120 @@
+//! Candidates in SIMD lanes: several episodes of one scenario that differ only in their gains
+//! (and in the realisation of their realism: noise seed, payload) stepped together, one
+//! episode per lane, so that one vector instruction advances [`LANES`] episodes.
+//!
+//! Each lane does the operations of the scalar tick (`plant_side`, `controller_side`, as
+//! `episode::run_from` drives them with no faults and an unguarded plant) in the same order,
+//! so each lane's [`Summary`] equals the scalar episode's bit for bit; the scalar path is the
+//! reference and a property test holds them together. Structure of arrays: every quantity is
+//! an array of lanes (`[f64; W]`), and the loops over lanes are what the compiler vectorises.
+//! What the lanes share is computed once: the path and disturbance (`episode::Reference`), the
+//! Kalman filter's covariance and gain (they do not depend on the measurements), the loops'
+//! ring positions.
+//!
+//! A lane that diverges stops counting and keeps the books of its last step, as the scalar run
+//! stops. A lane that meets what the lanes do not model (a forward-kinematics fit that fails,
+//! so its filter would stop sharing the covariance) is handed back, and [`run`] runs it on the
+//! scalar path. A scenario the lanes do not cover ([`supports`]) runs on the scalar path.
+
+// Lanes are indexed: `x[c][l]` loops over lanes are what vectorises.
+#![allow(clippy::needless_range_loop)]
+
+use crate::controller::{AnyController, ControllerSpec, Switching};
+use crate::episode::{self, Reference, Scenario, Summary};
+use crate::fuzzy::FuzzySystem;
+use crate::kinematics::{FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
+use crate::realism::{MAX_DELAY_TICKS, Sensing};
+use crate::sensing::{EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
+use crate::tension::TensionMethod;
+use crate::{Vec3, Vec4};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+/// Episodes per lane group: four f64 lanes fill an AVX2 register.
+pub const LANES: usize = 16;
+
+/// A lane vector.
+type L<const W: usize> = [f64; W];
+/// Three lane vectors: x, y, z.
+type L3<const W: usize> = [L<W>; 3];
+/// Four lane vectors: one per cable.
+type L4<const W: usize> = [L<W>; 4];
+/// The cable Jacobian of each lane: `j[i][c]`, cable i, axis c.
+type LJ<const W: usize> = [L3<W>; 4];
+
+/// The summaries of `scenarios`' episodes, each equal to
+/// `episode::run_from(scenario, reference).summary()`. Scenarios that [`supports`] covers and
+/// that differ from the first only in their gains and realisation run in lane groups; the
+/// rest, and lanes handed back, run on the scalar path.
+pub fn run(scenarios: &[Scenario], reference: &Reference) -> Vec<Summary> {
+    let scalar = |s: &Scenario| episode::run_from(s, reference).summary();
+    let Some(first) = scenarios.first() else {
+        return Vec::new();
+    };
+    if !supports(first) || !reference.fits(first) || !scenarios.iter().all(|s| compatible(first, s)) {
+        return scenarios.iter().map(scalar).collect();
+    }
+    let mut out = Vec::with_capacity(scenarios.len());
+    for chunk in scenarios.chunks(LANES) {
+        // A short last group is padded with copies of its first scenario.
+        let lanes: [Scenario; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
+        let summaries = run_group(&lanes, reference);
+        for (s, summary) in chunk.iter().zip(summaries) {
+            out.push(summary.unwrap_or_else(|| scalar(s)));
+        }
+    }
+    out
+}
+
+/// One lane group's episodes, with the widest vectors the processor has (the same operations
+/// either way: only how many lanes one instruction holds differs).
+fn run_group(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summary>; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the processor has the feature the function is compiled for.
+        return unsafe { run_group_avx512(lanes, reference) };
+    }
+    Group::<LANES>::new(lanes, reference).run()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn run_group_avx512(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summary>; LANES] {
+    Group::<LANES>::new(lanes, reference).run()
+}
+
+/// Whether the lanes cover `scenario`: the fuzzy PID or the robust fuzzy PID with `sign` or a
+/// boundary layer and the paper's evenly spaced memberships, any of the tension distributions,
+/// one semi-implicit Euler step per tick on a plant without friction, and any realism.
+pub fn supports(scenario: &Scenario) -> bool {
+    let controller = match scenario.controller {
+        ControllerSpec::FuzzyPid { fuzzy, .. } => fuzzy.has_lanes(),
+        ControllerSpec::RobustFuzzyPid { fuzzy, switching, .. } => {
+            fuzzy.has_lanes() && !matches!(switching, Switching::SuperTwisting { .. })
+        }
+        ControllerSpec::Pid { .. } => false,
+    };
+    controller
+        && scenario.integrator == crate::dynamics::Integrator::SemiImplicitEuler
+        && scenario.plant_substeps == 1
+        && scenario.plant.viscous_n_s_m == Vec3::zeros()
+        && scenario.plant.coulomb_n == Vec3::zeros()
+        && scenario.realism.delay_ticks <= MAX_DELAY_TICKS
+}
+
+/// Whether `b` differs from `a` only in what lanes may differ in: the gains, and the noise
+/// seed and payload of the realism.
+fn compatible(a: &Scenario, b: &Scenario) -> bool {
+    let gains = a.controller.fuzzy_gains().unwrap_or_default();
+    let normalised = Scenario {
+        controller: b.controller.with_gains(gains),
+        realism: crate::realism::Realism {
+            seed: a.realism.seed,
+            payload_factor: a.realism.payload_factor,
+            ..b.realism
+        },
+        ..*b
+    };
+    normalised == *a
+}
+
+// Loops rather than `array::map`, which the compiler leaves as calls here.
+#[inline(always)]
+fn lanes<const W: usize>(f: impl Fn(usize) -> f64) -> L<W> {
+    let mut out = [0.0; W];
+    for (l, o) in out.iter_mut().enumerate() {
+        *o = f(l);
+    }
+    out
+}
+
+#[inline(always)]
+fn each3<const W: usize>(f: impl Fn(usize) -> L<W>) -> L3<W> {
+    let mut out = [[0.0; W]; 3];
+    for (c, o) in out.iter_mut().enumerate() {
+        *o = f(c);
+    }
+    out
+}
+
+#[inline(always)]
+fn each4<const W: usize>(f: impl Fn(usize) -> L<W>) -> L4<W> {
+    let mut out = [[0.0; W]; 4];
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = f(i);
+    }
+    out
+}
+
+#[inline(always)]
+fn splat3<const W: usize>(v: &Vec3) -> L3<W> {
+    [[v.x; W], [v.y; W], [v.z; W]]
+}
+
+/// Per lane, `Vec3::norm_squared` as nalgebra sums it.
+#[inline(always)]
+fn norm_squared3<const W: usize>(v: &L3<W>) -> L<W> {
+    lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l])
+}
+
+/// `f64::clamp` without its check that `lo <= hi` (lanes that fail it are not used).
+#[inline(always)]
+fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+    let mut x = x;
+    if x < lo {
+        x = lo;
+    }
+    if x > hi {
+        x = hi;
+    }
+    x
+}
+
+/// The unit vectors (`Frame::jacobian`) and lengths (`Frame::cable_lengths`) at `p`; a lane is
+/// false in the mask where `p` sits on an anchor.
+#[inline(always)]
+fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>) -> (LJ<W>, L4<W>, [bool; W]) {
+    let mut j = [[[0.0; W]; 3]; 4];
+    let mut len = [[0.0; W]; 4];
+    let mut ok = [true; W];
+    for (i, a) in frame.anchors_m.iter().enumerate() {
+        let d: L3<W> = each3(|c| lanes(|l| p[c][l] - a[c]));
+        let n = norm_squared3(&d);
+        len[i] = lanes(|l| n[l].sqrt());
+        let inv = lanes::<W>(|l| 1.0 / len[i][l]);
+        for c in 0..3 {
+            j[i][c] = lanes(|l| d[c][l] * inv[l]);
+        }
+        for l in 0..W {
+            ok[l] &= len[i][l] >= MIN_CABLE_LENGTH_M;
+        }
+    }
+    (j, len, ok)
+}
+
+/// `tension::solve_normal_equations`, per lane: `(J^T J)^-1 f` and whether `J^T J` was regular.
+#[inline(always)]
+fn solve_normal_equations<const W: usize>(j: &LJ<W>, f: &L3<W>) -> (L3<W>, [bool; W]) {
+    // (J^T J)[r][c] = sum_i J[i][r] J[i][c], summed over the cables in order.
+    let m = |r: usize, c: usize| -> L<W> {
+        lanes(|l| j[0][r][l] * j[0][c][l] + j[1][r][l] * j[1][c][l] + j[2][r][l] * j[2][c][l] + j[3][r][l] * j[3][c][l])
+    };
+    let (a, b, c, d, e, g) = (m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2));
+    let mut out = [[0.0; W]; 3];
+    let mut ok = [true; W];
+    for l in 0..W {
+        let (a, b, c, d, e, g) = (a[l], b[l], c[l], d[l], e[l], g[l]);
+        let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);
+        let (cd, ce, cf) = (a * g - c * c, b * c - a * e, a * d - b * b);
+        let det = a * ca + b * cb + c * cc;
+        let scale = (a + d + g) / 3.0;
+        ok[l] = !(det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale);
+        let inv = 1.0 / det;
+        let (x, y, z) = (f[0][l], f[1][l], f[2][l]);
+        out[0][l] = (ca * x + cb * y + cc * z) * inv;
+        out[1][l] = (cb * x + cd * y + ce * z) * inv;
+        out[2][l] = (cc * x + ce * y + cf * z) * inv;
+    }
+    (out, ok)
+}
+
+/// `J w` per lane, as nalgebra multiplies a 4x3 matrix by a vector (column by column).
+#[inline(always)]
+fn j_times<const W: usize>(j: &LJ<W>, w: &L3<W>) -> L4<W> {
+    each4(|i| lanes(|l| j[i][0][l] * w[0][l] + j[i][1][l] * w[1][l] + j[i][2][l] * w[2][l]))
+}
+
+/// `J^T t` per lane, as nalgebra multiplies the transposed 3x4 matrix by a vector.
+#[inline(always)]
+fn jt_times<const W: usize>(j: &LJ<W>, t: &L4<W>) -> L3<W> {
+    each3(|c| lanes(|l| j[0][c][l] * t[0][l] + j[1][c][l] * t[1][l] + j[2][c][l] * t[2][l] + j[3][c][l] * t[3][l]))
+}
+
+/// `tension::null_vector` per lane.
+#[inline(always)]
+fn null_vector<const W: usize>(j: &LJ<W>) -> L4<W> {
+    let minor = |skip: usize, l: usize| {
+        let r: [usize; 3] = match skip {
+            0 => [1, 2, 3],
+            1 => [0, 2, 3],
+            2 => [0, 1, 3],
+            _ => [0, 1, 2],
+        };
+        let m = |a: usize, b: usize| j[r[a]][b][l];
+        m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1)) - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
+            + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0))
+    };
+    [
+        lanes(|l| minor(0, l)),
+        lanes(|l| -minor(1, l)),
+        lanes(|l| minor(2, l)),
+        lanes(|l| -minor(3, l)),
+    ]
+}
+
+/// The lane's Jacobian as the scalar code holds it.
+fn jacobian_of<const W: usize>(j: &LJ<W>, l: usize) -> crate::kinematics::Jacobian {
+    crate::kinematics::Jacobian::from_fn(|i, c| j[i][c][l])
+}
+
+/// What a tension distribution computes, per lane.
+struct LaneTensions<const W: usize> {
+    tensions_n: L4<W>,
+    /// False where `J` lost rank (no distribution).
+    ok: [bool; W],
+}
+
+/// The distributions of `tension`, per lane (`last`: the last command's tensions, for the
+/// rate-limited one).
+#[inline(always)]
+fn distribute<const W: usize>(
+    method: &TensionMethod,
+    j: &LJ<W>,
+    f: &L3<W>,
+    last: Option<&L4<W>>,
+    alive: &[bool; W],
+) -> LaneTensions<W> {
+    let (w, ok) = solve_normal_equations(j, f);
+    let jw = j_times(j, &w);
+    let tp = each4(|i| lanes(|l| -jw[i][l]));
+    let (lo_n, hi_n, midpoint) = match *method {
+        TensionMethod::PseudoInverse => return LaneTensions { tensions_n: tp, ok },
+        TensionMethod::Feasible { min_n, max_n } => ([[min_n; W]; 4], [[max_n; W]; 4], false),
+        TensionMethod::FeasibleMidpoint { min_n, max_n } => ([[min_n; W]; 4], [[max_n; W]; 4], true),
+        TensionMethod::RateLimited {
+            min_n,
+            max_n,
+            max_step_n,
+        } => match last {
+            Some(last) => (
+                each4(|i| lanes(|l| (last[i][l] - max_step_n).clamp(min_n, max_n))),
+                each4(|i| lanes(|l| (last[i][l] + max_step_n).clamp(min_n, max_n))),
+                false,
+            ),
+            None => ([[min_n; W]; 4], [[max_n; W]; 4], false),
+        },
+    };
+    let n = null_vector(j);
+    let mut ok = ok;
+    let mut out = [[0.0; W]; 4];
+    let mut infeasible = [false; W];
+    for l in 0..W {
+        // nalgebra's four-vector dot product sums in pairs: (0 + 2) + (1 + 3).
+        let scale = ((n[0][l] * n[0][l] + n[2][l] * n[2][l]) + (n[1][l] * n[1][l] + n[3][l] * n[3][l])).sqrt();
+        ok[l] &= !(scale.is_nan() || scale <= 0.0);
+        let nl = [n[0][l] / scale, n[1][l] / scale, n[2][l] / scale, n[3][l] / scale];
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for i in 0..4 {
+            // A cable along which lambda barely moves the tension does not bound it.
+            let bounds = nl[i].abs() >= 1e-12;
+            let (a, b) = ((lo_n[i][l] - tp[i][l]) / nl[i], (hi_n[i][l] - tp[i][l]) / nl[i]);
+            let (a, b) = if nl[i] > 0.0 { (a, b) } else { (b, a) };
+            lo = if bounds { lo.max(a) } else { lo };
+            hi = if bounds { hi.min(b) } else { hi };
+        }
+        let feasible = lo <= hi;
+        let lambda = if midpoint && lo.is_finite() && hi.is_finite() {
+            0.5 * (lo + hi)
+        } else {
+            clamp(0.0, lo, hi)
+        };
+        let mut inside = feasible;
+        for i in 0..4 {
+            let t = tp[i][l] + nl[i] * lambda;
+            out[i][l] = t;
+            inside &= t >= lo_n[i][l] - 1e-9 && t <= hi_n[i][l] + 1e-9;
+        }
+        infeasible[l] = !inside;
+    }
+    for l in 0..W {
+        if infeasible[l] && ok[l] && alive[l] {
+            // No feasible tensions: the closest within the bounds, by the scalar solver.
+            let t = crate::tension::closest(
+                &jacobian_of(j, l),
+                &Vec3::new(f[0][l], f[1][l], f[2][l]),
+                &Vec4::from_fn(|i, _| lo_n[i][l]),
+                &Vec4::from_fn(|i, _| hi_n[i][l]),
+            );
+            for i in 0..4 {
+                out[i][l] = t[i];
+            }
+        }
+    }
+    LaneTensions { tensions_n: out, ok }
+}
+
+/// The controllers of the lanes: the fuzzy PID of each lane's gains, and the robust one's
+/// sliding term.
+struct Controllers<const W: usize> {
+    fuzzy: FuzzySystem,
+    kp: L3<W>,
+    ki: L3<W>,
+    kd: L3<W>,
+    ko: L3<W>,
+    c: L3<W>,
+    ks: L3<W>,
+    /// `Some((switching, model mass))` for the robust fuzzy PID.
+    robust: Option<(Switching, f64)>,
+    integral_s: L3<W>,
+}
+
+impl<const W: usize> Controllers<W> {
+    /// `AnyController::force` per lane.
+    #[inline(always)]
+    fn force(&mut self, e: &L3<W>, edot: &L3<W>, dt_s: f64) -> L3<W> {
+        // Lane a * W + l: axis a of lane l.
+        let mut x1 = [[0.0; W]; 3];
+        let mut x2 = [[0.0; W]; 3];
+        for a in 0..3 {
+            for l in 0..W {
+                x1[a][l] = self.kp[a][l] * e[a][l];
+                x2[a][l] = self.kd[a][l] * edot[a][l];
+            }
+        }
+        let y = self.infer(&x1, &x2);
+        let mut f = [[0.0; W]; 3];
+        for a in 0..3 {
+            for l in 0..W {
+                self.integral_s[a][l] += y[a][l] * dt_s;
+                f[a][l] = self.ko[a][l] * (y[a][l] + self.ki[a][l] * self.integral_s[a][l]);
+            }
+        }
+        if let Some((switching, mass)) = self.robust {
+            for a in 0..3 {
+                for l in 0..W {
+                    let c_edot = self.c[a][l] * edot[a][l];
+                    let sigma = edot[a][l] + self.c[a][l] * e[a][l];
+                    let switched = match switching {
+                        Switching::BoundaryLayer { width_m_s } => (sigma / width_m_s).clamp(-1.0, 1.0),
+                        // `sign` with sign(0) = 0 (super-twisting runs on the scalar path).
+                        _ => {
+                            if sigma > 0.0 {
+                                1.0
+                            } else if sigma < 0.0 {
+                                -1.0
+                            } else {
+                                0.0
+                            }
+                        }
+                    };
+                    f[a][l] += self.ks[a][l] * switched + c_edot * mass;
+                }
+            }
+        }
+        f
+    }
+
+    /// The fuzzy system on every axis of every lane at once.
+    #[inline(always)]
+    fn infer(&self, x1: &L3<W>, x2: &L3<W>) -> L3<W> {
+        let mut y = [[0.0; W]; 3];
+        if W == 4 {
+            // Twelve lanes side by side: three registers of exponentials at once.
+            let flat = |x: &L3<W>| -> [f64; 12] {
+                let mut out = [0.0; 12];
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = x[k / 4][k % 4];
+                }
+                out
+            };
+            if let Some(out) = self.fuzzy.infer_lanes::<12>(flat(x1), flat(x2)) {
+                for (k, v) in out.into_iter().enumerate() {
+                    y[k / 4][k % 4] = v;
+                }
+            }
+        } else {
+            for a in 0..3 {
+                if let Some(out) = self.fuzzy.infer_lanes::<W>(x1[a], x2[a]) {
+                    y[a] = out;
+                }
+            }
+        }
+        y
+    }
+}
+
+/// The encoders, their noise and the controller's estimator, per lane.
+struct Encoders<'a, const W: usize> {
+    resolution_m: f64,
+    noise: [Noise<'a>; W],
+    /// The estimator's last fit (the warm start of the next), metres.
+    fit_m: L3<W>,
+    /// The filtered difference's velocity, m/s.
+    velocity_m_s: L3<W>,
+    /// `PositionEstimator`'s filter share (the filtered difference).
+    alpha: f64,
+    dt_s: f64,
+    first_fit: bool,
+    kalman: Option<KalmanLanes<W>>,
+}
+
+/// Where a lane's encoder noise comes from.
+enum Noise<'a> {
+    None,
+    /// Drawn once for the realisation (`Reference::with_noise`), per tick and cable.
+    Table(&'a [[f64; 4]]),
+    /// Drawn tick by tick, as the sensor draws it.
+    Live(Normal<f64>, Box<ChaCha8Rng>),
+}
+
+/// The Kalman filters of the lanes: one state per lane and axis, one covariance for all.
+struct KalmanLanes<const W: usize> {
+    shared: Kalman,
+    /// `x[a][r][l]`: axis a, component r (position, velocity, bias), lane l.
+    x: [L3<W>; 3],
+    h: f64,
+    /// The force model (`realism::ForceModel`): the commands through the delay and the lag.
+    ring: [L3<W>; MAX_DELAY_TICKS as usize + 1],
+    k: usize,
+    delay: usize,
+    lag_share: f64,
+    force_n: L3<W>,
+    inv_mass: f64,
+    gravity_m_s2: Vec3,
+}
+
+/// The loop's delay and the winches, per lane.
+struct Actuation<const W: usize> {
+    ring: [L4<W>; MAX_DELAY_TICKS as usize + 1],
+    delay: usize,
+    k: usize,
+    alpha: f64,
+    max_step_n: f64,
+    pull_only: bool,
+    tensions_n: L4<W>,
+}
+
+impl<const W: usize> Actuation<W> {
+    /// `DelayLine::push` then `Winches::step`.
+    #[inline(always)]
+    fn step(&mut self, commanded: &L4<W>) -> L4<W> {
+        let reaching = if self.delay == 0 {
+            *commanded
+        } else {
+            let n = self.ring.len();
+            self.ring[self.k % n] = *commanded;
+            let out = self.ring[(self.k + n - self.delay) % n];
+            self.k += 1;
+            out
+        };
+        for i in 0..4 {
+            for l in 0..W {
+                let target = if self.pull_only {
+                    reaching[i][l].max(0.0)
+                } else {
+                    reaching[i][l]
+                };
+                let now = self.tensions_n[i][l];
+                let wanted = if self.alpha == 1.0 {
+                    target
+                } else {
+                    now + self.alpha * (target - now)
+                };
+                self.tensions_n[i][l] = if (wanted - now).abs() <= self.max_step_n {
+                    wanted
+                } else {
+                    now + self.max_step_n.copysign(wanted - now)
+                };
+            }
+        }
+        self.tensions_n
+    }
+}
+
+/// Per lane, what the summary needs.
+struct Books<const W: usize> {
+    itae: L3<W>,
+    sum_sq: L<W>,
+    max_sq: L<W>,
+    samples: u64,
+    negative_steps: [u64; W],
+    saturated_steps: [u64; W],
+    /// The commanded tensions' moves (`activity`): the last, the sum of |change| counted.
+    last_commanded: L4<W>,
+    moves_n: L4<W>,
+    moved_steps: u64,
+    moves_started: bool,
+}
+
+/// One group of `W` episodes in progress.
+struct Group<'a, const W: usize> {
+    scenario: Scenario,
+    table: &'a [(crate::trajectory::Waypoint, Vec3)],
+    controllers: Controllers<W>,
+    p: L3<W>,
+    v: L3<W>,
+    mass_kg: L<W>,
+    last_tensions: Option<L4<W>>,
+    encoders: Option<Encoders<'a, W>>,
+    actuation: Option<Actuation<W>>,
+    books: Books<W>,
+    alive: [bool; W],
+    /// The summaries of lanes that ended early.
+    ended: [Option<Summary>; W],
+    /// Lanes handed back to the scalar path.
+    handed_back: [bool; W],
+}
+
+impl<'a, const W: usize> Group<'a, W> {
+    fn new(lanes: &[Scenario; W], reference: &'a Reference) -> Self {
+        let table = reference.steps();
+        let s = lanes[0];
+        let gains = lanes.map(|s| s.controller.fuzzy_gains().unwrap_or_default());
+        let vector = |f: fn(&crate::gains::Gains) -> Vec3| -> L3<W> {
+            [0, 1, 2].map(|a| std::array::from_fn(|l| f(&gains[l])[a]))
+        };
+        let (fuzzy, robust) = match s.controller {
+            ControllerSpec::FuzzyPid { fuzzy, .. } => (fuzzy, None),
+            ControllerSpec::RobustFuzzyPid {
+                fuzzy,
+                model_mass_kg,
+                switching,
+                ..
+            } => (fuzzy, Some((switching, model_mass_kg))),
+            ControllerSpec::Pid { .. } => (FuzzySystem::default(), None),
+        };
+        // The bumpless start's integrator, as the scalar law preloads it.
+        let integrals = lanes.map(|s| match s.law().controller {
+            AnyController::FuzzyPid(c) => c.integral_s(),
+            AnyController::RobustFuzzyPid(c) => c.inner.integral_s(),
+            AnyController::Pid(_) => Vec3::zeros(),
+        });
+        let controllers = Controllers {
+            fuzzy,
+            kp: vector(|g| g.kp),
+            ki: vector(|g| g.ki),
+            kd: vector(|g| g.kd),
+            ko: vector(|g| g.ko),
+            c: vector(|g| g.c),
+            ks: vector(|g| g.ks),
+            robust,
+            integral_s: [0, 1, 2].map(|a| std::array::from_fn(|l| integrals[l][a])),
+        };
+        let r = &s.realism;
+        let weight_n = s.weight_n();
+        let start = s.initial.position_m;
+        let hold_n = s
+            .frame
+            .jacobian(&start)
+            .and_then(|j| crate::tension::pseudo_inverse(&j, &weight_n))
+            .map_or(Vec4::zeros(), |t| t.tensions_n);
+        let ideal_actuation =
+            !r.pull_only && r.actuator_lag_s == 0.0 && r.tension_rate_n_s == f64::INFINITY && r.delay_ticks == 0;
+        let actuation = (!ideal_actuation).then(|| {
+            let initial = if r.pull_only {
+                hold_n.map(|v| v.max(0.0))
+            } else {
+                hold_n
+            };
+            Actuation {
+                ring: [[0, 1, 2, 3].map(|i| [hold_n[i]; W]); MAX_DELAY_TICKS as usize + 1],
+                delay: r.delay_ticks.min(MAX_DELAY_TICKS) as usize,
+                k: 0,
+                alpha: r.lag_share(s.dt_s),
+                max_step_n: r.tension_rate_n_s * s.dt_s,
+                pull_only: r.pull_only,
+                tensions_n: [0, 1, 2, 3].map(|i| [initial[i]; W]),
+            }
+        });
+        let encoders = match r.sensing {
+            Sensing::Truth => None,
+            Sensing::Encoders {
+                resolution_m,
+                noise_m,
+                velocity_cutoff_hz,
+            } => Some(Encoders {
+                resolution_m,
+                noise: std::array::from_fn(|l| {
+                    let seed = lanes[l].realism.seed;
+                    match Normal::new(0.0, noise_m).ok().filter(|_| noise_m > 0.0) {
+                        None => Noise::None,
+                        Some(normal) => match reference.noise_for(seed, noise_m) {
+                            Some(table) if table.len() >= s.steps as usize => Noise::Table(table),
+                            _ => Noise::Live(normal, Box::new(ChaCha8Rng::seed_from_u64(seed))),
+                        },
+                    }
+                }),
+                fit_m: splat3(&start),
+                velocity_m_s: [[0.0; W]; 3],
+                alpha: PositionEstimator::filter_share(velocity_cutoff_hz, s.dt_s),
+                dt_s: s.dt_s,
+                first_fit: true,
+                kalman: match s.estimator {
+                    EstimatorKind::Difference => None,
+                    EstimatorKind::Kalman { accel_noise_m_s2 } => {
+                        let mass_kg = s.controller_mass_kg();
+                        Some(KalmanLanes {
+                            shared: Kalman::new(
+                                KalmanSettings {
+                                    accel_noise_m_s2,
+                                    position_noise_m: KalmanSettings::position_noise_for(resolution_m, noise_m),
+                                },
+                                s.dt_s,
+                                start,
+                            ),
+                            x: [[[0.0; W]; 3]; 3],
+                            h: s.dt_s,
+                            ring: [splat3(&weight_n); MAX_DELAY_TICKS as usize + 1],
+                            k: 0,
+                            delay: r.delay_ticks.min(MAX_DELAY_TICKS) as usize,
+                            lag_share: r.lag_share(s.dt_s),
+                            force_n: splat3(&weight_n),
+                            inv_mass: 1.0 / mass_kg,
+                            gravity_m_s2: -weight_n / mass_kg,
+                        })
+                    }
+                },
+            }),
+        };
+        Group {
+            scenario: s,
+            table,
+            controllers,
+            p: splat3(&start),
+            v: splat3(&s.initial.velocity_m_s),
+            mass_kg: std::array::from_fn(|l| lanes[l].plant.mass_kg * lanes[l].realism.payload_factor),
+            last_tensions: None,
+            encoders,
+            actuation,
+            books: Books {
+                itae: [[0.0; W]; 3],
+                sum_sq: [0.0; W],
+                max_sq: [0.0; W],
+                samples: 0,
+                negative_steps: [0; W],
+                saturated_steps: [0; W],
+                last_commanded: [[0.0; W]; 4],
+                moves_n: [[0.0; W]; 4],
+                moved_steps: 0,
+                moves_started: false,
+            },
+            alive: [true; W],
+            ended: [None; W],
+            handed_back: [false; W],
+        }
+    }
+
+    /// Every step, then each lane's summary (`None`: handed back to the scalar path).
+    #[inline(always)]
+    fn run(mut self) -> [Option<Summary>; W] {
+        for k in 0..self.scenario.steps {
+            if !self.alive.contains(&true) {
+                break;
+            }
+            self.step(k);
+        }
+        let steps = self.scenario.steps;
+        std::array::from_fn(|l| match self.ended[l] {
+            _ if self.handed_back[l] => None,
+            Some(summary) => Some(summary),
+            None => Some(self.summary(l, steps, false)),
+        })
+    }
+
+    /// Lane l's run ends after `steps_run` steps (diverged): its summary is taken now.
+    #[cold]
+    fn end(&mut self, l: usize, steps_run: u64) {
+        self.alive[l] = false;
+        self.ended[l] = Some(self.summary(l, steps_run, true));
+    }
+
+    /// The position and velocity the controllers go by: the truth, or the encoders' estimate.
+    #[inline(always)]
+    fn seen(&mut self, k: u64) -> (L3<W>, L3<W>) {
+        let frame = self.scenario.frame;
+        let Some(enc) = self.encoders.as_mut() else {
+            return (self.p, self.v);
+        };
+        // `Sensor::read`: the true lengths, the noise, the counts.
+        let (_, mut lengths, _) = jacobian(&frame, &self.p);
+        for (l, noise) in enc.noise.iter_mut().enumerate() {
+            match noise {
+                Noise::None => {}
+                Noise::Table(draws) => {
+                    for (length, draw) in lengths.iter_mut().zip(&draws[k as usize]) {
+                        length[l] += draw;
+                    }
+                }
+                Noise::Live(normal, rng) => {
+                    for length in lengths.iter_mut() {
+                        length[l] += normal.sample(rng.as_mut());
+                    }
+                }
+            }
+        }
+        if enc.resolution_m != 0.0 {
+            let res = enc.resolution_m;
+            lengths = each4(|i| lanes(|l| (lengths[i][l] / res).round() * res));
+        }
+        // `Frame::forward_kinematics` from the last fit, lane by lane until each converges.
+        let mut fit = enc.fit_m;
+        let mut done = [false; W];
+        let mut failed = [false; W];
+        for _ in 1..=FK_MAX_ITERATIONS {
+            let (j, len, ok) = jacobian(&frame, &fit);
+            let residual: L4<W> = each4(|i| lanes(|l| len[i][l] - lengths[i][l]));
+            let jr = jt_times(&j, &residual);
+            let rhs = each3(|c| lanes(|l| -jr[c][l]));
+            let (dp, regular) = solve_normal_equations(&j, &rhs);
+            for l in 0..W {
+                if done[l] || failed[l] {
+                    continue;
+                }
+                if !(ok[l] && regular[l]) {
+                    failed[l] = true;
+                    continue;
+                }
+                for c in 0..3 {
+                    fit[c][l] += dp[c][l];
+                }
+                let step_m = (dp[0][l] * dp[0][l] + dp[1][l] * dp[1][l] + dp[2][l] * dp[2][l]).sqrt();
+                if !step_m.is_finite() {
+                    failed[l] = true;
+                } else if step_m < FK_STEP_TOLERANCE_M {
+                    done[l] = true;
+                }
+            }
+            if (0..W).all(|l| done[l] || failed[l] || !self.alive[l]) {
+                break;
+            }
+        }
+        for l in 0..W {
+            if self.alive[l] && !done[l] {
+                // The scalar estimator keeps its last estimate here, and its filter stops sharing
+                // the lanes' covariance: the scalar path runs this lane.
+                self.handed_back[l] = true;
+                self.alive[l] = false;
+            }
+        }
+        let first = std::mem::replace(&mut enc.first_fit, false);
+        let seen = match enc.kalman.as_mut() {
+            Some(kf) if first => {
+                kf.shared.reset(Vec3::zeros());
+                for a in 0..3 {
+                    kf.x[a] = [fit[a], [0.0; W], [0.0; W]];
+                }
+                (fit, [[0.0; W]; 3])
+            }
+            Some(kf) => {
+                for a in 0..3 {
+                    let g = kf.shared.gain(a);
+                    for l in 0..W {
+                        let innovation = fit[a][l] - kf.x[a][0][l];
+                        for r in 0..3 {
+                            kf.x[a][r][l] += g[r] * innovation;
+                        }
+                    }
+                }
+                kf.shared.correct(&Vec3::zeros());
+                let (mut p, mut v) = ([[0.0; W]; 3], [[0.0; W]; 3]);
+                for a in 0..3 {
+                    p[a] = kf.x[a][0];
+                    v[a] = kf.x[a][1];
+                }
+                (p, v)
+            }
+            None => {
+                if !first {
+                    let elapsed_s = (f64::from(0u32) + 1.0) * enc.dt_s;
+                    for c in 0..3 {
+                        for l in 0..W {
+                            let raw = (fit[c][l] - enc.fit_m[c][l]) / elapsed_s;
+                            enc.velocity_m_s[c][l] += (raw - enc.velocity_m_s[c][l]) * enc.alpha;
+                        }
+                    }
+                }
+                (fit, enc.velocity_m_s)
+            }
+        };
+        enc.fit_m = fit;
+        seen
+    }
+
+    /// `Sensor::commanded`: the Kalman filters' prediction with the commanded forces.
+    #[inline(always)]
+    fn predict(&mut self, force_n: &L3<W>) {
+        let Some(kf) = self.encoders.as_mut().and_then(|e| e.kalman.as_mut()) else {
+            return;
+        };
+        let n = kf.ring.len();
+        kf.ring[kf.k % n] = *force_n;
+        let reaching = kf.ring[(kf.k + n - kf.delay) % n];
+        kf.k += 1;
+        let f = *kf.shared.transition();
+        let h = kf.h;
+        for a in 0..3 {
+            for l in 0..W {
+                kf.force_n[a][l] += (reaching[a][l] - kf.force_n[a][l]) * kf.lag_share;
+                let u = kf.force_n[a][l] * kf.inv_mass + kf.gravity_m_s2[a];
+                let x = [kf.x[a][0][l], kf.x[a][1][l], kf.x[a][2][l]];
+                // `F x` as nalgebra multiplies, column by column, then the input's terms.
+                let fx = |r: usize| f[(r, 0)] * x[0] + f[(r, 1)] * x[1] + f[(r, 2)] * x[2];
+                kf.x[a][0][l] = fx(0) + 0.5 * h * h * u;
+                kf.x[a][1][l] = fx(1) + h * u;
+                kf.x[a][2][l] = fx(2) + 0.0;
+            }
+        }
+        kf.shared.predict(&Vec3::zeros());
+    }
+
+    /// Tick k of every lane.
+    #[inline(always)]
+    fn step(&mut self, k: u64) {
+        let dt = self.scenario.dt_s;
+        let t = k as f64 * dt;
+        let (path, disturbance_n) = self.table[k as usize];
+        let frame = self.scenario.frame;
+        let tension_max_n = self.scenario.tension_max_n;
+        let truth = self.encoders.is_none();
+
+        // The controller side: the state it goes by, the law.
+        let (p_seen, v_seen) = self.seen(k);
+        let mut law_ok = [true; W];
+        for c in 0..3 {
+            for l in 0..W {
+                law_ok[l] &= p_seen[c][l].is_finite() & v_seen[c][l].is_finite();
+            }
+        }
+        let desired_p = splat3::<W>(&path.position_m);
+        let desired_v = splat3::<W>(&path.velocity_m_s);
+        let e: L3<W> = each3(|c| lanes(|l| desired_p[c][l] - p_seen[c][l]));
+        let edot: L3<W> = each3(|c| lanes(|l| desired_v[c][l] - v_seen[c][l]));
+        let (j, _, on_anchor_free) = jacobian(&frame, &p_seen);
+        let force = self.controllers.force(&e, &edot, dt);
+        let tensions = distribute(
+            &self.scenario.tension,
+            &j,
+            &force,
+            self.last_tensions.as_ref(),
+            &self.alive,
+        );
+        let commanded = tensions.tensions_n;
+        self.last_tensions = Some(commanded);
+        let mut no_command = [false; W];
+        for l in 0..W {
+            no_command[l] = self.alive[l] & !(law_ok[l] & on_anchor_free[l] & tensions.ok[l]);
+        }
+        if no_command.contains(&true) {
+            for (l, &ended) in no_command.iter().enumerate() {
+                if ended {
+                    // No command: the scalar run ends here, before the plant's step.
+                    self.end(l, k);
+                }
+            }
+        }
+        self.predict(&force);
+
+        // The plant side: the books, the actuation, the step.
+        let applied = match self.actuation.as_mut() {
+            None => commanded,
+            Some(a) => a.step(&commanded),
+        };
+        let error: L3<W> = each3(|c| lanes(|l| path.position_m[c] - self.p[c][l]));
+        // Every lane is booked; a lane that has ended keeps the summary it ended with.
+        let b = &mut self.books;
+        let counted = b.moves_started && t >= crate::activity::SETTLING_S;
+        b.moves_started = true;
+        let time_weight = t * dt;
+        for c in 0..3 {
+            for l in 0..W {
+                b.itae[c][l] += error[c][l].abs() * time_weight;
+            }
+        }
+        // `sq.sum()` and `norm_squared`: in order from the first axis.
+        let error2 = lanes::<W>(|l| error[0][l] * error[0][l] + error[1][l] * error[1][l] + error[2][l] * error[2][l]);
+        for l in 0..W {
+            b.sum_sq[l] += error2[l];
+            b.max_sq[l] = b.max_sq[l].max(error2[l]);
+        }
+        b.samples += 1;
+        if counted {
+            for i in 0..4 {
+                for l in 0..W {
+                    b.moves_n[i][l] += (commanded[i][l] - b.last_commanded[i][l]).abs();
+                }
+            }
+            b.moved_steps += 1;
+        }
+        b.last_commanded = commanded;
+        // Vec4::min and max fold from the first cable.
+        let lowest = lanes::<W>(|l| {
+            commanded[0][l]
+                .min(commanded[1][l])
+                .min(commanded[2][l])
+                .min(commanded[3][l])
+        });
+        let highest = lanes::<W>(|l| {
+            commanded[0][l]
+                .max(commanded[1][l])
+                .max(commanded[2][l])
+                .max(commanded[3][l])
+        });
+        for l in 0..W {
+            b.negative_steps[l] += u64::from(lowest[l] < 0.0);
+            b.saturated_steps[l] += u64::from(highest[l] >= tension_max_n - 1e-9);
+        }
+        // The plant's step, with the Jacobian at the true position (the law's, for the truth).
+        let at_truth;
+        let (j_true, plant_ok) = if truth {
+            (&j, on_anchor_free)
+        } else {
+            let (j, _, ok) = jacobian(&frame, &self.p);
+            at_truth = j;
+            (&at_truth, ok)
+        };
+        let cable = jt_times(j_true, &applied);
+        let gravity = self.scenario.plant.gravity_m_s2;
+        for l in 0..W {
+            let m = self.mass_kg[l];
+            let a = [
+                (-cable[0][l] + disturbance_n[0]) / m - 0.0,
+                (-cable[1][l] + disturbance_n[1]) / m - 0.0,
+                (-cable[2][l] + disturbance_n[2]) / m - gravity,
+            ];
+            for c in 0..3 {
+                let v1 = self.v[c][l] + a[c] * dt;
+                self.v[c][l] = v1;
+                self.p[c][l] += v1 * dt;
+            }
+        }
+        let limit = self.scenario.divergence_limit_m * self.scenario.divergence_limit_m;
+        let mut diverged = [false; W];
+        for l in 0..W {
+            diverged[l] = self.alive[l] & ((error2[l] > limit) | !plant_ok[l]);
+        }
+        if diverged.contains(&true) {
+            for (l, &ended) in diverged.iter().enumerate() {
+                if ended {
+                    self.end(l, k + 1);
+                }
+            }
+        }
+    }
+
+    /// Lane l's summary from its books now.
+    fn summary(&self, l: usize, steps_run: u64, diverged: bool) -> Summary {
+        let b = &self.books;
+        let n = b.samples.max(1) as f64;
+        let itae = [b.itae[0][l], b.itae[1][l], b.itae[2][l]];
+        let duration_s = b.moved_steps as f64 * self.scenario.dt_s;
+        let busiest = (0..4)
+            .map(|i| {
+                if duration_s > 0.0 {
+                    b.moves_n[i][l] / duration_s
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max);
+        Summary {
+            itae: (itae[0] * itae[0] + itae[1] * itae[1] + itae[2] * itae[2]).sqrt(),
+            rmse_m: (b.sum_sq[l] / n).sqrt(),
+            mae_m: b.max_sq[l].sqrt(),
+            negative_tension_steps: b.negative_steps[l],
+            saturated_steps: b.saturated_steps[l],
+            commanded_activity_n_s: busiest,
+            steps_run,
+            diverged,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gains::Gains;
+    use crate::paper::Case;
+    use proptest::prelude::*;
+
+    /// The scenarios the tuner scores: the paper's and the realistic plant, each case.
+    fn bases() -> Vec<Scenario> {
+        let paper = Scenario::paper();
+        let realistic = paper.realistic();
+        let mut out = Vec::new();
+        for base in [paper, realistic] {
+            for case in [Case::FuzzyPid, Case::RobustFuzzyPidDisturbed] {
+                out.push(case.scenario(&base));
+            }
+        }
+        out
+    }
+
+    /// The lanes' own summaries (`None`: handed back), without the scalar path's help.
+    fn lanes_only(scenarios: &[Scenario], reference: &Reference) -> Vec<Option<Summary>> {
+        assert!(
+            scenarios
+                .iter()
+                .all(|s| supports(s) && compatible(&scenarios[0], s) && reference.fits(s))
+        );
+        scenarios
+            .chunks(LANES)
+            .flat_map(|chunk| {
+                let lanes: [Scenario; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
+                Group::<LANES>::new(&lanes, reference).run()[..chunk.len()].to_vec()
+            })
+            .collect()
+    }
+
+    fn scalar(scenarios: &[Scenario], reference: &Reference) -> Vec<Summary> {
+        scenarios
+            .iter()
+            .map(|s| episode::run_from(s, reference).summary())
+            .collect()
+    }
+
+    #[test]
+    fn the_lanes_give_the_scalar_summaries_bit_for_bit_for_the_papers_gains() {
+        for base in bases() {
+            assert!(supports(&base), "{base:?}");
+            // Some realisations' noise drawn beforehand, the others' drawn live.
+            let reference = Reference::new(&base).with_noise(&[base.realism.realisation(1)]);
+            // A full group and a padded one; realisations in lanes.
+            let scenarios: Vec<Scenario> = (0..LANES as u32 + 3)
+                .map(|i| Scenario {
+                    realism: base.realism.realisation(i),
+                    ..base
+                })
+                .collect();
+            let expected = scalar(&scenarios, &reference);
+            assert_eq!(
+                lanes_only(&scenarios, &reference),
+                expected.iter().copied().map(Some).collect::<Vec<_>>()
+            );
+            assert_eq!(run(&scenarios, &reference), expected);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
+        #[test]
+        fn the_lanes_give_the_scalar_summaries_bit_for_bit_over_random_gains(
+            which in 0..4usize,
+            vectors in proptest::collection::vec(proptest::collection::vec(0.1..100.0f64, 15), 4),
+            ks in 0.0..20.0f64,
+        ) {
+            let base = bases()[which];
+            let reference = Reference::new(&base).with_noise(&[base.realism.realisation(0)]);
+            let scenarios: Vec<Scenario> = vectors.iter().enumerate().map(|(i, v)| {
+                let mut g = Gains::paper().with_fuzzy_vector(&std::array::from_fn(|k| v[k]));
+                g.c = Vec3::new(v[12] / 10.0, v[13] / 10.0, v[14] / 10.0);
+                g.ks = Vec3::repeat(ks);
+                Scenario {
+                    controller: base.controller.with_gains(g),
+                    realism: base.realism.realisation(i as u32 % 2),
+                    ..base
+                }
+            }).collect();
+            let expected = scalar(&scenarios, &reference);
+            let lanes = lanes_only(&scenarios, &reference);
+            // A lane handed back runs on the scalar path; the others are the lanes' own.
+            for (lane, want) in lanes.iter().zip(&expected) {
+                if let Some(got) = lane {
+                    prop_assert_eq!(got, want);
+                }
+            }
+            prop_assert!(lanes.iter().filter(|l| l.is_some()).count() >= 2, "{:?}", lanes);
+            prop_assert_eq!(run(&scenarios, &reference), expected);
+        }
+    }
+}
