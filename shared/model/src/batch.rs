@@ -797,8 +797,8 @@ impl<'a, const W: usize> Group<'a, W> {
                 (fit, [[0.0; W]; 3])
             }
             Some(kf) => {
+                let g = kf.shared.gain();
                 for a in 0..3 {
-                    let g = kf.shared.gain(a);
                     for l in 0..W {
                         let innovation = fit[a][l] - kf.x[a][0][l];
                         for r in 0..3 {
@@ -806,7 +806,7 @@ impl<'a, const W: usize> Group<'a, W> {
                         }
                     }
                 }
-                kf.shared.correct(&Vec3::zeros());
+                kf.shared.correct_covariance(&g);
                 let (mut p, mut v) = ([[0.0; W]; 3], [[0.0; W]; 3]);
                 for a in 0..3 {
                     p[a] = kf.x[a][0];
@@ -855,7 +855,7 @@ impl<'a, const W: usize> Group<'a, W> {
                 kf.x[a][2][l] = fx(2) + 0.0;
             }
         }
-        kf.shared.predict(&Vec3::zeros());
+        kf.shared.predict_covariance();
     }
 
     /// Tick k of every lane.

@@ -54,16 +54,24 @@ impl Frame {
     /// Unit vectors `u_i` from anchor to end-effector, or `None` when `P` sits on an anchor.
     #[inline(always)]
     pub fn unit_vectors(&self, p: &Vec3) -> Option<[Vec3; 4]> {
+        self.unit_vectors_and_lengths(p).map(|(u, _)| u)
+    }
+
+    /// [`Frame::unit_vectors`] and [`Frame::cable_lengths`] in one pass.
+    #[inline(always)]
+    fn unit_vectors_and_lengths(&self, p: &Vec3) -> Option<([Vec3; 4], Vec4)> {
         let mut u = [Vec3::zeros(); 4];
-        for (ui, a) in u.iter_mut().zip(&self.anchors_m) {
+        let mut lengths = Vec4::zeros();
+        for (i, (ui, a)) in u.iter_mut().zip(&self.anchors_m).enumerate() {
             let d = p - a;
             let l = d.norm();
             if l < MIN_CABLE_LENGTH_M {
                 return None;
             }
             *ui = d * (1.0 / l);
+            lengths[i] = l;
         }
-        Some(u)
+        Some((u, lengths))
     }
 
     /// The Jacobian `J` with rows `u_i^T` (paper eq 7), or `None` when `P` sits on an anchor.
@@ -97,8 +105,10 @@ impl Frame {
         }
         let mut p = *start_m;
         for step in 1..=FK_MAX_ITERATIONS {
-            let j = self.jacobian(&p)?;
-            let residual_m = self.cable_lengths(&p) - lengths_m;
+            // The lengths at `p` come with the cable directions (one square root each).
+            let (u, at_p) = self.unit_vectors_and_lengths(&p)?;
+            let j = Jacobian::from_fn(|i, c| u[i][c]);
+            let residual_m = at_p - lengths_m;
             // Normal equations J^T J dp = -J^T r, solved by the adjugate like the tension
             // distribution's (a general factorisation was a fifth of a realistic episode);
             // `None` where the four cable directions stop spanning space.

@@ -85,8 +85,9 @@ pub struct Kalman {
     h: f64,
     /// Per axis: (position, velocity, bias).
     x: [nalgebra::Vector3<f64>; 3],
-    /// Per axis: the covariance of `x`.
-    p: [nalgebra::Matrix3<f64>; 3],
+    /// The covariance of each axis's `x`: the same for every axis (they start alike and are
+    /// stepped alike, whatever the measurements), so it is kept once.
+    p: nalgebra::Matrix3<f64>,
     f: nalgebra::Matrix3<f64>,
     q: nalgebra::Matrix3<f64>,
 }
@@ -103,7 +104,7 @@ impl Kalman {
             settings,
             h,
             x: [Vector3::zeros(); 3],
-            p: [Matrix3::zeros(); 3],
+            p: Matrix3::zeros(),
             f,
             q,
         };
@@ -117,8 +118,8 @@ impl Kalman {
         let r = self.settings.position_noise_m;
         for a in 0..3 {
             self.x[a] = nalgebra::Vector3::new(position_m[a], 0.0, 0.0);
-            self.p[a] = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(r * r, 0.01, 4.0));
         }
+        self.p = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(r * r, 0.01, 4.0));
     }
 
     /// One period with the acceleration `accel_m_s2`.
@@ -128,28 +129,38 @@ impl Kalman {
         for a in 0..3 {
             let u = accel_m_s2[a];
             self.x[a] = self.f * self.x[a] + nalgebra::Vector3::new(0.5 * h * h * u, h * u, 0.0);
-            self.p[a] = self.f * self.p[a] * self.f.transpose() + self.q;
         }
+        self.predict_covariance();
+    }
+
+    /// The covariance's part of [`Kalman::predict`].
+    #[inline]
+    pub(crate) fn predict_covariance(&mut self) {
+        self.p = self.f * self.p * self.f.transpose() + self.q;
     }
 
     /// The position fit `z_m` taken in.
     #[inline]
     pub fn correct(&mut self, z_m: &Vec3) {
+        let gain = self.gain();
         for a in 0..3 {
-            let p = self.p[a];
-            let gain = self.gain(a);
             self.x[a] += gain * (z_m[a] - self.x[a][0]);
-            self.p[a] = p - gain * p.row(0);
         }
+        self.correct_covariance(&gain);
     }
 
-    /// The gain the next correction of axis `a` applies to (position, velocity, bias). The
+    /// The covariance's part of [`Kalman::correct`], with the gain it applied.
+    #[inline]
+    pub(crate) fn correct_covariance(&mut self, gain: &nalgebra::Vector3<f64>) {
+        self.p -= gain * self.p.row(0);
+    }
+
+    /// The gain the next correction applies to each axis's (position, velocity, bias). The
     /// covariance, and so the gain, does not depend on the measurements: filters started and
     /// stepped alike share it (the batched episode computes it once for all its lanes).
     #[inline]
-    pub(crate) fn gain(&self, a: usize) -> nalgebra::Vector3<f64> {
-        let p = self.p[a];
-        p.column(0) / (p[(0, 0)] + self.settings.position_noise_m.powi(2))
+    pub(crate) fn gain(&self) -> nalgebra::Vector3<f64> {
+        self.p.column(0) / (self.p[(0, 0)] + self.settings.position_noise_m.powi(2))
     }
 
     /// The state transition over one period.
@@ -172,7 +183,7 @@ impl Kalman {
 
     /// The filter's own standard deviation of its velocity, per axis, m/s.
     pub fn velocity_sigma_m_s(&self) -> Vec3 {
-        Vec3::new(self.p[0][(1, 1)], self.p[1][(1, 1)], self.p[2][(1, 1)]).map(f64::sqrt)
+        Vec3::repeat(self.p[(1, 1)].sqrt())
     }
 }
 
