@@ -1,10 +1,11 @@
 //! Speed of the simulation: one 20 s episode of the paper's robust fuzzy PID with the paper's
-//! disturbance on the paper's plant and on
-//! the realistic one (the defaults), and one controller step.
+//! disturbance on the paper's plant and on the realistic one (the defaults); the tuner's path,
+//! one episode at a time and a lane group in SIMD lanes (`tuner_path`, per episode: criterion's
+//! throughput); one controller step.
 
 use cdpr_model::Vec3;
 use cdpr_model::controller::{ControlInput, Controller};
-use cdpr_model::episode;
+use cdpr_model::{batch, episode};
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 
 fn benches(c: &mut Criterion) {
@@ -27,6 +28,26 @@ fn benches(c: &mut Criterion) {
     c.bench_function("episode_from_table_realistic", |b| {
         b.iter(|| episode::run_from(black_box(&realistic), &realistic_reference))
     });
+
+    // The tuner's path in SIMD lanes: one lane group of episodes at a time, per episode.
+    let mut group = c.benchmark_group("tuner_path");
+    group.throughput(criterion::Throughput::Elements(batch::LANES as u64));
+    for (name, s) in [("paper", scenario), ("realistic", realistic)] {
+        let reference = episode::Reference::new(&s).with_noise(&[s.realism]);
+        let scenarios = vec![s; batch::LANES];
+        group.bench_function(format!("{name}_scalar_x{}", batch::LANES), |b| {
+            b.iter(|| {
+                scenarios
+                    .iter()
+                    .map(|s| episode::run_from(black_box(s), &reference).summary().itae)
+                    .sum::<f64>()
+            })
+        });
+        group.bench_function(format!("{name}_lanes_x{}", batch::LANES), |b| {
+            b.iter(|| batch::run(black_box(&scenarios), &reference))
+        });
+    }
+    group.finish();
 
     let mut law = scenario.law();
     let p = Vec3::new(2.601, 2.002, 1.499);

@@ -31,8 +31,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
-/// Episodes per lane group: four f64 lanes fill an AVX2 register.
-pub const LANES: usize = 16;
+/// Episodes per lane group: four AVX-512 registers (eight AVX2 ones) per quantity, enough
+/// independent work to keep the dividers and the floating-point units busy.
+pub const LANES: usize = 32;
 
 /// A lane vector.
 type L<const W: usize> = [f64; W];
