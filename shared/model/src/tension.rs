@@ -212,29 +212,27 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
 pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
     // Column i: the force of cable i per newton of its tension.
     let a = -j.transpose();
+    // What each set of free cables needs whatever the fixed ones' values: done once per set,
+    // not once per face (the faces with the same free cables share it).
+    let systems: [FreeSystem; 16] = std::array::from_fn(|mask| FreeSystem::new(&a, mask));
     let (mut best, mut best_residual) = (*lo_n, f64::INFINITY);
-    // Face code: a base-3 digit per cable, 0 free, 1 at its lower bound, 2 at its upper.
-    for code in 0..81u32 {
-        let digits: [u32; 4] = std::array::from_fn(|i| code / 3u32.pow(i as u32) % 3);
-        if digits == [0; 4] {
-            continue;
-        }
+    for digits in &FACES[1..] {
         let (mut t, mut r) = (Vec4::zeros(), *force_n);
-        let (mut free, mut k) = ([0usize; 3], 0);
+        let mut mask = 0;
         for (i, &digit) in digits.iter().enumerate() {
             if digit == 0 {
-                free[k] = i;
-                k += 1;
+                mask |= 1 << i;
                 continue;
             }
             t[i] = if digit == 1 { lo_n[i] } else { hi_n[i] };
             r -= a.column(i) * t[i];
         }
-        let Some(x) = least_squares(&a, &free[..k], &r) else {
+        let system = &systems[mask];
+        let Some(x) = system.solve(&a, &r) else {
             continue;
         };
         let mut inside = true;
-        for (m, &i) in free[..k].iter().enumerate() {
+        for (m, &i) in system.free[..system.k].iter().enumerate() {
             // Within a rounding error of a bound counts as at it.
             let slack = 1e-9 * (1.0 + lo_n[i].abs().max(hi_n[i].abs()));
             inside &= x[m] >= lo_n[i] - slack && x[m] <= hi_n[i] + slack;
@@ -251,36 +249,111 @@ pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
     best
 }
 
-/// The least-squares solution `x` of `sum_m a[free[m]] x_m = r` (up to three columns of `a`),
-/// by the normal equations; `None` where the columns are linearly dependent.
-#[inline]
-fn least_squares(a: &nalgebra::Matrix3x4<f64>, free: &[usize], r: &Vec3) -> Option<[f64; 3]> {
-    let col = |m: usize| a.column(free[m]);
-    let g = |p: usize, q: usize| col(p).dot(&col(q));
-    let b = |p: usize| col(p).dot(r);
-    match free.len() {
-        0 => Some([0.0; 3]),
-        1 => {
-            let g00 = g(0, 0);
-            (g00 > 1e-12).then(|| [b(0) / g00, 0.0, 0.0])
+/// The faces of the box in the order [`closest`] tries them: per cable a base-3 digit (code
+/// `sum d_i 3^i`), 0 free, 1 at its lower bound, 2 at its upper.
+const FACES: [[u8; 4]; 81] = {
+    let mut faces = [[0u8; 4]; 81];
+    let mut code = 0;
+    while code < 81 {
+        let (mut i, mut rest) = (0, code);
+        while i < 4 {
+            faces[code][i] = (rest % 3) as u8;
+            rest /= 3;
+            i += 1;
         }
-        2 => {
-            let (g00, g01, g11) = (g(0, 0), g(0, 1), g(1, 1));
-            let det = g00 * g11 - g01 * g01;
-            (det > 1e-12 * g00 * g11).then(|| {
-                let (b0, b1) = (b(0), b(1));
-                [(g11 * b0 - g01 * b1) / det, (g00 * b1 - g01 * b0) / det, 0.0]
-            })
-        }
-        _ => {
-            // Three columns of a rank-3 matrix: a square system, solved directly.
-            let m = nalgebra::Matrix3::from_columns(&[col(0).into_owned(), col(1).into_owned(), col(2).into_owned()]);
-            let det = m.determinant();
-            let scale = col(0).norm() * col(1).norm() * col(2).norm();
-            if det.is_nan() || det.abs() <= 1e-12 * scale {
-                return None;
+        code += 1;
+    }
+    faces
+};
+
+/// The least-squares system of one set of free cables (a bit mask): its normal equations'
+/// factors, which do not depend on the fixed cables' values.
+struct FreeSystem {
+    free: [usize; 4],
+    k: usize,
+    factors: Factors,
+}
+
+enum Factors {
+    /// No free cable, or the free cables' directions are dependent: nothing to solve.
+    Nothing,
+    Dependent,
+    One {
+        g00: f64,
+    },
+    Two {
+        g00: f64,
+        g01: f64,
+        g11: f64,
+        det: f64,
+    },
+    Three(nalgebra::LU<f64, nalgebra::U3, nalgebra::U3>),
+}
+
+impl FreeSystem {
+    /// The system of the cables in `mask`, as [`least_squares`] sets it up.
+    fn new(a: &nalgebra::Matrix3x4<f64>, mask: usize) -> Self {
+        let mut free = [0usize; 4];
+        let mut k = 0;
+        for i in 0..4 {
+            if mask & (1 << i) != 0 {
+                free[k] = i;
+                k += 1;
             }
-            m.lu().solve(r).map(|x| [x.x, x.y, x.z])
+        }
+        let col = |m: usize| a.column(free[m]);
+        let g = |p: usize, q: usize| col(p).dot(&col(q));
+        let factors = match k {
+            0 => Factors::Nothing,
+            1 => {
+                let g00 = g(0, 0);
+                if g00 > 1e-12 {
+                    Factors::One { g00 }
+                } else {
+                    Factors::Dependent
+                }
+            }
+            2 => {
+                let (g00, g01, g11) = (g(0, 0), g(0, 1), g(1, 1));
+                let det = g00 * g11 - g01 * g01;
+                if det > 1e-12 * g00 * g11 {
+                    Factors::Two { g00, g01, g11, det }
+                } else {
+                    Factors::Dependent
+                }
+            }
+            3 => {
+                // Three columns of a rank-3 matrix: a square system, solved directly.
+                let m =
+                    nalgebra::Matrix3::from_columns(&[col(0).into_owned(), col(1).into_owned(), col(2).into_owned()]);
+                let det = m.determinant();
+                let scale = col(0).norm() * col(1).norm() * col(2).norm();
+                if det.is_nan() || det.abs() <= 1e-12 * scale {
+                    Factors::Dependent
+                } else {
+                    Factors::Three(m.lu())
+                }
+            }
+            // Four directions in 3-D are always dependent.
+            _ => Factors::Dependent,
+        };
+        Self { free, k, factors }
+    }
+
+    /// The least-squares solution `x` of `sum_m a[free[m]] x_m = r`; `None` where the free
+    /// cables' directions are dependent (or there are four).
+    #[inline]
+    fn solve(&self, a: &nalgebra::Matrix3x4<f64>, r: &Vec3) -> Option<[f64; 3]> {
+        let b = |p: usize| a.column(self.free[p]).dot(r);
+        match &self.factors {
+            Factors::Nothing => Some([0.0; 3]),
+            Factors::Dependent => None,
+            Factors::One { g00 } => Some([b(0) / g00, 0.0, 0.0]),
+            Factors::Two { g00, g01, g11, det } => {
+                let (b0, b1) = (b(0), b(1));
+                Some([(g11 * b0 - g01 * b1) / det, (g00 * b1 - g01 * b0) / det, 0.0])
+            }
+            Factors::Three(lu) => lu.solve(r).map(|x| [x.x, x.y, x.z]),
         }
     }
 }
@@ -316,6 +389,83 @@ pub fn cable_force(j: &Jacobian, tensions_n: &Vec4) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`closest`] as first written, each face set up from scratch: the reference the faster
+    /// form must equal bit for bit.
+    fn closest_face_by_face(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
+        let a = -j.transpose();
+        let (mut best, mut best_residual) = (*lo_n, f64::INFINITY);
+        for code in 0..81u32 {
+            let digits: [u32; 4] = std::array::from_fn(|i| code / 3u32.pow(i as u32) % 3);
+            if digits == [0; 4] {
+                continue;
+            }
+            let (mut t, mut r) = (Vec4::zeros(), *force_n);
+            let (mut free, mut k) = ([0usize; 3], 0);
+            for (i, &digit) in digits.iter().enumerate() {
+                if digit == 0 {
+                    free[k] = i;
+                    k += 1;
+                    continue;
+                }
+                t[i] = if digit == 1 { lo_n[i] } else { hi_n[i] };
+                r -= a.column(i) * t[i];
+            }
+            let Some(x) = least_squares(&a, &free[..k], &r) else {
+                continue;
+            };
+            let mut inside = true;
+            for (m, &i) in free[..k].iter().enumerate() {
+                let slack = 1e-9 * (1.0 + lo_n[i].abs().max(hi_n[i].abs()));
+                inside &= x[m] >= lo_n[i] - slack && x[m] <= hi_n[i] + slack;
+                t[i] = x[m].clamp(lo_n[i], hi_n[i]);
+            }
+            if !inside {
+                continue;
+            }
+            let residual = (a * t - force_n).norm_squared();
+            if residual < best_residual {
+                (best, best_residual) = (t, residual);
+            }
+        }
+        best
+    }
+
+    /// The least-squares solution `x` of `sum_m a[free[m]] x_m = r` (up to three columns of `a`),
+    /// by the normal equations; `None` where the columns are linearly dependent.
+    #[inline]
+    fn least_squares(a: &nalgebra::Matrix3x4<f64>, free: &[usize], r: &Vec3) -> Option<[f64; 3]> {
+        let col = |m: usize| a.column(free[m]);
+        let g = |p: usize, q: usize| col(p).dot(&col(q));
+        let b = |p: usize| col(p).dot(r);
+        match free.len() {
+            0 => Some([0.0; 3]),
+            1 => {
+                let g00 = g(0, 0);
+                (g00 > 1e-12).then(|| [b(0) / g00, 0.0, 0.0])
+            }
+            2 => {
+                let (g00, g01, g11) = (g(0, 0), g(0, 1), g(1, 1));
+                let det = g00 * g11 - g01 * g01;
+                (det > 1e-12 * g00 * g11).then(|| {
+                    let (b0, b1) = (b(0), b(1));
+                    [(g11 * b0 - g01 * b1) / det, (g00 * b1 - g01 * b0) / det, 0.0]
+                })
+            }
+            _ => {
+                // Three columns of a rank-3 matrix: a square system, solved directly.
+                let m =
+                    nalgebra::Matrix3::from_columns(&[col(0).into_owned(), col(1).into_owned(), col(2).into_owned()]);
+                let det = m.determinant();
+                let scale = col(0).norm() * col(1).norm() * col(2).norm();
+                if det.is_nan() || det.abs() <= 1e-12 * scale {
+                    return None;
+                }
+                m.lu().solve(r).map(|x| [x.x, x.y, x.z])
+            }
+        }
+    }
+
     use crate::kinematics::Frame;
     use proptest::prelude::*;
 
@@ -450,6 +600,26 @@ mod tests {
             } else {
                 prop_assert!((ours.force_error_n - (our_force - f).norm()).abs() < 1e-9, "{ours:?}");
             }
+        }
+    }
+
+    proptest! {
+        /// The faster form of [`closest`] (faces' factors shared by their free cables) gives
+        /// the face-by-face result bit for bit, on random positions, forces mostly out of
+        /// reach, random boxes (narrow ones, as a rate limit makes, included).
+        #[test]
+        fn the_closest_tensions_are_the_face_by_face_ones_bit_for_bit(
+            x in 0.2..3.8f64, y in 0.2..3.8f64, z in 0.2..2.7f64,
+            fx in -300.0..300.0f64, fy in -300.0..300.0f64, fz in -200.0..400.0f64,
+            lo in prop::array::uniform4(0.0..150.0f64),
+            width in prop::array::uniform4(prop_oneof![Just(0.0), 0.0..2.0f64, 0.0..150.0f64]),
+        ) {
+            let j = Frame::paper().jacobian(&Vec3::new(x, y, z)).expect("inside");
+            let f = Vec3::new(fx, fy, fz);
+            let (lo, hi) = (Vec4::from(lo), Vec4::from(std::array::from_fn::<f64, 4, _>(|i| lo[i] + width[i])));
+            let ours = closest(&j, &f, &lo, &hi);
+            let reference = closest_face_by_face(&j, &f, &lo, &hi);
+            prop_assert_eq!(ours.map(f64::to_bits), reference.map(f64::to_bits));
         }
     }
 
