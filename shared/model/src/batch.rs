@@ -76,7 +76,15 @@ fn run_group(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summar
         // SAFETY: the processor has the feature the function is compiled for.
         return unsafe { run_group_avx512(lanes, reference) };
     }
-    Group::<LANES>::new(lanes, reference).run()
+    // In AVX2's sixteen registers a group of 32 spills: two halves run one after the other
+    // (9.5 against 7.6 million instructions per episode on the paper's plant).
+    const HALF: usize = LANES / 2;
+    let mut out = [None; LANES];
+    for (half, summaries) in out.chunks_mut(HALF).enumerate() {
+        let lanes: [Scenario; HALF] = std::array::from_fn(|l| lanes[half * HALF + l]);
+        summaries.copy_from_slice(&Group::<HALF>::new(&lanes, reference).run());
+    }
+    out
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1041,20 +1049,27 @@ mod tests {
         out
     }
 
-    /// The lanes' own summaries (`None`: handed back), without the scalar path's help.
-    fn lanes_only(scenarios: &[Scenario], reference: &Reference) -> Vec<Option<Summary>> {
+    /// The lanes' own summaries (`None`: handed back), without the scalar path's help, in
+    /// groups of `W` (the group of AVX-512 and the halves without it give the same).
+    fn lanes_of<const W: usize>(scenarios: &[Scenario], reference: &Reference) -> Vec<Option<Summary>> {
         assert!(
             scenarios
                 .iter()
                 .all(|s| supports(s) && compatible(&scenarios[0], s) && reference.fits(s))
         );
         scenarios
-            .chunks(LANES)
+            .chunks(W)
             .flat_map(|chunk| {
-                let lanes: [Scenario; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
-                Group::<LANES>::new(&lanes, reference).run()[..chunk.len()].to_vec()
+                let lanes: [Scenario; W] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
+                Group::<W>::new(&lanes, reference).run()[..chunk.len()].to_vec()
             })
             .collect()
+    }
+
+    fn lanes_only(scenarios: &[Scenario], reference: &Reference) -> Vec<Option<Summary>> {
+        let lanes = lanes_of::<LANES>(scenarios, reference);
+        assert_eq!(lanes_of::<{ LANES / 2 }>(scenarios, reference), lanes);
+        lanes
     }
 
     fn scalar(scenarios: &[Scenario], reference: &Reference) -> Vec<Summary> {
