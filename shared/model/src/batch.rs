@@ -58,14 +58,39 @@ pub fn run(scenarios: &[Scenario], reference: &Reference) -> Vec<Summary> {
     }
     let mut out = Vec::with_capacity(scenarios.len());
     for chunk in scenarios.chunks(LANES) {
-        // A short last group is padded with copies of its first scenario.
-        let lanes: [Scenario; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
-        let summaries = run_group(&lanes, reference);
+        // A short group is padded with copies of its last scenario (their results are dropped);
+        // one of at most half a group runs in a half-width group.
+        let summaries: Vec<Option<Summary>> = if chunk.len() <= HALF {
+            let lanes: [Scenario; HALF] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
+            run_half_group(&lanes, reference).to_vec()
+        } else {
+            let lanes: [Scenario; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
+            run_group(&lanes, reference).to_vec()
+        };
         for (s, summary) in chunk.iter().zip(summaries) {
             out.push(summary.unwrap_or_else(|| scalar(s)));
         }
     }
     out
+}
+
+/// Half a lane group: what a processor without AVX-512 runs at a time, and the group of a
+/// batch too small to fill a whole one.
+pub const HALF: usize = LANES / 2;
+
+fn run_half_group(lanes: &[Scenario; HALF], reference: &Reference) -> [Option<Summary>; HALF] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the processor has the feature the function is compiled for.
+        return unsafe { run_half_group_avx512(lanes, reference) };
+    }
+    Group::<HALF>::new(lanes, reference).run()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn run_half_group_avx512(lanes: &[Scenario; HALF], reference: &Reference) -> [Option<Summary>; HALF] {
+    Group::<HALF>::new(lanes, reference).run()
 }
 
 /// One lane group's episodes, with the widest vectors the processor has (the same operations
@@ -77,8 +102,7 @@ fn run_group(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summar
         return unsafe { run_group_avx512(lanes, reference) };
     }
     // In AVX2's sixteen registers a group of 32 spills: two halves run one after the other
-    // (9.5 against 7.6 million instructions per episode on the paper's plant).
-    const HALF: usize = LANES / 2;
+    // (9.5 against 7.4 million instructions per episode on the paper's plant).
     let mut out = [None; LANES];
     for (half, summaries) in out.chunks_mut(HALF).enumerate() {
         let lanes: [Scenario; HALF] = std::array::from_fn(|l| lanes[half * HALF + l]);
@@ -109,7 +133,15 @@ pub fn supports(scenario: &Scenario) -> bool {
         && scenario.plant_substeps == 1
         && scenario.plant.viscous_n_s_m == Vec3::zeros()
         && scenario.plant.coulomb_n == Vec3::zeros()
-        && scenario.realism.delay_ticks <= MAX_DELAY_TICKS
+        // What the scalar run refuses to start (an estimator's bad settings) it reports as
+        // unusable: that is the scalar path's to say.
+        && crate::controller_side::ControllerSide::new(scenario).is_ok()
+        && crate::plant_side::PlantSide::new(
+            scenario,
+            &crate::safety::SafetySettings::UNGUARDED,
+            &crate::fault::Schedule::default(),
+        )
+        .is_ok()
 }
 
 /// Whether `b` differs from `a` only in what lanes may differ in: the gains, and the noise
@@ -167,7 +199,8 @@ fn norm_squared3<const W: usize>(v: &L3<W>) -> L<W> {
     lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l])
 }
 
-/// `f64::clamp` without its check that `lo <= hi` (lanes that fail it are not used).
+/// `f64::clamp` without its check that `lo <= hi`: every lane is computed, and a lane with
+/// such bounds (one whose distribution failed) has ended, so its result is not used.
 #[inline(always)]
 fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
     let mut x = x;
@@ -417,26 +450,11 @@ impl<const W: usize> Controllers<W> {
     /// The fuzzy system on every axis of every lane at once.
     #[inline(always)]
     fn infer(&self, x1: &L3<W>, x2: &L3<W>) -> L3<W> {
+        // `supports` admits only systems with the lanes' form, so every axis gets its output.
         let mut y = [[0.0; W]; 3];
-        if W == 4 {
-            // Twelve lanes side by side: three registers of exponentials at once.
-            let flat = |x: &L3<W>| -> [f64; 12] {
-                let mut out = [0.0; 12];
-                for (k, o) in out.iter_mut().enumerate() {
-                    *o = x[k / 4][k % 4];
-                }
-                out
-            };
-            if let Some(out) = self.fuzzy.infer_lanes::<12>(flat(x1), flat(x2)) {
-                for (k, v) in out.into_iter().enumerate() {
-                    y[k / 4][k % 4] = v;
-                }
-            }
-        } else {
-            for a in 0..3 {
-                if let Some(out) = self.fuzzy.infer_lanes::<W>(x1[a], x2[a]) {
-                    y[a] = out;
-                }
+        for a in 0..3 {
+            if let Some(out) = self.fuzzy.infer_lanes::<W>(x1[a], x2[a]) {
+                y[a] = out;
             }
         }
         y
@@ -825,6 +843,8 @@ impl<'a, const W: usize> Group<'a, W> {
             }
             None => {
                 if !first {
+                    // `PositionEstimator::update` with no missed update (`missed = 0`): a lane whose
+                    // fit failed was handed back.
                     let elapsed_s = (f64::from(0u32) + 1.0) * enc.dt_s;
                     for c in 0..3 {
                         for l in 0..W {
@@ -1049,6 +1069,103 @@ mod tests {
         out
     }
 
+    /// The other choices the lanes cover, one at a time on the realistic robust case.
+    fn variants() -> Vec<Scenario> {
+        let base = Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper().realistic());
+        let encoders = |resolution_m, noise_m| Sensing::Encoders {
+            resolution_m,
+            noise_m,
+            velocity_cutoff_hz: 50.0,
+        };
+        let mut v = vec![
+            Scenario {
+                tension: TensionMethod::Feasible {
+                    min_n: 1.0,
+                    max_n: 150.0,
+                },
+                ..base
+            },
+            Scenario {
+                tension: TensionMethod::FeasibleMidpoint {
+                    min_n: 1.0,
+                    max_n: 150.0,
+                },
+                ..base
+            },
+            Scenario {
+                estimator: EstimatorKind::Difference,
+                ..base
+            },
+            Scenario {
+                controller: base.controller.with_switching(Switching::Sign),
+                ..base
+            },
+        ];
+        let mut lag_only = base;
+        lag_only.realism.delay_ticks = 0;
+        lag_only.realism.pull_only = false;
+        v.push(lag_only);
+        let mut exact_encoders = base;
+        exact_encoders.realism.sensing = encoders(1e-4, 0.0);
+        exact_encoders.estimator = EstimatorKind::Difference;
+        v.push(exact_encoders);
+        v
+    }
+
+    /// A summary's every bit (`==` on floats takes -0 for +0).
+    fn bits(s: &Summary) -> [u64; 8] {
+        [
+            s.itae.to_bits(),
+            s.rmse_m.to_bits(),
+            s.mae_m.to_bits(),
+            s.negative_tension_steps,
+            s.saturated_steps,
+            s.commanded_activity_n_s.to_bits(),
+            s.steps_run,
+            u64::from(s.diverged),
+        ]
+    }
+
+    fn all_bits(v: &[Option<Summary>]) -> Vec<Option<[u64; 8]>> {
+        v.iter().map(|s| s.as_ref().map(bits)).collect()
+    }
+
+    #[test]
+    fn every_choice_the_lanes_cover_gives_the_scalar_summaries_bit_for_bit() {
+        for base in variants() {
+            assert!(supports(&base), "{base:?}");
+            let reference = Reference::new(&base);
+            let scenarios: Vec<Scenario> = (0..3)
+                .map(|i| Scenario {
+                    realism: base.realism.realisation(i),
+                    ..base
+                })
+                .collect();
+            let expected: Vec<Option<Summary>> = scalar(&scenarios, &reference).into_iter().map(Some).collect();
+            assert_eq!(
+                all_bits(&lanes_of::<LANES>(&scenarios, &reference)),
+                all_bits(&expected),
+                "{base:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_scenario_the_scalar_run_refuses_to_start_is_left_to_it() {
+        // A Kalman filter on exact encoders has no position noise to weigh: unusable.
+        let mut s = Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper().realistic());
+        s.realism.sensing = Sensing::Encoders {
+            resolution_m: 0.0,
+            noise_m: 0.0,
+            velocity_cutoff_hz: 50.0,
+        };
+        assert!(!supports(&s));
+        let reference = Reference::new(&s);
+        let got = run(&[s], &reference);
+        assert_eq!(got, scalar(&[s], &reference));
+        assert!(got[0].diverged && got[0].steps_run == 0, "{got:?}");
+    }
+
     /// The lanes' own summaries (`None`: handed back), without the scalar path's help, in
     /// groups of `W` (the group of AVX-512 and the halves without it give the same).
     fn lanes_of<const W: usize>(scenarios: &[Scenario], reference: &Reference) -> Vec<Option<Summary>> {
@@ -1093,10 +1210,8 @@ mod tests {
                 })
                 .collect();
             let expected = scalar(&scenarios, &reference);
-            assert_eq!(
-                lanes_only(&scenarios, &reference),
-                expected.iter().copied().map(Some).collect::<Vec<_>>()
-            );
+            let wanted: Vec<Option<Summary>> = expected.iter().copied().map(Some).collect();
+            assert_eq!(all_bits(&lanes_only(&scenarios, &reference)), all_bits(&wanted));
             assert_eq!(run(&scenarios, &reference), expected);
         }
     }
@@ -1126,7 +1241,7 @@ mod tests {
             // A lane handed back runs on the scalar path; the others are the lanes' own.
             for (lane, want) in lanes.iter().zip(&expected) {
                 if let Some(got) = lane {
-                    prop_assert_eq!(got, want);
+                    prop_assert_eq!(bits(got), bits(want));
                 }
             }
             prop_assert!(lanes.iter().filter(|l| l.is_some()).count() >= 2, "{:?}", lanes);

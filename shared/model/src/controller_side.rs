@@ -11,6 +11,10 @@
 //! so that the new gains give, at this state, the force the old ones gave).
 //!
 //! Events are counted in [`ControllerEvents`], values only: nothing here formats or allocates.
+//!
+//! `crate::batch` repeats the tick's arithmetic for the tuner, operation for operation, in SIMD
+//! lanes: a change to what a tick computes must be made there too (its tests compare the two
+//! bit for bit).
 
 use crate::controller::ControllerSpec;
 use crate::episode::Scenario;

@@ -275,8 +275,9 @@ struct FreeSystem {
 }
 
 enum Factors {
-    /// No free cable, or the free cables' directions are dependent: nothing to solve.
+    /// No free cable: nothing to solve.
     Nothing,
+    /// The free cables' directions are dependent (or there are four): the face is skipped.
     Dependent,
     One {
         g00: f64,

@@ -204,12 +204,27 @@ impl Objective {
     /// the current rayon pool. Every episode's result is its own whatever it shares a group
     /// with, so the scores do not depend on the number of threads.
     pub fn score_all(&self, xs: &[Vec<f64>], out: &mut [f64]) {
+        debug_assert_eq!(xs.len(), out.len());
         let per = self.realisations.len().max(1);
         let episodes: Vec<Scenario> = xs.iter().flat_map(|x| self.episodes_for(x)).collect();
-        let runs: Vec<Summary> = episodes
-            .par_chunks(batch::LANES)
-            .flat_map_iter(|group| batch::run(group, &self.reference))
-            .collect();
+        let runs: Vec<Summary> = if batch::supports(&self.scenario) {
+            // Whole lane groups, or half ones where whole ones would leave a thread idle.
+            let group = if episodes.len() < rayon::current_num_threads() * batch::LANES {
+                batch::HALF
+            } else {
+                batch::LANES
+            };
+            episodes
+                .par_chunks(group)
+                .flat_map_iter(|group| batch::run(group, &self.reference))
+                .collect()
+        } else {
+            // What the lanes do not cover runs one episode per task.
+            episodes
+                .par_iter()
+                .map(|s| episode::run_from(s, &self.reference).summary())
+                .collect()
+        };
         for (o, runs) in out.iter_mut().zip(runs.chunks(per)) {
             *o = self.mean_score(runs);
         }
