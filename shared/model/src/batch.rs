@@ -82,14 +82,8 @@ fn run_half_group(lanes: &[Scenario; HALF], reference: &Reference) -> [Option<Su
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the processor has the feature the function is compiled for.
-        return unsafe { run_half_group_avx512(lanes, reference) };
+        return unsafe { run_avx512(lanes, reference) };
     }
-    Group::<HALF>::new(lanes, reference).run()
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn run_half_group_avx512(lanes: &[Scenario; HALF], reference: &Reference) -> [Option<Summary>; HALF] {
     Group::<HALF>::new(lanes, reference).run()
 }
 
@@ -99,7 +93,7 @@ fn run_group(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summar
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the processor has the feature the function is compiled for.
-        return unsafe { run_group_avx512(lanes, reference) };
+        return unsafe { run_avx512(lanes, reference) };
     }
     // In AVX2's sixteen registers a group of 32 spills: two halves run one after the other
     // (9.5 against 7.4 million instructions per episode on the paper's plant).
@@ -111,10 +105,11 @@ fn run_group(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summar
     out
 }
 
+/// A group of `W` lanes compiled for AVX-512.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn run_group_avx512(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summary>; LANES] {
-    Group::<LANES>::new(lanes, reference).run()
+fn run_avx512<const W: usize>(lanes: &[Scenario; W], reference: &Reference) -> [Option<Summary>; W] {
+    Group::<W>::new(lanes, reference).run()
 }
 
 /// Whether the lanes cover `scenario`: the fuzzy PID or the robust fuzzy PID with `sign` or a
