@@ -11,7 +11,7 @@
 use crate::optimiser::Bounds;
 use cdpr_model::Vec3;
 use cdpr_model::batch;
-use cdpr_model::episode::{self, Outcome, Reference, Scenario, Summary};
+use cdpr_model::episode::{self, Reference, Scenario, Summary};
 use cdpr_model::gains::{Envelope, Gains};
 use cdpr_model::paper::Case;
 use cdpr_model::realism::Realism;
@@ -77,11 +77,6 @@ impl ObjectiveSettings {
             + self.negative_tension_penalty * run.negative_tension_steps as f64
             + self.saturation_penalty * run.saturated_steps as f64 / steps.max(1) as f64
             + self.activity_penalty * run.commanded_activity_n_s * 1e-3
-    }
-
-    /// [`ObjectiveSettings::score`] of a whole outcome.
-    pub fn score_outcome(&self, outcome: &Outcome, steps: u64) -> f64 {
-        self.score(&outcome.summary(), steps)
     }
 }
 
