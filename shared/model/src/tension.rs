@@ -200,21 +200,135 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
 
 /// The tensions within the bounds `[lo_n, hi_n]` whose force `-J^T T` is closest to `force_n`:
 /// the box-constrained least-squares problem `min |-J^T T - f|^2` in four unknowns, solved
-/// exactly. Its minimum lies inside one face of the box (each cable free, at its lower or at
-/// its upper bound), where it is the least-squares solution in the free cables. Every face is
-/// tried, and the best solution that lies within the bounds is taken. A face whose free
+/// exactly. The problem is convex, so a point of the box where the optimality (KKT)
+/// conditions hold is a minimum: each free cable's least-squares equation holds, and the
+/// gradient pushes each cable at a bound outwards. A short active-set search
+/// ([`active_set`]) looks for such a point from the face the force's null-space line misses
+/// the box by, and checks the conditions; where it does not find one within a few moves
+/// (rare: degenerate or nearly so), every face is tried ([`closest_of_all_faces`]). A force
+/// out of reach has a single closest force, and the tensions that produce it are unique
+/// unless the problem is degenerate; either way both searches give a minimum. Allocation-free.
+/// The bounds must be finite with `lo_n <= hi_n` (what the distributions pass); a NaN force
+/// gives tensions within the bounds.
+pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
+    let a = -j.transpose();
+    match active_set(j, &a, force_n, lo_n, hi_n) {
+        Some(t) => t,
+        None => closest_of_all_faces(&a, force_n, lo_n, hi_n),
+    }
+}
+
+/// Where a cable is in a face of the box.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Bound {
+    Free,
+    Lower,
+    Upper,
+}
+
+/// Moves of [`active_set`] before it gives up (it usually stops after one or two).
+const ACTIVE_SET_MOVES: usize = 8;
+
+/// The closest tensions by an active-set search, or `None` where it finds no point that
+/// meets the optimality conditions within [`ACTIVE_SET_MOVES`] moves. It starts on the face
+/// where the two cables that empty the null-space interval (`feasible`'s lambda: the one
+/// that raises its lower end highest, the one that lowers its upper end most) sit at the
+/// bounds they enforce, the other two free. Each move solves the free cables' least squares
+/// with the others at their bounds; a free cable that leaves its range is fixed at the bound
+/// it crosses (the farthest out first); otherwise a fixed cable whose gradient pulls it
+/// inwards is freed (the strongest pull first); otherwise the point is optimal.
+fn active_set(j: &Jacobian, a: &nalgebra::Matrix3x4<f64>, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Option<Vec4> {
+    let tp = -(j * solve_normal_equations(j, force_n)?);
+    let n = null_vector(j);
+    // The cables that bound lambda from below highest and from above lowest.
+    let (mut low, mut high) = ((f64::NEG_INFINITY, 4), (f64::INFINITY, 4));
+    for i in 0..4 {
+        if n[i].abs() < 1e-12 {
+            continue;
+        }
+        let (to_lo, to_hi) = ((lo_n[i] - tp[i]) / n[i], (hi_n[i] - tp[i]) / n[i]);
+        let (from, to) = if n[i] > 0.0 { (to_lo, to_hi) } else { (to_hi, to_lo) };
+        if from > low.0 {
+            low = (from, i);
+        }
+        if to < high.0 {
+            high = (to, i);
+        }
+    }
+    let (i, k) = (low.1, high.1);
+    if i == 4 || k == 4 || i == k {
+        return None;
+    }
+    let mut face = [Bound::Free; 4];
+    // Lambda's lower end: cable i at the bound that lambda cannot go below.
+    face[i] = if n[i] > 0.0 { Bound::Lower } else { Bound::Upper };
+    face[k] = if n[k] > 0.0 { Bound::Upper } else { Bound::Lower };
+    for _ in 0..ACTIVE_SET_MOVES {
+        let (mut t, mut r, mut mask) = (Vec4::zeros(), *force_n, 0);
+        for (c, bound) in face.iter().enumerate() {
+            match bound {
+                Bound::Free => mask |= 1 << c,
+                Bound::Lower | Bound::Upper => {
+                    t[c] = if *bound == Bound::Lower { lo_n[c] } else { hi_n[c] };
+                    r -= a.column(c) * t[c];
+                }
+            }
+        }
+        let system = FreeSystem::new(a, mask);
+        let x = system.solve(a, &r)?;
+        // The free cable farthest outside its range, if any.
+        let mut out = (0.0, 4, Bound::Free);
+        for (m, &c) in system.free[..system.k].iter().enumerate() {
+            let slack = 1e-9 * (1.0 + lo_n[c].abs().max(hi_n[c].abs()));
+            let (below, above) = (lo_n[c] - slack - x[m], x[m] - hi_n[c] - slack);
+            if below > out.0 {
+                out = (below, c, Bound::Lower);
+            }
+            if above > out.0 {
+                out = (above, c, Bound::Upper);
+            }
+            t[c] = x[m].clamp(lo_n[c], hi_n[c]);
+        }
+        if out.1 < 4 {
+            face[out.1] = out.2;
+            continue;
+        }
+        // The gradient of |A t - f|^2 / 2 on each fixed cable: a_c . (A t - f).
+        let residual = a * t - force_n;
+        let tolerance = 1e-9 * (1.0 + force_n.norm());
+        let mut pull = (tolerance, 4);
+        for (c, bound) in face.iter().enumerate() {
+            let inwards = match bound {
+                Bound::Free => continue,
+                Bound::Lower => -a.column(c).dot(&residual),
+                Bound::Upper => a.column(c).dot(&residual),
+            };
+            // A cable whose range is a point has nowhere to go.
+            if inwards > pull.0 && lo_n[c] < hi_n[c] {
+                pull = (inwards, c);
+            }
+        }
+        if pull.1 == 4 {
+            return Some(t);
+        }
+        face[pull.1] = Bound::Free;
+    }
+    None
+}
+
+/// [`closest`] by trying every face of the box (each cable free, at its lower or at its upper
+/// bound): the minimum lies inside one, where it is the least-squares solution in the free
+/// cables, so the best solution that lies within the bounds is taken. A face whose free
 /// cables' directions are linearly dependent is skipped: from any point of it one can move
 /// along their null space, at the same residual, to a face with fewer free cables, which is
 /// tried too. So the face with all four free is skipped (four directions in 3-D are always
 /// dependent), leaving 80; three dependent directions happen only in the anchor plane, where
-/// `J` has lost rank. Allocation-free. The bounds must be finite with `lo_n <= hi_n` (what the
-/// distributions pass); a NaN force gives tensions within the bounds.
-pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
+/// `J` has lost rank.
+fn closest_of_all_faces(a: &nalgebra::Matrix3x4<f64>, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
     // Column i: the force of cable i per newton of its tension.
-    let a = -j.transpose();
     // What each set of free cables needs whatever the fixed ones' values: done once per set,
     // not once per face (the faces with the same free cables share it).
-    let systems: [FreeSystem; 16] = std::array::from_fn(|mask| FreeSystem::new(&a, mask));
+    let systems: [FreeSystem; 16] = std::array::from_fn(|mask| FreeSystem::new(a, mask));
     let (mut best, mut best_residual) = (*lo_n, f64::INFINITY);
     for digits in &FACES[1..] {
         let (mut t, mut r) = (Vec4::zeros(), *force_n);
@@ -228,7 +342,7 @@ pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
             r -= a.column(i) * t[i];
         }
         let system = &systems[mask];
-        let Some(x) = system.solve(&a, &r) else {
+        let Some(x) = system.solve(a, &r) else {
             continue;
         };
         let mut inside = true;
@@ -249,7 +363,7 @@ pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
     best
 }
 
-/// The faces of the box in the order [`closest`] tries them: per cable a base-3 digit (code
+/// The faces of the box in the order [`closest_of_all_faces`] tries them: per cable a base-3 digit (code
 /// `sum d_i 3^i`), 0 free, 1 at its lower bound, 2 at its upper.
 const FACES: [[u8; 4]; 81] = {
     let mut faces = [[0u8; 4]; 81];
@@ -605,11 +719,13 @@ mod tests {
     }
 
     proptest! {
-        /// The faster form of [`closest`] (faces' factors shared by their free cables) gives
-        /// the face-by-face result bit for bit, on random positions, forces mostly out of
-        /// reach, random boxes (narrow ones, as a rate limit makes, included).
+        /// The faster form of the search over all faces (faces' factors shared by their free
+        /// cables) gives the face-by-face result bit for bit, and the active-set search gives
+        /// a force as close to the request (to 1e-9 N, relative to the force) and the same
+        /// force, on random positions, forces mostly out of reach, random boxes (narrow ones,
+        /// as a rate limit makes, and points, included).
         #[test]
-        fn the_closest_tensions_are_the_face_by_face_ones_bit_for_bit(
+        fn the_closest_tensions_are_the_face_by_face_ones(
             x in 0.2..3.8f64, y in 0.2..3.8f64, z in 0.2..2.7f64,
             fx in -300.0..300.0f64, fy in -300.0..300.0f64, fz in -200.0..400.0f64,
             lo in prop::array::uniform4(0.0..150.0f64),
@@ -618,10 +734,56 @@ mod tests {
             let j = Frame::paper().jacobian(&Vec3::new(x, y, z)).expect("inside");
             let f = Vec3::new(fx, fy, fz);
             let (lo, hi) = (Vec4::from(lo), Vec4::from(std::array::from_fn::<f64, 4, _>(|i| lo[i] + width[i])));
-            let ours = closest(&j, &f, &lo, &hi);
             let reference = closest_face_by_face(&j, &f, &lo, &hi);
-            prop_assert_eq!(ours.map(f64::to_bits), reference.map(f64::to_bits));
+            let all_faces = closest_of_all_faces(&-j.transpose(), &f, &lo, &hi);
+            prop_assert_eq!(all_faces.map(f64::to_bits), reference.map(f64::to_bits));
+            let ours = closest(&j, &f, &lo, &hi);
+            prop_assert!((0..4).all(|i| ours[i] >= lo[i] && ours[i] <= hi[i]), "{ours:?} outside {lo:?}..{hi:?}");
+            let (our_force, their_force) = (cable_force(&j, &ours), cable_force(&j, &reference));
+            let tolerance = 1e-9 * (1.0 + f.norm());
+            prop_assert!((our_force - f).norm() <= (their_force - f).norm() + tolerance);
+            prop_assert!((our_force - their_force).norm() <= 1e3 * tolerance, "ours {our_force:?}, face by face {their_force:?}");
         }
+    }
+
+    /// The active-set search finds the minimum on its own (without the search over all
+    /// faces) for random forces out of reach of random rate-limited boxes: what makes
+    /// [`closest`] fast (the search over all faces is there for degenerate cases).
+    #[test]
+    fn the_active_set_search_ends_by_itself_on_random_problems() {
+        use rand::{Rng, SeedableRng};
+        let frame = Frame::paper();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (mut tried, mut found) = (0, 0);
+        while tried < 2000 {
+            let p = Vec3::new(
+                rng.random_range(0.2..3.8),
+                rng.random_range(0.2..3.8),
+                rng.random_range(0.2..2.7),
+            );
+            let j = frame.jacobian(&p).expect("inside");
+            let f = Vec3::new(
+                rng.random_range(-300.0..300.0),
+                rng.random_range(-300.0..300.0),
+                rng.random_range(-200.0..400.0),
+            );
+            let last = Vec4::from_fn(|_, _| rng.random_range(1.0..150.0));
+            let step = rng.random_range(0.5..40.0);
+            let (lo, hi) = (
+                last.map(|t| (t - step).clamp(1.0, 150.0)),
+                last.map(|t| (t + step).clamp(1.0, 150.0)),
+            );
+            if feasible_within(&j, &f, &lo, &hi, Choice::MinimumNorm)
+                .expect("rank")
+                .force_error_n
+                == 0.0
+            {
+                continue;
+            }
+            tried += 1;
+            found += usize::from(active_set(&j, &-j.transpose(), &f, &lo, &hi).is_some());
+        }
+        assert_eq!(found, tried, "the active set ended by itself {found} times in {tried}");
     }
 
     #[test]
