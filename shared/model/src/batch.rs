@@ -188,12 +188,6 @@ fn splat3<const W: usize>(v: &Vec3) -> L3<W> {
     [[v.x; W], [v.y; W], [v.z; W]]
 }
 
-/// Per lane, `Vec3::norm_squared` as nalgebra sums it.
-#[inline(always)]
-fn norm_squared3<const W: usize>(v: &L3<W>) -> L<W> {
-    lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l])
-}
-
 /// `f64::clamp` without its check that `lo <= hi`: every lane is computed, and a lane with
 /// such bounds (one whose distribution failed) has ended, so its result is not used.
 #[inline(always)]
@@ -208,26 +202,35 @@ fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
     x
 }
 
-/// The unit vectors (`Frame::jacobian`) and lengths (`Frame::cable_lengths`) at `p`; a lane is
-/// false in the mask where `p` sits on an anchor.
+/// The unit vectors (`Frame::jacobian`) and lengths (`Frame::cable_lengths`) at `p`, into `j`
+/// and `len`; a lane is false in `ok` where `p` sits on an anchor. (Written in place: returned
+/// by value, these kilobytes were copied with memcpy every step.)
 #[inline(always)]
-fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>) -> (LJ<W>, L4<W>, [bool; W]) {
-    let mut j = [[[0.0; W]; 3]; 4];
-    let mut len = [[0.0; W]; 4];
-    let mut ok = [true; W];
+fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L4<W>, ok: &mut [bool; W]) {
+    *ok = [true; W];
     for (i, a) in frame.anchors_m.iter().enumerate() {
-        let d: L3<W> = each3(|c| lanes(|l| p[c][l] - a[c]));
-        let n = norm_squared3(&d);
-        len[i] = lanes(|l| n[l].sqrt());
-        let inv = lanes::<W>(|l| 1.0 / len[i][l]);
-        for c in 0..3 {
-            j[i][c] = lanes(|l| d[c][l] * inv[l]);
-        }
         for l in 0..W {
-            ok[l] &= len[i][l] >= MIN_CABLE_LENGTH_M;
+            let d = [p[0][l] - a[0], p[1][l] - a[1], p[2][l] - a[2]];
+            let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            len[i][l] = length;
+            let inv = 1.0 / length;
+            for c in 0..3 {
+                j[i][c][l] = d[c] * inv;
+            }
+            ok[l] &= length >= MIN_CABLE_LENGTH_M;
         }
     }
-    (j, len, ok)
+}
+
+/// The cable lengths at `p` as [`jacobian`] computes them, into `len`.
+#[inline(always)]
+fn cable_lengths<const W: usize>(frame: &Frame, p: &L3<W>, len: &mut L4<W>) {
+    for (i, a) in frame.anchors_m.iter().enumerate() {
+        for l in 0..W {
+            let d = [p[0][l] - a[0], p[1][l] - a[1], p[2][l] - a[2]];
+            len[i][l] = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        }
+    }
 }
 
 /// `tension::solve_normal_equations`, per lane: `(J^T J)^-1 f` and whether `J^T J` was regular.
@@ -295,15 +298,8 @@ fn jacobian_of<const W: usize>(j: &LJ<W>, l: usize) -> crate::kinematics::Jacobi
     crate::kinematics::Jacobian::from_fn(|i, c| j[i][c][l])
 }
 
-/// What a tension distribution computes, per lane.
-struct LaneTensions<const W: usize> {
-    tensions_n: L4<W>,
-    /// False where `J` lost rank (no distribution).
-    ok: [bool; W],
-}
-
-/// The distributions of `tension`, per lane (`last`: the last command's tensions, for the
-/// rate-limited one).
+/// The distributions of `tension`, per lane, into `out` (`last`: the last command's tensions,
+/// for the rate-limited one); false in the mask where `J` lost rank (no distribution).
 #[inline(always)]
 fn distribute<const W: usize>(
     method: &TensionMethod,
@@ -311,12 +307,16 @@ fn distribute<const W: usize>(
     f: &L3<W>,
     last: Option<&L4<W>>,
     alive: &[bool; W],
-) -> LaneTensions<W> {
+    out: &mut L4<W>,
+) -> [bool; W] {
     let (w, ok) = solve_normal_equations(j, f);
     let jw = j_times(j, &w);
     let tp = each4(|i| lanes(|l| -jw[i][l]));
     let (lo_n, hi_n, midpoint) = match *method {
-        TensionMethod::PseudoInverse => return LaneTensions { tensions_n: tp, ok },
+        TensionMethod::PseudoInverse => {
+            *out = tp;
+            return ok;
+        }
         TensionMethod::Feasible { min_n, max_n } => ([[min_n; W]; 4], [[max_n; W]; 4], false),
         TensionMethod::FeasibleMidpoint { min_n, max_n } => ([[min_n; W]; 4], [[max_n; W]; 4], true),
         TensionMethod::RateLimited {
@@ -334,7 +334,6 @@ fn distribute<const W: usize>(
     };
     let n = null_vector(j);
     let mut ok = ok;
-    let mut out = [[0.0; W]; 4];
     let mut infeasible = [false; W];
     for l in 0..W {
         // nalgebra's four-vector dot product sums in pairs: (0 + 2) + (1 + 3).
@@ -378,7 +377,7 @@ fn distribute<const W: usize>(
             }
         }
     }
-    LaneTensions { tensions_n: out, ok }
+    ok
 }
 
 /// The controllers of the lanes: the fuzzy PID of each lane's gains, and the robust one's
@@ -464,6 +463,9 @@ struct Encoders<'a, const W: usize> {
     fit_m: L3<W>,
     /// The filtered difference's velocity, m/s.
     velocity_m_s: L3<W>,
+    /// The position and velocity the controllers go by this tick.
+    seen_p: L3<W>,
+    seen_v: L3<W>,
     /// `PositionEstimator`'s filter share (the filtered difference).
     alpha: f64,
     dt_s: f64,
@@ -508,15 +510,15 @@ struct Actuation<const W: usize> {
 }
 
 impl<const W: usize> Actuation<W> {
-    /// `DelayLine::push` then `Winches::step`.
+    /// `DelayLine::push` then `Winches::step`: the tensions applied.
     #[inline(always)]
-    fn step(&mut self, commanded: &L4<W>) -> L4<W> {
+    fn step(&mut self, commanded: &L4<W>) -> &L4<W> {
         let reaching = if self.delay == 0 {
-            *commanded
+            commanded
         } else {
             let n = self.ring.len();
             self.ring[self.k % n] = *commanded;
-            let out = self.ring[(self.k + n - self.delay) % n];
+            let out = &self.ring[(self.k + n - self.delay) % n];
             self.k += 1;
             out
         };
@@ -540,7 +542,7 @@ impl<const W: usize> Actuation<W> {
                 };
             }
         }
-        self.tensions_n
+        &self.tensions_n
     }
 }
 
@@ -552,8 +554,7 @@ struct Books<const W: usize> {
     samples: u64,
     negative_steps: [u64; W],
     saturated_steps: [u64; W],
-    /// The commanded tensions' moves (`activity`): the last, the sum of |change| counted.
-    last_commanded: L4<W>,
+    /// The commanded tensions' moves (`activity`): the sum of |change| counted.
     moves_n: L4<W>,
     moved_steps: u64,
     moves_started: bool,
@@ -567,7 +568,14 @@ struct Group<'a, const W: usize> {
     p: L3<W>,
     v: L3<W>,
     mass_kg: L<W>,
-    last_tensions: Option<L4<W>>,
+    /// The commanded tensions of even ticks and of odd ones: this tick's and the last's.
+    commanded: [L4<W>; 2],
+    /// The Jacobian at the position the law goes by (and the forward kinematics' scratch).
+    j_law: LJ<W>,
+    /// The Jacobian at the true position, where the law's is not at it.
+    j_true: LJ<W>,
+    /// Cable lengths nobody reads (what [`jacobian`] also gives).
+    lengths: L4<W>,
     encoders: Option<Encoders<'a, W>>,
     actuation: Option<Actuation<W>>,
     books: Books<W>,
@@ -659,6 +667,8 @@ impl<'a, const W: usize> Group<'a, W> {
                 }),
                 fit_m: splat3(&start),
                 velocity_m_s: [[0.0; W]; 3],
+                seen_p: [[0.0; W]; 3],
+                seen_v: [[0.0; W]; 3],
                 alpha: PositionEstimator::filter_share(velocity_cutoff_hz, s.dt_s),
                 dt_s: s.dt_s,
                 first_fit: true,
@@ -696,7 +706,10 @@ impl<'a, const W: usize> Group<'a, W> {
             p: splat3(&start),
             v: splat3(&s.initial.velocity_m_s),
             mass_kg: std::array::from_fn(|l| lanes[l].plant.mass_kg * lanes[l].realism.payload_factor),
-            last_tensions: None,
+            commanded: [[[0.0; W]; 4]; 2],
+            j_law: [[[0.0; W]; 3]; 4],
+            j_true: [[[0.0; W]; 3]; 4],
+            lengths: [[0.0; W]; 4],
             encoders,
             actuation,
             books: Books {
@@ -706,7 +719,6 @@ impl<'a, const W: usize> Group<'a, W> {
                 samples: 0,
                 negative_steps: [0; W],
                 saturated_steps: [0; W],
-                last_commanded: [[0.0; W]; 4],
                 moves_n: [[0.0; W]; 4],
                 moved_steps: 0,
                 moves_started: false,
@@ -741,15 +753,17 @@ impl<'a, const W: usize> Group<'a, W> {
         self.ended[l] = Some(self.summary(l, steps_run, true));
     }
 
-    /// The position and velocity the controllers go by: the truth, or the encoders' estimate.
+    /// The encoders' estimate of the position and velocity, into their `seen_p` and `seen_v`
+    /// (the truth, without encoders, is read where it is).
     #[inline(always)]
-    fn seen(&mut self, k: u64) -> (L3<W>, L3<W>) {
+    fn sense(&mut self, k: u64) {
         let frame = self.scenario.frame;
         let Some(enc) = self.encoders.as_mut() else {
-            return (self.p, self.v);
+            return;
         };
         // `Sensor::read`: the true lengths, the noise, the counts.
-        let (_, mut lengths, _) = jacobian(&frame, &self.p);
+        let mut lengths = [[0.0; W]; 4];
+        cable_lengths(&frame, &self.p, &mut lengths);
         for (l, noise) in enc.noise.iter_mut().enumerate() {
             match noise {
                 Noise::None => {}
@@ -773,12 +787,14 @@ impl<'a, const W: usize> Group<'a, W> {
         let mut fit = enc.fit_m;
         let mut done = [false; W];
         let mut failed = [false; W];
+        let (j, len) = (&mut self.j_law, &mut self.lengths);
+        let mut ok = [true; W];
         for _ in 1..=FK_MAX_ITERATIONS {
-            let (j, len, ok) = jacobian(&frame, &fit);
+            jacobian(&frame, &fit, j, len, &mut ok);
             let residual: L4<W> = each4(|i| lanes(|l| len[i][l] - lengths[i][l]));
-            let jr = jt_times(&j, &residual);
+            let jr = jt_times(j, &residual);
             let rhs = each3(|c| lanes(|l| -jr[c][l]));
-            let (dp, regular) = solve_normal_equations(&j, &rhs);
+            let (dp, regular) = solve_normal_equations(j, &rhs);
             for l in 0..W {
                 if done[l] || failed[l] {
                     continue;
@@ -810,13 +826,13 @@ impl<'a, const W: usize> Group<'a, W> {
             }
         }
         let first = std::mem::replace(&mut enc.first_fit, false);
-        let seen = match enc.kalman.as_mut() {
+        match enc.kalman.as_mut() {
             Some(kf) if first => {
                 kf.shared.reset(Vec3::zeros());
                 for a in 0..3 {
                     kf.x[a] = [fit[a], [0.0; W], [0.0; W]];
                 }
-                (fit, [[0.0; W]; 3])
+                (enc.seen_p, enc.seen_v) = (fit, [[0.0; W]; 3]);
             }
             Some(kf) => {
                 let g = kf.shared.gain();
@@ -829,12 +845,10 @@ impl<'a, const W: usize> Group<'a, W> {
                     }
                 }
                 kf.shared.correct_covariance(&g);
-                let (mut p, mut v) = ([[0.0; W]; 3], [[0.0; W]; 3]);
                 for a in 0..3 {
-                    p[a] = kf.x[a][0];
-                    v[a] = kf.x[a][1];
+                    enc.seen_p[a] = kf.x[a][0];
+                    enc.seen_v[a] = kf.x[a][1];
                 }
-                (p, v)
             }
             None => {
                 if !first {
@@ -848,11 +862,10 @@ impl<'a, const W: usize> Group<'a, W> {
                         }
                     }
                 }
-                (fit, enc.velocity_m_s)
+                (enc.seen_p, enc.seen_v) = (fit, enc.velocity_m_s);
             }
-        };
+        }
         enc.fit_m = fit;
-        seen
     }
 
     /// `Sensor::commanded`: the Kalman filters' prediction with the commanded forces.
@@ -863,7 +876,7 @@ impl<'a, const W: usize> Group<'a, W> {
         };
         let n = kf.ring.len();
         kf.ring[kf.k % n] = *force_n;
-        let reaching = kf.ring[(kf.k + n - kf.delay) % n];
+        let reaching = &kf.ring[(kf.k + n - kf.delay) % n];
         kf.k += 1;
         let f = *kf.shared.transition();
         let h = kf.h;
@@ -893,31 +906,37 @@ impl<'a, const W: usize> Group<'a, W> {
         let truth = self.encoders.is_none();
 
         // The controller side: the state it goes by, the law.
-        let (p_seen, v_seen) = self.seen(k);
+        self.sense(k);
+        let (p_seen, v_seen) = match &self.encoders {
+            None => (&self.p, &self.v),
+            Some(enc) => (&enc.seen_p, &enc.seen_v),
+        };
         let mut law_ok = [true; W];
         for c in 0..3 {
             for l in 0..W {
                 law_ok[l] &= p_seen[c][l].is_finite() & v_seen[c][l].is_finite();
             }
         }
-        let desired_p = splat3::<W>(&path.position_m);
-        let desired_v = splat3::<W>(&path.velocity_m_s);
-        let e: L3<W> = each3(|c| lanes(|l| desired_p[c][l] - p_seen[c][l]));
-        let edot: L3<W> = each3(|c| lanes(|l| desired_v[c][l] - v_seen[c][l]));
-        let (j, _, on_anchor_free) = jacobian(&frame, &p_seen);
+        let e: L3<W> = each3(|c| lanes(|l| path.position_m[c] - p_seen[c][l]));
+        let edot: L3<W> = each3(|c| lanes(|l| path.velocity_m_s[c] - v_seen[c][l]));
+        let mut on_anchor_free = [true; W];
+        jacobian(&frame, p_seen, &mut self.j_law, &mut self.lengths, &mut on_anchor_free);
         let force = self.controllers.force(&e, &edot, dt);
-        let tensions = distribute(
+        // This tick's tensions go where the ones of two ticks ago were.
+        let now = (k % 2) as usize;
+        let [even, odd] = &mut self.commanded;
+        let (commanded, last) = if now == 0 { (even, &*odd) } else { (odd, &*even) };
+        let distributed = distribute(
             &self.scenario.tension,
-            &j,
+            &self.j_law,
             &force,
-            self.last_tensions.as_ref(),
+            (k > 0).then_some(last),
             &self.alive,
+            commanded,
         );
-        let commanded = tensions.tensions_n;
-        self.last_tensions = Some(commanded);
         let mut no_command = [false; W];
         for l in 0..W {
-            no_command[l] = self.alive[l] & !(law_ok[l] & on_anchor_free[l] & tensions.ok[l]);
+            no_command[l] = self.alive[l] & !(law_ok[l] & on_anchor_free[l] & distributed[l]);
         }
         if no_command.contains(&true) {
             for (l, &ended) in no_command.iter().enumerate() {
@@ -930,9 +949,10 @@ impl<'a, const W: usize> Group<'a, W> {
         self.predict(&force);
 
         // The plant side: the books, the actuation, the step.
+        let (commanded, last) = (&self.commanded[now], &self.commanded[1 - now]);
         let applied = match self.actuation.as_mut() {
             None => commanded,
-            Some(a) => a.step(&commanded),
+            Some(a) => a.step(commanded),
         };
         let error: L3<W> = each3(|c| lanes(|l| path.position_m[c] - self.p[c][l]));
         // Every lane is booked; a lane that has ended keeps the summary it ended with.
@@ -955,12 +975,11 @@ impl<'a, const W: usize> Group<'a, W> {
         if counted {
             for i in 0..4 {
                 for l in 0..W {
-                    b.moves_n[i][l] += (commanded[i][l] - b.last_commanded[i][l]).abs();
+                    b.moves_n[i][l] += (commanded[i][l] - last[i][l]).abs();
                 }
             }
             b.moved_steps += 1;
         }
-        b.last_commanded = commanded;
         // Vec4::min and max fold from the first cable.
         let lowest = lanes::<W>(|l| {
             commanded[0][l]
@@ -979,15 +998,14 @@ impl<'a, const W: usize> Group<'a, W> {
             b.saturated_steps[l] += u64::from(highest[l] >= tension_max_n - 1e-9);
         }
         // The plant's step, with the Jacobian at the true position (the law's, for the truth).
-        let at_truth;
         let (j_true, plant_ok) = if truth {
-            (&j, on_anchor_free)
+            (&self.j_law, on_anchor_free)
         } else {
-            let (j, _, ok) = jacobian(&frame, &self.p);
-            at_truth = j;
-            (&at_truth, ok)
+            let mut ok = [true; W];
+            jacobian(&frame, &self.p, &mut self.j_true, &mut self.lengths, &mut ok);
+            (&self.j_true, ok)
         };
-        let cable = jt_times(j_true, &applied);
+        let cable = jt_times(j_true, applied);
         let gravity = self.scenario.plant.gravity_m_s2;
         for l in 0..W {
             let m = self.mass_kg[l];

@@ -182,20 +182,18 @@ impl FuzzySystem {
             a2[l] = x2[l].clamp(-1.0, 1.0) * d_over_var;
         }
         let (r1, r2) = (exp_lanes(a1), exp_lanes(a2));
-        // w[k][lane] = prefactor[k] * r^k, as `memberships` forms it.
-        let weights = |r: [f64; N]| {
-            let mut w = [[0.0; N]; SETS];
-            let mut p = [1.0; N];
-            w[0] = [prefactor[0]; N];
-            for k in 1..SETS {
-                for l in 0..N {
-                    p[l] *= r[l];
-                    w[k][l] = prefactor[k] * p[l];
-                }
+        // w[k][lane] = prefactor[k] * r^k, as `memberships` forms it (written in place: a
+        // closure returning the table was left as a call that zeroed it first).
+        let (mut w1, mut w2) = ([[prefactor[0]; N]; SETS], [[prefactor[0]; N]; SETS]);
+        let (mut p1, mut p2) = ([1.0; N], [1.0; N]);
+        for k in 1..SETS {
+            for l in 0..N {
+                p1[l] *= r1[l];
+                w1[k][l] = prefactor[k] * p1[l];
+                p2[l] *= r2[l];
+                w2[k][l] = prefactor[k] * p2[l];
             }
-            w
-        };
-        let (w1, w2) = (weights(r1), weights(r2));
+        }
         // `defuzzify` lane by lane.
         let mut num = [0.0; N];
         for (row, wi) in self.table.iter().zip(&w1) {

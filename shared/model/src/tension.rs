@@ -226,17 +226,19 @@ enum Bound {
     Upper,
 }
 
-/// Moves of [`active_set`] before it gives up (it usually stops after one or two).
-const ACTIVE_SET_MOVES: usize = 8;
+/// Moves of [`active_set`] before it gives up (it usually stops after two or three).
+const ACTIVE_SET_MOVES: usize = 12;
 
-/// The closest tensions by an active-set search, or `None` where it finds no point that
-/// meets the optimality conditions within [`ACTIVE_SET_MOVES`] moves. It starts on the face
-/// where the two cables that empty the null-space interval (`feasible`'s lambda: the one
-/// that raises its lower end highest, the one that lowers its upper end most) sit at the
-/// bounds they enforce, the other two free. Each move solves the free cables' least squares
-/// with the others at their bounds; a free cable that leaves its range is fixed at the bound
-/// it crosses (the farthest out first); otherwise a fixed cable whose gradient pulls it
-/// inwards is freed (the strongest pull first); otherwise the point is optimal.
+/// The closest tensions by a primal active-set search (each move keeps a point of the box and
+/// never raises the residual), or `None` where it finds no point that meets the optimality
+/// conditions within [`ACTIVE_SET_MOVES`] moves. It starts on the face where the two cables
+/// that empty the null-space interval (`feasible`'s lambda: the one that raises its lower end
+/// highest, the one that lowers its upper end most) sit at the bounds they enforce, the other
+/// two free, at the point of the null-space line between the two ends. Each move solves the
+/// free cables' least squares with the others at their bounds, and goes towards that solution
+/// as far as the box allows: where a free cable meets a bound first, it is fixed there;
+/// where the solution is reached, a fixed cable whose gradient pulls it inwards is freed (the
+/// strongest pull first), and where none does the point is optimal.
 fn active_set(j: &Jacobian, a: &nalgebra::Matrix3x4<f64>, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Option<Vec4> {
     let tp = -(j * solve_normal_equations(j, force_n)?);
     let n = null_vector(j);
@@ -259,39 +261,53 @@ fn active_set(j: &Jacobian, a: &nalgebra::Matrix3x4<f64>, force_n: &Vec3, lo_n: 
     if i == 4 || k == 4 || i == k {
         return None;
     }
+    let value = |c: usize, bound: Bound| if bound == Bound::Lower { lo_n[c] } else { hi_n[c] };
     let mut face = [Bound::Free; 4];
-    // Lambda's lower end: cable i at the bound that lambda cannot go below.
     face[i] = if n[i] > 0.0 { Bound::Lower } else { Bound::Upper };
     face[k] = if n[k] > 0.0 { Bound::Upper } else { Bound::Lower };
+    let mut t = tp + n * (0.5 * (low.0 + high.0));
+    for c in 0..4 {
+        t[c] = match face[c] {
+            Bound::Free => t[c].clamp(lo_n[c], hi_n[c]),
+            bound => value(c, bound),
+        };
+    }
     for _ in 0..ACTIVE_SET_MOVES {
-        let (mut t, mut r, mut mask) = (Vec4::zeros(), *force_n, 0);
-        for (c, bound) in face.iter().enumerate() {
-            match bound {
+        let (mut r, mut mask) = (*force_n, 0);
+        for c in 0..4 {
+            match face[c] {
                 Bound::Free => mask |= 1 << c,
-                Bound::Lower | Bound::Upper => {
-                    t[c] = if *bound == Bound::Lower { lo_n[c] } else { hi_n[c] };
-                    r -= a.column(c) * t[c];
-                }
+                _ => r -= a.column(c) * t[c],
             }
         }
         let system = FreeSystem::new(a, mask);
         let x = system.solve(a, &r)?;
-        // The free cable farthest outside its range, if any.
-        let mut out = (0.0, 4, Bound::Free);
-        for (m, &c) in system.free[..system.k].iter().enumerate() {
+        let free = &system.free[..system.k];
+        // How far towards the free cables' solution the box lets the point go.
+        let (mut share, mut blocking) = (1.0, None);
+        for (m, &c) in free.iter().enumerate() {
             let slack = 1e-9 * (1.0 + lo_n[c].abs().max(hi_n[c].abs()));
-            let (below, above) = (lo_n[c] - slack - x[m], x[m] - hi_n[c] - slack);
-            if below > out.0 {
-                out = (below, c, Bound::Lower);
+            let (bound, limit) = if x[m] < lo_n[c] - slack {
+                (Bound::Lower, lo_n[c])
+            } else if x[m] > hi_n[c] + slack {
+                (Bound::Upper, hi_n[c])
+            } else {
+                continue;
+            };
+            let s = (limit - t[c]) / (x[m] - t[c]);
+            if s < share {
+                (share, blocking) = (s, Some((c, bound)));
             }
-            if above > out.0 {
-                out = (above, c, Bound::Upper);
-            }
-            t[c] = x[m].clamp(lo_n[c], hi_n[c]);
         }
-        if out.1 < 4 {
-            face[out.1] = out.2;
+        if let Some((c, bound)) = blocking {
+            for (m, &f) in free.iter().enumerate() {
+                t[f] = (t[f] + share * (x[m] - t[f])).clamp(lo_n[f], hi_n[f]);
+            }
+            (t[c], face[c]) = (value(c, bound), bound);
             continue;
+        }
+        for (m, &c) in free.iter().enumerate() {
+            t[c] = x[m].clamp(lo_n[c], hi_n[c]);
         }
         // The gradient of |A t - f|^2 / 2 on each fixed cable: a_c . (A t - f).
         let residual = a * t - force_n;
@@ -746,42 +762,66 @@ mod tests {
         }
     }
 
-    /// The active-set search finds the minimum on its own (without the search over all
-    /// faces) for random forces out of reach of random rate-limited boxes: what makes
-    /// [`closest`] fast (the search over all faces is there for degenerate cases).
+    /// The active-set search finds a minimum on its own (without the search over all faces,
+    /// whose residual it matches) for random forces out of reach, from a few newtons to a
+    /// bad candidate's meganewtons, anywhere in the workspace, in rate-limited boxes (some at
+    /// the tension limits, some points): what makes [`closest`] fast. The search over all
+    /// faces is there for what it does not settle.
     #[test]
     fn the_active_set_search_ends_by_itself_on_random_problems() {
         use rand::{Rng, SeedableRng};
         let frame = Frame::paper();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let (mut tried, mut found) = (0, 0);
-        while tried < 2000 {
+        while tried < 5000 {
             let p = Vec3::new(
-                rng.random_range(0.2..3.8),
-                rng.random_range(0.2..3.8),
-                rng.random_range(0.2..2.7),
+                rng.random_range(0.05..3.95),
+                rng.random_range(0.05..3.95),
+                rng.random_range(0.05..2.95),
             );
-            let j = frame.jacobian(&p).expect("inside");
+            let Some(j) = frame.jacobian(&p) else { continue };
+            // Forces from a few newtons to far beyond any cable's reach (a bad candidate's).
+            let scale = 10f64.powf(rng.random_range(0.0..6.0));
             let f = Vec3::new(
-                rng.random_range(-300.0..300.0),
-                rng.random_range(-300.0..300.0),
-                rng.random_range(-200.0..400.0),
-            );
-            let last = Vec4::from_fn(|_, _| rng.random_range(1.0..150.0));
-            let step = rng.random_range(0.5..40.0);
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            ) * scale;
+            let last = Vec4::from_fn(|_, _| {
+                if rng.random_bool(0.3) {
+                    1.0
+                } else if rng.random_bool(0.2) {
+                    150.0
+                } else {
+                    rng.random_range(1.0..150.0)
+                }
+            });
+            let step = if rng.random_bool(0.5) {
+                20.0
+            } else {
+                rng.random_range(0.01..40.0)
+            };
             let (lo, hi) = (
                 last.map(|t| (t - step).clamp(1.0, 150.0)),
                 last.map(|t| (t + step).clamp(1.0, 150.0)),
             );
-            if feasible_within(&j, &f, &lo, &hi, Choice::MinimumNorm)
-                .expect("rank")
-                .force_error_n
-                == 0.0
-            {
+            let Some(d) = feasible_within(&j, &f, &lo, &hi, Choice::MinimumNorm) else {
+                continue;
+            };
+            if d.force_error_n == 0.0 {
                 continue;
             }
             tried += 1;
-            found += usize::from(active_set(&j, &-j.transpose(), &f, &lo, &hi).is_some());
+            let ours = active_set(&j, &-j.transpose(), &f, &lo, &hi);
+            found += usize::from(ours.is_some());
+            if let Some(t) = ours {
+                let all = closest_of_all_faces(&-j.transpose(), &f, &lo, &hi);
+                let (e1, e2) = ((cable_force(&j, &t) - f).norm(), (cable_force(&j, &all) - f).norm());
+                assert!(
+                    e1 <= e2 + 1e-9 * (1.0 + f.norm()),
+                    "{e1} against {e2}: {p:?} {f:?} {lo:?} {hi:?}"
+                );
+            }
         }
         assert_eq!(found, tried, "the active set ended by itself {found} times in {tried}");
     }
