@@ -1,12 +1,15 @@
 //! Speed of the simulation: one 20 s episode of the paper's robust fuzzy PID with the paper's
 //! disturbance on the paper's plant and on the realistic one (the defaults); the tuner's path,
 //! one episode at a time and a lane group in SIMD lanes (`tuner_path`, per episode: criterion's
-//! throughput); one controller step.
+//! throughput); the closest tensions on infeasible problems; one controller step.
 
-use cdpr_model::Vec3;
 use cdpr_model::controller::{ControlInput, Controller};
+use cdpr_model::kinematics::{Frame, Jacobian};
+use cdpr_model::{Vec3, Vec4, tension};
 use cdpr_model::{batch, episode};
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 fn benches(c: &mut Criterion) {
     let scenario = episode::Scenario::paper();
@@ -49,6 +52,21 @@ fn benches(c: &mut Criterion) {
     }
     group.finish();
 
+    // The closest tensions where none are feasible, on seeded random problems: positions in
+    // the workspace, forces from 1 N to 10 kN, rate-limited boxes (what a bad candidate asks).
+    let problems = infeasible_problems(256);
+    let mut group = c.benchmark_group("tension");
+    group.throughput(criterion::Throughput::Elements(problems.len() as u64));
+    group.bench_function(format!("closest_x{}", problems.len()), |b| {
+        b.iter(|| {
+            problems
+                .iter()
+                .map(|(j, f, lo, hi)| tension::closest(black_box(j), f, lo, hi)[0])
+                .sum::<f64>()
+        })
+    });
+    group.finish();
+
     let mut law = scenario.law();
     let p = Vec3::new(2.601, 2.002, 1.499);
     let v = Vec3::new(0.001, 0.25, -0.002);
@@ -68,6 +86,33 @@ fn benches(c: &mut Criterion) {
     c.bench_function("controller_force", |b| {
         b.iter(|| controller.force(black_box(&input), 1e-3))
     });
+}
+
+/// `n` problems of `tension::closest` that the feasible distribution cannot solve.
+fn infeasible_problems(n: usize) -> Vec<(Jacobian, Vec3, Vec4, Vec4)> {
+    let frame = Frame::paper();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let p = Vec3::new(
+            rng.random_range(0.2..3.8),
+            rng.random_range(0.2..3.8),
+            rng.random_range(0.2..2.7),
+        );
+        let Some(j) = frame.jacobian(&p) else { continue };
+        let scale = 10f64.powf(rng.random_range(0.0..4.0));
+        let f = Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ) * scale;
+        let last = Vec4::from_fn(|_, _| rng.random_range(1.0..150.0));
+        let (lo, hi) = (last.map(|t| (t - 20.0).max(1.0)), last.map(|t| (t + 20.0).min(150.0)));
+        if tension::rate_limited(&j, &f, 1.0, 150.0, 20.0, Some(&last)).is_some_and(|t| t.force_error_n > 0.0) {
+            out.push((j, f, lo, hi));
+        }
+    }
+    out
 }
 
 criterion_group!(name = episode_benches; config = Criterion::default().sample_size(50); targets = benches);
