@@ -222,17 +222,6 @@ fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L
     }
 }
 
-/// The cable lengths at `p` as [`jacobian`] computes them, into `len`.
-#[inline(always)]
-fn cable_lengths<const W: usize>(frame: &Frame, p: &L3<W>, len: &mut L4<W>) {
-    for (i, a) in frame.anchors_m.iter().enumerate() {
-        for l in 0..W {
-            let d = [p[0][l] - a[0], p[1][l] - a[1], p[2][l] - a[2]];
-            len[i][l] = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        }
-    }
-}
-
 /// `tension::solve_normal_equations`, per lane: `(J^T J)^-1 f` and whether `J^T J` was regular.
 #[inline(always)]
 fn solve_normal_equations<const W: usize>(j: &LJ<W>, f: &L3<W>) -> (L3<W>, [bool; W]) {
@@ -572,8 +561,10 @@ struct Group<'a, const W: usize> {
     commanded: [L4<W>; 2],
     /// The Jacobian at the position the law goes by (and the forward kinematics' scratch).
     j_law: LJ<W>,
-    /// The Jacobian at the true position, where the law's is not at it.
+    /// The Jacobian at the true position, where the law's is not at it (taken with the
+    /// encoders' reading), and where it is defined (off the anchors).
     j_true: LJ<W>,
+    truth_free: [bool; W],
     /// Cable lengths nobody reads (what [`jacobian`] also gives).
     lengths: L4<W>,
     encoders: Option<Encoders<'a, W>>,
@@ -709,6 +700,7 @@ impl<'a, const W: usize> Group<'a, W> {
             commanded: [[[0.0; W]; 4]; 2],
             j_law: [[[0.0; W]; 3]; 4],
             j_true: [[[0.0; W]; 3]; 4],
+            truth_free: [true; W],
             lengths: [[0.0; W]; 4],
             encoders,
             actuation,
@@ -761,9 +753,10 @@ impl<'a, const W: usize> Group<'a, W> {
         let Some(enc) = self.encoders.as_mut() else {
             return;
         };
-        // `Sensor::read`: the true lengths, the noise, the counts.
+        // `Sensor::read`: the true lengths, the noise, the counts. The true position does not
+        // move before the plant's step, so the Jacobian it steps with is taken here too.
         let mut lengths = [[0.0; W]; 4];
-        cable_lengths(&frame, &self.p, &mut lengths);
+        jacobian(&frame, &self.p, &mut self.j_true, &mut lengths, &mut self.truth_free);
         for (l, noise) in enc.noise.iter_mut().enumerate() {
             match noise {
                 Noise::None => {}
@@ -784,13 +777,15 @@ impl<'a, const W: usize> Group<'a, W> {
             lengths = each4(|i| lanes(|l| (lengths[i][l] / res).round() * res));
         }
         // `Frame::forward_kinematics` from the last fit, lane by lane until each converges.
-        let mut fit = enc.fit_m;
+        // The filtered difference's last fit, for its velocity.
+        let last_fit = enc.kalman.is_none().then_some(enc.fit_m);
+        let fit = &mut enc.fit_m;
         let mut done = [false; W];
         let mut failed = [false; W];
         let (j, len) = (&mut self.j_law, &mut self.lengths);
         let mut ok = [true; W];
         for _ in 1..=FK_MAX_ITERATIONS {
-            jacobian(&frame, &fit, j, len, &mut ok);
+            jacobian(&frame, fit, j, len, &mut ok);
             let residual: L4<W> = each4(|i| lanes(|l| len[i][l] - lengths[i][l]));
             let jr = jt_times(j, &residual);
             let rhs = each3(|c| lanes(|l| -jr[c][l]));
@@ -832,7 +827,7 @@ impl<'a, const W: usize> Group<'a, W> {
                 for a in 0..3 {
                     kf.x[a] = [fit[a], [0.0; W], [0.0; W]];
                 }
-                (enc.seen_p, enc.seen_v) = (fit, [[0.0; W]; 3]);
+                (enc.seen_p, enc.seen_v) = (*fit, [[0.0; W]; 3]);
             }
             Some(kf) => {
                 let g = kf.shared.gain();
@@ -851,21 +846,20 @@ impl<'a, const W: usize> Group<'a, W> {
                 }
             }
             None => {
-                if !first {
+                if let Some(last) = last_fit.filter(|_| !first) {
                     // `PositionEstimator::update` with no missed update (`missed = 0`): a lane whose
                     // fit failed was handed back.
                     let elapsed_s = (f64::from(0u32) + 1.0) * enc.dt_s;
                     for c in 0..3 {
                         for l in 0..W {
-                            let raw = (fit[c][l] - enc.fit_m[c][l]) / elapsed_s;
+                            let raw = (fit[c][l] - last[c][l]) / elapsed_s;
                             enc.velocity_m_s[c][l] += (raw - enc.velocity_m_s[c][l]) * enc.alpha;
                         }
                     }
                 }
-                (enc.seen_p, enc.seen_v) = (fit, enc.velocity_m_s);
+                (enc.seen_p, enc.seen_v) = (*fit, enc.velocity_m_s);
             }
         }
-        enc.fit_m = fit;
     }
 
     /// `Sensor::commanded`: the Kalman filters' prediction with the commanded forces.
@@ -1001,9 +995,7 @@ impl<'a, const W: usize> Group<'a, W> {
         let (j_true, plant_ok) = if truth {
             (&self.j_law, on_anchor_free)
         } else {
-            let mut ok = [true; W];
-            jacobian(&frame, &self.p, &mut self.j_true, &mut self.lengths, &mut ok);
-            (&self.j_true, ok)
+            (&self.j_true, self.truth_free)
         };
         let cable = jt_times(j_true, applied);
         let gravity = self.scenario.plant.gravity_m_s2;
