@@ -19,9 +19,10 @@ pub struct Args {
     /// Gain sets to compare, as NAME=FILE (gains files); the paper's gains are always the first.
     #[arg(long = "gains", value_name = "NAME=FILE")]
     gains: Vec<String>,
-    /// The ideal plant's configuration (default: the paper's); the realistic plant is it with
-    /// `[realism] setting = "realistic"` unless it sets a realism of its own, and feasible
-    /// tensions.
+    /// The configuration (default: the built-in one, the realistic control stack), run on the
+    /// paper's ideal plant (`print-config --paper` writes Table 3's); the realistic plant is it
+    /// with `[realism] setting = "realistic"` unless it sets a realism of its own, and
+    /// rate-limited tensions where it asks for the pseudo-inverse.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Realisations of the realistic plant (the median is reported).
