@@ -200,7 +200,8 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
 
 /// The tensions within the bounds `[lo_n, hi_n]` whose force `-J^T T` is closest to `force_n`:
 /// the box-constrained least-squares problem `min |-J^T T - f|^2` in four unknowns, solved
-/// exactly. The problem is convex, so a point of the box where the optimality (KKT)
+/// exactly up to rounding (the optimality conditions are checked to 1e-9 relative, so the
+/// result may differ from the all-faces search's in the last bits). The problem is convex, so a point of the box where the optimality (KKT)
 /// conditions hold is a minimum: each free cable's least-squares equation holds, and the
 /// gradient pushes each cable at a bound outwards. A short active-set search
 /// ([`active_set`]) looks for such a point from the face the force's null-space line misses
@@ -234,7 +235,8 @@ const ACTIVE_SET_MOVES: usize = 12;
 /// conditions within [`ACTIVE_SET_MOVES`] moves. It starts on the face where the two cables
 /// that empty the null-space interval (`feasible`'s lambda: the one that raises its lower end
 /// highest, the one that lowers its upper end most) sit at the bounds they enforce, the other
-/// two free, at the point of the null-space line between the two ends. Each move solves the
+/// two free, at the point of the null-space line between the two ends (the free cables
+/// clamped into their ranges, the fixed ones at their bounds). Each move solves the
 /// free cables' least squares with the others at their bounds, and goes towards that solution
 /// as far as the box allows: where a free cable meets a bound first, it is fixed there;
 /// where the solution is reached, a fixed cable whose gradient pulls it inwards is freed (the
@@ -325,7 +327,8 @@ fn active_set(j: &Jacobian, a: &nalgebra::Matrix3x4<f64>, force_n: &Vec3, lo_n: 
             }
         }
         if pull.1 == 4 {
-            return Some(t);
+            // A NaN passes every comparison above: such a point is left to the all-faces search.
+            return t.iter().chain(residual.iter()).all(|v| v.is_finite()).then_some(t);
         }
         face[pull.1] = Bound::Free;
     }
@@ -753,12 +756,15 @@ mod tests {
             let reference = closest_face_by_face(&j, &f, &lo, &hi);
             let all_faces = closest_of_all_faces(&-j.transpose(), &f, &lo, &hi);
             prop_assert_eq!(all_faces.map(f64::to_bits), reference.map(f64::to_bits));
-            let ours = closest(&j, &f, &lo, &hi);
-            prop_assert!((0..4).all(|i| ours[i] >= lo[i] && ours[i] <= hi[i]), "{ours:?} outside {lo:?}..{hi:?}");
-            let (our_force, their_force) = (cable_force(&j, &ours), cable_force(&j, &reference));
-            let tolerance = 1e-9 * (1.0 + f.norm());
-            prop_assert!((our_force - f).norm() <= (their_force - f).norm() + tolerance);
-            prop_assert!((our_force - their_force).norm() <= 1e3 * tolerance, "ours {our_force:?}, face by face {their_force:?}");
+            // `closest`, and the active-set search on its own where it settles the problem.
+            let searched = active_set(&j, &-j.transpose(), &f, &lo, &hi);
+            for ours in std::iter::once(closest(&j, &f, &lo, &hi)).chain(searched) {
+                prop_assert!((0..4).all(|i| ours[i] >= lo[i] && ours[i] <= hi[i]), "{ours:?} outside {lo:?}..{hi:?}");
+                let (our_force, their_force) = (cable_force(&j, &ours), cable_force(&j, &reference));
+                let tolerance = 1e-9 * (1.0 + f.norm());
+                prop_assert!((our_force - f).norm() <= (their_force - f).norm() + tolerance);
+                prop_assert!((our_force - their_force).norm() <= 1e3 * tolerance, "ours {our_force:?}, face by face {their_force:?}");
+            }
         }
     }
 
@@ -796,10 +802,11 @@ mod tests {
                     rng.random_range(1.0..150.0)
                 }
             });
-            let step = if rng.random_bool(0.5) {
-                20.0
-            } else {
-                rng.random_range(0.01..40.0)
+            let step = match rng.random_range(0..4) {
+                0 | 1 => 20.0,
+                2 => rng.random_range(0.01..40.0),
+                // Every cable's range a point.
+                _ => 0.0,
             };
             let (lo, hi) = (
                 last.map(|t| (t - step).clamp(1.0, 150.0)),
@@ -815,6 +822,10 @@ mod tests {
             let ours = active_set(&j, &-j.transpose(), &f, &lo, &hi);
             found += usize::from(ours.is_some());
             if let Some(t) = ours {
+                assert!(
+                    (0..4).all(|i| lo[i] <= t[i] && t[i] <= hi[i]),
+                    "{t:?} outside {lo:?}..{hi:?}"
+                );
                 let all = closest_of_all_faces(&-j.transpose(), &f, &lo, &hi);
                 let (e1, e2) = ((cable_force(&j, &t) - f).norm(), (cable_force(&j, &all) - f).norm());
                 assert!(
