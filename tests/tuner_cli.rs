@@ -199,6 +199,34 @@ fn tuning_repeats_exactly_for_a_seed_whatever_the_thread_count() {
 }
 
 #[test]
+fn a_tuning_whose_output_is_no_terminal_reports_its_progress_in_lines() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("p.toml");
+    let args = [
+        "tune",
+        "--phase",
+        "2",
+        "--agents",
+        "4",
+        "--iterations",
+        "20",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ];
+    let o = run("tuner-proc", &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<String> = stderr(&o)
+        .lines()
+        .filter(|l| l.starts_with("phase 2 (sliding slope c): iteration "))
+        .map(str::to_owned)
+        .collect();
+    // A line per tenth of the phase: iterations 2, 4, ..., 20.
+    assert_eq!(lines.len(), 10, "{lines:?}");
+    assert!(lines[9].contains("iteration 20/20, best "), "{lines:?}");
+    assert!(lines[9].contains("80 evaluations"), "{lines:?}");
+}
+
+#[test]
 fn tuned_gains_are_read_back_by_evaluate_and_beat_the_paper_on_their_objective() {
     let dir = tempfile::tempdir().expect("temp dir");
     let (v, _) = tune(dir.path(), "g.toml", &["--phase", "2"]);

@@ -11,7 +11,7 @@ use cdpr_tuner::optimiser::{DaSchedule, DaSettings, DaVariant, Progress, RunResu
 use cdpr_tuner::tuning::{Metric, Objective, ObjectiveSettings, Phase};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -271,10 +271,22 @@ fn run_phase(
             }
         }
     };
+    // Where standard error is no terminal (a log file, a pipe), the bar is hidden: a line per
+    // tenth of the phase says how it goes instead.
+    let lines = show_progress && !std::io::stderr().is_terminal();
+    let every = (total / 10).max(1);
     let mut on_iteration = |p: &Progress| {
-        let rate = p.evaluations as f64 / started.elapsed().as_secs_f64().max(1e-9);
+        let elapsed_s = started.elapsed().as_secs_f64();
+        let rate = p.evaluations as f64 / elapsed_s.max(1e-9);
         bar.set_message(format!("{:.5} | {:.0} episodes/s", p.best, rate));
         bar.set_position(p.iteration as u64);
+        let it = p.iteration as u64;
+        if lines && it > 0 && (it.is_multiple_of(every) || it == total) {
+            eprintln!(
+                "{name}: iteration {it}/{total}, best {:.6}, {} evaluations in {elapsed_s:.1} s ({rate:.0}/s)",
+                p.best, p.evaluations
+            );
+        }
     };
     let result = dragonfly(da, &bounds, &mut evaluate, &mut on_iteration);
     bar.finish_and_clear();
