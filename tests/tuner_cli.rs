@@ -227,6 +227,35 @@ fn a_tuning_whose_output_is_no_terminal_reports_its_progress_in_lines() {
 }
 
 #[test]
+fn a_comparison_whose_output_is_no_terminal_reports_each_run_in_a_line() {
+    let args = [
+        "compare",
+        "--phase",
+        "2",
+        "--seeds",
+        "2",
+        "--agents",
+        "4",
+        "--iterations",
+        "3",
+    ];
+    let o = run("tuner-proc", &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    let lines: Vec<&str> = err.lines().filter(|l| l.contains(": best ")).collect();
+    // The faithful and the greedy DA, PSO and DE, two seeds each, in order.
+    assert_eq!(lines.len(), 8, "{lines:?}");
+    assert!(
+        lines[0].starts_with("DA (faithful), seed 0: best ") && lines[0].contains("(run 1/8,"),
+        "{lines:?}"
+    );
+    assert!(
+        lines[7].starts_with("DE, seed 1: best ") && lines[7].contains("(run 8/8,"),
+        "{lines:?}"
+    );
+}
+
+#[test]
 fn tuned_gains_are_read_back_by_evaluate_and_beat_the_paper_on_their_objective() {
     let dir = tempfile::tempdir().expect("temp dir");
     let (v, _) = tune(dir.path(), "g.toml", &["--phase", "2"]);

@@ -12,6 +12,7 @@ use cdpr_tuner::optimiser::{
 use cdpr_tuner::tuning::{Objective, ObjectiveSettings, Phase};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -141,6 +142,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             .progress_chars("=> "),
     );
     let mut evaluate = |xs: &[Vec<f64>], out: &mut [f64]| pool.install(|| objective.score_all(xs, out));
+    // Where standard error is no terminal (a log, a pipe), the bar is hidden: a line per run
+    // says how it goes instead.
+    let lines = !args.json && !std::io::stderr().is_terminal();
+    let started = std::time::Instant::now();
+    let mut done = 0;
     let mut algorithms = Vec::new();
     for (name, algorithm) in ALGORITHMS {
         let mut best = Vec::new();
@@ -152,6 +158,14 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             });
             evaluations = r.evaluations;
             best.push(r.best);
+            done += 1;
+            if lines {
+                eprintln!(
+                    "{name}, seed {seed}: best {:.6} (run {done}/{runs}, {:.1} s elapsed)",
+                    r.best,
+                    started.elapsed().as_secs_f64()
+                );
+            }
         }
         let mut sorted = best.clone();
         sorted.sort_by(f64::total_cmp);
