@@ -354,12 +354,15 @@ fn distribute<const W: usize>(
     }
     for l in 0..W {
         if infeasible[l] && ok[l] && alive[l] {
-            // No feasible tensions: the closest within the bounds, by the scalar solver.
-            let t = crate::tension::closest(
+            // No feasible tensions: the closest within the bounds, by the scalar solver (from the
+            // lane's pseudo-inverse tensions and null vector, as `feasible_within` passes them).
+            let t = crate::tension::closest_from(
                 &jacobian_of(j, l),
                 &Vec3::new(f[0][l], f[1][l], f[2][l]),
                 &Vec4::from_fn(|i, _| lo_n[i][l]),
                 &Vec4::from_fn(|i, _| hi_n[i][l]),
+                &Vec4::from_fn(|i, _| tp[i][l]),
+                &Vec4::from_fn(|i, _| n[i][l]),
             );
             for i in 0..4 {
                 out[i][l] = t[i];

@@ -157,12 +157,12 @@ pub fn rate_limited(
 #[inline(always)]
 fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choice: Choice) -> Option<Tensions> {
     let tp = pseudo_inverse(j, force_n)?.tensions_n;
-    let n = null_vector(j);
-    let scale = n.norm();
+    let null = null_vector(j);
+    let scale = null.norm();
     if scale.is_nan() || scale <= 0.0 {
         return None;
     }
-    let n = n / scale;
+    let n = null / scale;
     let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
     for i in 0..4 {
         if n[i].abs() < 1e-12 {
@@ -190,7 +190,7 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
             });
         }
     }
-    let t = closest(j, force_n, lo_n, hi_n);
+    let t = closest_from(j, force_n, lo_n, hi_n, &tp, &null);
     Some(Tensions {
         tensions_n: t,
         any_negative: t.iter().any(|&v| v < 0.0),
@@ -212,8 +212,18 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
 /// The bounds must be finite with `lo_n <= hi_n` (what the distributions pass); a NaN force
 /// gives tensions within the bounds.
 pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
+    match solve_normal_equations(j, force_n) {
+        Some(w) => closest_from(j, force_n, lo_n, hi_n, &-(j * w), &null_vector(j)),
+        None => closest_of_all_faces(&-j.transpose(), force_n, lo_n, hi_n),
+    }
+}
+
+/// [`closest`] from what the distributions have already computed: the pseudo-inverse
+/// tensions `tp` and the null vector `n` (as [`null_vector`] gives it, not normalised).
+#[inline]
+pub(crate) fn closest_from(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, tp: &Vec4, n: &Vec4) -> Vec4 {
     let a = -j.transpose();
-    match active_set(j, &a, force_n, lo_n, hi_n) {
+    match active_set(&a, force_n, lo_n, hi_n, tp, n) {
         Some(t) => t,
         None => closest_of_all_faces(&a, force_n, lo_n, hi_n),
     }
@@ -241,9 +251,14 @@ const ACTIVE_SET_MOVES: usize = 12;
 /// as far as the box allows: where a free cable meets a bound first, it is fixed there;
 /// where the solution is reached, a fixed cable whose gradient pulls it inwards is freed (the
 /// strongest pull first), and where none does the point is optimal.
-fn active_set(j: &Jacobian, a: &nalgebra::Matrix3x4<f64>, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Option<Vec4> {
-    let tp = -(j * solve_normal_equations(j, force_n)?);
-    let n = null_vector(j);
+fn active_set(
+    a: &nalgebra::Matrix3x4<f64>,
+    force_n: &Vec3,
+    lo_n: &Vec4,
+    hi_n: &Vec4,
+    tp: &Vec4,
+    n: &Vec4,
+) -> Option<Vec4> {
     // The cables that bound lambda from below highest and from above lowest.
     let (mut low, mut high) = ((f64::NEG_INFINITY, 4), (f64::INFINITY, 4));
     for i in 0..4 {
@@ -603,6 +618,12 @@ mod tests {
     use crate::kinematics::Frame;
     use proptest::prelude::*;
 
+    /// [`active_set`] as [`closest`] calls it.
+    fn active_set_of(j: &Jacobian, f: &Vec3, lo: &Vec4, hi: &Vec4) -> Option<Vec4> {
+        let tp = -(j * solve_normal_equations(j, f)?);
+        active_set(&-j.transpose(), f, lo, hi, &tp, &null_vector(j))
+    }
+
     proptest! {
         #[test]
         fn pseudo_inverse_tensions_reproduce_the_requested_force(
@@ -757,7 +778,7 @@ mod tests {
             let all_faces = closest_of_all_faces(&-j.transpose(), &f, &lo, &hi);
             prop_assert_eq!(all_faces.map(f64::to_bits), reference.map(f64::to_bits));
             // `closest`, and the active-set search on its own where it settles the problem.
-            let searched = active_set(&j, &-j.transpose(), &f, &lo, &hi);
+            let searched = active_set_of(&j, &f, &lo, &hi);
             for ours in std::iter::once(closest(&j, &f, &lo, &hi)).chain(searched) {
                 prop_assert!((0..4).all(|i| ours[i] >= lo[i] && ours[i] <= hi[i]), "{ours:?} outside {lo:?}..{hi:?}");
                 let (our_force, their_force) = (cable_force(&j, &ours), cable_force(&j, &reference));
@@ -819,7 +840,7 @@ mod tests {
                 continue;
             }
             tried += 1;
-            let ours = active_set(&j, &-j.transpose(), &f, &lo, &hi);
+            let ours = active_set_of(&j, &f, &lo, &hi);
             found += usize::from(ours.is_some());
             if let Some(t) = ours {
                 assert!(
