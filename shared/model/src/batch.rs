@@ -183,6 +183,12 @@ fn each4<const W: usize>(f: impl Fn(usize) -> L<W>) -> L4<W> {
     out
 }
 
+/// Whether any lane is true (`contains(&true)` was left as a loop over bytes).
+#[inline(always)]
+fn any<const W: usize>(mask: &[bool; W]) -> bool {
+    mask.iter().fold(false, |a, &b| a | b)
+}
+
 #[inline(always)]
 fn splat3<const W: usize>(v: &Vec3) -> L3<W> {
     [[v.x; W], [v.y; W], [v.z; W]]
@@ -207,7 +213,6 @@ fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
 /// by value, these kilobytes were copied with memcpy every step.)
 #[inline(always)]
 fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L4<W>, ok: &mut [bool; W]) {
-    *ok = [true; W];
     for (i, a) in frame.anchors_m.iter().enumerate() {
         for l in 0..W {
             let d = [p[0][l] - a[0], p[1][l] - a[1], p[2][l] - a[2]];
@@ -217,8 +222,14 @@ fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L
             for c in 0..3 {
                 j[i][c][l] = d[c] * inv;
             }
-            ok[l] &= length >= MIN_CABLE_LENGTH_M;
         }
+    }
+    // Off the anchors: every cable at least the shortest length (false for a NaN length).
+    for l in 0..W {
+        ok[l] = (len[0][l] >= MIN_CABLE_LENGTH_M)
+            & (len[1][l] >= MIN_CABLE_LENGTH_M)
+            & (len[2][l] >= MIN_CABLE_LENGTH_M)
+            & (len[3][l] >= MIN_CABLE_LENGTH_M);
     }
 }
 
@@ -251,7 +262,14 @@ fn solve_normal_equations<const W: usize>(j: &LJ<W>, f: &L3<W>) -> (L3<W>, [bool
 /// `J w` per lane, as nalgebra multiplies a 4x3 matrix by a vector (column by column).
 #[inline(always)]
 fn j_times<const W: usize>(j: &LJ<W>, w: &L3<W>) -> L4<W> {
-    each4(|i| lanes(|l| j[i][0][l] * w[0][l] + j[i][1][l] * w[1][l] + j[i][2][l] * w[2][l]))
+    // Loops: the closure form was left as a call per cable.
+    let mut out = [[0.0; W]; 4];
+    for i in 0..4 {
+        for l in 0..W {
+            out[i][l] = j[i][0][l] * w[0][l] + j[i][1][l] * w[1][l] + j[i][2][l] * w[2][l];
+        }
+    }
+    out
 }
 
 /// `J^T t` per lane, as nalgebra multiplies the transposed 3x4 matrix by a vector.
@@ -263,23 +281,20 @@ fn jt_times<const W: usize>(j: &LJ<W>, t: &L4<W>) -> L3<W> {
 /// `tension::null_vector` per lane.
 #[inline(always)]
 fn null_vector<const W: usize>(j: &LJ<W>) -> L4<W> {
-    let minor = |skip: usize, l: usize| {
-        let r: [usize; 3] = match skip {
-            0 => [1, 2, 3],
-            1 => [0, 2, 3],
-            2 => [0, 1, 3],
-            _ => [0, 1, 2],
-        };
-        let m = |a: usize, b: usize| j[r[a]][b][l];
-        m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1)) - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
-            + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0))
-    };
-    [
-        lanes(|l| minor(0, l)),
-        lanes(|l| -minor(1, l)),
-        lanes(|l| minor(2, l)),
-        lanes(|l| -minor(3, l)),
-    ]
+    // The determinant of the rows r0, r1, r2 (cofactor expansion along the first row).
+    #[inline(always)]
+    fn minor<const W: usize>(r0: &L3<W>, r1: &L3<W>, r2: &L3<W>, l: usize) -> f64 {
+        r0[0][l] * (r1[1][l] * r2[2][l] - r1[2][l] * r2[1][l]) - r0[1][l] * (r1[0][l] * r2[2][l] - r1[2][l] * r2[0][l])
+            + r0[2][l] * (r1[0][l] * r2[1][l] - r1[1][l] * r2[0][l])
+    }
+    let mut n = [[0.0; W]; 4];
+    for l in 0..W {
+        n[0][l] = minor(&j[1], &j[2], &j[3], l);
+        n[1][l] = -minor(&j[0], &j[2], &j[3], l);
+        n[2][l] = minor(&j[0], &j[1], &j[3], l);
+        n[3][l] = -minor(&j[0], &j[1], &j[2], l);
+    }
+    n
 }
 
 /// The lane's Jacobian as the scalar code holds it.
@@ -728,7 +743,7 @@ impl<'a, const W: usize> Group<'a, W> {
     #[inline(always)]
     fn run(mut self) -> [Option<Summary>; W] {
         for k in 0..self.scenario.steps {
-            if !self.alive.contains(&true) {
+            if !any(&self.alive) {
                 break;
             }
             self.step(k);
@@ -793,25 +808,26 @@ impl<'a, const W: usize> Group<'a, W> {
             let jr = jt_times(j, &residual);
             let rhs = each3(|c| lanes(|l| -jr[c][l]));
             let (dp, regular) = solve_normal_equations(j, &rhs);
+            // Without branches, so that it vectorises: a lane that has converged or failed keeps
+            // its fit; one whose Jacobian lost rank fails; the others step, and fail on a step
+            // that is not finite, or converge on one below the tolerance.
             for l in 0..W {
-                if done[l] || failed[l] {
-                    continue;
-                }
-                if !(ok[l] && regular[l]) {
-                    failed[l] = true;
-                    continue;
-                }
+                let active = !(done[l] | failed[l]);
+                let steps = active & ok[l] & regular[l];
                 for c in 0..3 {
-                    fit[c][l] += dp[c][l];
+                    let moved = fit[c][l] + dp[c][l];
+                    fit[c][l] = if steps { moved } else { fit[c][l] };
                 }
                 let step_m = (dp[0][l] * dp[0][l] + dp[1][l] * dp[1][l] + dp[2][l] * dp[2][l]).sqrt();
-                if !step_m.is_finite() {
-                    failed[l] = true;
-                } else if step_m < FK_STEP_TOLERANCE_M {
-                    done[l] = true;
-                }
+                let finite = step_m.is_finite();
+                failed[l] |= (active & !steps) | (steps & !finite);
+                done[l] |= steps & finite & (step_m < FK_STEP_TOLERANCE_M);
             }
-            if (0..W).all(|l| done[l] || failed[l] || !self.alive[l]) {
+            let mut pending = [false; W];
+            for l in 0..W {
+                pending[l] = !(done[l] | failed[l]) & self.alive[l];
+            }
+            if !any(&pending) {
                 break;
             }
         }
@@ -909,10 +925,9 @@ impl<'a, const W: usize> Group<'a, W> {
             Some(enc) => (&enc.seen_p, &enc.seen_v),
         };
         let mut law_ok = [true; W];
-        for c in 0..3 {
-            for l in 0..W {
-                law_ok[l] &= p_seen[c][l].is_finite() & v_seen[c][l].is_finite();
-            }
+        for l in 0..W {
+            law_ok[l] = (p_seen[0][l].is_finite() & p_seen[1][l].is_finite() & p_seen[2][l].is_finite())
+                & (v_seen[0][l].is_finite() & v_seen[1][l].is_finite() & v_seen[2][l].is_finite());
         }
         let e: L3<W> = each3(|c| lanes(|l| path.position_m[c] - p_seen[c][l]));
         let edot: L3<W> = each3(|c| lanes(|l| path.velocity_m_s[c] - v_seen[c][l]));
@@ -935,7 +950,7 @@ impl<'a, const W: usize> Group<'a, W> {
         for l in 0..W {
             no_command[l] = self.alive[l] & !(law_ok[l] & on_anchor_free[l] & distributed[l]);
         }
-        if no_command.contains(&true) {
+        if any(&no_command) {
             for (l, &ended) in no_command.iter().enumerate() {
                 if ended {
                     // No command: the scalar run ends here, before the plant's step.
@@ -1020,7 +1035,7 @@ impl<'a, const W: usize> Group<'a, W> {
         for l in 0..W {
             diverged[l] = self.alive[l] & ((error2[l] > limit) | !plant_ok[l]);
         }
-        if diverged.contains(&true) {
+        if any(&diverged) {
             for (l, &ended) in diverged.iter().enumerate() {
                 if ended {
                     self.end(l, k + 1);
