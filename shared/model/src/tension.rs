@@ -260,19 +260,21 @@ fn active_set(
     n: &Vec4,
 ) -> Option<Vec4> {
     // The cables that bound lambda from below highest and from above lowest.
+    // Selects rather than branches: which cable wins is data the branch predictor cannot
+    // guess (this loop was a quarter of the search's time in a realistic tuning).
     let (mut low, mut high) = ((f64::NEG_INFINITY, 4), (f64::INFINITY, 4));
     for i in 0..4 {
-        if n[i].abs() < 1e-12 {
-            continue;
-        }
+        // A cable along which lambda barely moves the tension does not bound it (a NaN is
+        // let through, as before, and never wins a comparison below).
+        let bounds = n[i].abs() >= 1e-12 || n[i].is_nan();
         let (to_lo, to_hi) = ((lo_n[i] - tp[i]) / n[i], (hi_n[i] - tp[i]) / n[i]);
-        let (from, to) = if n[i] > 0.0 { (to_lo, to_hi) } else { (to_hi, to_lo) };
-        if from > low.0 {
-            low = (from, i);
-        }
-        if to < high.0 {
-            high = (to, i);
-        }
+        let positive = n[i] > 0.0;
+        let from = if positive { to_lo } else { to_hi };
+        let to = if positive { to_hi } else { to_lo };
+        let raises = bounds & (from > low.0);
+        let lowers = bounds & (to < high.0);
+        low = (if raises { from } else { low.0 }, if raises { i } else { low.1 });
+        high = (if lowers { to } else { high.0 }, if lowers { i } else { high.1 });
     }
     let (i, k) = (low.1, high.1);
     if i == 4 || k == 4 || i == k {
@@ -285,7 +287,7 @@ fn active_set(
     let mut t = tp + n * (0.5 * (low.0 + high.0));
     for c in 0..4 {
         t[c] = match face[c] {
-            Bound::Free => t[c].clamp(lo_n[c], hi_n[c]),
+            Bound::Free => within(t[c], lo_n[c], hi_n[c]),
             bound => value(c, bound),
         };
     }
@@ -318,13 +320,13 @@ fn active_set(
         }
         if let Some((c, bound)) = blocking {
             for (m, &f) in free.iter().enumerate() {
-                t[f] = (t[f] + share * (x[m] - t[f])).clamp(lo_n[f], hi_n[f]);
+                t[f] = within(t[f] + share * (x[m] - t[f]), lo_n[f], hi_n[f]);
             }
             (t[c], face[c]) = (value(c, bound), bound);
             continue;
         }
         for (m, &c) in free.iter().enumerate() {
-            t[c] = x[m].clamp(lo_n[c], hi_n[c]);
+            t[c] = within(x[m], lo_n[c], hi_n[c]);
         }
         // The gradient of |A t - f|^2 / 2 on each fixed cable: a_c . (A t - f).
         let residual = a * t - force_n;
@@ -348,6 +350,14 @@ fn active_set(
         face[pull.1] = Bound::Free;
     }
     None
+}
+
+/// `x.clamp(lo, hi)` without its check that `lo <= hi` (which [`closest`]'s callers
+/// guarantee): the same result, without the branch to a panic in the search's inner loops.
+#[inline(always)]
+fn within(x: f64, lo: f64, hi: f64) -> f64 {
+    let x = if x < lo { lo } else { x };
+    if x > hi { hi } else { x }
 }
 
 /// [`closest`] by trying every face of the box (each cable free, at its lower or at its upper
