@@ -203,14 +203,12 @@ impl Objective {
         let per = self.realisations.len().max(1);
         let episodes: Vec<Scenario> = xs.iter().flat_map(|x| self.episodes_for(x)).collect();
         let runs: Vec<Summary> = if batch::supports(&self.scenario) {
-            // Whole lane groups, or half ones where whole ones would leave a thread idle.
-            let group = if episodes.len() < rayon::current_num_threads() * batch::LANES {
-                batch::HALF
-            } else {
-                batch::LANES
-            };
+            // Half lane groups: as fast per lane as whole ones (AVX2 runs whole ones as two
+            // halves; on AVX-512, 16 lanes and 32 took the same time per episode), and twice
+            // as many pieces to share among the threads (the realistic full budget's 600
+            // episodes an iteration made 19 whole groups: 10 on one thread, 9 on the other).
             episodes
-                .par_chunks(group)
+                .par_chunks(batch::HALF)
                 .flat_map_iter(|group| batch::run(group, &self.reference))
                 .collect()
         } else {
