@@ -194,20 +194,6 @@ fn splat3<const W: usize>(v: &Vec3) -> L3<W> {
     [[v.x; W], [v.y; W], [v.z; W]]
 }
 
-/// `f64::clamp` without its check that `lo <= hi`: every lane is computed, and a lane with
-/// such bounds (one whose distribution failed) has ended, so its result is not used.
-#[inline(always)]
-fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
-    let mut x = x;
-    if x < lo {
-        x = lo;
-    }
-    if x > hi {
-        x = hi;
-    }
-    x
-}
-
 /// The unit vectors (`Frame::jacobian`) and lengths (`Frame::cable_lengths`) at `p`, into `j`
 /// and `len`; a lane is false in `ok` where `p` sits on an anchor. (Written in place: returned
 /// by value, these kilobytes were copied with memcpy every step.)
@@ -357,7 +343,9 @@ fn distribute<const W: usize>(
         let lambda = if midpoint && lo.is_finite() && hi.is_finite() {
             0.5 * (lo + hi)
         } else {
-            clamp(0.0, lo, hi)
+            // Without `f64::clamp`'s check that lo <= hi: every lane is computed, and a lane
+            // with such bounds (one whose distribution failed) has ended, so this is not used.
+            crate::tension::within(0.0, lo, hi)
         };
         let mut inside = feasible;
         for i in 0..4 {

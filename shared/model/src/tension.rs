@@ -352,10 +352,10 @@ fn active_set(
     None
 }
 
-/// `x.clamp(lo, hi)` without its check that `lo <= hi` (which [`closest`]'s callers
-/// guarantee): the same result, without the branch to a panic in the search's inner loops.
+/// `x.clamp(lo, hi)` without its check that `lo <= hi`: the same result where it holds (as
+/// [`closest`]'s callers guarantee), and no branch to a panic in inner loops.
 #[inline(always)]
-fn within(x: f64, lo: f64, hi: f64) -> f64 {
+pub(crate) fn within(x: f64, lo: f64, hi: f64) -> f64 {
     let x = if x < lo { lo } else { x };
     if x > hi { hi } else { x }
 }
