@@ -51,6 +51,11 @@ impl Proc {
         Proc(cdpr_rig::launch::Process::start(&dir, name, args, true).expect("binary starts"))
     }
 
+    /// Whether the process has ended (without waiting).
+    pub fn has_ended(&mut self) -> bool {
+        self.0.has_ended()
+    }
+
     /// Sends a signal to this process only.
     pub fn signal(&self, sig: i32) {
         self.0.signal(sig);

@@ -440,35 +440,34 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
 
 /// Real winches must never take commands from two controllers: a second plant-proc or
 /// controller-proc on a running rig's name is refused at once, naming the rig, and the running
-/// rig goes on as if nothing happened. Real time, so the rig surely runs while the second ones
-/// try (a lockstep run can be over before they start): every state answered once by the one
-/// controller, the tracking of an undisturbed run. A second controller answering too would make
-/// every tick's second answer late.
+/// rig goes on as if nothing happened. In lockstep, so the check is exact whatever the
+/// machine's load (a real-time run's tracking moves with it): a minute of simulated time, the
+/// plant still running when both have been refused, every state answered once by the one
+/// controller (a second one answering would make late answers, none in lockstep) and the
+/// offline evaluation's tracking to 1e-9.
 #[test]
 fn a_second_plant_or_controller_on_a_running_rig_is_refused_and_the_rig_is_unharmed() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("second");
-    let cfg = dir.path().join("short.toml");
-    std::fs::write(&cfg, "[simulation]\nduration-s = 6.0\n").expect("config");
+    let cfg = dir.path().join("long.toml");
+    std::fs::write(&cfg, "[simulation]\nduration-s = 60.0\n").expect("config");
     let cfg = cfg.to_str().expect("utf-8");
     let out = dir.path().join("run");
     let out = out.to_str().expect("utf-8");
     let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
     let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
-    let p = Proc::start("plant-proc", &["--rig", &rig, "--config", cfg, "--out", out]);
-    std::thread::sleep(Duration::from_millis(1500));
-    let started = std::time::Instant::now();
+    let mut p = Proc::start(
+        "plant-proc",
+        &["--rig", &rig, "--config", cfg, "--out", out, "--mode", "lockstep"],
+    );
+    std::thread::sleep(Duration::from_millis(1000));
     let second_plant = run("plant-proc", &["--rig", &rig, "--config", cfg, "--out", out]);
     // A stale limit, so that a second controller let in by mistake ends too.
     let second_controller = run(
         "controller-proc",
         &["--rig", &rig, "--config", cfg, "--stale-exit-ms", "3000"],
     );
-    assert!(
-        started.elapsed() < Duration::from_secs(4),
-        "both refused while the rig runs, in {:?}",
-        started.elapsed()
-    );
+    assert!(!p.has_ended(), "the rig still runs when both have been refused");
     for (who, o) in [("plant", &second_plant), ("controller", &second_controller)] {
         assert_eq!(o.status.code(), Some(1), "second {who}: {}", stderr(o));
         assert!(
@@ -480,24 +479,23 @@ fn a_second_plant_or_controller_on_a_running_rig_is_refused_and_the_rig_is_unhar
     let (p, c, d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
     assert!(p.status.success(), "plant: {}", stderr(&p));
     assert!(
-        stderr(&c).contains("6000 commands"),
+        stderr(&c).contains("60000 commands"),
         "every state answered once: {}",
         stderr(&c)
     );
     assert!(d.status.success(), "{}", stderr(&d));
     let r = report(dir.path().join("run").as_path());
-    assert_eq!((r.ticks, r.lost_samples, r.rejected_tensions), (6000, 0, 0));
-    // A second controller let in would answer every tick from its start, 1.5 s in: about
-    // 4,500 answers, each late behind the first's. The first controller's own late answers
-    // under this suite's parallel load have reached 2,476 on a 2-core VM (real time); the
-    // refusals above are the exact check, this one a coarse second.
-    assert!(r.late_tensions < 4000, "no second answers: {} late", r.late_tensions);
+    assert_eq!(
+        (r.ticks, r.lost_samples, r.rejected_tensions, r.late_tensions),
+        (60_000, 0, 0, 0)
+    );
     let offline: Value =
         serde_json::from_str(&stdout(&run("tuner-proc", &["evaluate", "--json", "--config", cfg]))).expect("json");
-    let off = f(&offline, "rmse_m");
-    assert!(
-        (r.tracking.rmse_m / off - 1.0).abs() < 0.25,
-        "rig {} m against offline {off} m",
-        r.tracking.rmse_m
-    );
+    for (key, rig_v) in [("itae", r.tracking.itae), ("rmse_m", r.tracking.rmse_m)] {
+        let off_v = f(&offline, key);
+        assert!(
+            ((rig_v - off_v) / off_v).abs() < 1e-9,
+            "{key}: rig {rig_v} against offline {off_v}"
+        );
+    }
 }

@@ -32,6 +32,8 @@ pub struct Process {
     pid: i32,
     /// The waiting thread's answer: the child's exit and output.
     ended: Option<std::sync::mpsc::Receiver<std::io::Result<Output>>>,
+    /// That answer, once `has_ended` has taken it.
+    output: Option<std::io::Result<Output>>,
 }
 
 impl Process {
@@ -57,6 +59,7 @@ impl Process {
             name: name.to_string(),
             pid,
             ended: Some(rx),
+            output: None,
         })
     }
 
@@ -64,9 +67,20 @@ impl Process {
         self.pid
     }
 
-    /// Sends `signal` to this process only (nothing once it has been waited for).
+    /// Whether the process has ended (its output is kept for `finish`); does not wait.
+    pub fn has_ended(&mut self) -> bool {
+        if self.output.is_none()
+            && let Some(ended) = &self.ended
+            && let Ok(out) = ended.try_recv()
+        {
+            self.output = Some(out);
+        }
+        self.output.is_some()
+    }
+
+    /// Sends `signal` to this process only (nothing once it has ended or been waited for).
     pub fn signal(&self, signal: i32) {
-        if self.ended.is_some() {
+        if self.ended.is_some() && self.output.is_none() {
             // SAFETY: kill(2) on the pid of a child we started; it is reaped only by our
             // waiting thread, and `ended` is taken once that thread's answer is received.
             unsafe { libc::kill(self.pid, signal) };
@@ -76,15 +90,19 @@ impl Process {
     /// Waits up to `limit` for the process to end; ends it by its pid if it does not.
     pub fn finish(mut self, limit: Duration) -> Result<Output, LaunchError> {
         let name = self.name.clone();
-        let Some(ended) = self.ended.take() else {
-            return Err(LaunchError::Wait {
-                name,
-                source: std::io::Error::other("already finished"),
-            });
-        };
         let wait = |source| LaunchError::Wait {
             name: name.clone(),
             source,
+        };
+        if let Some(out) = self.output.take() {
+            self.ended = None;
+            return out.map_err(wait);
+        }
+        let Some(ended) = self.ended.take() else {
+            return Err(LaunchError::Wait {
+                name: self.name.clone(),
+                source: std::io::Error::other("already finished"),
+            });
         };
         match ended.recv_timeout(limit) {
             Ok(out) => out.map_err(wait),
@@ -107,7 +125,9 @@ impl Process {
 
 impl Drop for Process {
     fn drop(&mut self) {
-        if let Some(ended) = self.ended.take() {
+        if let Some(ended) = self.ended.take()
+            && self.output.is_none()
+        {
             // SAFETY: as in `signal`.
             unsafe { libc::kill(self.pid, libc::SIGKILL) };
             let _ = ended.recv();
@@ -189,5 +209,29 @@ impl RigRun {
             controller: controller?,
             disturbance: disturbance?,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn has_ended_does_not_wait_and_keeps_the_output_for_finish() {
+        let mut running = Process::start(Path::new("/bin"), "sleep", &["5"], true).expect("sleep");
+        assert!(!running.has_ended(), "sleep 5 still runs");
+        let mut done = Process::start(Path::new("/bin"), "sh", &["-c", "echo out; exit 3"], true).expect("sh");
+        let t0 = std::time::Instant::now();
+        while !done.has_ended() {
+            assert!(t0.elapsed() < Duration::from_secs(30), "sh -c never ended");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert!(done.has_ended(), "still ended when asked again");
+        let out = done.finish(Duration::from_secs(1)).expect("the kept output");
+        assert_eq!((out.status.code(), out.stdout.as_slice()), (Some(3), &b"out\n"[..]));
+        // Dropped while running: ended by its pid, not waited for 5 s.
+        let t0 = std::time::Instant::now();
+        drop(running);
+        assert!(t0.elapsed() < Duration::from_secs(4));
     }
 }
