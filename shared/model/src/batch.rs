@@ -12,9 +12,12 @@
 //! ring positions.
 //!
 //! A lane that diverges stops counting and keeps the books of its last step, as the scalar run
-//! stops. A lane that meets what the lanes do not model (a forward-kinematics fit that fails,
-//! so its filter would stop sharing the covariance) is handed back, and [`run`] runs it on the
-//! scalar path. A scenario the lanes do not cover ([`supports`]) runs on the scalar path.
+//! stops. A lane whose forward-kinematics fit fails keeps its last estimate, as the scalar
+//! estimator does; with the Kalman filter it leaves the shared covariance (it skipped a
+//! correction) and steps one of its own. A lane that meets what the lanes do not model (a fit
+//! that fails on the first tick, or with the filtered difference, which then spans the missed
+//! ticks) is handed back, and [`run`] runs it on the scalar path. A scenario the lanes do not
+//! cover ([`supports`]) runs on the scalar path.
 
 // Lanes are indexed: `x[c][l]` loops over lanes are what vectorises.
 #![allow(clippy::needless_range_loop)]
@@ -477,9 +480,14 @@ enum Noise<'a> {
     Live(Normal<f64>, Box<ChaCha8Rng>),
 }
 
-/// The Kalman filters of the lanes: one state per lane and axis, one covariance for all.
+/// The Kalman filters of the lanes: one state per lane and axis, one covariance for all but
+/// the lanes whose fit failed on some tick (their filter skipped a correction the others
+/// made): those step a covariance of their own, as their scalar filter does.
 struct KalmanLanes<const W: usize> {
     shared: Kalman,
+    /// The filter (for its covariance) of each lane that left the shared one.
+    own: [Option<Kalman>; W],
+    any_own: bool,
     /// `x[a][r][l]`: axis a, component r (position, velocity, bias), lane l.
     x: [L3<W>; 3],
     h: f64,
@@ -491,6 +499,47 @@ struct KalmanLanes<const W: usize> {
     force_n: L3<W>,
     inv_mass: f64,
     gravity_m_s2: Vec3,
+}
+
+/// The Kalman correction of a tick on which some lane's fit failed or some lane has a
+/// covariance of its own: a lane without a fit is not corrected and keeps what it saw (and
+/// leaves the shared covariance, as it was before this correction); one with its own
+/// covariance is corrected with its own gain; the others as usual, with the shared gain `g`.
+#[cold]
+fn correct_apart<const W: usize>(
+    kf: &mut KalmanLanes<W>,
+    fit: &L3<W>,
+    g: &nalgebra::Vector3<f64>,
+    missed: &[bool; W],
+    seen_p: &mut L3<W>,
+    seen_v: &mut L3<W>,
+) {
+    for l in 0..W {
+        if missed[l] {
+            if kf.own[l].is_none() {
+                kf.own[l] = Some(kf.shared);
+                kf.any_own = true;
+            }
+            continue;
+        }
+        let gain = match kf.own[l].as_mut() {
+            Some(own) => {
+                let gain = own.gain();
+                own.correct_covariance(&gain);
+                gain
+            }
+            None => *g,
+        };
+        for a in 0..3 {
+            let innovation = fit[a][l] - kf.x[a][0][l];
+            for r in 0..3 {
+                kf.x[a][r][l] += gain[r] * innovation;
+            }
+            seen_p[a][l] = kf.x[a][0][l];
+            seen_v[a][l] = kf.x[a][1][l];
+        }
+    }
+    kf.shared.correct_covariance(g);
 }
 
 /// The loop's delay and the winches, per lane.
@@ -581,6 +630,8 @@ struct Group<'a, const W: usize> {
     ended: [Option<Summary>; W],
     /// Lanes handed back to the scalar path.
     handed_back: [bool; W],
+    /// Ticks on which a lane's fit failed and its estimate was kept (all lanes together).
+    missed_fits: u64,
 }
 
 impl<'a, const W: usize> Group<'a, W> {
@@ -682,6 +733,8 @@ impl<'a, const W: usize> Group<'a, W> {
                                 s.dt_s,
                                 start,
                             ),
+                            own: [None; W],
+                            any_own: false,
                             x: [[[0.0; W]; 3]; 3],
                             h: s.dt_s,
                             ring: [splat3(&weight_n); MAX_DELAY_TICKS as usize + 1],
@@ -724,18 +777,27 @@ impl<'a, const W: usize> Group<'a, W> {
             alive: [true; W],
             ended: [None; W],
             handed_back: [false; W],
+            missed_fits: 0,
         }
     }
 
     /// Every step, then each lane's summary (`None`: handed back to the scalar path).
     #[inline(always)]
     fn run(mut self) -> [Option<Summary>; W] {
+        self.run_steps();
+        self.summaries()
+    }
+
+    fn run_steps(&mut self) {
         for k in 0..self.scenario.steps {
             if !any(&self.alive) {
                 break;
             }
             self.step(k);
         }
+    }
+
+    fn summaries(&self) -> [Option<Summary>; W] {
         let steps = self.scenario.steps;
         std::array::from_fn(|l| match self.ended[l] {
             _ if self.handed_back[l] => None,
@@ -785,6 +847,8 @@ impl<'a, const W: usize> Group<'a, W> {
         // `Frame::forward_kinematics` from the last fit, lane by lane until each converges.
         // The filtered difference's last fit, for its velocity.
         let last_fit = enc.kalman.is_none().then_some(enc.fit_m);
+        // Where a fit fails, the scalar estimator keeps its last fit as the next warm start.
+        let start = enc.fit_m;
         let fit = &mut enc.fit_m;
         let mut done = [false; W];
         let mut failed = [false; W];
@@ -819,15 +883,26 @@ impl<'a, const W: usize> Group<'a, W> {
                 break;
             }
         }
+        let first = std::mem::replace(&mut enc.first_fit, false);
+        let mut missed = [false; W];
         for l in 0..W {
             if self.alive[l] && !done[l] {
-                // The scalar estimator keeps its last estimate here, and its filter stops sharing
-                // the lanes' covariance: the scalar path runs this lane.
-                self.handed_back[l] = true;
-                self.alive[l] = false;
+                if first || enc.kalman.is_none() {
+                    // The scalar estimator starts from its first fit, and the filtered
+                    // difference spans the missed ticks: the scalar path runs this lane.
+                    self.handed_back[l] = true;
+                    self.alive[l] = false;
+                } else {
+                    // `PositionEstimator::update` without a fit: the last estimate is kept,
+                    // the filter is not corrected, the last fit stays the warm start.
+                    missed[l] = true;
+                    self.missed_fits += 1;
+                    for c in 0..3 {
+                        fit[c][l] = start[c][l];
+                    }
+                }
             }
         }
-        let first = std::mem::replace(&mut enc.first_fit, false);
         match enc.kalman.as_mut() {
             Some(kf) if first => {
                 kf.shared.reset(Vec3::zeros());
@@ -838,6 +913,10 @@ impl<'a, const W: usize> Group<'a, W> {
             }
             Some(kf) => {
                 let g = kf.shared.gain();
+                if any(&missed) | kf.any_own {
+                    correct_apart(kf, fit, &g, &missed, &mut enc.seen_p, &mut enc.seen_v);
+                    return;
+                }
                 for a in 0..3 {
                     for l in 0..W {
                         let innovation = fit[a][l] - kf.x[a][0][l];
@@ -894,6 +973,11 @@ impl<'a, const W: usize> Group<'a, W> {
             }
         }
         kf.shared.predict_covariance();
+        if kf.any_own {
+            for own in kf.own.iter_mut().flatten() {
+                own.predict_covariance();
+            }
+        }
     }
 
     /// Tick k of every lane.
@@ -1192,6 +1276,50 @@ mod tests {
                 Group::<W>::new(&lanes, reference).run()[..chunk.len()].to_vec()
             })
             .collect()
+    }
+
+    /// Bad candidates, as a tuning meets them (gains far too high: the end-effector shoots off,
+    /// the encoders' lengths stop fitting a position), with the realistic defaults' Kalman
+    /// filter: the lanes whose fit fails keep their estimate and go on with a covariance of
+    /// their own, as the scalar filter does, instead of going back to the scalar path, and
+    /// give its summaries bit for bit.
+    #[test]
+    fn lanes_whose_fit_fails_go_on_with_their_own_filter_and_give_the_scalar_summaries() {
+        let base = Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper().realistic());
+        assert!(
+            matches!(base.estimator, EstimatorKind::Kalman { .. }),
+            "{:?}",
+            base.estimator
+        );
+        let reference = Reference::new(&base);
+        let scenarios: Vec<Scenario> = (0..LANES)
+            .map(|i| {
+                let scale = 1.0 + i as f64;
+                let mut g =
+                    Gains::paper().with_fuzzy_vector(&std::array::from_fn(|k| 20.0 * scale * (1.0 + k as f64 / 12.0)));
+                g.ks = Vec3::repeat(2.0 * scale);
+                Scenario {
+                    controller: base.controller.with_gains(g),
+                    realism: base.realism.realisation(i as u32),
+                    ..base
+                }
+            })
+            .collect();
+        let lanes: [Scenario; LANES] = std::array::from_fn(|l| scenarios[l]);
+        let mut group = Group::<LANES>::new(&lanes, &reference);
+        group.run_steps();
+        let got = group.summaries();
+        assert!(group.missed_fits > 0, "no fit failed: the test does not reach the case");
+        assert!(got.iter().all(Option::is_some), "a lane was handed back: {got:?}");
+        let expected = scalar(&scenarios, &reference);
+        for (lane, want) in got.iter().zip(&expected) {
+            assert_eq!(bits(&lane.expect("lanes' own")), bits(want));
+        }
+        eprintln!(
+            "{} missed fits, {} of {LANES} diverged",
+            group.missed_fits,
+            expected.iter().filter(|s| s.diverged).count()
+        );
     }
 
     fn lanes_only(scenarios: &[Scenario], reference: &Reference) -> Vec<Option<Summary>> {
