@@ -788,6 +788,9 @@ impl<'a, const W: usize> Group<'a, W> {
         self.summaries()
     }
 
+    /// Inlined like the rest of the step, into `run_avx512` too: a function of its own would be
+    /// compiled without AVX-512 (1.3x slower per realistic episode, `scripts/episode-ab.sh`).
+    #[inline(always)]
     fn run_steps(&mut self) {
         for k in 0..self.scenario.steps {
             if !any(&self.alive) {
@@ -797,6 +800,7 @@ impl<'a, const W: usize> Group<'a, W> {
         }
     }
 
+    #[inline(always)]
     fn summaries(&self) -> [Option<Summary>; W] {
         let steps = self.scenario.steps;
         std::array::from_fn(|l| match self.ended[l] {
