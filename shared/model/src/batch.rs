@@ -505,6 +505,8 @@ struct KalmanLanes<const W: usize> {
 /// covariance of its own: a lane without a fit is not corrected and keeps what it saw (and
 /// leaves the shared covariance, as it was before this correction); one with its own
 /// covariance is corrected with its own gain; the others as usual, with the shared gain `g`.
+/// Lane by lane, not vectorised: groups of bad candidates come here on every tick once one of
+/// their lanes has a covariance of its own (measured in docs/tuning.md with it).
 #[cold]
 fn correct_apart<const W: usize>(
     kf: &mut KalmanLanes<W>,

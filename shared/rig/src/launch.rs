@@ -30,9 +30,9 @@ pub enum LaunchError {
 pub struct Process {
     pub name: String,
     pid: i32,
-    /// The waiting thread's answer: the child's exit and output.
+    /// The waiting thread's answer: the child's exit and output (`None` once received).
     ended: Option<std::sync::mpsc::Receiver<std::io::Result<Output>>>,
-    /// That answer, once `has_ended` has taken it.
+    /// That answer, where `has_ended` received it before `finish`.
     output: Option<std::io::Result<Output>>,
 }
 
@@ -69,18 +69,17 @@ impl Process {
 
     /// Whether the process has ended (its output is kept for `finish`); does not wait.
     pub fn has_ended(&mut self) -> bool {
-        if self.output.is_none()
-            && let Some(ended) = &self.ended
+        if let Some(ended) = &self.ended
             && let Ok(out) = ended.try_recv()
         {
-            self.output = Some(out);
+            (self.output, self.ended) = (Some(out), None);
         }
         self.output.is_some()
     }
 
     /// Sends `signal` to this process only (nothing once it has ended or been waited for).
     pub fn signal(&self, signal: i32) {
-        if self.ended.is_some() && self.output.is_none() {
+        if self.ended.is_some() {
             // SAFETY: kill(2) on the pid of a child we started; it is reaped only by our
             // waiting thread, and `ended` is taken once that thread's answer is received.
             unsafe { libc::kill(self.pid, signal) };
@@ -95,7 +94,6 @@ impl Process {
             source,
         };
         if let Some(out) = self.output.take() {
-            self.ended = None;
             return out.map_err(wait);
         }
         let Some(ended) = self.ended.take() else {
@@ -125,9 +123,7 @@ impl Process {
 
 impl Drop for Process {
     fn drop(&mut self) {
-        if let Some(ended) = self.ended.take()
-            && self.output.is_none()
-        {
+        if let Some(ended) = self.ended.take() {
             // SAFETY: as in `signal`.
             unsafe { libc::kill(self.pid, libc::SIGKILL) };
             let _ = ended.recv();
