@@ -189,6 +189,15 @@ fn tuning_repeats_exactly_for_a_seed_whatever_the_thread_count() {
     let (_, file_c) = tune(dir.path(), "c.toml", &["--seed", "6", "--threads", "2"]);
     assert_eq!(file_a, file_b, "one seed, one result");
     assert_ne!(file_a, file_c, "another seed, another search");
+    // Runs cut short give what running them all to the end gives.
+    let (full, file_d) = tune(dir.path(), "d.toml", &["--seed", "5", "--threads", "2", "--full-runs"]);
+    assert_eq!(file_a, file_d, "cutting runs short changes nothing");
+    assert!(a["phase1"]["cut_short"].as_u64() > Some(0), "{a}");
+    assert_eq!(full["phase1"]["cut_short"], 0);
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("a.convergence.csv")).expect("curve"),
+        std::fs::read_to_string(dir.path().join("d.convergence.csv")).expect("curve")
+    );
     assert_eq!(a["phase1"]["evaluations"], 32);
     assert_eq!(a["phase2"]["evaluations"], 32);
     assert_eq!(a["gains"]["kp"].as_array().map(Vec::len), Some(3));

@@ -6,7 +6,7 @@ use crate::report::print_json;
 use cdpr_config::load_scenario;
 use cdpr_model::gains::Gains;
 use cdpr_tuner::optimiser::{
-    BatchEvaluator, DaSchedule, DaSettings, DaVariant, DeSettings, Progress, PsoSettings, RunResult,
+    BatchEvaluator, DaSchedule, DaSettings, DaVariant, DeSettings, Need, Progress, PsoSettings, RunResult,
     differential_evolution, dragonfly, particle_swarm,
 };
 use cdpr_tuner::tuning::{Objective, ObjectiveSettings, Phase};
@@ -141,7 +141,9 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let mut evaluate = |xs: &[Vec<f64>], out: &mut [f64]| pool.install(|| objective.score_all(xs, out));
+    let mut evaluate = |xs: &[Vec<f64>], needs: &[Need], out: &mut [f64]| {
+        pool.install(|| objective.score_all_within(xs, needs, out));
+    };
     // Where standard error is no terminal (a log, a pipe), the bar is hidden: a line per run
     // says how it goes instead.
     let lines = !args.json && !std::io::stderr().is_terminal();

@@ -7,7 +7,7 @@ use cdpr_config::GainsTable;
 use cdpr_model::episode::{self, Scenario};
 use cdpr_model::gains::Gains;
 use cdpr_model::paper::Case;
-use cdpr_tuner::optimiser::{DaSchedule, DaSettings, DaVariant, Progress, RunResult, dragonfly};
+use cdpr_tuner::optimiser::{DaSchedule, DaSettings, DaVariant, Need, Progress, RunResult, dragonfly};
 use cdpr_tuner::tuning::{Metric, Objective, ObjectiveSettings, Phase};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -85,6 +85,11 @@ pub struct Args {
     realisations: u32,
     #[arg(long, value_enum, default_value = "faithful")]
     variant: VariantArg,
+    /// Run every candidate's episodes to their end. By default a run is cut as soon as it shows
+    /// that its score cannot change what the optimiser does (no better than the best so far,
+    /// and no new worst): the same gains and curves, sooner.
+    #[arg(long)]
+    full_runs: bool,
     /// Score each candidate by a lockstep run of the real rig processes (slow: small budgets).
     #[arg(long)]
     in_the_loop: bool,
@@ -97,6 +102,8 @@ pub struct Args {
 struct PhaseJson {
     best: f64,
     evaluations: u64,
+    /// Candidates whose runs were cut short (`--full-runs`: none).
+    cut_short: u64,
     seconds: f64,
 }
 
@@ -122,6 +129,8 @@ struct PhaseRun {
     result: RunResult,
     seconds: f64,
     paper_score: f64,
+    /// Candidates whose runs were cut short.
+    cut: u64,
 }
 
 pub fn run(args: &Args) -> Result<(), Failure> {
@@ -195,7 +204,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         } else {
             None
         };
-        let run = run_phase(&pool, &objective, &da, !args.json, in_loop.as_ref())?;
+        let run = run_phase(&pool, &objective, &da, !args.json, !args.full_runs, in_loop.as_ref())?;
         gains = phase.gains(&gains, &run.result.best_position);
         runs.push(PhaseRun {
             phase,
@@ -209,6 +218,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             runs.iter().find(|r| r.phase == p).map(|r| PhaseJson {
                 best: r.result.best,
                 evaluations: r.result.evaluations,
+                cut_short: r.cut,
                 seconds: r.seconds,
             })
         };
@@ -235,6 +245,7 @@ fn run_phase(
     objective: &Objective,
     da: &DaSettings,
     show_progress: bool,
+    cut_short: bool,
     in_loop: Option<&crate::in_the_loop::InTheLoop>,
 ) -> Result<PhaseRun, Failure> {
     let bounds = objective.phase.paper_bounds();
@@ -256,7 +267,12 @@ fn run_phase(
     bar.set_prefix(name.to_string());
     let started = Instant::now();
     let mut failure: Option<Failure> = None;
-    let mut evaluate = |xs: &[Vec<f64>], out: &mut [f64]| match in_loop {
+    let cut = std::cell::Cell::new(0u64);
+    let mut evaluate = |xs: &[Vec<f64>], needs: &[Need], out: &mut [f64]| match in_loop {
+        None if cut_short => {
+            let n = pool.install(|| objective.score_all_within(xs, needs, out));
+            cut.set(cut.get() + n as u64);
+        }
         None => pool.install(|| objective.score_all(xs, out)),
         Some(rig) => {
             for (x, o) in xs.iter().zip(out.iter_mut()) {
@@ -278,12 +294,16 @@ fn run_phase(
     let mut on_iteration = |p: &Progress| {
         let elapsed_s = started.elapsed().as_secs_f64();
         let rate = p.evaluations as f64 / elapsed_s.max(1e-9);
-        bar.set_message(format!("{:.5} | {:.0} episodes/s", p.best, rate));
+        let cut_share = 100.0 * cut.get() as f64 / p.evaluations.max(1) as f64;
+        bar.set_message(format!(
+            "{:.5} | {rate:.0} candidates/s, {cut_share:.0}% cut short",
+            p.best
+        ));
         bar.set_position(p.iteration as u64);
         let it = p.iteration as u64;
         if lines && it > 0 && (it.is_multiple_of(every) || it == total) {
             eprintln!(
-                "{name}: iteration {it}/{total}, best {:.6}, {} evaluations in {elapsed_s:.1} s ({rate:.0}/s)",
+                "{name}: iteration {it}/{total}, best {:.6}, {} evaluations in {elapsed_s:.1} s ({rate:.0}/s, {cut_share:.0}% cut short)",
                 p.best, p.evaluations
             );
         }
@@ -298,6 +318,7 @@ fn run_phase(
         result,
         seconds: started.elapsed().as_secs_f64(),
         paper_score: f64::NAN,
+        cut: cut.get(),
     })
 }
 
@@ -340,11 +361,12 @@ fn phase_number(p: Phase) -> u8 {
 fn print_summary(base: &Scenario, gains: &Gains, runs: &[PhaseRun], out: &Path) {
     for r in runs {
         println!(
-            "phase {}: best objective {:.6} (paper's gains: {:.6}) after {} episodes in {:.1} s ({:.0} episodes/s)",
+            "phase {}: best objective {:.6} (paper's gains: {:.6}) after {} candidates ({} cut short) in {:.1} s ({:.0} per second)",
             phase_number(r.phase),
             r.result.best,
             r.paper_score,
             r.result.evaluations,
+            r.cut,
             r.seconds,
             r.result.evaluations as f64 / r.seconds.max(1e-9)
         );

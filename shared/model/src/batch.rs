@@ -52,7 +52,56 @@ type LJ<const W: usize> = [L3<W>; 4];
 /// that differ from the first only in their gains and realisation run in lane groups; the
 /// rest, and lanes handed back, run on the scalar path.
 pub fn run(scenarios: &[Scenario], reference: &Reference) -> Vec<Summary> {
-    let scalar = |s: &Scenario| episode::run_from(s, reference).summary();
+    lanes_or_scalar(scenarios, reference, None)
+        .into_iter()
+        .map(|ending| match ending {
+            Ending::Ran(summary) => summary,
+            // Without a cutoff no lane is cut.
+            Ending::Cut(partial) => partial.summary,
+        })
+        .collect()
+}
+
+/// How often a cutoff is consulted, in steps.
+pub const CUTOFF_EVERY: u64 = 100;
+
+/// What a tuner says, every [`CUTOFF_EVERY`] steps, about a group's lanes: called with
+/// `(first, lanes, stop)`, where `lanes[l]` is what the episode `first + l` of the scenarios
+/// given to [`run_with_cutoff`] would end with if its group stopped now (`None`: handed back
+/// to the scalar path), it sets `stop[l]` for the lanes to cut. Cutting a lane that has ended
+/// does nothing.
+pub type Cutoff<'a> = dyn Fn(usize, &[Option<Ending>], &mut [bool]) + Sync + 'a;
+
+/// How a lane's episode ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Ending {
+    /// It ran its course (all its steps, or until it diverged): its summary, as the scalar
+    /// episode's.
+    Ran(Summary),
+    /// A cutoff stopped it, or (shown to a cutoff) it is still running: its books so far.
+    Cut(Partial),
+}
+
+/// A lane's books after `summary.steps_run` steps: enough to bound what its summary would
+/// have been.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Partial {
+    /// As if the run had ended now, not diverged.
+    pub summary: Summary,
+    /// The sum of the squared error norms so far, m^2 (the RMSE's numerator).
+    pub sum_sq_m2: f64,
+}
+
+/// [`run`], with `cutoff` consulted every [`CUTOFF_EVERY`] steps of each lane group: a lane it
+/// cuts stops counting, and a group whose lanes have all ended or been cut stops. The lanes
+/// are as [`run`] runs them, so what is not cut ran exactly as [`run`] gives it. What runs on
+/// the scalar path is not cut.
+pub fn run_with_cutoff(scenarios: &[Scenario], reference: &Reference, cutoff: &Cutoff) -> Vec<Ending> {
+    lanes_or_scalar(scenarios, reference, Some(cutoff))
+}
+
+fn lanes_or_scalar(scenarios: &[Scenario], reference: &Reference, cutoff: Option<&Cutoff>) -> Vec<Ending> {
+    let scalar = |s: &Scenario| Ending::Ran(episode::run_from(s, reference).summary());
     let Some(first) = scenarios.first() else {
         return Vec::new();
     };
@@ -60,50 +109,76 @@ pub fn run(scenarios: &[Scenario], reference: &Reference) -> Vec<Summary> {
         return scenarios.iter().map(scalar).collect();
     }
     let mut out = Vec::with_capacity(scenarios.len());
-    for chunk in scenarios.chunks(LANES) {
+    for (g, chunk) in scenarios.chunks(LANES).enumerate() {
         // A short group is padded with copies of its last scenario (their results are dropped);
         // one of at most half a group runs in a half-width group.
-        let summaries: Vec<Option<Summary>> = if chunk.len() <= HALF {
+        let group = Lanes {
+            first: g * LANES,
+            real: chunk.len(),
+            cutoff,
+        };
+        let endings: Vec<Option<Ending>> = if chunk.len() <= HALF {
             let lanes: [Scenario; HALF] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
-            run_half_group(&lanes, reference).to_vec()
+            run_half_group(&lanes, reference, group).to_vec()
         } else {
             let lanes: [Scenario; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
-            run_group(&lanes, reference).to_vec()
+            run_group(&lanes, reference, group).to_vec()
         };
-        for (s, summary) in chunk.iter().zip(summaries) {
-            out.push(summary.unwrap_or_else(|| scalar(s)));
+        for (s, ending) in chunk.iter().zip(endings) {
+            out.push(ending.unwrap_or_else(|| scalar(s)));
         }
     }
     out
+}
+
+/// What a group is told besides its scenarios: which episode its first lane is, how many of
+/// its lanes are not padding, and the cutoff to consult.
+#[derive(Clone, Copy)]
+struct Lanes<'c> {
+    first: usize,
+    real: usize,
+    cutoff: Option<&'c Cutoff<'c>>,
+}
+
+impl Lanes<'_> {
+    /// The second half of a group split in two.
+    fn second_half(self, width: usize) -> Self {
+        Self {
+            first: self.first + width,
+            real: self.real.saturating_sub(width),
+            ..self
+        }
+    }
 }
 
 /// Half a lane group: what a processor without AVX-512 runs at a time, and the group of a
 /// batch too small to fill a whole one.
 pub const HALF: usize = LANES / 2;
 
-fn run_half_group(lanes: &[Scenario; HALF], reference: &Reference) -> [Option<Summary>; HALF] {
+fn run_half_group(lanes: &[Scenario; HALF], reference: &Reference, group: Lanes) -> [Option<Ending>; HALF] {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the processor has the feature the function is compiled for.
-        return unsafe { run_avx512(lanes, reference) };
+        return unsafe { run_avx512(lanes, reference, group) };
     }
-    Group::<HALF>::new(lanes, reference).run()
+    Group::<HALF>::new(lanes, reference).run(group)
 }
 
 /// One lane group's episodes, with the widest vectors the processor has (the same operations
 /// either way: only how many lanes one instruction holds differs).
-fn run_group(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summary>; LANES] {
+fn run_group(lanes: &[Scenario; LANES], reference: &Reference, group: Lanes) -> [Option<Ending>; LANES] {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the processor has the feature the function is compiled for.
-        return unsafe { run_avx512(lanes, reference) };
+        return unsafe { run_avx512(lanes, reference, group) };
     }
     // In AVX2's sixteen registers a group of 32 spills: two halves run one after the other
     // (9.5 against 7.4 million instructions per episode on the paper's plant).
     let mut out = [None; LANES];
-    for (half, summaries) in out.chunks_mut(HALF).enumerate() {
+    for (half, endings) in out.chunks_mut(HALF).enumerate() {
         let lanes: [Scenario; HALF] = std::array::from_fn(|l| lanes[half * HALF + l]);
-        summaries.copy_from_slice(&Group::<HALF>::new(&lanes, reference).run());
+        let group = if half == 0 { group } else { group.second_half(HALF) };
+        endings.copy_from_slice(&Group::<HALF>::new(&lanes, reference).run(group));
     }
     out
 }
@@ -111,8 +186,8 @@ fn run_group(lanes: &[Scenario; LANES], reference: &Reference) -> [Option<Summar
 /// A group of `W` lanes compiled for AVX-512.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn run_avx512<const W: usize>(lanes: &[Scenario; W], reference: &Reference) -> [Option<Summary>; W] {
-    Group::<W>::new(lanes, reference).run()
+fn run_avx512<const W: usize>(lanes: &[Scenario; W], reference: &Reference, group: Lanes) -> [Option<Ending>; W] {
+    Group::<W>::new(lanes, reference).run(group)
 }
 
 /// Whether the lanes cover `scenario`: the fuzzy PID or the robust fuzzy PID with `sign` or a
@@ -630,6 +705,8 @@ struct Group<'a, const W: usize> {
     alive: [bool; W],
     /// The summaries of lanes that ended early.
     ended: [Option<Summary>; W],
+    /// The books of lanes a cutoff stopped, when it stopped them.
+    cut: [Option<Partial>; W],
     /// Lanes handed back to the scalar path.
     handed_back: [bool; W],
     /// Ticks on which a lane's fit failed and its estimate was kept (all lanes together).
@@ -778,38 +855,73 @@ impl<'a, const W: usize> Group<'a, W> {
             },
             alive: [true; W],
             ended: [None; W],
+            cut: [None; W],
             handed_back: [false; W],
             missed_fits: 0,
         }
     }
 
-    /// Every step, then each lane's summary (`None`: handed back to the scalar path).
+    /// Every step, then how each lane ended (`None`: handed back to the scalar path).
     #[inline(always)]
-    fn run(mut self) -> [Option<Summary>; W] {
-        self.run_steps();
-        self.summaries()
+    fn run(mut self, group: Lanes) -> [Option<Ending>; W] {
+        self.run_steps(group);
+        self.endings()
     }
 
     /// Inlined like the rest of the step, into `run_avx512` too: a function of its own would be
     /// compiled without AVX-512 (1.3x slower per realistic episode, `scripts/episode-ab.sh`).
     #[inline(always)]
-    fn run_steps(&mut self) {
-        for k in 0..self.scenario.steps {
+    fn run_steps(&mut self, group: Lanes) {
+        let steps = self.scenario.steps;
+        for k in 0..steps {
             if !any(&self.alive) {
                 break;
             }
             self.step(k);
+            if let Some(cutoff) = group.cutoff
+                && (k + 1) % CUTOFF_EVERY == 0
+                && k + 1 < steps
+            {
+                self.consult(cutoff, group.first, group.real.min(W), k + 1);
+            }
         }
     }
 
     #[inline(always)]
-    fn summaries(&self) -> [Option<Summary>; W] {
+    fn endings(&self) -> [Option<Ending>; W] {
         let steps = self.scenario.steps;
-        std::array::from_fn(|l| match self.ended[l] {
+        std::array::from_fn(|l| match (self.ended[l], self.cut[l]) {
             _ if self.handed_back[l] => None,
-            Some(summary) => Some(summary),
-            None => Some(self.summary(l, steps, false)),
+            (Some(summary), _) => Some(Ending::Ran(summary)),
+            (None, Some(partial)) => Some(Ending::Cut(partial)),
+            (None, None) => Some(Ending::Ran(self.summary(l, steps, false))),
         })
+    }
+
+    /// Shows the cutoff the first `real` lanes (episodes `first..`) after `steps_run` steps and
+    /// cuts the lanes it says, and the padding lanes (copies whose results are dropped) with
+    /// the first call.
+    #[inline(never)]
+    fn consult(&mut self, cutoff: &Cutoff, first: usize, real: usize, steps_run: u64) {
+        let now: [Option<Ending>; W] = std::array::from_fn(|l| match (self.ended[l], self.cut[l]) {
+            _ if self.handed_back[l] => None,
+            (Some(summary), _) => Some(Ending::Ran(summary)),
+            (None, Some(partial)) => Some(Ending::Cut(partial)),
+            (None, None) => Some(Ending::Cut(Partial {
+                summary: self.summary(l, steps_run, false),
+                sum_sq_m2: self.books.sum_sq[l],
+            })),
+        });
+        let mut stop = [false; W];
+        cutoff(first, &now[..real], &mut stop[..real]);
+        for l in 0..W {
+            if self.alive[l] && (stop[l] || l >= real) {
+                self.alive[l] = false;
+                if let Some(Ending::Cut(partial)) = now[l] {
+                    self.cut[l] = Some(partial);
+                }
+            }
+        }
     }
 
     /// Lane l's run ends after `steps_run` steps (diverged): its summary is taken now.
@@ -1213,6 +1325,14 @@ mod tests {
         v
     }
 
+    /// The summary of a lane that ran its course (without a cutoff every lane does).
+    fn ended(e: &Ending) -> Summary {
+        match e {
+            Ending::Ran(summary) => *summary,
+            Ending::Cut(partial) => panic!("cut without a cutoff: {partial:?}"),
+        }
+    }
+
     /// A summary's every bit (`==` on floats takes -0 for +0).
     fn bits(s: &Summary) -> [u64; 8] {
         [
@@ -1279,9 +1399,74 @@ mod tests {
             .chunks(W)
             .flat_map(|chunk| {
                 let lanes: [Scenario; W] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
-                Group::<W>::new(&lanes, reference).run()[..chunk.len()].to_vec()
+                let endings = Group::<W>::new(&lanes, reference).run(Lanes {
+                    first: 0,
+                    real: chunk.len(),
+                    cutoff: None,
+                });
+                endings[..chunk.len()]
+                    .iter()
+                    .map(|e| e.map(|e| ended(&e)))
+                    .collect::<Vec<_>>()
             })
             .collect()
+    }
+
+    /// A cutoff that cuts every third episode once it has run 900 steps (it is consulted every
+    /// 100): those give the summary of the same episode 900 steps long, the others, and one
+    /// that diverged before, the whole episode's, bit for bit, on both plants. More episodes
+    /// than half a group: on AVX2 the second half is shown with its own first episode.
+    #[test]
+    fn lanes_a_cutoff_stops_hold_the_books_of_the_steps_they_ran() {
+        const CUT_AT: u64 = 900;
+        let paper = Case::FuzzyPid.scenario(&Scenario::paper());
+        let realistic = Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper().realistic());
+        for base in [paper, realistic] {
+            let reference = Reference::new(&base);
+            let scenarios: Vec<Scenario> = (0..HALF + 3)
+                .map(|i| {
+                    let mut g = Gains::paper();
+                    g.kp *= 0.5 + 0.1 * i as f64;
+                    if i == 3 {
+                        // Output gains of the wrong sign push it away: it diverges at once.
+                        g.ko = Vec3::repeat(-50.0);
+                    }
+                    Scenario {
+                        controller: base.controller.with_gains(g),
+                        realism: base.realism.realisation(i as u32),
+                        ..base
+                    }
+                })
+                .collect();
+            let cutoff = |first: usize, lanes: &[Option<Ending>], stop: &mut [bool]| {
+                for (l, lane) in lanes.iter().enumerate() {
+                    if let Some(Ending::Cut(p)) = lane {
+                        stop[l] = (first + l).is_multiple_of(3) && p.summary.steps_run == CUT_AT;
+                    }
+                }
+            };
+            let got = run_with_cutoff(&scenarios, &reference, &cutoff);
+            let whole = scalar(&scenarios, &reference);
+            assert!(whole[3].diverged && whole[3].steps_run < CUT_AT, "{:?}", whole[3]);
+            for (i, (ending, full)) in got.iter().zip(&whole).enumerate() {
+                match ending {
+                    Ending::Cut(p) => {
+                        assert!(i.is_multiple_of(3) && !full.diverged, "lane {i} cut: {p:?}");
+                        let short = Scenario {
+                            steps: CUT_AT,
+                            ..scenarios[i]
+                        };
+                        let want = episode::run_from(&short, &Reference::new(&short)).summary();
+                        assert_eq!(bits(&p.summary), bits(&want), "lane {i}");
+                        assert!(p.sum_sq_m2 > 0.0 && (p.sum_sq_m2 / CUT_AT as f64).sqrt() == want.rmse_m);
+                    }
+                    Ending::Ran(summary) => {
+                        assert!(!i.is_multiple_of(3) || full.diverged, "lane {i} not cut: {summary:?}");
+                        assert_eq!(bits(summary), bits(full), "lane {i}");
+                    }
+                }
+            }
+        }
     }
 
     /// Bad candidates, as a tuning meets them (gains far too high: the end-effector shoots off,
@@ -1313,8 +1498,12 @@ mod tests {
             .collect();
         let lanes: [Scenario; LANES] = std::array::from_fn(|l| scenarios[l]);
         let mut group = Group::<LANES>::new(&lanes, &reference);
-        group.run_steps();
-        let got = group.summaries();
+        group.run_steps(Lanes {
+            first: 0,
+            real: LANES,
+            cutoff: None,
+        });
+        let got = group.endings().map(|e| e.map(|e| ended(&e)));
         assert!(group.missed_fits > 0, "no fit failed: the test does not reach the case");
         assert!(got.iter().all(Option::is_some), "a lane was handed back: {got:?}");
         let expected = scalar(&scenarios, &reference);

@@ -8,9 +8,9 @@
 //! with a negative tension are settings. A run that diverges scores above every run that
 //! does not, the earlier the worse.
 
-use crate::optimiser::Bounds;
+use crate::optimiser::{Bounds, Need};
 use cdpr_model::Vec3;
-use cdpr_model::batch;
+use cdpr_model::batch::{self, Ending, Partial};
 use cdpr_model::episode::{self, Reference, Scenario, Summary};
 use cdpr_model::gains::{Envelope, Gains};
 use cdpr_model::paper::Case;
@@ -223,6 +223,164 @@ impl Objective {
         }
     }
 
+    /// The scores of the candidates `xs` into `out` as the optimisers' contract has them
+    /// ([`crate::optimiser::BatchEvaluator`]): [`Objective::score_all`]'s, except where the
+    /// runs show before their end that a candidate's score is in `needs[i]`'s range. Its runs
+    /// are then cut ([`batch::run_with_cutoff`]) and it gets a lower bound of its score, which
+    /// is in that range. A candidate's realisations run in one lane group where they fit,
+    /// so that all of them bound its score; nothing depends on the number of threads.
+    /// Returns how many candidates were cut short.
+    pub fn score_all_within(&self, xs: &[Vec<f64>], needs: &[Need], out: &mut [f64]) -> usize {
+        debug_assert_eq!(xs.len(), needs.len());
+        // The bounds hold for penalties of zero or more (what `tune` accepts).
+        let s = &self.settings;
+        let penalties = [s.negative_tension_penalty, s.saturation_penalty, s.activity_penalty];
+        if !batch::supports(&self.scenario) || needs.iter().all(Need::is_exact) || !penalties.iter().all(|p| *p >= 0.0)
+        {
+            self.score_all(xs, out);
+            return 0;
+        }
+        let per = self.realisations.len().max(1);
+        let group = if per <= batch::HALF {
+            batch::HALF / per * per
+        } else {
+            batch::HALF
+        };
+        let episodes: Vec<Scenario> = xs.iter().flat_map(|x| self.episodes_for(x)).collect();
+        let endings: Vec<Ending> = episodes
+            .par_chunks(group)
+            .enumerate()
+            .flat_map_iter(|(g, chunk)| {
+                let cutoff = |first: usize, lanes: &[Option<Ending>], stop: &mut [bool]| {
+                    self.cut(g * group + first, lanes, needs, stop)
+                };
+                batch::run_with_cutoff(chunk, &self.reference, &cutoff)
+            })
+            .collect();
+        let mut cut = 0;
+        for (o, runs) in out.iter_mut().zip(endings.chunks(per)) {
+            let ran: Option<Vec<Summary>> = runs
+                .iter()
+                .map(|e| match e {
+                    Ending::Ran(s) => Some(*s),
+                    Ending::Cut(_) => None,
+                })
+                .collect();
+            *o = match ran {
+                Some(ran) => self.mean_score(&ran),
+                None => {
+                    cut += 1;
+                    self.mean_of(runs.iter().map(|e| self.lower(e)))
+                }
+            };
+        }
+        cut
+    }
+
+    /// The cutoff of a lane group whose first lane is episode `first`: a candidate's runs are
+    /// cut where its score is known to be in its need's range, from below (what its runs
+    /// have counted) and from above (what they could still count).
+    fn cut(&self, first: usize, lanes: &[Option<Ending>], needs: &[Need], stop: &mut [bool]) {
+        let per = self.realisations.len().max(1);
+        let end = first + lanes.len();
+        for (c, need) in needs.iter().enumerate().take(end.div_ceil(per)).skip(first / per) {
+            let (from, to) = ((c * per).max(first) - first, ((c + 1) * per).min(end) - first);
+            // Runs in another group, or handed back to the scalar path, count nothing yet and
+            // could still count anything.
+            let whole = c * per >= first && (c + 1) * per <= end;
+            let mut running = false;
+            let mut lower = 0.0;
+            let mut upper = if whole { 0.0 } else { f64::INFINITY };
+            for lane in &lanes[from..to] {
+                match lane {
+                    Some(e) => {
+                        running |= matches!(e, Ending::Cut(_));
+                        lower += self.lower(e);
+                        upper += self.upper(e);
+                    }
+                    None => upper = f64::INFINITY,
+                }
+            }
+            let (lower, upper) = self.mean_pair(lower, upper);
+            if running && lower >= need.below && upper <= need.above {
+                stop[from..to].fill(true);
+            }
+        }
+    }
+
+    /// A lower bound of the score of a run (its score if it ran its course): what its books
+    /// have counted cannot shrink, and a run that diverges later scores [`DIVERGED_SCORE`] or
+    /// more. The score's own sums, in its order, with the activity left out.
+    fn lower(&self, ending: &Ending) -> f64 {
+        let steps = self.scenario.steps;
+        let p: &Partial = match ending {
+            Ending::Ran(s) => return self.settings.score(s, steps),
+            Ending::Cut(p) => p,
+        };
+        let s = &p.summary;
+        let value = match self.settings.metric {
+            Metric::Itae => s.itae,
+            Metric::Rmse => (p.sum_sq_m2 / steps.max(1) as f64).sqrt(),
+            Metric::Mae => s.mae_m,
+        };
+        let counted = value
+            + self.settings.negative_tension_penalty * s.negative_tension_steps as f64
+            + self.settings.saturation_penalty * s.saturated_steps as f64 / steps.max(1) as f64;
+        counted.min(DIVERGED_SCORE)
+    }
+
+    /// An upper bound of the score of a run (its score if it ran its course): a run that
+    /// diverges later misses fewer steps than one that diverged now, and one that does not
+    /// never passes the divergence limit ([`Objective::converging_bound`]).
+    fn upper(&self, ending: &Ending) -> f64 {
+        let steps = self.scenario.steps;
+        let p = match ending {
+            Ending::Ran(s) => return self.settings.score(s, steps),
+            Ending::Cut(p) => p,
+        };
+        let diverging = Summary {
+            diverged: true,
+            ..p.summary
+        };
+        self.settings.score(&diverging, steps).max(self.converging_bound())
+    }
+
+    /// Above the score of any run that does not diverge: every error it books is within the
+    /// divergence limit, so its ITAE (the norm of a sum of `t_k dt |e_k|` per axis, at most
+    /// the sum of their norms) is at most the limit times `sum t_k dt`, the RMSE and the MAE
+    /// at most the limit; at most every step is penalised. Infinite with an activity penalty
+    /// (the activity has no such bound). A margin of 1e-6 covers rounding.
+    fn converging_bound(&self) -> f64 {
+        let s = &self.scenario;
+        if self.settings.activity_penalty > 0.0 {
+            return f64::INFINITY;
+        }
+        let limit = s.divergence_limit_m;
+        let weights = s.dt_s * s.dt_s * (s.steps * s.steps.saturating_sub(1) / 2) as f64;
+        let metric = match self.settings.metric {
+            Metric::Itae => limit * weights,
+            Metric::Rmse | Metric::Mae => limit,
+        };
+        (metric + self.settings.negative_tension_penalty * s.steps as f64 + self.settings.saturation_penalty)
+            * (1.0 + 1e-6)
+    }
+
+    /// The mean of a candidate's values as [`Objective::mean_score`] takes it: summed in
+    /// order, then divided (the one value without realisations).
+    fn mean_of(&self, values: impl Iterator<Item = f64>) -> f64 {
+        let total: f64 = values.sum();
+        self.mean_pair(total, 0.0).0
+    }
+
+    /// Two sums over a candidate's runs as means.
+    fn mean_pair(&self, a: f64, b: f64) -> (f64, f64) {
+        if self.realisations.is_empty() {
+            return (a, b);
+        }
+        let n = self.realisations.len() as f64;
+        (a / n, b / n)
+    }
+
     /// The episodes candidate `x` is scored on: one per realisation (the scenario itself
     /// without realisations).
     fn episodes_for(&self, x: &[f64]) -> Vec<Scenario> {
@@ -266,6 +424,25 @@ mod tests {
         Scenario::paper()
     }
 
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool")
+    }
+
+    /// `n` candidates drawn uniformly in the phase's box.
+    fn random_candidates(rng: &mut impl rand::Rng, phase: Phase, n: usize) -> Vec<Vec<f64>> {
+        let bounds = phase.paper_bounds();
+        (0..n)
+            .map(|_| {
+                (0..phase.dim())
+                    .map(|d| rng.random_range(bounds.lower[d]..bounds.upper[d]))
+                    .collect()
+            })
+            .collect()
+    }
+
     #[test]
     fn the_paper_gains_score_their_own_fuzzy_pid_itae_in_phase_1() {
         let o = Objective::new(Phase::FuzzyGains, &base(), Gains::paper(), ObjectiveSettings::default());
@@ -275,7 +452,7 @@ mod tests {
 
     #[test]
     fn the_batched_scores_are_the_scalar_ones_whatever_the_threads() {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let realistic = base().realistic();
         for (phase, scenario, realisations) in [(Phase::FuzzyGains, base(), 0), (Phase::SlidingSlope, realistic, 3)] {
@@ -288,25 +465,82 @@ mod tests {
                 ..Default::default()
             };
             let o = Objective::new(phase, &scenario, Gains::paper(), settings);
-            let bounds = phase.paper_bounds();
             // More candidates than a lane group: a full group and a padded one.
-            let xs: Vec<Vec<f64>> = (0..cdpr_model::batch::LANES + 3)
-                .map(|_| {
-                    (0..phase.dim())
-                        .map(|d| rng.random_range(bounds.lower[d]..bounds.upper[d]))
-                        .collect()
-                })
-                .collect();
+            let xs = random_candidates(&mut rng, phase, cdpr_model::batch::LANES + 3);
             let scalar: Vec<f64> = xs.iter().map(|x| o.score(x)).collect();
             assert!(scalar.iter().any(|&v| v < 1.0), "{scalar:?}");
             for threads in [1, 2] {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .expect("pool");
+                let pool = pool(threads);
                 let mut batched = vec![0.0; xs.len()];
                 pool.install(|| o.score_all(&xs, &mut batched));
                 assert_eq!(batched, scalar, "{phase:?}, {threads} threads");
+            }
+        }
+    }
+
+    /// The contract the optimisers rely on: a score outside its need's range is exact; one
+    /// inside may be cut short, and is then a value in the range and no more than the score.
+    /// Needs as the faithful DA makes them: below the first quartile of the candidates, and
+    /// either no enemy to beat or one that diverged half way; on both plants, with 1 and 2
+    /// threads, and with more realisations than a lane group holds (each candidate's runs in
+    /// two groups).
+    #[test]
+    fn scores_the_optimiser_needs_are_exact_and_the_rest_are_bounds_in_their_range() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let realistic = base().realistic();
+        let half = cdpr_model::batch::HALF;
+        for (phase, scenario, realisations, candidates) in [
+            (Phase::FuzzyGains, base(), 0, half + 5),
+            (Phase::SlidingSlope, realistic, 5, half + 5),
+            (Phase::FuzzyGains, realistic, half as u32 + 1, 6),
+        ] {
+            let settings = ObjectiveSettings {
+                disturbed: true,
+                saturation_penalty: 1.0,
+                realisations,
+                ..Default::default()
+            };
+            let o = Objective::new(phase, &scenario, Gains::paper(), settings);
+            let xs = random_candidates(&mut rng, phase, candidates);
+            let mut exact = vec![0.0; xs.len()];
+            o.score_all(&xs, &mut exact);
+            let mut sorted = exact.clone();
+            sorted.sort_by(f64::total_cmp);
+            let quartile = sorted[sorted.len() / 4];
+            let enemy = DIVERGED_SCORE * 1.5;
+            let needs: Vec<Need> = (0..xs.len())
+                .map(|i| Need {
+                    below: quartile,
+                    above: if i % 2 == 0 { f64::INFINITY } else { enemy },
+                })
+                .collect();
+            let mut first: Option<Vec<f64>> = None;
+            for threads in [1, 2] {
+                let pool = pool(threads);
+                let mut got = vec![0.0; xs.len()];
+                pool.install(|| o.score_all_within(&xs, &needs, &mut got));
+                for (i, ((g, e), need)) in got.iter().zip(&exact).zip(&needs).enumerate() {
+                    if need.indifferent_to(*e) {
+                        assert!(
+                            need.indifferent_to(*g) && g <= e,
+                            "{phase:?} {i}: {g} for {e}, {need:?}"
+                        );
+                    } else {
+                        assert_eq!(g, e, "{phase:?} {i}: {need:?}");
+                    }
+                }
+                let cut = got.iter().zip(&exact).filter(|(g, e)| g != e).count();
+                assert!(
+                    cut >= xs.len() / 4 && cut > 0,
+                    "{phase:?}: {cut} of {} cut, scores {exact:?}",
+                    xs.len()
+                );
+                assert_eq!(
+                    *first.get_or_insert_with(|| got.clone()),
+                    got,
+                    "{phase:?}, {threads} threads"
+                );
             }
         }
     }

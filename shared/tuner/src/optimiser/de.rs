@@ -1,7 +1,7 @@
 //! Differential evolution, DE/rand/1/bin (F = 0.5, CR = 0.9), for comparison. The first
 //! iteration evaluates the initial population, each later one a trial per agent.
 
-use super::{BatchEvaluator, Bounds, Progress, RunResult, Tracker, random_population};
+use super::{BatchEvaluator, Bounds, Need, Progress, RunResult, Tracker, random_population};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -28,7 +28,7 @@ pub fn differential_evolution(
     let mut trial_f = vec![0.0; n];
     for k in 1..=t {
         if k == 1 {
-            evaluate(&x, &mut fx);
+            evaluate(&x, &vec![Need::EXACT; n], &mut fx);
             for i in 0..n {
                 tracker.offer(&x[i], fx[i]);
             }
@@ -55,7 +55,10 @@ pub fn differential_evolution(
                     y
                 })
                 .collect();
-            evaluate(&trials, &mut trial_f);
+            // A trial worse than its target is dropped, whatever it scored (the best so far is
+            // no worse than the target); one as good replaces it.
+            let needs: Vec<Need> = fx.iter().map(|f| Need::below(f.next_up())).collect();
+            evaluate(&trials, &needs, &mut trial_f);
             for i in 0..n {
                 tracker.offer(&trials[i], trial_f[i]);
                 if trial_f[i] <= fx[i] {

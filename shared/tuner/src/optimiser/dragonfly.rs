@@ -27,7 +27,7 @@
 //! [`DaVariant::Greedy`] is our improvement, kept apart from the faithful algorithm: an agent
 //! whose new position evaluates worse than its previous one goes back to it.
 
-use super::{BatchEvaluator, Bounds, Progress, RunResult, Tracker, random_population};
+use super::{BatchEvaluator, Bounds, Need, Progress, RunResult, Tracker, random_population};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -105,6 +105,39 @@ fn levy_sigma() -> f64 {
         .powf(1.0 / BETA)
 }
 
+/// What the scores of positions `x` are read for: the faithful algorithm reads a score to find
+/// a new food (below the best so far) or a new enemy (above the worst, for a position inside
+/// the box); the greedy variant sends an agent that got worse back to where it was, so it
+/// reads a score only if it is no worse than the agent's last.
+fn needs(
+    variant: DaVariant,
+    x: &[Vec<f64>],
+    bounds: &Bounds,
+    food: f64,
+    enemy: f64,
+    previous: Option<&(Vec<Vec<f64>>, Vec<f64>)>,
+) -> Vec<Need> {
+    match (variant, previous) {
+        (DaVariant::Greedy, Some((_, last))) => last.iter().map(|f| Need::below(f.next_up())).collect(),
+        (DaVariant::Greedy, None) => vec![Need::EXACT; x.len()],
+        (DaVariant::Faithful, _) => x
+            .iter()
+            .map(|xi| Need {
+                below: food,
+                above: if inside(xi, bounds) { enemy } else { f64::INFINITY },
+            })
+            .collect(),
+    }
+}
+
+/// Strictly inside the box, where a position may be the enemy.
+fn inside(x: &[f64], bounds: &Bounds) -> bool {
+    x.iter()
+        .zip(&bounds.lower)
+        .zip(&bounds.upper)
+        .all(|((v, l), u)| v > l && v < u)
+}
+
 /// Runs the Dragonfly Algorithm; `evaluate` scores batches, `on_iteration` sees progress.
 pub fn dragonfly(
     settings: &DaSettings,
@@ -141,7 +174,8 @@ pub fn dragonfly(
             factor,
         );
 
-        evaluate(&x, &mut fitness);
+        let needs = needs(settings.variant, &x, bounds, tracker.best, enemy.0, previous.as_ref());
+        evaluate(&x, &needs, &mut fitness);
         tracker.evaluations += n as u64;
         if let (DaVariant::Greedy, Some((px, pf))) = (settings.variant, &previous) {
             for i in 0..n {
@@ -154,12 +188,7 @@ pub fn dragonfly(
         }
         for i in 0..n {
             tracker.offer(&x[i], fitness[i]);
-            let inside = x[i]
-                .iter()
-                .zip(&bounds.lower)
-                .zip(&bounds.upper)
-                .all(|((v, l), u)| v > l && v < u);
-            if fitness[i] > enemy.0 && inside {
+            if fitness[i] > enemy.0 && inside(&x[i], bounds) {
                 enemy = (fitness[i], x[i].clone());
             }
         }
@@ -297,7 +326,7 @@ mod tests {
     #[test]
     fn a_run_costs_agents_times_iterations_evaluations() {
         let mut calls = 0u64;
-        let mut eval = |xs: &[Vec<f64>], out: &mut [f64]| {
+        let mut eval = |xs: &[Vec<f64>], _: &[Need], out: &mut [f64]| {
             calls += xs.len() as u64;
             for (x, o) in xs.iter().zip(out.iter_mut()) {
                 *o = sphere(x);
@@ -336,7 +365,7 @@ mod tests {
     #[test]
     fn positions_stay_inside_the_bounds() {
         let bounds = Bounds::uniform(4, 0.1, 100.0);
-        let mut eval = |xs: &[Vec<f64>], out: &mut [f64]| {
+        let mut eval = |xs: &[Vec<f64>], _: &[Need], out: &mut [f64]| {
             for (x, o) in xs.iter().zip(out.iter_mut()) {
                 assert!(x.iter().all(|v| (0.1..=100.0).contains(v)), "{x:?}");
                 *o = x.iter().map(|v| (v - 3.0).powi(2)).sum();

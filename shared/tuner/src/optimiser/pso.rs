@@ -1,7 +1,7 @@
 //! Particle swarm optimisation (global best, constriction weights of Clerc and Kennedy:
 //! inertia 0.7298, c1 = c2 = 1.49618; velocities clamped to 20% of the box), for comparison.
 
-use super::{BatchEvaluator, Bounds, Progress, RunResult, Tracker, random_population};
+use super::{BatchEvaluator, Bounds, Need, Progress, RunResult, Tracker, random_population};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -36,8 +36,14 @@ pub fn particle_swarm(
     let mut personal_f = vec![f64::INFINITY; n];
     let mut fitness = vec![0.0; n];
     let mut tracker = Tracker::new(dim, t);
+    let mut needs = vec![Need::EXACT; n];
     for k in 1..=t {
-        evaluate(&x, &mut fitness);
+        // A score no better than the particle's best changes nothing (the swarm's best is
+        // no worse than it).
+        for (need, &best) in needs.iter_mut().zip(&personal_f) {
+            *need = Need::below(best);
+        }
+        evaluate(&x, &needs, &mut fitness);
         tracker.evaluations += n as u64;
         for i in 0..n {
             if fitness[i] < personal_f[i] {
