@@ -890,12 +890,18 @@ impl<'a, const W: usize> Group<'a, W> {
     #[inline(always)]
     fn endings(&self) -> [Option<Ending>; W] {
         let steps = self.scenario.steps;
-        std::array::from_fn(|l| match (self.ended[l], self.cut[l]) {
+        std::array::from_fn(|l| self.ending(l, || Ending::Ran(self.summary(l, steps, false))))
+    }
+
+    /// How lane l ended (`None`: handed back), or, still running, `running`'s.
+    #[inline(always)]
+    fn ending(&self, l: usize, running: impl FnOnce() -> Ending) -> Option<Ending> {
+        match (self.ended[l], self.cut[l]) {
             _ if self.handed_back[l] => None,
             (Some(summary), _) => Some(Ending::Ran(summary)),
             (None, Some(partial)) => Some(Ending::Cut(partial)),
-            (None, None) => Some(Ending::Ran(self.summary(l, steps, false))),
-        })
+            (None, None) => Some(running()),
+        }
     }
 
     /// Shows the cutoff the first `real` lanes (episodes `first..`) after `steps_run` steps and
@@ -903,14 +909,13 @@ impl<'a, const W: usize> Group<'a, W> {
     /// the first call.
     #[inline(never)]
     fn consult(&mut self, cutoff: &Cutoff, first: usize, real: usize, steps_run: u64) {
-        let now: [Option<Ending>; W] = std::array::from_fn(|l| match (self.ended[l], self.cut[l]) {
-            _ if self.handed_back[l] => None,
-            (Some(summary), _) => Some(Ending::Ran(summary)),
-            (None, Some(partial)) => Some(Ending::Cut(partial)),
-            (None, None) => Some(Ending::Cut(Partial {
-                summary: self.summary(l, steps_run, false),
-                sum_sq_m2: self.books.sum_sq[l],
-            })),
+        let now: [Option<Ending>; W] = std::array::from_fn(|l| {
+            self.ending(l, || {
+                Ending::Cut(Partial {
+                    summary: self.summary(l, steps_run, false),
+                    sum_sq_m2: self.books.sum_sq[l],
+                })
+            })
         });
         let mut stop = [false; W];
         cutoff(first, &now[..real], &mut stop[..real]);

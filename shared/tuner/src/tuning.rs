@@ -270,7 +270,7 @@ impl Objective {
                 Some(ran) => self.mean_score(&ran),
                 None => {
                     cut += 1;
-                    self.mean_of(runs.iter().map(|e| self.lower(e)))
+                    self.mean(runs.iter().map(|e| self.lower(e)).sum())
                 }
             };
         }
@@ -301,7 +301,7 @@ impl Objective {
                     None => upper = f64::INFINITY,
                 }
             }
-            let (lower, upper) = self.mean_pair(lower, upper);
+            let (lower, upper) = (self.mean(lower), self.mean(upper));
             if running && lower >= need.below && upper <= need.above {
                 stop[from..to].fill(true);
             }
@@ -365,20 +365,14 @@ impl Objective {
             * (1.0 + 1e-6)
     }
 
-    /// The mean of a candidate's values as [`Objective::mean_score`] takes it: summed in
-    /// order, then divided (the one value without realisations).
-    fn mean_of(&self, values: impl Iterator<Item = f64>) -> f64 {
-        let total: f64 = values.sum();
-        self.mean_pair(total, 0.0).0
-    }
-
-    /// Two sums over a candidate's runs as means.
-    fn mean_pair(&self, a: f64, b: f64) -> (f64, f64) {
+    /// The mean of a sum over a candidate's runs (summed in their order) as
+    /// [`Objective::mean_score`] takes it: divided by the realisations, the one run's value
+    /// without them.
+    fn mean(&self, total: f64) -> f64 {
         if self.realisations.is_empty() {
-            return (a, b);
+            return total;
         }
-        let n = self.realisations.len() as f64;
-        (a / n, b / n)
+        total / self.realisations.len() as f64
     }
 
     /// The episodes candidate `x` is scored on: one per realisation (the scenario itself
