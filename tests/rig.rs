@@ -440,34 +440,52 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
 
 /// Real winches must never take commands from two controllers: a second plant-proc or
 /// controller-proc on a running rig's name is refused at once, naming the rig, and the running
-/// rig goes on as if nothing happened. In lockstep, so the check is exact whatever the
-/// machine's load (a real-time run's tracking moves with it): a minute of simulated time, the
-/// plant still running when both have been refused, every state answered once by the one
-/// controller (a second one answering would make late answers, none in lockstep) and the
-/// offline evaluation's tracking to 1e-9.
+/// rig goes on as if nothing happened. The second ones are started when the first plant and
+/// controller hold their publishers and before the rig ticks (the plant waits for
+/// disturbance-proc), so the check does not race the run whatever the machine's load. Then
+/// in lockstep: a minute of simulated time, every state answered once by the one controller
+/// (a second one answering would make late answers, none in lockstep) and the offline
+/// evaluation's tracking to 1e-9.
 #[test]
 fn a_second_plant_or_controller_on_a_running_rig_is_refused_and_the_rig_is_unharmed() {
+    use cdpr_ipc::samples::{StateSample, TensionSample};
+    use cdpr_ipc::services::{self, Topic};
+    use iceoryx2::prelude::PortFactory;
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("second");
     let cfg = dir.path().join("long.toml");
-    std::fs::write(&cfg, "[simulation]\nduration-s = 60.0\n").expect("config");
+    // Time enough for the second ones before the plant gives up waiting for disturbance-proc.
+    std::fs::write(
+        &cfg,
+        "[simulation]\nduration-s = 60.0\n[rig]\nstartup-timeout-s = 120.0\n",
+    )
+    .expect("config");
     let cfg = cfg.to_str().expect("utf-8");
     let out = dir.path().join("run");
     let out = out.to_str().expect("utf-8");
-    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
-    let c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
+    let mut c = Proc::start("controller-proc", &["--rig", &rig, "--config", cfg]);
     let mut p = Proc::start(
         "plant-proc",
         &["--rig", &rig, "--config", cfg, "--out", out, "--mode", "lockstep"],
     );
-    std::thread::sleep(Duration::from_millis(1000));
+    let node = services::node("test-second").expect("node");
+    let states = services::pubsub::<StateSample>(&node, &rig, Topic::State).expect("state service");
+    let tensions = services::pubsub::<TensionSample>(&node, &rig, Topic::Tension).expect("tension service");
+    let start = std::time::Instant::now();
+    while states.dynamic_config().number_of_publishers() == 0 || tensions.dynamic_config().number_of_publishers() == 0 {
+        assert!(start.elapsed() < LONG, "the first plant and controller never came up");
+        std::thread::sleep(Duration::from_millis(5));
+    }
     let second_plant = run("plant-proc", &["--rig", &rig, "--config", cfg, "--out", out]);
     // A stale limit, so that a second controller let in by mistake ends too.
     let second_controller = run(
         "controller-proc",
         &["--rig", &rig, "--config", cfg, "--stale-exit-ms", "3000"],
     );
-    assert!(!p.has_ended(), "the rig still runs when both have been refused");
+    assert!(
+        !p.has_ended() && !c.has_ended(),
+        "the first ones run when both have been refused"
+    );
     for (who, o) in [("plant", &second_plant), ("controller", &second_controller)] {
         assert_eq!(o.status.code(), Some(1), "second {who}: {}", stderr(o));
         assert!(
@@ -476,6 +494,7 @@ fn a_second_plant_or_controller_on_a_running_rig_is_refused_and_the_rig_is_unhar
             stderr(o)
         );
     }
+    let d = Proc::start("disturbance-proc", &["--rig", &rig, "--config", cfg]);
     let (p, c, d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
     assert!(p.status.success(), "plant: {}", stderr(&p));
     assert!(
