@@ -56,6 +56,25 @@ fn a_recorded_lockstep_run_replays_identically_and_other_gains_show_where_they_d
     assert!(json["differing"].as_u64().expect("count") > 2000, "{out}");
 }
 
+/// Waits until the plant of `rig` has published the state of tick `tick` (read from the
+/// test's own iceoryx2 node; the state publisher never waits for a slow reader).
+fn wait_for_tick(rig: &str, tick: u64) {
+    use cdpr_ipc::samples::StateSample;
+    use cdpr_ipc::services::{self, Topic};
+    let node = services::node("test-recording").expect("node");
+    let states = services::subscriber::<StateSample>(&node, rig, Topic::State).expect("state subscriber");
+    let start = std::time::Instant::now();
+    loop {
+        while let Ok(Some(sample)) = states.receive() {
+            if sample.payload().tick >= tick {
+                return;
+            }
+        }
+        assert!(start.elapsed() < LONG, "the rig never reached tick {tick}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
 #[test]
 fn a_recorded_realtime_run_with_a_gains_push_replays_identically() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -79,7 +98,9 @@ fn a_recorded_realtime_run_with_a_gains_push_replays_identically() {
             mcap.to_str().expect("utf-8"),
         ],
     );
-    std::thread::sleep(Duration::from_millis(1500));
+    // Pushed once the run is ticking (not after a fixed sleep: on a loaded machine the
+    // controller could take the push before the first tick, and no switch is recorded).
+    wait_for_tick(&rig, 300);
     let push = run("tuner-proc", &["push", gains.to_str().expect("utf-8"), "--rig", &rig]);
     assert!(push.status.success(), "push: {}", stderr(&push));
     let (p, _c, _d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));

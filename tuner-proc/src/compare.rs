@@ -5,6 +5,7 @@ use crate::Failure;
 use crate::report::print_json;
 use cdpr_config::load_scenario;
 use cdpr_model::gains::Gains;
+use cdpr_tuner::lane_order::LaneOrder;
 use cdpr_tuner::optimiser::{
     BatchEvaluator, DaSchedule, DaSettings, DaVariant, DeSettings, Need, Progress, PsoSettings, RunResult,
     differential_evolution, dragonfly, particle_swarm,
@@ -141,8 +142,11 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
+    // One order for every run: what it learnt from another run's last batch only guesses
+    // worse (no score depends on it).
+    let mut lane_order = LaneOrder::default();
     let mut evaluate = |xs: &[Vec<f64>], needs: &[Need], out: &mut [f64]| {
-        pool.install(|| objective.score_all_within(xs, needs, out));
+        pool.install(|| objective.score_all_within(xs, needs, &mut lane_order, out));
     };
     // Where standard error is no terminal (a log, a pipe), the bar is hidden: a line per run
     // says how it goes instead.

@@ -7,6 +7,7 @@ use cdpr_config::GainsTable;
 use cdpr_model::episode::{self, Scenario};
 use cdpr_model::gains::Gains;
 use cdpr_model::paper::Case;
+use cdpr_tuner::lane_order::LaneOrder;
 use cdpr_tuner::optimiser::{DaSchedule, DaSettings, DaVariant, Need, Progress, RunResult, dragonfly};
 use cdpr_tuner::tuning::{Metric, Objective, ObjectiveSettings, Phase};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -268,9 +269,10 @@ fn run_phase(
     let started = Instant::now();
     let mut failure: Option<Failure> = None;
     let cut = std::cell::Cell::new(0u64);
+    let mut lane_order = LaneOrder::default();
     let mut evaluate = |xs: &[Vec<f64>], needs: &[Need], out: &mut [f64]| match in_loop {
         None if cut_short => {
-            let n = pool.install(|| objective.score_all_within(xs, needs, out));
+            let n = pool.install(|| objective.score_all_within(xs, needs, &mut lane_order, out));
             cut.set(cut.get() + n as u64);
         }
         None => pool.install(|| objective.score_all(xs, out)),

@@ -82,6 +82,16 @@ pub enum Ending {
     Cut(Partial),
 }
 
+impl Ending {
+    /// The steps the lane ran.
+    pub fn steps_run(&self) -> u64 {
+        match self {
+            Ending::Ran(summary) => summary.steps_run,
+            Ending::Cut(partial) => partial.summary.steps_run,
+        }
+    }
+}
+
 /// A lane's books after `summary.steps_run` steps: enough to bound what its summary would
 /// have been.
 #[derive(Debug, Clone, Copy, PartialEq)]

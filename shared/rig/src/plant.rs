@@ -589,8 +589,13 @@ impl PlantLoop<'_> {
             while let Ok(Some(ts)) = self.ports.tension_sub.receive() {
                 let t = *ts.payload();
                 if t.status == TENSION_OK && t.tick < self.n.ticks {
+                    // A late answer, measured from its own schedule as during the run.
+                    let arrival_ns = monotonic_ns();
+                    let its_schedule = self.t0 + t.tick * self.period_ns;
+                    self.histograms
+                        .record_earlier(Stage::SensorToActuator, arrival_ns as i64 - its_schedule as i64);
                     self.n.late += 1;
-                    self.book.answered(t.tick, t.received_ns, t.sent_ns, monotonic_ns());
+                    self.book.answered(t.tick, t.received_ns, t.sent_ns, arrival_ns);
                     if let Some(tap) = &mut self.tap {
                         tap.push(Entry::Late(t));
                     }

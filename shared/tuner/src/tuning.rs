@@ -8,6 +8,7 @@
 //! with a negative tension are settings. A run that diverges scores above every run that
 //! does not, the earlier the worse.
 
+use crate::lane_order::LaneOrder;
 use crate::optimiser::{Bounds, Need};
 use cdpr_model::Vec3;
 use cdpr_model::batch::{self, Ending, Partial};
@@ -229,8 +230,12 @@ impl Objective {
     /// are then cut ([`batch::run_with_cutoff`]) and it gets a lower bound of its score, which
     /// is in that range. A candidate's realisations run in one lane group where they fit,
     /// so that all of them bound its score; nothing depends on the number of threads.
-    /// Returns how many candidates were cut short.
-    pub fn score_all_within(&self, xs: &[Vec<f64>], needs: &[Need], out: &mut [f64]) -> usize {
+    /// The candidates take their lanes in `order`'s order, which then learns from this
+    /// batch's runs: it changes no exact score, nor a cut one whose runs share one group (a
+    /// candidate with more realisations than a group holds is bounded by each group apart, so
+    /// its cut score, a value in its range all the same, depends on which runs share its
+    /// groups). Returns how many candidates were cut short.
+    pub fn score_all_within(&self, xs: &[Vec<f64>], needs: &[Need], order: &mut LaneOrder, out: &mut [f64]) -> usize {
         debug_assert_eq!(xs.len(), needs.len());
         // The bounds hold for penalties of zero or more (what `tune` accepts).
         let s = &self.settings;
@@ -246,19 +251,23 @@ impl Objective {
         } else {
             batch::HALF
         };
-        let episodes: Vec<Scenario> = xs.iter().flat_map(|x| self.episodes_for(x)).collect();
+        // The candidates in lane order: `ranked[i]` is the i-th to take lanes.
+        let ranked = order.order(xs.len());
+        let needs: Vec<Need> = ranked.iter().map(|&c| needs[c]).collect();
+        let episodes: Vec<Scenario> = ranked.iter().flat_map(|&c| self.episodes_for(&xs[c])).collect();
         let endings: Vec<Ending> = episodes
             .par_chunks(group)
             .enumerate()
             .flat_map_iter(|(g, chunk)| {
                 let cutoff = |first: usize, lanes: &[Option<Ending>], stop: &mut [bool]| {
-                    self.cut(g * group + first, lanes, needs, stop)
+                    self.cut(g * group + first, lanes, &needs, stop)
                 };
                 batch::run_with_cutoff(chunk, &self.reference, &cutoff)
             })
             .collect();
         let mut cut = 0;
-        for (o, runs) in out.iter_mut().zip(endings.chunks(per)) {
+        let mut steps = vec![0; xs.len()];
+        for (&c, runs) in ranked.iter().zip(endings.chunks(per)) {
             let ran: Option<Vec<Summary>> = runs
                 .iter()
                 .map(|e| match e {
@@ -266,14 +275,16 @@ impl Objective {
                     Ending::Cut(_) => None,
                 })
                 .collect();
-            *o = match ran {
+            out[c] = match ran {
                 Some(ran) => self.mean_score(&ran),
                 None => {
                     cut += 1;
                     self.mean(runs.iter().map(|e| self.lower(e)).sum())
                 }
             };
+            steps[c] = runs.iter().map(Ending::steps_run).max().unwrap_or(0);
         }
+        order.learn(steps);
         cut
     }
 
@@ -477,7 +488,7 @@ mod tests {
     /// Needs as the faithful DA makes them: below the first quartile of the candidates, and
     /// either no enemy to beat or one that diverged half way; on both plants, with 1 and 2
     /// threads, and with more realisations than a lane group holds (each candidate's runs in
-    /// two groups).
+    /// two groups); in the candidates' order and in a learnt one.
     #[test]
     fn scores_the_optimiser_needs_are_exact_and_the_rest_are_bounds_in_their_range() {
         use rand::SeedableRng;
@@ -509,11 +520,32 @@ mod tests {
                     above: if i % 2 == 0 { f64::INFINITY } else { enemy },
                 })
                 .collect();
-            let mut first: Option<Vec<f64>> = None;
-            for threads in [1, 2] {
+            let mut first: std::collections::HashMap<&str, Vec<f64>> = Default::default();
+            // On each pool: in the candidates' order, in the order learnt from that run
+            // (longest-lived first), and last to first. Every order gives the same scores
+            // where a candidate's runs share one group; where they span two, a cut score (a
+            // bound in the range) depends on which runs share a group with which, so only
+            // the thread count must not change it.
+            let spans_groups = realisations as usize > half;
+            let mut learnt = LaneOrder::default();
+            let mut last_first = LaneOrder::default();
+            last_first.learn((0..xs.len() as u64).collect());
+            for (threads, order) in [1, 2]
+                .into_iter()
+                .flat_map(|t| [(t, "given"), (t, "learnt"), (t, "last first")])
+            {
                 let pool = pool(threads);
                 let mut got = vec![0.0; xs.len()];
-                pool.install(|| o.score_all_within(&xs, &needs, &mut got));
+                let mut given = LaneOrder::default();
+                let lane_order = match order {
+                    "given" => &mut given,
+                    "learnt" => &mut learnt,
+                    _ => &mut last_first.clone(),
+                };
+                pool.install(|| o.score_all_within(&xs, &needs, lane_order, &mut got));
+                if order == "given" {
+                    learnt = given;
+                }
                 for (i, ((g, e), need)) in got.iter().zip(&exact).zip(&needs).enumerate() {
                     if need.indifferent_to(*e) {
                         assert!(
@@ -530,10 +562,11 @@ mod tests {
                     "{phase:?}: {cut} of {} cut, scores {exact:?}",
                     xs.len()
                 );
+                let key = if spans_groups { order } else { "any" };
                 assert_eq!(
-                    *first.get_or_insert_with(|| got.clone()),
+                    *first.entry(key).or_insert_with(|| got.clone()),
                     got,
-                    "{phase:?}, {threads} threads"
+                    "{phase:?}, {threads} threads, {order} order"
                 );
             }
         }
