@@ -143,7 +143,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             .progress_chars("=> "),
     );
     // One order for every run: what it learnt from another run's last batch only guesses
-    // worse (no score depends on it).
+    // worse (`compare` scores without realisations, so no score depends on the order).
     let mut lane_order = LaneOrder::default();
     let mut evaluate = |xs: &[Vec<f64>], needs: &[Need], out: &mut [f64]| {
         pool.install(|| objective.score_all_within(xs, needs, &mut lane_order, out));

@@ -1,8 +1,8 @@
 //! The order in which a batch's candidates take their lanes.
 //!
 //! A lane group runs until its last lane ends (its run diverged, was cut short or ran its
-//! course), and the lanes that ended before idle on: in the paper's full budget, lanes in
-//! groups of batch order ran 526 M lane-steps for 370 M that counted. An agent moves little
+//! course), and the lanes that ended before idle on (docs/tuning.md, "Lane order", counts
+//! them). An agent moves little
 //! from one iteration to the next, so how long its runs lasted in the last batch is a fair
 //! guess of how long they last now: putting the candidates longest-lived first makes the
 //! groups hold runs that end together. Which runs share a group changes no exact score (each

@@ -233,10 +233,11 @@ impl Objective {
     /// The candidates take their lanes in `order`'s order, which then learns from this
     /// batch's runs: it changes no exact score, nor a cut one whose runs share one group (a
     /// candidate with more realisations than a group holds is bounded by each group apart, so
-    /// its cut score, a value in its range all the same, depends on which runs share its
-    /// groups). Returns how many candidates were cut short.
+    /// its cut score, a value in its range all the same, depends on how its runs fall into
+    /// groups, that is on its place in the order). Returns how many candidates were cut short.
     pub fn score_all_within(&self, xs: &[Vec<f64>], needs: &[Need], order: &mut LaneOrder, out: &mut [f64]) -> usize {
         debug_assert_eq!(xs.len(), needs.len());
+        debug_assert_eq!(xs.len(), out.len());
         // The bounds hold for penalties of zero or more (what `tune` accepts).
         let s = &self.settings;
         let penalties = [s.negative_tension_penalty, s.saturation_penalty, s.activity_penalty];
@@ -488,7 +489,7 @@ mod tests {
     /// Needs as the faithful DA makes them: below the first quartile of the candidates, and
     /// either no enemy to beat or one that diverged half way; on both plants, with 1 and 2
     /// threads, and with more realisations than a lane group holds (each candidate's runs in
-    /// two groups); in the candidates' order and in a learnt one.
+    /// two groups); in the candidates' order, in a learnt one and in a rotated one.
     #[test]
     fn scores_the_optimiser_needs_are_exact_and_the_rest_are_bounds_in_their_range() {
         use rand::SeedableRng;
@@ -513,37 +514,49 @@ mod tests {
             let mut sorted = exact.clone();
             sorted.sort_by(f64::total_cmp);
             let quartile = sorted[sorted.len() / 4];
+            let median = sorted[sorted.len() / 2];
             let enemy = DIVERGED_SCORE * 1.5;
+            // Needs that differ from one candidate to the next, so that a need given to the
+            // wrong candidate shows.
             let needs: Vec<Need> = (0..xs.len())
                 .map(|i| Need {
-                    below: quartile,
-                    above: if i % 2 == 0 { f64::INFINITY } else { enemy },
+                    below: if i % 2 == 0 { quartile } else { median },
+                    above: if i % 3 == 0 { f64::INFINITY } else { enemy },
                 })
                 .collect();
-            let mut first: std::collections::HashMap<&str, Vec<f64>> = Default::default();
+            let mut first: std::collections::HashMap<Order, Vec<f64>> = Default::default();
             // On each pool: in the candidates' order, in the order learnt from that run
-            // (longest-lived first), and last to first. Every order gives the same scores
+            // (longest-lived first), and rotated by one. Every order gives the same scores
             // where a candidate's runs share one group; where they span two, a cut score (a
-            // bound in the range) depends on which runs share a group with which, so only
-            // the thread count must not change it.
+            // bound in the range) depends on how its runs fall into groups, so only the
+            // thread count must not change it.
+            #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+            enum Order {
+                Given,
+                Learnt,
+                Rotated,
+            }
             let spans_groups = realisations as usize > half;
+            let n = xs.len();
             let mut learnt = LaneOrder::default();
-            let mut last_first = LaneOrder::default();
-            last_first.learn((0..xs.len() as u64).collect());
+            let mut rotated = LaneOrder::default();
+            // Candidate 1 first, then 2, ..., and 0 last.
+            rotated.learn((0..n).map(|c| (n - (c + n - 1) % n) as u64).collect());
+            assert_eq!(rotated.order(n)[..2], [1, 2]);
             for (threads, order) in [1, 2]
                 .into_iter()
-                .flat_map(|t| [(t, "given"), (t, "learnt"), (t, "last first")])
+                .flat_map(|t| [(t, Order::Given), (t, Order::Learnt), (t, Order::Rotated)])
             {
                 let pool = pool(threads);
                 let mut got = vec![0.0; xs.len()];
                 let mut given = LaneOrder::default();
                 let lane_order = match order {
-                    "given" => &mut given,
-                    "learnt" => &mut learnt,
-                    _ => &mut last_first.clone(),
+                    Order::Given => &mut given,
+                    Order::Learnt => &mut learnt,
+                    Order::Rotated => &mut rotated.clone(),
                 };
                 pool.install(|| o.score_all_within(&xs, &needs, lane_order, &mut got));
-                if order == "given" {
+                if order == Order::Given {
                     learnt = given;
                 }
                 for (i, ((g, e), need)) in got.iter().zip(&exact).zip(&needs).enumerate() {
@@ -562,11 +575,11 @@ mod tests {
                     "{phase:?}: {cut} of {} cut, scores {exact:?}",
                     xs.len()
                 );
-                let key = if spans_groups { order } else { "any" };
+                let key = if spans_groups { order } else { Order::Given };
                 assert_eq!(
                     *first.entry(key).or_insert_with(|| got.clone()),
                     got,
-                    "{phase:?}, {threads} threads, {order} order"
+                    "{phase:?}, {threads} threads, {order:?} order"
                 );
             }
         }
