@@ -492,17 +492,7 @@ impl PlantLoop<'_> {
                     }
                     Receipt::Dropped => {}
                     Receipt::Early | Receipt::Refused(_) => self.n.rejected += 1,
-                    Receipt::Late => {
-                        // A late answer to an earlier tick: measured from its own schedule.
-                        self.n.late += 1;
-                        let its_schedule = self.t0 + t.tick * self.period_ns;
-                        self.histograms
-                            .record_earlier(Stage::SensorToActuator, arrival_ns as i64 - its_schedule as i64);
-                        self.book.answered(t.tick, t.received_ns, t.sent_ns, arrival_ns);
-                        if let Some(tap) = &mut self.tap {
-                            tap.push(Entry::Late(t));
-                        }
-                    }
+                    Receipt::Late => self.book_late(t, arrival_ns),
                 }
             }
             if answered || monotonic_ns() >= wait_until {
@@ -513,6 +503,20 @@ impl PlantLoop<'_> {
             if wait_readable_until_ns(self.tension_fd, wait_until) {
                 let _ = self.ports.tension_listener.try_wait(|_| {});
             }
+        }
+    }
+
+    /// A late answer to an earlier tick, during the run or drained after it: counted late,
+    /// its sensor-to-actuator latency measured from its own tick's schedule, its miss
+    /// attributed, and recorded.
+    fn book_late(&mut self, t: TensionSample, arrival_ns: u64) {
+        self.n.late += 1;
+        let its_schedule = self.t0 + t.tick * self.period_ns;
+        self.histograms
+            .record_earlier(Stage::SensorToActuator, arrival_ns as i64 - its_schedule as i64);
+        self.book.answered(t.tick, t.received_ns, t.sent_ns, arrival_ns);
+        if let Some(tap) = &mut self.tap {
+            tap.push(Entry::Late(t));
         }
     }
 
@@ -589,16 +593,7 @@ impl PlantLoop<'_> {
             while let Ok(Some(ts)) = self.ports.tension_sub.receive() {
                 let t = *ts.payload();
                 if t.status == TENSION_OK && t.tick < self.n.ticks {
-                    // A late answer, measured from its own schedule as during the run.
-                    let arrival_ns = monotonic_ns();
-                    let its_schedule = self.t0 + t.tick * self.period_ns;
-                    self.histograms
-                        .record_earlier(Stage::SensorToActuator, arrival_ns as i64 - its_schedule as i64);
-                    self.n.late += 1;
-                    self.book.answered(t.tick, t.received_ns, t.sent_ns, arrival_ns);
-                    if let Some(tap) = &mut self.tap {
-                        tap.push(Entry::Late(t));
-                    }
+                    self.book_late(t, monotonic_ns());
                 }
             }
             std::thread::sleep(Duration::from_micros(100));
