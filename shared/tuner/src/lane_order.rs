@@ -2,10 +2,9 @@
 //!
 //! A lane group runs until its last lane ends (its run diverged, was cut short or ran its
 //! course), and the lanes that ended before idle on (docs/tuning.md, "Lane order", counts
-//! them). An agent moves little
-//! from one iteration to the next, so how long its runs lasted in the last batch is a fair
-//! guess of how long they last now: putting the candidates longest-lived first makes the
-//! groups hold runs that end together. Which runs share a group changes no exact score (each
+//! them). An agent moves little from one iteration to the next, so how long its runs lasted
+//! in the last batch is a fair guess of how long they last now: putting the candidates
+//! longest-lived first makes the groups hold runs that end together. Which runs share a group changes no exact score (each
 //! lane's episode is its own, bit for bit) and no decision of the optimiser (a candidate is
 //! cut on its own books, into its own range): the order decides how long the lanes run.
 
