@@ -402,11 +402,17 @@ fn distribute<const W: usize>(
             max_n,
             max_step_n,
         } => match last {
-            Some(last) => (
-                each4(|i| lanes(|l| (last[i][l] - max_step_n).clamp(min_n, max_n))),
-                each4(|i| lanes(|l| (last[i][l] + max_step_n).clamp(min_n, max_n))),
-                false,
-            ),
+            Some(last) => {
+                // Loops: `each4` of a closure was left as eight calls a step.
+                let (mut lo, mut hi) = ([[0.0; W]; 4], [[0.0; W]; 4]);
+                for i in 0..4 {
+                    for l in 0..W {
+                        lo[i][l] = (last[i][l] - max_step_n).clamp(min_n, max_n);
+                        hi[i][l] = (last[i][l] + max_step_n).clamp(min_n, max_n);
+                    }
+                }
+                (lo, hi, false)
+            }
             None => ([[min_n; W]; 4], [[max_n; W]; 4], false),
         },
     };
@@ -1125,10 +1131,13 @@ impl<'a, const W: usize> Group<'a, W> {
 
         // The controller side: the state it goes by, the law.
         self.sense(k);
+        // Copied, not borrowed: a reference chosen by the match was resolved element by element
+        // (an address select and a scalar load per lane): 5.5% of the paper plant's instructions.
         let (p_seen, v_seen) = match &self.encoders {
-            None => (&self.p, &self.v),
-            Some(enc) => (&enc.seen_p, &enc.seen_v),
+            None => (self.p, self.v),
+            Some(enc) => (enc.seen_p, enc.seen_v),
         };
+        let (p_seen, v_seen) = (&p_seen, &v_seen);
         let mut law_ok = [true; W];
         for l in 0..W {
             law_ok[l] = (p_seen[0][l].is_finite() & p_seen[1][l].is_finite() & p_seen[2][l].is_finite())

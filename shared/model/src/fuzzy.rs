@@ -30,6 +30,9 @@ pub const PAPER_RULES: [[usize; SETS]; SETS] = [
     [2, 3, 4, 4, 4],
 ];
 
+/// The paper's output singletons, NL..PL.
+pub const PAPER_SINGLETONS: [f64; SETS] = [-1.0, -0.5, 0.0, 0.5, 1.0];
+
 /// What defines the fuzzy system: memberships, singletons and rules.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FuzzySpec {
@@ -50,7 +53,7 @@ impl FuzzySpec {
         Self {
             means: [-0.6, -0.3, 0.0, 0.3, 0.6],
             sigma: 0.1,
-            singletons: [-1.0, -0.5, 0.0, 0.5, 1.0],
+            singletons: PAPER_SINGLETONS,
             rules: PAPER_RULES,
         }
     }
@@ -78,6 +81,8 @@ pub struct FuzzySystem {
     /// `Some((d / sigma^2, [exp(-m_k^2 / 2 sigma^2)]))` when the one-exponential form is exact
     /// and cannot overflow.
     even: Option<(f64, [f64; SETS])>,
+    /// Whether `table` is the paper's (`PAPER_TABLE`, then taken as constants).
+    paper_table: bool,
 }
 
 impl FuzzySystem {
@@ -112,6 +117,7 @@ impl FuzzySystem {
             min_out,
             max_out,
             even,
+            paper_table: table == PAPER_TABLE,
         }
     }
 
@@ -194,24 +200,13 @@ impl FuzzySystem {
                 w2[k][l] = prefactor[k] * p2[l];
             }
         }
-        // `defuzzify` lane by lane.
-        let mut num = [0.0; N];
-        for (row, wi) in self.table.iter().zip(&w1) {
-            let mut acc = [0.0; N];
-            for (&g, wj) in row.iter().zip(&w2) {
-                // A zero singleton adds +0 to a sum that is never -0 (it starts at +0 and
-                // every other term is non-zero): skipping it changes no bit.
-                if g == 0.0 {
-                    continue;
-                }
-                for l in 0..N {
-                    acc[l] += g * wj[l];
-                }
-            }
-            for l in 0..N {
-                num[l] += wi[l] * acc[l];
-            }
-        }
+        // `defuzzify` lane by lane; the paper's table as constants, so that its products by
+        // 0 and +-1 (exact) fold away (docs/tuning.md has the instruction counts).
+        let num = if self.paper_table {
+            rule_sums(&PAPER_TABLE, &w1, &w2)
+        } else {
+            rule_sums(&self.table, &w1, &w2)
+        };
         let (mut s1, mut s2) = ([0.0; N], [0.0; N]);
         for (a, b) in w1.iter().zip(&w2) {
             for l in 0..N {
@@ -242,6 +237,45 @@ impl FuzzySystem {
         // zero; the clamp only guards against rounding past the extreme singletons.
         (num / den).clamp(self.min_out, self.max_out)
     }
+}
+
+/// The rule table of [`FuzzySpec::paper`]: `table[i][j] = singletons[rules[i][j]]`.
+const PAPER_TABLE: [[f64; SETS]; SETS] = {
+    let mut table = [[0.0; SETS]; SETS];
+    let mut i = 0;
+    while i < SETS {
+        let mut j = 0;
+        while j < SETS {
+            table[i][j] = PAPER_SINGLETONS[PAPER_RULES[i][j]];
+            j += 1;
+        }
+        i += 1;
+    }
+    table
+};
+
+/// Eq 17's numerator for every lane, `sum_i w1_i (sum_j g_ij w2_j)` in `defuzzify`'s order.
+/// A zero rule output adds +0 to a sum that is never -0 (it starts at +0 and every other
+/// term is non-zero): skipping it changes no bit. Inlined with a constant table, the skip and
+/// the products by +-1 cost nothing.
+#[inline(always)]
+fn rule_sums<const N: usize>(table: &[[f64; SETS]; SETS], w1: &[[f64; N]; SETS], w2: &[[f64; N]; SETS]) -> [f64; N] {
+    let mut num = [0.0; N];
+    for (row, wi) in table.iter().zip(w1) {
+        let mut acc = [0.0; N];
+        for (&g, wj) in row.iter().zip(w2) {
+            if g == 0.0 {
+                continue;
+            }
+            for l in 0..N {
+                acc[l] += g * wj[l];
+            }
+        }
+        for l in 0..N {
+            num[l] += wi[l] * acc[l];
+        }
+    }
+    num
 }
 
 /// `e^x` for every lane, for `|x| <= 700` (the fast form's exponents are below 350), to about
@@ -361,13 +395,18 @@ mod tests {
     proptest! {
         #[test]
         fn fast_inference_equals_eq17_written_out(x1 in -1.2..1.2f64, x2 in -1.2..1.2f64, sigma in 0.05..0.5f64) {
-            for spec in [FuzzySpec { sigma, ..FuzzySpec::paper() }, FuzzySpec { sigma, means: [-0.8, -0.3, 0.0, 0.2, 0.6], ..FuzzySpec::paper() }] {
+            // The paper's rule table (taken as constants), uneven means, and other singletons
+            // (the table as data).
+            let other_singletons = FuzzySpec { sigma, singletons: [-1.0, -0.4, 0.0, 0.3, 0.9], ..FuzzySpec::paper() };
+            for spec in [FuzzySpec { sigma, ..FuzzySpec::paper() }, FuzzySpec { sigma, means: [-0.8, -0.3, 0.0, 0.2, 0.6], ..FuzzySpec::paper() }, other_singletons] {
                 let sys = FuzzySystem::new(&spec);
+                prop_assert_eq!(sys.paper_table, spec.singletons == PAPER_SINGLETONS);
                 let fast = sys.infer(x1, x2);
                 let literal = literal_eq17(&spec, x1, x2);
                 prop_assert!((fast - literal).abs() < 1e-12, "fast {fast} literal {literal} for {spec:?}");
                 let three = sys.infer3([x1, 0.1, -x2], [x2, -0.2, x1]);
-                prop_assert_eq!(three, [sys.infer(x1, x2), sys.infer(0.1, -0.2), sys.infer(-x2, x1)]);
+                let one = [sys.infer(x1, x2), sys.infer(0.1, -0.2), sys.infer(-x2, x1)];
+                prop_assert_eq!(three.map(f64::to_bits), one.map(f64::to_bits));
             }
         }
 
