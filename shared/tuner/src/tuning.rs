@@ -314,7 +314,7 @@ impl Objective {
                 }
             }
             let (lower, upper) = (self.mean(lower), self.mean(upper));
-            if running && lower >= need.below && upper <= need.above {
+            if running && need.indifferent_to(lower) && need.indifferent_to(upper) {
                 stop[from..to].fill(true);
             }
         }

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Where the instructions of the tuner's episodes go, source line by source line: valgrind's
+# callgrind over one lane group (cdpr_model::batch::LANES episodes, the AVX2 path) or one
+# scalar episode, annotated by callgrind_annotate. A line that runs far more instructions than
+# its arithmetic asks is where the compiler's code went astray (docs/tuning.md, "The step
+# without AVX-512": an address chosen per element, a closure left as a call). Counts, not
+# times: the same on a busy machine.
+#   scripts/episode-lines.sh [paper|realistic] [lanes|scalar] [LINES]
+# Prints the LINES (default 40) costliest lines, in instructions per episode.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+plant=${1:-paper} path=${2:-lanes} top=${3:-40}
+case "$plant" in paper | realistic) ;; *)
+  echo "episode-lines: plant '$plant': paper or realistic" >&2
+  exit 2
+  ;;
+esac
+case "$path" in lanes | scalar) ;; *)
+  echo "episode-lines: path '$path': lanes or scalar" >&2
+  exit 2
+  ;;
+esac
+[[ "$top" =~ ^[1-9][0-9]*$ ]] || {
+  echo "episode-lines: LINES '$top': a positive whole number" >&2
+  exit 2
+}
+command -v valgrind >/dev/null || scripts/setup.sh valgrind
+cargo build --release --locked -q -p cdpr-model --example episodes
+if [ "$path" = lanes ]; then
+  episodes=$(sed -n 's/^pub const LANES: usize = \([0-9]*\);/\1/p' shared/model/src/batch.rs)
+else
+  episodes=1
+fi
+out=$(mktemp)
+trap 'rm -f "$out"' EXIT
+valgrind --tool=callgrind --dump-instr=yes --callgrind-out-file="$out" \
+  target/release/examples/episodes "$plant" "$episodes" "$path" >/dev/null 2>&1
+printf '%14s  %s\n' "instr/episode" "source line ($plant, $path, $episodes episodes)"
+# The annotated sources: "-- line N" starts a chunk at line N, each source line then reads
+# "count  code" ("." for none); a call under a line ("=>") is not a line of its own.
+callgrind_annotate --auto=yes --show-percs=no "$out" 2>/dev/null |
+  awk -v n="$episodes" -v root="$PWD/" '
+    /^-- Auto-annotated source: / { file = $4; sub("^" root, "", file); next }
+    /^-- line [0-9]+ -/ { line = $3; next }
+    file != "" && /^ *([0-9][0-9,]*|\.)  / {
+      if ($2 == "=>") next
+      count = $1
+      code = $0; sub(/^ *([0-9][0-9,]*|\.)  /, "", code); sub(/^ +/, "", code)
+      if (code ~ /^(events annotated|<counts for|[0-9]+% of events)/) next
+      if (count != ".") { gsub(",", "", count); printf "%14.0f  %s:%d  %s\n", count / n, file, line, code }
+      line++
+    }' |
+  sort -rn | head -n "$top"
