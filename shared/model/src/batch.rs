@@ -1132,7 +1132,8 @@ impl<'a, const W: usize> Group<'a, W> {
         // The controller side: the state it goes by, the law.
         self.sense(k);
         // Copied, not borrowed: a reference chosen by the match was resolved element by element
-        // (an address select and a scalar load per lane): 5.5% of the paper plant's instructions.
+        // (an address select and a scalar load per lane; docs/tuning.md, "The step without
+        // AVX-512").
         let (p_seen, v_seen) = match &self.encoders {
             None => (self.p, self.v),
             Some(enc) => (enc.seen_p, enc.seen_v),
@@ -1346,6 +1347,28 @@ mod tests {
         exact_encoders.realism.sensing = encoders(1e-4, 0.0);
         exact_encoders.estimator = EstimatorKind::Difference;
         v.push(exact_encoders);
+        // Other singletons: the rule table as data, not the paper's constants.
+        let other_singletons = crate::fuzzy::FuzzySpec {
+            singletons: [-1.0, -0.4, 0.0, 0.3, 0.9],
+            ..crate::fuzzy::FuzzySpec::paper()
+        };
+        if let ControllerSpec::RobustFuzzyPid {
+            gains,
+            model_mass_kg,
+            switching,
+            ..
+        } = base.controller
+        {
+            v.push(Scenario {
+                controller: ControllerSpec::RobustFuzzyPid {
+                    gains,
+                    fuzzy: FuzzySystem::new(&other_singletons),
+                    model_mass_kg,
+                    switching,
+                },
+                ..base
+            });
+        }
         v
     }
 

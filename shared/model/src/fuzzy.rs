@@ -255,9 +255,10 @@ const PAPER_TABLE: [[f64; SETS]; SETS] = {
 };
 
 /// Eq 17's numerator for every lane, `sum_i w1_i (sum_j g_ij w2_j)` in `defuzzify`'s order.
-/// A zero rule output adds +0 to a sum that is never -0 (it starts at +0 and every other
-/// term is non-zero): skipping it changes no bit. Inlined with a constant table, the skip and
-/// the products by +-1 cost nothing.
+/// The weights are finite and positive (`even` exists only where they cannot overflow), so a
+/// zero rule output adds +-0 to a sum that is never -0 (it starts at +0, and a sum is -0 only
+/// when both terms are): skipping it changes no bit. Inlined with a constant table, the skip
+/// and the products by +-1 cost nothing.
 #[inline(always)]
 fn rule_sums<const N: usize>(table: &[[f64; SETS]; SETS], w1: &[[f64; N]; SETS], w2: &[[f64; N]; SETS]) -> [f64; N] {
     let mut num = [0.0; N];
@@ -395,12 +396,20 @@ mod tests {
     proptest! {
         #[test]
         fn fast_inference_equals_eq17_written_out(x1 in -1.2..1.2f64, x2 in -1.2..1.2f64, sigma in 0.05..0.5f64) {
-            // The paper's rule table (taken as constants), uneven means, and other singletons
-            // (the table as data).
-            let other_singletons = FuzzySpec { sigma, singletons: [-1.0, -0.4, 0.0, 0.3, 0.9], ..FuzzySpec::paper() };
-            for spec in [FuzzySpec { sigma, ..FuzzySpec::paper() }, FuzzySpec { sigma, means: [-0.8, -0.3, 0.0, 0.2, 0.6], ..FuzzySpec::paper() }, other_singletons] {
+            // The paper's rule table (taken as constants), uneven means, other singletons (the
+            // table as data) and a -0 among them.
+            let paper = FuzzySpec { sigma, ..FuzzySpec::paper() };
+            let uneven = FuzzySpec { means: [-0.8, -0.3, 0.0, 0.2, 0.6], ..paper };
+            let other_singletons = FuzzySpec { singletons: [-1.0, -0.4, 0.0, 0.3, 0.9], ..paper };
+            let negative_zero = FuzzySpec { singletons: [-1.0, -0.4, -0.0, 0.3, 0.9], ..paper };
+            for spec in [paper, uneven, other_singletons, negative_zero] {
                 let sys = FuzzySystem::new(&spec);
                 prop_assert_eq!(sys.paper_table, spec.singletons == PAPER_SINGLETONS);
+                // The evenly spaced ones run the lanes' form where it cannot overflow (sigma
+                // above 0.063 for the paper's means; below, the direct form).
+                if sigma >= 0.07 {
+                    prop_assert_eq!(sys.has_lanes(), spec.means != uneven.means);
+                }
                 let fast = sys.infer(x1, x2);
                 let literal = literal_eq17(&spec, x1, x2);
                 prop_assert!((fast - literal).abs() < 1e-12, "fast {fast} literal {literal} for {spec:?}");
