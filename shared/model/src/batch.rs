@@ -1352,23 +1352,24 @@ mod tests {
             singletons: [-1.0, -0.4, 0.0, 0.3, 0.9],
             ..crate::fuzzy::FuzzySpec::paper()
         };
-        if let ControllerSpec::RobustFuzzyPid {
+        let ControllerSpec::RobustFuzzyPid {
             gains,
             model_mass_kg,
             switching,
             ..
         } = base.controller
-        {
-            v.push(Scenario {
-                controller: ControllerSpec::RobustFuzzyPid {
-                    gains,
-                    fuzzy: FuzzySystem::new(&other_singletons),
-                    model_mass_kg,
-                    switching,
-                },
-                ..base
-            });
-        }
+        else {
+            panic!("the variants' base runs the robust fuzzy PID");
+        };
+        v.push(Scenario {
+            controller: ControllerSpec::RobustFuzzyPid {
+                gains,
+                fuzzy: FuzzySystem::new(&other_singletons),
+                model_mass_kg,
+                switching,
+            },
+            ..base
+        });
         v
     }
 
