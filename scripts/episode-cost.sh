@@ -7,6 +7,7 @@
 #   scripts/episode-cost.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. scripts/lib.sh
 command -v valgrind >/dev/null || scripts/setup.sh valgrind
 cargo build --release --locked -q -p cdpr-model --example episodes
 bin=target/release/examples/episodes
@@ -15,7 +16,7 @@ count() {
     sed -n 's/.*I *refs: *//p' | tr -d ,
 }
 # Lanes are counted in whole lane groups (cdpr_model::batch::LANES episodes each).
-lanes=$(sed -n 's/^pub const LANES: usize = \([0-9]*\);/\1/p' shared/model/src/batch.rs)
+lanes=$(batch_lanes)
 printf '%-10s %-7s %16s\n' plant path "instr/episode"
 for plant in paper realistic; do
   for path in scalar lanes; do

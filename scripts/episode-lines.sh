@@ -13,6 +13,7 @@
 # the totals per file at the top of callgrind_annotate's report count.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. scripts/lib.sh
 usage="usage: scripts/episode-lines.sh [paper|realistic] [lanes|scalar] [LINES]"
 [ $# -le 3 ] || {
   echo "$usage" >&2
@@ -36,7 +37,7 @@ esac
 command -v valgrind >/dev/null || scripts/setup.sh valgrind
 cargo build --release --locked -q -p cdpr-model --example episodes
 if [ "$path" = lanes ]; then
-  episodes=$(sed -n 's/^pub const LANES: usize = \([0-9]*\);/\1/p' shared/model/src/batch.rs)
+  episodes=$(batch_lanes)
 else
   episodes=1
 fi

@@ -36,3 +36,8 @@ build_rig() {
   bin=target/release
   export IOX2_LOG_LEVEL="${IOX2_LOG_LEVEL:-Error}"
 }
+
+# batch_lanes: episodes per lane group (cdpr_model::batch::LANES), read from the source.
+batch_lanes() {
+  sed -n 's/^pub const LANES: usize = \([0-9]*\);/\1/p' shared/model/src/batch.rs
+}
