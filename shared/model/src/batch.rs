@@ -6,7 +6,10 @@
 //! `episode::run_from` drives them with no faults and an unguarded plant) in the same order,
 //! so each lane's [`Summary`] equals the scalar episode's bit for bit; the scalar path is the
 //! reference and a property test holds them together. Structure of arrays: every quantity is
-//! an array of lanes (`[f64; W]`), and the loops over lanes are what the compiler vectorises.
+//! an array of lanes (`[f64; W]`), and the loops over lanes are what the compiler vectorises;
+//! the hottest functions (the Jacobian, the normal equations, `J w` and `J^T t`, the
+//! controllers' force with the fuzzy inference) load a quarter of the group at a time into
+//! [`crate::simd::F4`]s and keep its intermediates in registers.
 //! What the lanes share is computed once: the path and disturbance (`episode::Reference`), the
 //! Kalman filter's covariance and gain (they do not depend on the measurements), the loops'
 //! ring positions.
@@ -28,6 +31,7 @@ use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
 use crate::realism::{MAX_DELAY_TICKS, Sensing};
 use crate::sensing::{EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
+use crate::simd::{self, F4, M4};
 use crate::tension::TensionMethod;
 use crate::{Vec3, Vec4};
 use rand_chacha::ChaCha8Rng;
@@ -287,69 +291,97 @@ fn splat3<const W: usize>(v: &Vec3) -> L3<W> {
 /// by value, these kilobytes were copied with memcpy every step.)
 #[inline(always)]
 fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L4<W>, ok: &mut [bool; W]) {
-    for (i, a) in frame.anchors_m.iter().enumerate() {
-        for l in 0..W {
-            let d = [p[0][l] - a[0], p[1][l] - a[1], p[2][l] - a[2]];
+    for q in quarters::<W>() {
+        let p = [F4::load(&p[0], q), F4::load(&p[1], q), F4::load(&p[2], q)];
+        // Off the anchors: every cable at least the shortest length (false for a NaN length).
+        let mut free = M4::all();
+        for (i, a) in frame.anchors_m.iter().enumerate() {
+            let d = [p[0] - F4::splat(a[0]), p[1] - F4::splat(a[1]), p[2] - F4::splat(a[2])];
             let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            len[i][l] = length;
-            let inv = 1.0 / length;
+            length.store(&mut len[i], q);
+            let inv = F4::splat(1.0) / length;
             for c in 0..3 {
-                j[i][c][l] = d[c] * inv;
+                (d[c] * inv).store(&mut j[i][c], q);
             }
+            free = free & length.ge(F4::splat(MIN_CABLE_LENGTH_M));
         }
+        free.store(ok, q);
     }
-    // Off the anchors: every cable at least the shortest length (false for a NaN length).
-    for l in 0..W {
-        ok[l] = (len[0][l] >= MIN_CABLE_LENGTH_M)
-            & (len[1][l] >= MIN_CABLE_LENGTH_M)
-            & (len[2][l] >= MIN_CABLE_LENGTH_M)
-            & (len[3][l] >= MIN_CABLE_LENGTH_M);
-    }
+}
+
+/// The starts of a group's quarters: `W` lanes as [`F4`]s.
+#[inline(always)]
+fn quarters<const W: usize>() -> impl Iterator<Item = usize> {
+    const { assert!(W.is_multiple_of(simd::WIDTH), "a lane group is a whole number of F4s") };
+    (0..W).step_by(simd::WIDTH)
+}
+
+/// The Jacobian's entries `j[i][c]` of one quarter.
+#[inline(always)]
+fn load_j<const W: usize>(j: &LJ<W>, q: usize) -> [[F4; 3]; 4] {
+    std::array::from_fn(|i| std::array::from_fn(|c| F4::load(&j[i][c], q)))
 }
 
 /// `tension::solve_normal_equations`, per lane: `(J^T J)^-1 f` and whether `J^T J` was regular.
 #[inline(always)]
 fn solve_normal_equations<const W: usize>(j: &LJ<W>, f: &L3<W>) -> (L3<W>, [bool; W]) {
-    // (J^T J)[r][c] = sum_i J[i][r] J[i][c], summed over the cables in order.
-    let m = |r: usize, c: usize| -> L<W> {
-        lanes(|l| j[0][r][l] * j[0][c][l] + j[1][r][l] * j[1][c][l] + j[2][r][l] * j[2][c][l] + j[3][r][l] * j[3][c][l])
-    };
-    let (a, b, c, d, e, g) = (m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2));
     let mut out = [[0.0; W]; 3];
     let mut ok = [true; W];
-    for l in 0..W {
-        let (a, b, c, d, e, g) = (a[l], b[l], c[l], d[l], e[l], g[l]);
+    for q in quarters::<W>() {
+        let j = load_j(j, q);
+        // (J^T J)[r][c] = sum_i J[i][r] J[i][c], summed over the cables in order.
+        let m = |r: usize, c: usize| j[0][r] * j[0][c] + j[1][r] * j[1][c] + j[2][r] * j[2][c] + j[3][r] * j[3][c];
+        let (a, b, c, d, e, g) = (m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2));
         let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);
         let (cd, ce, cf) = (a * g - c * c, b * c - a * e, a * d - b * b);
         let det = a * ca + b * cb + c * cc;
-        let scale = (a + d + g) / 3.0;
-        ok[l] = !(det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale);
-        let inv = 1.0 / det;
-        let (x, y, z) = (f[0][l], f[1][l], f[2][l]);
-        out[0][l] = (ca * x + cb * y + cc * z) * inv;
-        out[1][l] = (cb * x + cd * y + ce * z) * inv;
-        out[2][l] = (cc * x + ce * y + cf * z) * inv;
+        let scale = (a + d + g) / F4::splat(3.0);
+        let tiny = F4::splat(1e-12) * scale * scale * scale;
+        (!(det.is_nan() | det.abs().le(tiny))).store(&mut ok, q);
+        let inv = F4::splat(1.0) / det;
+        let (x, y, z) = (F4::load(&f[0], q), F4::load(&f[1], q), F4::load(&f[2], q));
+        ((ca * x + cb * y + cc * z) * inv).store(&mut out[0], q);
+        ((cb * x + cd * y + ce * z) * inv).store(&mut out[1], q);
+        ((cc * x + ce * y + cf * z) * inv).store(&mut out[2], q);
     }
     (out, ok)
 }
 
-/// `J w` per lane, as nalgebra multiplies a 4x3 matrix by a vector (column by column).
+/// `-J w` per lane, as nalgebra multiplies a 4x3 matrix by a vector (column by column), then
+/// negates: the pseudo-inverse tensions.
 #[inline(always)]
-fn j_times<const W: usize>(j: &LJ<W>, w: &L3<W>) -> L4<W> {
-    // Loops: the closure form was left as a call per cable.
-    let mut out = [[0.0; W]; 4];
-    for i in 0..4 {
-        for l in 0..W {
-            out[i][l] = j[i][0][l] * w[0][l] + j[i][1][l] * w[1][l] + j[i][2][l] * w[2][l];
+fn minus_j_times<const W: usize>(j: &LJ<W>, w: &L3<W>, out: &mut L4<W>) {
+    for q in quarters::<W>() {
+        let w = [F4::load(&w[0], q), F4::load(&w[1], q), F4::load(&w[2], q)];
+        for i in 0..4 {
+            let ji = [F4::load(&j[i][0], q), F4::load(&j[i][1], q), F4::load(&j[i][2], q)];
+            (-(ji[0] * w[0] + ji[1] * w[1] + ji[2] * w[2])).store(&mut out[i], q);
         }
     }
-    out
 }
 
 /// `J^T t` per lane, as nalgebra multiplies the transposed 3x4 matrix by a vector.
 #[inline(always)]
 fn jt_times<const W: usize>(j: &LJ<W>, t: &L4<W>) -> L3<W> {
-    each3(|c| lanes(|l| j[0][c][l] * t[0][l] + j[1][c][l] * t[1][l] + j[2][c][l] * t[2][l] + j[3][c][l] * t[3][l]))
+    let mut out = [[0.0; W]; 3];
+    for q in quarters::<W>() {
+        let t = [
+            F4::load(&t[0], q),
+            F4::load(&t[1], q),
+            F4::load(&t[2], q),
+            F4::load(&t[3], q),
+        ];
+        for c in 0..3 {
+            let jc = [
+                F4::load(&j[0][c], q),
+                F4::load(&j[1][c], q),
+                F4::load(&j[2][c], q),
+                F4::load(&j[3][c], q),
+            ];
+            (jc[0] * t[0] + jc[1] * t[1] + jc[2] * t[2] + jc[3] * t[3]).store(&mut out[c], q);
+        }
+    }
+    out
 }
 
 /// `tension::null_vector` per lane.
@@ -388,11 +420,9 @@ fn distribute<const W: usize>(
     out: &mut L4<W>,
 ) -> [bool; W] {
     let (w, ok) = solve_normal_equations(j, f);
-    let jw = j_times(j, &w);
-    let tp = each4(|i| lanes(|l| -jw[i][l]));
     let (lo_n, hi_n, midpoint) = match *method {
         TensionMethod::PseudoInverse => {
-            *out = tp;
+            minus_j_times(j, &w, out);
             return ok;
         }
         TensionMethod::Feasible { min_n, max_n } => ([[min_n; W]; 4], [[max_n; W]; 4], false),
@@ -416,6 +446,8 @@ fn distribute<const W: usize>(
             None => ([[min_n; W]; 4], [[max_n; W]; 4], false),
         },
     };
+    let mut tp = [[0.0; W]; 4];
+    minus_j_times(j, &w, &mut tp);
     let n = null_vector(j);
     let mut ok = ok;
     let mut infeasible = [false; W];
@@ -485,62 +517,53 @@ struct Controllers<const W: usize> {
 }
 
 impl<const W: usize> Controllers<W> {
-    /// `AnyController::force` per lane.
+    /// `AnyController::force` of the lanes of quarter `q` (from lane `q`), the three axes side
+    /// by side in registers.
     #[inline(always)]
-    fn force(&mut self, e: &L3<W>, edot: &L3<W>, dt_s: f64) -> L3<W> {
-        // Lane a * W + l: axis a of lane l.
-        let mut x1 = [[0.0; W]; 3];
-        let mut x2 = [[0.0; W]; 3];
+    fn force4(&mut self, q: usize, e: [F4; 3], edot: [F4; 3], dt_s: f64) -> [F4; 3] {
+        let at = |x: &L3<W>| -> [F4; 3] { std::array::from_fn(|a| F4::load(&x[a], q)) };
+        let (kp, kd, ki, ko) = (at(&self.kp), at(&self.kd), at(&self.ki), at(&self.ko));
+        let x1: [F4; 3] = std::array::from_fn(|a| kp[a] * e[a]);
+        let x2: [F4; 3] = std::array::from_fn(|a| kd[a] * edot[a]);
+        // `supports` admits only systems with the lanes' form.
+        let y = self.fuzzy.infer4(x1, x2);
+        let dt_s = F4::splat(dt_s);
+        let mut f = y;
         for a in 0..3 {
-            for l in 0..W {
-                x1[a][l] = self.kp[a][l] * e[a][l];
-                x2[a][l] = self.kd[a][l] * edot[a][l];
-            }
-        }
-        let y = self.infer(&x1, &x2);
-        let mut f = [[0.0; W]; 3];
-        for a in 0..3 {
-            for l in 0..W {
-                self.integral_s[a][l] += y[a][l] * dt_s;
-                f[a][l] = self.ko[a][l] * (y[a][l] + self.ki[a][l] * self.integral_s[a][l]);
-            }
+            let integral = F4::load(&self.integral_s[a], q) + y[a] * dt_s;
+            integral.store(&mut self.integral_s[a], q);
+            f[a] = ko[a] * (y[a] + ki[a] * integral);
         }
         if let Some((switching, mass)) = self.robust {
+            let (c, ks) = (at(&self.c), at(&self.ks));
             for a in 0..3 {
-                for l in 0..W {
-                    let c_edot = self.c[a][l] * edot[a][l];
-                    let sigma = edot[a][l] + self.c[a][l] * e[a][l];
-                    let switched = match switching {
-                        Switching::BoundaryLayer { width_m_s } => (sigma / width_m_s).clamp(-1.0, 1.0),
-                        // `sign` with sign(0) = 0 (super-twisting runs on the scalar path).
-                        _ => {
-                            if sigma > 0.0 {
-                                1.0
-                            } else if sigma < 0.0 {
-                                -1.0
-                            } else {
-                                0.0
-                            }
-                        }
-                    };
-                    f[a][l] += self.ks[a][l] * switched + c_edot * mass;
-                }
+                let c_edot = c[a] * edot[a];
+                let sigma = edot[a] + c[a] * e[a];
+                let switched = match switching {
+                    Switching::BoundaryLayer { width_m_s } => {
+                        (sigma / F4::splat(width_m_s)).clamp(F4::splat(-1.0), F4::splat(1.0))
+                    }
+                    // `sign` with sign(0) = 0 (super-twisting runs on the scalar path).
+                    _ => sigma.sign_or_zero(),
+                };
+                f[a] = f[a] + (ks[a] * switched + c_edot * F4::splat(mass));
             }
         }
         f
     }
 
-    /// The fuzzy system on every axis of every lane at once.
+    /// `AnyController::force` per lane, a quarter at a time ([`Controllers::force4`]).
     #[inline(always)]
-    fn infer(&self, x1: &L3<W>, x2: &L3<W>) -> L3<W> {
-        // `supports` admits only systems with the lanes' form, so every axis gets its output.
-        let mut y = [[0.0; W]; 3];
-        for a in 0..3 {
-            if let Some(out) = self.fuzzy.infer_lanes::<W>(x1[a], x2[a]) {
-                y[a] = out;
+    fn force(&mut self, e: &L3<W>, edot: &L3<W>, dt_s: f64) -> L3<W> {
+        let mut f = [[0.0; W]; 3];
+        for q in quarters::<W>() {
+            let at = |x: &L3<W>| -> [F4; 3] { std::array::from_fn(|a| F4::load(&x[a], q)) };
+            let out = self.force4(q, at(e), at(edot), dt_s);
+            for a in 0..3 {
+                out[a].store(&mut f[a], q);
             }
         }
-        y
+        f
     }
 }
 

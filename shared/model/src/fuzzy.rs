@@ -65,8 +65,7 @@ impl Default for FuzzySpec {
     }
 }
 
-/// SIMD lanes of [`FuzzySystem::infer3`] (three axes and a pad).
-const LANES: usize = 4;
+use crate::simd::{F4, WIDTH};
 
 /// A fuzzy system ready to evaluate: the spec with its rule outputs precomputed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -130,7 +129,7 @@ impl FuzzySystem {
     #[inline(always)]
     fn memberships(&self, x: f64) -> [f64; SETS] {
         if let Some((d_over_var, prefactor)) = &self.even {
-            let r = exp_lanes([x * d_over_var])[0];
+            let r = exp4([F4::splat(x * d_over_var)])[0].first();
             let mut mu = *prefactor;
             let mut p = 1.0;
             for m in mu.iter_mut().skip(1) {
@@ -164,7 +163,7 @@ impl FuzzySystem {
     #[inline(always)]
     pub fn infer3(&self, x1: [f64; 3], x2: [f64; 3]) -> [f64; 3] {
         let pad = |x: [f64; 3]| [x[0], x[1], x[2], 0.0];
-        match self.infer_lanes::<LANES>(pad(x1), pad(x2)) {
+        match self.infer_lanes::<WIDTH>(pad(x1), pad(x2)) {
             Some(y) => [y[0], y[1], y[2]],
             None => [0, 1, 2].map(|a| self.infer(x1[a], x2[a])),
         }
@@ -178,26 +177,51 @@ impl FuzzySystem {
     /// [`FuzzySystem::infer`] for `N` independent input pairs side by side (the three axes of
     /// a step, or the axes of several candidates' steps), each lane doing the operations of
     /// [`FuzzySystem::infer`] in the same order, so the results are the same; `None` where the
-    /// one-exponential form does not apply ([`FuzzySystem::has_lanes`]).
+    /// one-exponential form does not apply ([`FuzzySystem::has_lanes`]). `N` is a multiple of
+    /// four: the lanes run four at a time ([`FuzzySystem::infer4`]).
     #[inline(always)]
     pub(crate) fn infer_lanes<const N: usize>(&self, x1: [f64; N], x2: [f64; N]) -> Option<[f64; N]> {
-        let (d_over_var, prefactor) = self.even.as_ref()?;
-        let (mut a1, mut a2) = ([0.0; N], [0.0; N]);
-        for l in 0..N {
-            a1[l] = x1[l].clamp(-1.0, 1.0) * d_over_var;
-            a2[l] = x2[l].clamp(-1.0, 1.0) * d_over_var;
+        const { assert!(N.is_multiple_of(WIDTH), "the lanes run four at a time") };
+        if !self.has_lanes() {
+            return None;
         }
-        let (r1, r2) = (exp_lanes(a1), exp_lanes(a2));
-        // w[k][lane] = prefactor[k] * r^k, as `memberships` forms it (written in place: a
-        // closure returning the table was left as a call that zeroed it first).
-        let (mut w1, mut w2) = ([[prefactor[0]; N]; SETS], [[prefactor[0]; N]; SETS]);
-        let (mut p1, mut p2) = ([1.0; N], [1.0; N]);
+        let mut y = [0.0; N];
+        for q in (0..N).step_by(WIDTH) {
+            let [out] = self.infer4([F4::load(&x1, q)], [F4::load(&x2, q)]);
+            out.store(&mut y, q);
+        }
+        Some(y)
+    }
+
+    /// [`FuzzySystem::infer`] for `M` vectors of four input pairs, stage by stage over the
+    /// vectors (a constant is put into a register once for all of them), with every
+    /// intermediate in registers. For a system with the one-exponential form
+    /// ([`FuzzySystem::has_lanes`]); NaN for any other.
+    #[inline(always)]
+    pub(crate) fn infer4<const M: usize>(&self, x1: [F4; M], x2: [F4; M]) -> [F4; M] {
+        let Some((d_over_var, prefactor)) = self.even.as_ref() else {
+            return [F4::splat(f64::NAN); M];
+        };
+        let (lo, hi, d) = (F4::splat(-1.0), F4::splat(1.0), F4::splat(*d_over_var));
+        let (mut a1, mut a2) = (x1, x2);
+        for m in 0..M {
+            a1[m] = x1[m].clamp(lo, hi) * d;
+            a2[m] = x2[m].clamp(lo, hi) * d;
+        }
+        let (r1, r2) = (exp4(a1), exp4(a2));
+        // w[k] = prefactor[k] * r^k, as `memberships` forms it.
+        let (mut w1, mut w2) = (
+            [[F4::splat(prefactor[0]); M]; SETS],
+            [[F4::splat(prefactor[0]); M]; SETS],
+        );
+        let (mut p1, mut p2) = ([F4::splat(1.0); M], [F4::splat(1.0); M]);
         for k in 1..SETS {
-            for l in 0..N {
-                p1[l] *= r1[l];
-                w1[k][l] = prefactor[k] * p1[l];
-                p2[l] *= r2[l];
-                w2[k][l] = prefactor[k] * p2[l];
+            let c = F4::splat(prefactor[k]);
+            for m in 0..M {
+                p1[m] = p1[m] * r1[m];
+                w1[k][m] = c * p1[m];
+                p2[m] = p2[m] * r2[m];
+                w2[k][m] = c * p2[m];
             }
         }
         // `defuzzify` lane by lane; the paper's table as constants, so that its products by
@@ -207,18 +231,19 @@ impl FuzzySystem {
         } else {
             rule_sums(&self.table, &w1, &w2)
         };
-        let (mut s1, mut s2) = ([0.0; N], [0.0; N]);
-        for (a, b) in w1.iter().zip(&w2) {
-            for l in 0..N {
-                s1[l] += a[l];
-                s2[l] += b[l];
+        let (mut s1, mut s2) = ([F4::splat(0.0); M], [F4::splat(0.0); M]);
+        for k in 0..SETS {
+            for m in 0..M {
+                s1[m] = s1[m] + w1[k][m];
+                s2[m] = s2[m] + w2[k][m];
             }
         }
-        let mut y = [0.0; N];
-        for l in 0..N {
-            y[l] = (num[l] / (s1[l] * s2[l])).clamp(self.min_out, self.max_out);
+        let (min, max) = (F4::splat(self.min_out), F4::splat(self.max_out));
+        let mut y = num;
+        for m in 0..M {
+            y[m] = (num[m] / (s1[m] * s2[m])).clamp(min, max);
         }
-        Some(y)
+        y
     }
 
     /// Eq 17 from the membership weights of both inputs.
@@ -254,38 +279,66 @@ const PAPER_TABLE: [[f64; SETS]; SETS] = {
     table
 };
 
-/// Eq 17's numerator for every lane, `sum_i w1_i (sum_j g_ij w2_j)` in `defuzzify`'s order.
+/// Eq 17's numerator for four lanes, `sum_i w1_i (sum_j g_ij w2_j)` in `defuzzify`'s order.
 /// The weights are finite and positive (`even` exists only where they cannot overflow), so a
 /// zero rule output adds +-0 to a sum that is never -0 (it starts at +0, and a sum is -0 only
 /// when both terms are): skipping it changes no bit. Inlined with a constant table, the skip
 /// and the products by +-1 cost nothing.
 #[inline(always)]
-fn rule_sums<const N: usize>(table: &[[f64; SETS]; SETS], w1: &[[f64; N]; SETS], w2: &[[f64; N]; SETS]) -> [f64; N] {
-    let mut num = [0.0; N];
-    for (row, wi) in table.iter().zip(w1) {
-        let mut acc = [0.0; N];
-        for (&g, wj) in row.iter().zip(w2) {
-            if g == 0.0 {
-                continue;
+fn rule_sums<const M: usize>(table: &[[f64; SETS]; SETS], w1: &[[F4; M]; SETS], w2: &[[F4; M]; SETS]) -> [F4; M] {
+    // Unrolled by hand: inside the loop over a group's quarters the compiler kept these loops,
+    // and with them a test of every entry for zero.
+    macro_rules! each_set {
+        ($k:ident => $body:expr) => {{
+            {
+                let $k = 0;
+                $body
             }
-            for l in 0..N {
-                acc[l] += g * wj[l];
+            {
+                let $k = 1;
+                $body
             }
-        }
-        for l in 0..N {
-            num[l] += wi[l] * acc[l];
-        }
+            {
+                let $k = 2;
+                $body
+            }
+            {
+                let $k = 3;
+                $body
+            }
+            {
+                let $k = 4;
+                $body
+            }
+        }};
     }
+    const { assert!(SETS == 5, "each_set! names five sets") };
+    let mut num = [F4::splat(0.0); M];
+    each_set!(i => {
+        let mut acc = [F4::splat(0.0); M];
+        each_set!(j => {
+            let g = table[i][j];
+            if g != 0.0 {
+                let g = F4::splat(g);
+                for m in 0..M {
+                    acc[m] = acc[m] + g * w2[j][m];
+                }
+            }
+        });
+        for m in 0..M {
+            num[m] = num[m] + w1[i][m] * acc[m];
+        }
+    });
     num
 }
 
-/// `e^x` for every lane, for `|x| <= 700` (the fast form's exponents are below 350), to about
-/// two ulp. libm's `exp` is an opaque call that makes the caller spill every vector register;
-/// this one inlines and runs the six lanes of a controller step side by side. Range reduction
-/// `x = k ln2 + r` with `|r| <= ln2 / 2`, a degree-13 Taylor polynomial in fused multiply-adds
-/// (truncation below 1e-17), and `2^k` put into the exponent bits.
+/// `e^x` for every lane of `M` vectors, for `|x| <= 700` (the fast form's exponents are below
+/// 350), to about two ulp. libm's `exp` is an opaque call that makes the caller spill every
+/// vector register; this one inlines and runs in registers, stage by stage over the vectors.
+/// Range reduction `x = k ln2 + r` with `|r| <= ln2 / 2`, a degree-13 Taylor polynomial in
+/// fused multiply-adds (truncation below 1e-17), and `2^k` put into the exponent bits.
 #[inline(always)]
-fn exp_lanes<const N: usize>(x: [f64; N]) -> [f64; N] {
+fn exp4<const M: usize>(x: [F4; M]) -> [F4; M] {
     const SHIFTER: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer
     const LN2_HI: f64 = 6.931_471_803_691_238e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
@@ -304,19 +357,31 @@ fn exp_lanes<const N: usize>(x: [f64; N]) -> [f64; N] {
         1.0 / 6.0,
         0.5,
     ];
-    let mut out = [0.0; N];
-    for i in 0..N {
-        let t = x[i].mul_add(std::f64::consts::LOG2_E, SHIFTER);
-        let k = t - SHIFTER;
-        let r = k.mul_add(-LN2_LO, k.mul_add(-LN2_HI, x[i]));
-        let mut p = TAYLOR[0];
-        for &c in &TAYLOR[1..] {
-            p = p.mul_add(r, c);
+    let shifter = F4::splat(SHIFTER);
+    let (log2_e, neg_ln2_hi, neg_ln2_lo) = (
+        F4::splat(std::f64::consts::LOG2_E),
+        F4::splat(-LN2_HI),
+        F4::splat(-LN2_LO),
+    );
+    let (mut t, mut r) = (x, x);
+    for m in 0..M {
+        t[m] = x[m].mul_add(log2_e, shifter);
+        let k = t[m] - shifter;
+        r[m] = k.mul_add(neg_ln2_lo, k.mul_add(neg_ln2_hi, x[m]));
+    }
+    let mut p = [F4::splat(TAYLOR[0]); M];
+    for &c in &TAYLOR[1..] {
+        let c = F4::splat(c);
+        for m in 0..M {
+            p[m] = p[m].mul_add(r[m], c);
         }
-        let er = p.mul_add(r, 1.0).mul_add(r, 1.0);
+    }
+    let one = F4::splat(1.0);
+    let mut out = p;
+    for m in 0..M {
+        let er = p[m].mul_add(r[m], one).mul_add(r[m], one);
         // The low bits of `t` hold k; 2^k is a normal number for |k| <= 1010.
-        let k_int = t.to_bits().wrapping_sub(SHIFTER.to_bits());
-        out[i] = er * f64::from_bits(k_int.wrapping_add(1023) << 52);
+        out[m] = er * t[m].pow2_of_shifted(SHIFTER);
     }
     out
 }
@@ -358,12 +423,16 @@ mod tests {
     fn the_inlined_exp_agrees_with_libm_to_a_few_ulp() {
         let mut x = -700.0;
         while x <= 700.0 {
-            let (ours, libm) = (exp_lanes([x])[0], x.exp());
+            let (ours, libm) = (exp4([F4::splat(x)])[0].first(), x.exp());
             assert!(((ours - libm) / libm).abs() < 6e-16, "exp({x}) = {ours}, libm {libm}");
             x += 0.0137;
         }
-        assert_eq!(exp_lanes([0.0, 1.0])[0], 1.0);
-        assert!((exp_lanes([0.0, 1.0])[1] - std::f64::consts::E).abs() < 1e-15);
+        let mut at = [0.0; WIDTH];
+        exp4([F4::load(&[0.0, 1.0, -1.0, 2.0], 0)])[0].store(&mut at, 0);
+        assert_eq!(at[0], 1.0);
+        assert!((at[1] - std::f64::consts::E).abs() < 1e-15);
+        assert!((at[2] - 1.0 / std::f64::consts::E).abs() < 1e-16);
+        assert!((at[3] - std::f64::consts::E * std::f64::consts::E).abs() < 4e-15);
     }
 
     #[test]

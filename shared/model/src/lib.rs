@@ -31,6 +31,7 @@ pub mod recovery;
 pub mod rejoin;
 pub mod safety;
 pub mod sensing;
+mod simd;
 pub mod tension;
 pub mod tick;
 pub mod trajectory;
