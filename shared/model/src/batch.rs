@@ -7,9 +7,9 @@
 //! so each lane's [`Summary`] equals the scalar episode's bit for bit; the scalar path is the
 //! reference and a property test holds them together. Structure of arrays: every quantity is
 //! an array of lanes (`[f64; W]`), and the loops over lanes are what the compiler vectorises;
-//! the hottest functions (the Jacobian, the normal equations, `J w` and `J^T t`, the
+//! the hottest functions (the Jacobian, the normal equations, `-J w` and `J^T t`, the
 //! controllers' force with the fuzzy inference) load a quarter of the group at a time into
-//! [`crate::simd::F4`]s and keep its intermediates in registers.
+//! four-lane vectors (`simd::F4`) and keep its intermediates in registers.
 //! What the lanes share is computed once: the path and disturbance (`episode::Reference`), the
 //! Kalman filter's covariance and gain (they do not depend on the measurements), the loops'
 //! ring positions.

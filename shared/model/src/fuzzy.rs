@@ -162,35 +162,18 @@ impl FuzzySystem {
     /// operations of [`FuzzySystem::infer`] in the same order, so the results are the same.
     #[inline(always)]
     pub fn infer3(&self, x1: [f64; 3], x2: [f64; 3]) -> [f64; 3] {
-        let pad = |x: [f64; 3]| [x[0], x[1], x[2], 0.0];
-        match self.infer_lanes::<WIDTH>(pad(x1), pad(x2)) {
-            Some(y) => [y[0], y[1], y[2]],
-            None => [0, 1, 2].map(|a| self.infer(x1[a], x2[a])),
+        if !self.has_lanes() {
+            return [0, 1, 2].map(|a| self.infer(x1[a], x2[a]));
         }
+        let pad = |x: [f64; 3]| F4::load(&[x[0], x[1], x[2], 0.0], 0);
+        let mut y = [0.0; WIDTH];
+        self.infer4([pad(x1)], [pad(x2)])[0].store(&mut y, 0);
+        [y[0], y[1], y[2]]
     }
 
-    /// Whether [`FuzzySystem::infer_lanes`] can run (the one-exponential form is exact).
+    /// Whether [`FuzzySystem::infer4`] can run (the one-exponential form is exact).
     pub(crate) fn has_lanes(&self) -> bool {
         self.even.is_some()
-    }
-
-    /// [`FuzzySystem::infer`] for `N` independent input pairs side by side (the three axes of
-    /// a step, or the axes of several candidates' steps), each lane doing the operations of
-    /// [`FuzzySystem::infer`] in the same order, so the results are the same; `None` where the
-    /// one-exponential form does not apply ([`FuzzySystem::has_lanes`]). `N` is a multiple of
-    /// four: the lanes run four at a time ([`FuzzySystem::infer4`]).
-    #[inline(always)]
-    pub(crate) fn infer_lanes<const N: usize>(&self, x1: [f64; N], x2: [f64; N]) -> Option<[f64; N]> {
-        const { assert!(N.is_multiple_of(WIDTH), "the lanes run four at a time") };
-        if !self.has_lanes() {
-            return None;
-        }
-        let mut y = [0.0; N];
-        for q in (0..N).step_by(WIDTH) {
-            let [out] = self.infer4([F4::load(&x1, q)], [F4::load(&x2, q)]);
-            out.store(&mut y, q);
-        }
-        Some(y)
     }
 
     /// [`FuzzySystem::infer`] for `M` vectors of four input pairs, stage by stage over the
@@ -199,6 +182,7 @@ impl FuzzySystem {
     /// ([`FuzzySystem::has_lanes`]); NaN for any other.
     #[inline(always)]
     pub(crate) fn infer4<const M: usize>(&self, x1: [F4; M], x2: [F4; M]) -> [F4; M] {
+        debug_assert!(self.has_lanes(), "infer4 on a system without the one-exponential form");
         let Some((d_over_var, prefactor)) = self.even.as_ref() else {
             return [F4::splat(f64::NAN); M];
         };

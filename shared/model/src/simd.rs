@@ -9,11 +9,12 @@
 //!
 //! Every operation is the IEEE one of the scalar code (`+ - * /`, `sqrt` and `mul_add`
 //! correctly rounded, `abs` and negation on the sign bit, comparisons ordered, `clamp` as
-//! `f64::clamp` with NaN passed through), so a lane's bits are the scalar code's. With AVX and
+//! `f64::clamp` with NaN passed through), so a lane's bits are the scalar code's. With AVX2 and
 //! FMA (the workspace builds for x86-64-v3) it is one `__m256d`; elsewhere four `f64`s, the
-//! same bits at about a third of the speed (the compiler makes scalar code of them: 7.66
-//! against 5.31 million instructions an episode of the paper's plant). The tests hold both
-//! forms to the scalar operations.
+//! same bits for about 1.45 times the instructions (the compiler makes scalar code of them:
+//! 7.66 against 5.31 million an episode of the paper's plant, measured with FMA in hardware;
+//! without it `mul_add` is a call to libm, slower still). The tests hold both forms to the
+//! scalar operations.
 
 /// Lanes in an [`F4`].
 pub(crate) const WIDTH: usize = 4;
@@ -87,7 +88,7 @@ macro_rules! derived {
     };
 }
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"))]
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
 mod avx {
     use super::WIDTH;
     use std::arch::x86_64::*;
@@ -100,8 +101,8 @@ mod avx {
     #[derive(Clone, Copy, Debug)]
     pub(crate) struct M4(pub(super) __m256d);
 
-    // SAFETY (every `unsafe` below): the intrinsics need AVX (and FMA for `mul_add`), which this
-    // module is compiled only with; loads and stores go through slices whose bounds are checked
+    // SAFETY (every `unsafe` below): the intrinsics need AVX, AVX2 (the 64-bit integer lanes of
+    // `pow2_of_shifted`) and FMA (`mul_add`), which this module is compiled only with; loads and stores go through slices whose bounds are checked
     // first.
     impl F4 {
         #[inline(always)]
@@ -231,7 +232,7 @@ mod avx {
 
 // Compiled everywhere, so that the tests compare it with the AVX one where that is used.
 #[cfg_attr(
-    all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"),
+    all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"),
     allow(dead_code)
 )]
 mod portable {
@@ -368,9 +369,9 @@ mod portable {
     derived!();
 }
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"))]
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
 pub(crate) use avx::{F4, M4};
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma")))]
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
 pub(crate) use portable::{F4, M4};
 
 #[cfg(test)]
@@ -443,7 +444,7 @@ mod tests {
         };
     }
 
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx", target_feature = "fma"))]
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
     gives_the_scalar_bits!(the_avx_form_gives_the_scalar_bits, avx);
     gives_the_scalar_bits!(the_portable_form_gives_the_scalar_bits, portable);
 }
