@@ -15,6 +15,8 @@
 //! and the first factor is common again: one exponential per input instead of five. Where
 //! the means are uneven, or the exponents could overflow, the direct form is used.
 
+use crate::simd::{F4, WIDTH};
+
 /// Membership functions per input.
 pub const SETS: usize = 5;
 
@@ -64,8 +66,6 @@ impl Default for FuzzySpec {
         Self::paper()
     }
 }
-
-use crate::simd::{F4, WIDTH};
 
 /// A fuzzy system ready to evaluate: the spec with its rule outputs precomputed.
 #[derive(Debug, Clone, Copy, PartialEq)]
