@@ -125,18 +125,18 @@ fn lanes_or_scalar(scenarios: &[Scenario], reference: &Reference, cutoff: Option
     let mut out = Vec::with_capacity(scenarios.len());
     for (g, chunk) in scenarios.chunks(LANES).enumerate() {
         // A short group is padded with copies of its last scenario (their results are dropped);
-        // one of at most half a group runs in a half-width group.
+        // one of at most a quarter or half a group runs in a narrow or half-width group.
         let group = Lanes {
             first: g * LANES,
             real: chunk.len(),
             cutoff,
         };
-        let endings: Vec<Option<Ending>> = if chunk.len() <= HALF {
-            let lanes: [Scenario; HALF] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
-            run_half_group(&lanes, reference, group).to_vec()
+        let endings: Vec<Option<Ending>> = if chunk.len() <= NARROW {
+            run_part::<NARROW>(&padded(chunk), reference, group).to_vec()
+        } else if chunk.len() <= HALF {
+            run_part::<HALF>(&padded(chunk), reference, group).to_vec()
         } else {
-            let lanes: [Scenario; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
-            run_group(&lanes, reference, group).to_vec()
+            run_group(&padded(chunk), reference, group).to_vec()
         };
         for (s, ending) in chunk.iter().zip(endings) {
             out.push(ending.unwrap_or_else(|| scalar(s)));
@@ -169,13 +169,53 @@ impl Lanes<'_> {
 /// batch too small to fill a whole one.
 pub const HALF: usize = LANES / 2;
 
-fn run_half_group(lanes: &[Scenario; HALF], reference: &Reference, group: Lanes) -> [Option<Ending>; HALF] {
+/// The narrowest group: two four-lane vectors per quantity. On the paper's plant as fast per
+/// lane as a half group, so where lanes idle beside longer runs (the tuner's cut candidates)
+/// it wastes less ([`group_size`]).
+pub const NARROW: usize = LANES / 4;
+
+/// `lanes[..real]`, padded to `W` with copies of the last.
+fn padded<const W: usize>(lanes: &[Scenario]) -> [Scenario; W] {
+    std::array::from_fn(|l| lanes[l.min(lanes.len() - 1)])
+}
+
+/// A group narrower than [`LANES`]: with AVX-512 where the processor has it.
+fn run_part<const W: usize>(lanes: &[Scenario; W], reference: &Reference, group: Lanes) -> [Option<Ending>; W] {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the processor has the feature the function is compiled for.
         return unsafe { run_avx512(lanes, reference, group) };
     }
-    Group::<HALF>::new(lanes, reference).run(group)
+    Group::<W>::new(lanes, reference).run(group)
+}
+
+/// How many of a batch's episodes to hand [`run`] or [`run_with_cutoff`] at a time (a call per
+/// group, the calls spread over threads) when they come in runs of `per` that are best kept in
+/// one group (a tuning candidate's realisations, which then bound its score together): `per`'s
+/// multiple that fills the group best, or the group where `per` does not fit in one.
+///
+/// A group steps until its last lane ends, so the narrower the group, the less its lanes idle
+/// beside longer runs; but what a tick does once for all lanes (with encoders: the Kalman
+/// filter's covariance and gain, the forward kinematics' iterations) is shared by fewer.
+/// Measured on an AVX2 Zen 3 (docs/tuning.md, "Eight lanes"): on a plant read without
+/// encoders [`NARROW`] groups take as long per lane as [`HALF`] ones and the paper's tuning
+/// budget 14% less time; with encoders they take 22% more instructions per lane and a tuning
+/// 5% more time. So [`NARROW`] for a scenario read without encoders where it fills its lanes
+/// as well as [`HALF`], [`HALF`] otherwise.
+pub fn group_size(scenario: &Scenario, per: usize) -> usize {
+    let per = per.max(1);
+    // The share of its lanes a group of `w` fills, and the episodes a call hands it.
+    let fill = |w: usize| -> (f64, usize) {
+        if per <= w {
+            let n = w / per * per;
+            (n as f64 / w as f64, n)
+        } else {
+            (per as f64 / (per.div_ceil(w) * w) as f64, w)
+        }
+    };
+    let (narrow, wide) = (fill(NARROW), fill(HALF));
+    let truth = matches!(scenario.realism.sensing, Sensing::Truth);
+    if truth && narrow.0 >= wide.0 { narrow.1 } else { wide.1 }
 }
 
 /// One lane group's episodes, with the widest vectors the processor has (the same operations
@@ -1443,6 +1483,26 @@ mod tests {
     }
 
     #[test]
+    fn groups_are_narrow_without_encoders_where_they_fill_as_well_and_hold_whole_runs() {
+        let paper = Scenario::paper();
+        let realistic = paper.realistic();
+        assert!(matches!(realistic.realism.sensing, Sensing::Encoders { .. }));
+        // Without encoders: eight lanes, unless a half group fills better.
+        assert_eq!(group_size(&paper, 1), NARROW);
+        assert_eq!(group_size(&paper, 2), NARROW);
+        assert_eq!(group_size(&paper, 4), NARROW);
+        assert_eq!(group_size(&paper, 5), 15, "5 of 8 lanes against 15 of 16");
+        assert_eq!(group_size(&paper, 3), 15, "6 of 8 lanes against 15 of 16");
+        // Runs longer than a group: 20 in three narrow groups (20 of 24) or two half ones.
+        assert_eq!(group_size(&paper, 20), NARROW);
+        // With encoders: half groups, whole runs in them.
+        assert_eq!(group_size(&realistic, 1), HALF);
+        assert_eq!(group_size(&realistic, 5), 15);
+        assert_eq!(group_size(&realistic, 40), HALF);
+        assert_eq!(group_size(&realistic, 0), HALF, "no realisations: one run each");
+    }
+
+    #[test]
     fn a_scenario_the_scalar_run_refuses_to_start_is_left_to_it() {
         // A Kalman filter on exact encoders has no position noise to weigh: unusable.
         let mut s = Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper().realistic());
@@ -1590,7 +1650,8 @@ mod tests {
 
     fn lanes_only(scenarios: &[Scenario], reference: &Reference) -> Vec<Option<Summary>> {
         let lanes = lanes_of::<LANES>(scenarios, reference);
-        assert_eq!(lanes_of::<{ LANES / 2 }>(scenarios, reference), lanes);
+        assert_eq!(lanes_of::<HALF>(scenarios, reference), lanes);
+        assert_eq!(lanes_of::<NARROW>(scenarios, reference), lanes);
         lanes
     }
 

@@ -204,12 +204,13 @@ impl Objective {
         let per = self.realisations.len().max(1);
         let episodes: Vec<Scenario> = xs.iter().flat_map(|x| self.episodes_for(x)).collect();
         let runs: Vec<Summary> = if batch::supports(&self.scenario) {
-            // Half lane groups: as fast per lane as whole ones (AVX2 runs whole ones as two
-            // halves; on AVX-512, 16 lanes and 32 took the same time per episode), and twice
-            // as many pieces to share among the threads (the realistic full budget's 600
-            // episodes an iteration made 19 whole groups: 10 on one thread, 9 on the other).
+            // Groups no wider than half of `batch::LANES`: as fast per lane as whole ones (AVX2
+            // runs whole ones as two halves; on AVX-512, 16 lanes and 32 took the same time per
+            // episode), and more pieces to share among the threads (the realistic full
+            // budget's 600 episodes an iteration made 19 whole groups: 10 on one thread, 9 on
+            // the other).
             episodes
-                .par_chunks(batch::HALF)
+                .par_chunks(batch::group_size(&self.scenario, per))
                 .flat_map_iter(|group| batch::run(group, &self.reference))
                 .collect()
         } else {
@@ -247,11 +248,7 @@ impl Objective {
             return 0;
         }
         let per = self.realisations.len().max(1);
-        let group = if per <= batch::HALF {
-            batch::HALF / per * per
-        } else {
-            batch::HALF
-        };
+        let group = batch::group_size(&self.scenario, per);
         // The candidates in lane order: `ranked[i]` is the i-th to take lanes.
         let ranked = order.order(xs.len());
         let needs: Vec<Need> = ranked.iter().map(|&c| needs[c]).collect();
@@ -536,7 +533,8 @@ mod tests {
                 Learnt,
                 Rotated,
             }
-            let spans_groups = realisations as usize > half;
+            let spans_groups =
+                realisations as usize > cdpr_model::batch::group_size(&o.scenario, realisations as usize);
             let n = xs.len();
             let mut learnt = LaneOrder::default();
             let mut rotated = LaneOrder::default();
