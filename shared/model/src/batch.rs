@@ -1202,10 +1202,16 @@ impl<'a, const W: usize> Group<'a, W> {
             Some(enc) => (enc.seen_p, enc.seen_v),
         };
         let (p_seen, v_seen) = (&p_seen, &v_seen);
+        // `is_finite` as `|x| < inf` (false for NaN), four lanes at a time, and the masks below
+        // as bytes: in eight-lane groups the loops over bools took 13 instructions a lane-step
+        // (0.4 in sixteen-lane ones; callgrind, docs/tuning.md "Eight lanes").
         let mut law_ok = [true; W];
-        for l in 0..W {
-            law_ok[l] = (p_seen[0][l].is_finite() & p_seen[1][l].is_finite() & p_seen[2][l].is_finite())
-                & (v_seen[0][l].is_finite() & v_seen[1][l].is_finite() & v_seen[2][l].is_finite());
+        for q in quarters::<W>() {
+            let inf = F4::splat(f64::INFINITY);
+            let finite = |x: &L<W>| F4::load(x, q).abs().lt(inf);
+            let m = (finite(&p_seen[0]) & finite(&p_seen[1]) & finite(&p_seen[2]))
+                & (finite(&v_seen[0]) & finite(&v_seen[1]) & finite(&v_seen[2]));
+            m.store(&mut law_ok, q);
         }
         let e: L3<W> = each3(|c| lanes(|l| path.position_m[c] - p_seen[c][l]));
         let edot: L3<W> = each3(|c| lanes(|l| path.velocity_m_s[c] - v_seen[c][l]));
@@ -1226,7 +1232,9 @@ impl<'a, const W: usize> Group<'a, W> {
         );
         let mut no_command = [false; W];
         for l in 0..W {
-            no_command[l] = self.alive[l] & !(law_ok[l] & on_anchor_free[l] & distributed[l]);
+            no_command[l] = (u8::from(self.alive[l])
+                & !(u8::from(law_ok[l]) & u8::from(on_anchor_free[l]) & u8::from(distributed[l])))
+                != 0;
         }
         if any(&no_command) {
             for (l, &ended) in no_command.iter().enumerate() {
@@ -1311,7 +1319,7 @@ impl<'a, const W: usize> Group<'a, W> {
         let limit = self.scenario.divergence_limit_m * self.scenario.divergence_limit_m;
         let mut diverged = [false; W];
         for l in 0..W {
-            diverged[l] = self.alive[l] & ((error2[l] > limit) | !plant_ok[l]);
+            diverged[l] = (u8::from(self.alive[l]) & (u8::from(error2[l] > limit) | (1 ^ u8::from(plant_ok[l])))) != 0;
         }
         if any(&diverged) {
             for (l, &ended) in diverged.iter().enumerate() {
