@@ -15,14 +15,21 @@ count() {
   valgrind --tool=callgrind --callgrind-out-file=/dev/null "$bin" "$1" "$2" "$3" 2>&1 |
     sed -n 's/.*I *refs: *//p' | tr -d ,
 }
-# Lanes are counted in whole lane groups (cdpr_model::batch::LANES episodes each).
+# Lanes are counted in whole lane groups (cdpr_model::batch::LANES episodes each: on AVX2 two
+# half groups), and in one narrow group (batch::NARROW episodes, what the tuner runs on a plant
+# read without encoders) against none.
 lanes=$(batch_lanes)
+narrow=$((lanes / 4))
 printf '%-10s %-7s %16s\n' plant path "instr/episode"
 for plant in paper realistic; do
-  for path in scalar lanes; do
-    if [ "$path" = scalar ]; then few=1 many=3; else few=$lanes many=$((2 * lanes)); fi
-    a=$(count "$plant" "$few" "$path")
-    b=$(count "$plant" "$many" "$path")
+  for path in scalar lanes "lanes$narrow"; do
+    case "$path" in
+      scalar) few=1 many=3 ;;
+      lanes) few=$lanes many=$((2 * lanes)) ;;
+      *) few=0 many=$narrow ;;
+    esac
+    a=$(count "$plant" "$few" "${path%%[0-9]*}")
+    b=$(count "$plant" "$many" "${path%%[0-9]*}")
     printf '%-10s %-7s %16d\n' "$plant" "$path" $(((b - a) / (many - few)))
   done
 done

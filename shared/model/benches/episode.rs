@@ -1,7 +1,7 @@
 //! Speed of the simulation: one 20 s episode of the paper's robust fuzzy PID with the paper's
 //! disturbance on the paper's plant and on the realistic one (the defaults); the tuner's path,
-//! one episode at a time and a lane group in SIMD lanes (`tuner_path`, per episode: criterion's
-//! throughput); the closest tensions on infeasible problems; one controller step.
+//! one episode at a time, a whole lane group and a narrow one in SIMD lanes (`tuner_path`, per
+//! episode: criterion's throughput); the closest tensions on infeasible problems; one controller step.
 
 use cdpr_model::controller::{ControlInput, Controller};
 use cdpr_model::kinematics::{Frame, Jacobian};
@@ -49,6 +49,13 @@ fn benches(c: &mut Criterion) {
         group.bench_function(format!("{name}_lanes_x{}", batch::LANES), |b| {
             b.iter(|| batch::run(black_box(&scenarios), &reference))
         });
+        // One narrow group (what the tuner runs on a plant read without encoders).
+        let narrow = vec![s; batch::NARROW];
+        group.throughput(criterion::Throughput::Elements(batch::NARROW as u64));
+        group.bench_function(format!("{name}_lanes_x{}", batch::NARROW), |b| {
+            b.iter(|| batch::run(black_box(&narrow), &reference))
+        });
+        group.throughput(criterion::Throughput::Elements(batch::LANES as u64));
     }
     group.finish();
 

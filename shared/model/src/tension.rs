@@ -521,8 +521,13 @@ impl FreeSystem {
 /// tenth of an episode's time), or `None` when `J^T J` is singular relative to its size.
 #[inline(always)]
 pub(crate) fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
-    let m = j.transpose() * j;
-    let (a, b, c, d, e, g) = (m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 1)], m[(1, 2)], m[(2, 2)]);
+    // The six entries of `J^T J` that it needs, each summed over the cables in order, as
+    // nalgebra's product sums them (by hand: whether the compiler inlined the product into the
+    // control law changed with unrelated code elsewhere in the crate, +3% of an episode).
+    let m = |r: usize, c: usize| {
+        j[(0, r)] * j[(0, c)] + j[(1, r)] * j[(1, c)] + j[(2, r)] * j[(2, c)] + j[(3, r)] * j[(3, c)]
+    };
+    let (a, b, c, d, e, g) = (m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2));
     let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);
     let (cd, ce, cf) = (a * g - c * c, b * c - a * e, a * d - b * b);
     let det = a * ca + b * cb + c * cc;
