@@ -174,7 +174,7 @@ pub const HALF: usize = LANES / 2;
 /// it wastes less ([`group_size`]).
 pub const NARROW: usize = LANES / 4;
 
-/// `lanes[..real]`, padded to `W` with copies of the last.
+/// `lanes` (at least one, at most `W`), padded to `W` lanes with copies of the last.
 fn padded<const W: usize>(lanes: &[Scenario]) -> [Scenario; W] {
     std::array::from_fn(|l| lanes[l.min(lanes.len() - 1)])
 }
@@ -191,31 +191,31 @@ fn run_part<const W: usize>(lanes: &[Scenario; W], reference: &Reference, group:
 
 /// How many of a batch's episodes to hand [`run`] or [`run_with_cutoff`] at a time (a call per
 /// group, the calls spread over threads) when they come in runs of `per` that are best kept in
-/// one group (a tuning candidate's realisations, which then bound its score together): `per`'s
-/// multiple that fills the group best, or the group where `per` does not fit in one.
+/// one group (a tuning candidate's realisations, which then bound its score together): the
+/// whole runs a group holds, or the group where a run does not fit in one.
 ///
 /// A group steps until its last lane ends, so the narrower the group, the less its lanes idle
 /// beside longer runs; but what a tick does once for all lanes (with encoders: the Kalman
 /// filter's covariance and gain, the forward kinematics' iterations) is shared by fewer.
-/// Measured on an AVX2 Zen 3 (docs/tuning.md, "Eight lanes"): on a plant read without
-/// encoders [`NARROW`] groups take as long per lane as [`HALF`] ones and the paper's tuning
-/// budget 14% less time; with encoders they take 22% more instructions per lane and a tuning
-/// 5% more time. So [`NARROW`] for a scenario read without encoders where it fills its lanes
-/// as well as [`HALF`], [`HALF`] otherwise.
+/// Measured on an AVX2 Zen 3 (docs/tuning.md, "Eight lanes"): on the paper's plant, read
+/// without encoders, [`NARROW`] groups take as long per lane as [`HALF`] ones and the paper's
+/// tuning budget 14% less time; on the realistic plant, with encoders, they take 22% more
+/// instructions per lane and a tuning about 7% more time. So [`NARROW`] for a scenario read
+/// without encoders where a narrow group holds whole runs and fills its lanes as fully as a
+/// half one (runs of 1, 2, 4, 6, 7 or 8), [`HALF`] otherwise. (Measured on the ideal plant
+/// only; the rule takes any plant read without encoders, winches and delay included, alike.)
 pub fn group_size(scenario: &Scenario, per: usize) -> usize {
     let per = per.max(1);
-    // The share of its lanes a group of `w` fills, and the episodes a call hands it.
-    let fill = |w: usize| -> (f64, usize) {
-        if per <= w {
-            let n = w / per * per;
-            (n as f64 / w as f64, n)
-        } else {
-            (per as f64 / (per.div_ceil(w) * w) as f64, w)
-        }
-    };
-    let (narrow, wide) = (fill(NARROW), fill(HALF));
+    // The episodes a group of `w` lanes takes: its whole runs, or itself.
+    let whole = |w: usize| if per <= w { w / per * per } else { w };
+    let (narrow, half) = (whole(NARROW), whole(HALF));
     let truth = matches!(scenario.realism.sensing, Sensing::Truth);
-    if truth && narrow.0 >= wide.0 { narrow.1 } else { wide.1 }
+    // `narrow / NARROW >= half / HALF`, the shares of the lanes filled.
+    if truth && per <= NARROW && narrow * HALF >= half * NARROW {
+        narrow
+    } else {
+        half
+    }
 }
 
 /// One lane group's episodes, with the widest vectors the processor has (the same operations
@@ -1206,8 +1206,8 @@ impl<'a, const W: usize> Group<'a, W> {
         // as bytes: in eight-lane groups the loops over bools took 13 instructions a lane-step
         // (0.4 in sixteen-lane ones; callgrind, docs/tuning.md "Eight lanes").
         let mut law_ok = [true; W];
+        let inf = F4::splat(f64::INFINITY);
         for q in quarters::<W>() {
-            let inf = F4::splat(f64::INFINITY);
             let finite = |x: &L<W>| F4::load(x, q).abs().lt(inf);
             let m = (finite(&p_seen[0]) & finite(&p_seen[1]) & finite(&p_seen[2]))
                 & (finite(&v_seen[0]) & finite(&v_seen[1]) & finite(&v_seen[2]));
@@ -1233,7 +1233,7 @@ impl<'a, const W: usize> Group<'a, W> {
         let mut no_command = [false; W];
         for l in 0..W {
             no_command[l] = (u8::from(self.alive[l])
-                & !(u8::from(law_ok[l]) & u8::from(on_anchor_free[l]) & u8::from(distributed[l])))
+                & (1 ^ (u8::from(law_ok[l]) & u8::from(on_anchor_free[l]) & u8::from(distributed[l]))))
                 != 0;
         }
         if any(&no_command) {
@@ -1483,7 +1483,7 @@ mod tests {
                 .collect();
             let expected: Vec<Option<Summary>> = scalar(&scenarios, &reference).into_iter().map(Some).collect();
             assert_eq!(
-                all_bits(&lanes_of::<LANES>(&scenarios, &reference)),
+                all_bits(&lanes_only(&scenarios, &reference)),
                 all_bits(&expected),
                 "{base:?}"
             );
@@ -1494,20 +1494,26 @@ mod tests {
     fn groups_are_narrow_without_encoders_where_they_fill_as_well_and_hold_whole_runs() {
         let paper = Scenario::paper();
         let realistic = paper.realistic();
+        assert!(matches!(paper.realism.sensing, Sensing::Truth));
         assert!(matches!(realistic.realism.sensing, Sensing::Encoders { .. }));
-        // Without encoders: eight lanes, unless a half group fills better.
-        assert_eq!(group_size(&paper, 1), NARROW);
-        assert_eq!(group_size(&paper, 2), NARROW);
-        assert_eq!(group_size(&paper, 4), NARROW);
-        assert_eq!(group_size(&paper, 5), 15, "5 of 8 lanes against 15 of 16");
+        // Without encoders: eight lanes where they hold whole runs as fully as sixteen.
+        for per in [0, 1, 2, 4, 8] {
+            assert_eq!(group_size(&paper, per), NARROW, "runs of {per}");
+        }
+        assert_eq!(group_size(&paper, 6), 6, "6 of 8 lanes, as 12 of 16");
+        assert_eq!(group_size(&paper, 7), 7, "7 of 8 lanes, as 14 of 16");
         assert_eq!(group_size(&paper, 3), 15, "6 of 8 lanes against 15 of 16");
-        // Runs longer than a group: 20 in three narrow groups (20 of 24) or two half ones.
-        assert_eq!(group_size(&paper, 20), NARROW);
-        // With encoders: half groups, whole runs in them.
-        assert_eq!(group_size(&realistic, 1), HALF);
-        assert_eq!(group_size(&realistic, 5), 15);
-        assert_eq!(group_size(&realistic, 40), HALF);
-        assert_eq!(group_size(&realistic, 0), HALF, "no realisations: one run each");
+        assert_eq!(group_size(&paper, 5), 15, "5 of 8 lanes against 15 of 16");
+        // Runs that fit in sixteen lanes and not in eight stay whole in sixteen.
+        assert_eq!(group_size(&paper, 9), 9);
+        assert_eq!(group_size(&paper, 16), HALF);
+        // Longer runs span groups of sixteen.
+        assert_eq!(group_size(&paper, 17), HALF);
+        assert_eq!(group_size(&paper, 40), HALF);
+        // With encoders: sixteen lanes, whole runs in them.
+        for (per, want) in [(0, HALF), (1, HALF), (5, 15), (6, 12), (9, 9), (16, HALF), (40, HALF)] {
+            assert_eq!(group_size(&realistic, per), want, "runs of {per} with encoders");
+        }
     }
 
     #[test]
@@ -1554,15 +1560,21 @@ mod tests {
     /// A cutoff that cuts every third episode once it has run 900 steps (it is consulted every
     /// 100): those give the summary of the same episode 900 steps long, the others, and one
     /// that diverged before, the whole episode's, bit for bit, on both plants. More episodes
-    /// than half a group: on AVX2 the second half is shown with its own first episode.
+    /// than half a group: on AVX2 the second half is shown with its own first episode; and
+    /// fewer than a narrow group (its padding cut with the first call).
     #[test]
     fn lanes_a_cutoff_stops_hold_the_books_of_the_steps_they_ran() {
         const CUT_AT: u64 = 900;
         let paper = Case::FuzzyPid.scenario(&Scenario::paper());
         let realistic = Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper().realistic());
-        for base in [paper, realistic] {
+        for (base, n) in [
+            (paper, HALF + 3),
+            (realistic, HALF + 3),
+            (paper, NARROW - 3),
+            (realistic, NARROW - 3),
+        ] {
             let reference = Reference::new(&base);
-            let scenarios: Vec<Scenario> = (0..HALF + 3)
+            let scenarios: Vec<Scenario> = (0..n)
                 .map(|i| {
                     let mut g = Gains::paper();
                     g.kp *= 0.5 + 0.1 * i as f64;
@@ -1658,8 +1670,8 @@ mod tests {
 
     fn lanes_only(scenarios: &[Scenario], reference: &Reference) -> Vec<Option<Summary>> {
         let lanes = lanes_of::<LANES>(scenarios, reference);
-        assert_eq!(lanes_of::<HALF>(scenarios, reference), lanes);
-        assert_eq!(lanes_of::<NARROW>(scenarios, reference), lanes);
+        assert_eq!(all_bits(&lanes_of::<HALF>(scenarios, reference)), all_bits(&lanes));
+        assert_eq!(all_bits(&lanes_of::<NARROW>(scenarios, reference)), all_bits(&lanes));
         lanes
     }
 

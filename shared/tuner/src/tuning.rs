@@ -204,11 +204,11 @@ impl Objective {
         let per = self.realisations.len().max(1);
         let episodes: Vec<Scenario> = xs.iter().flat_map(|x| self.episodes_for(x)).collect();
         let runs: Vec<Summary> = if batch::supports(&self.scenario) {
-            // Groups no wider than half of `batch::LANES`: as fast per lane as whole ones (AVX2
-            // runs whole ones as two halves; on AVX-512, 16 lanes and 32 took the same time per
-            // episode), and more pieces to share among the threads (the realistic full
-            // budget's 600 episodes an iteration made 19 whole groups: 10 on one thread, 9 on
-            // the other).
+            // Groups of `batch::group_size`: no wider than half of `batch::LANES` (AVX2 runs
+            // whole ones as two halves; on AVX-512, 16 lanes and 32 took the same time per
+            // episode), so more pieces to share among the threads (the realistic full budget's
+            // 600 episodes an iteration made 19 whole groups: 10 on one thread, 9 on the
+            // other), and narrower where that idles fewer lanes at no cost per lane.
             episodes
                 .par_chunks(batch::group_size(&self.scenario, per))
                 .flat_map_iter(|group| batch::run(group, &self.reference))
@@ -495,6 +495,8 @@ mod tests {
         let half = cdpr_model::batch::HALF;
         for (phase, scenario, realisations, candidates) in [
             (Phase::FuzzyGains, base(), 0, half + 5),
+            // Realisations (payloads) on the paper's plant: narrow groups of whole candidates.
+            (Phase::SlidingSlope, base(), 6, 5),
             (Phase::SlidingSlope, realistic, 5, half + 5),
             (Phase::FuzzyGains, realistic, half as u32 + 1, 6),
         ] {
