@@ -3,7 +3,10 @@
 //! `cdpr_model::batch`), for instruction counts under `valgrind --tool=callgrind`, which count
 //! the same on a busy machine (`scripts/episode-cost.sh`).
 //!
-//! `episodes [paper|realistic] [N] [scalar|lanes]`
+//! `episodes [paper|realistic] [N] [scalar|lanes] [WIDTH]`: with WIDTH, the lanes are handed to
+//! `batch::run` WIDTH episodes at a time, as the tuner hands them (`batch::group_size`), so
+//! that groups of that width run (at most `batch::LANES`; a group of up to `batch::NARROW` or
+//! `batch::HALF` episodes runs that narrow).
 
 use cdpr_model::batch;
 use cdpr_model::episode::{self, Reference, Scenario};
@@ -13,6 +16,14 @@ fn main() {
     let plant = args.next().unwrap_or_else(|| "paper".into());
     let n: u32 = args.next().and_then(|v| v.parse().ok()).unwrap_or(10);
     let path = args.next().unwrap_or_else(|| "scalar".into());
+    let width: usize = match args.next().map(|v| v.parse()) {
+        None => batch::LANES,
+        Some(Ok(w)) if w >= 1 => w,
+        Some(_) => {
+            eprintln!("episodes: WIDTH must be a whole number of at least 1");
+            std::process::exit(2);
+        }
+    };
     let scenario = match plant.as_str() {
         "paper" => Scenario::paper(),
         "realistic" => Scenario::paper().realistic(),
@@ -34,8 +45,9 @@ fn main() {
             // The noise drawn once, as the tuner draws it.
             let reference = reference.with_noise(&[scenario.realism]);
             let scenarios = vec![scenario; n as usize];
-            batch::run(std::hint::black_box(&scenarios), &reference)
-                .iter()
+            std::hint::black_box(&scenarios)
+                .chunks(width)
+                .flat_map(|group| batch::run(group, &reference))
                 .map(|s| s.itae)
                 .sum()
         }
