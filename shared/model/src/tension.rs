@@ -201,12 +201,12 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
 /// The tensions within the bounds `[lo_n, hi_n]` whose force `-J^T T` is closest to `force_n`:
 /// the box-constrained least-squares problem `min |-J^T T - f|^2` in four unknowns, solved
 /// exactly up to rounding (the optimality conditions are checked to 1e-9 relative, so the
-/// result may differ from the all-faces search's in the last bits). The problem is convex, so a point of the box where the optimality (KKT)
-/// conditions hold is a minimum: each free cable's least-squares equation holds, and the
-/// gradient pushes each cable at a bound outwards. A short active-set search
-/// ([`active_set`]) looks for such a point from the face the force's null-space line misses
-/// the box by, and checks the conditions; where it does not find one within a few moves
-/// (rare: degenerate or nearly so), every face is tried ([`closest_of_all_faces`]). A force
+/// result may differ from the all-faces search's in the last bits). The problem is convex, so
+/// a point of the box where the optimality (KKT) conditions hold is a minimum: each free
+/// cable's least-squares equation holds, and the gradient pushes each cable at a bound
+/// outwards. A short active-set search looks for such a point from the face the force's
+/// null-space line misses the box by, and checks the conditions; where it does not find one
+/// within a few moves (rare: degenerate or nearly so), every face is tried. A force
 /// out of reach has a single closest force, and the tensions that produce it are unique
 /// unless the problem is degenerate; either way both searches give a minimum. Allocation-free.
 /// The bounds must be finite with `lo_n <= hi_n` (what the distributions pass); a NaN force
