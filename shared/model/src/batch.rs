@@ -203,7 +203,9 @@ fn run_part<const W: usize>(lanes: &[Scenario; W], reference: &Reference, group:
 /// instructions per lane and a tuning about 7% more time. So [`NARROW`] for a scenario read
 /// without encoders where a narrow group holds whole runs and fills its lanes as fully as a
 /// half one (runs of 1, 2, 4, 6, 7 or 8), [`HALF`] otherwise. (Measured on the ideal plant
-/// only; the rule takes any plant read without encoders, winches and delay included, alike.)
+/// only; the rule takes any plant read without encoders, winches and delay included, alike.
+/// On a Zen 4 with AVX-512, in a noisy hour, the paper's budget took 11.2-11.9 s in narrow
+/// groups and 11.9-12.9 s in half ones.)
 pub fn group_size(scenario: &Scenario, per: usize) -> usize {
     let per = per.max(1);
     // The episodes a group of `w` lanes takes: its whole runs, or itself.
