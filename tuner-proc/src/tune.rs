@@ -80,7 +80,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.0)]
     activity_penalty: f64,
     /// Score each candidate on this many seeded realisations of the configured realism
-    /// ([realism]: sensor noise seeds, payloads within +-20%) and average (0: the
+    /// (`[realism]`: sensor noise seeds, payloads within +-20%) and average (0: the
     /// configuration as it is).
     #[arg(long, default_value_t = 0)]
     realisations: u32,

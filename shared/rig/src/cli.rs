@@ -61,7 +61,7 @@ pub struct ScenarioArgs {
     /// realistic plant (`tuner-proc print-config --paper` writes the paper's own).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Gains file (TOML, the keys of a [gains] table) put over the configuration's gains.
+    /// Gains file (TOML, the keys of a `[gains]` table) put over the configuration's gains.
     #[arg(long)]
     pub gains: Option<PathBuf>,
 }
@@ -81,7 +81,7 @@ impl ScenarioArgs {
 pub struct RigArgs {
     #[command(flatten)]
     pub files: ScenarioArgs,
-    /// Rig instance name (overrides rig.name): its services are cdpr/<name>/...
+    /// Rig instance name (overrides rig.name): its services are `cdpr/<name>/...`
     #[arg(long)]
     pub rig: Option<String>,
 }
