@@ -1,0 +1,98 @@
+//! Lane groups taken in turn: the current rayon pool's threads each take the next group as
+//! they come free.
+//!
+//! A batch's groups come longest-lived first ([`crate::lane_order`]) and an iteration of the
+//! optimiser waits for its last group. Split in halves, as rayon splits a slice, one thread
+//! gets the long groups and the other the short ones, and the batch ends on a long group
+//! still running on one thread while the other has run out of work; taken in turn, the last
+//! groups to start are the short ones (docs/tuning.md, "Groups in turn", measures it).
+
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// `f(0)`, ..., `f(n - 1)` on the current rayon pool, started in that order, each by the
+/// first thread free; the results in index order (so they do not depend on the threads).
+pub fn run_in_turn<T: Send + Sync>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let next = AtomicUsize::new(0);
+    let slots: Vec<OnceLock<T>> = (0..n).map(|_| OnceLock::new()).collect();
+    rayon::broadcast(|_| {
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some(slot) = slots.get(i) else {
+                break;
+            };
+            // Each index is taken once, so its slot is empty.
+            let _ = slot.set(f(i));
+        }
+    });
+    slots
+        .into_iter()
+        .map(|slot| slot.into_inner().expect("every index below n was taken and run"))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Mutex;
+
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool")
+    }
+
+    #[test]
+    fn every_index_runs_once_and_the_results_come_in_index_order() {
+        for threads in [1, 2, 3] {
+            let started = Mutex::new(Vec::new());
+            let out = pool(threads).install(|| {
+                run_in_turn(40, |i| {
+                    started.lock().expect("lock").push(i);
+                    // Uneven work, so that the threads overtake one another.
+                    std::thread::sleep(std::time::Duration::from_micros(((i * 7) % 5) as u64 * 200));
+                    i * i
+                })
+            });
+            assert_eq!(out, (0..40).map(|i| i * i).collect::<Vec<_>>(), "{threads} threads");
+            let mut started = started.into_inner().expect("lock");
+            started.sort_unstable();
+            assert_eq!(
+                started,
+                (0..40).collect::<Vec<_>>(),
+                "{threads} threads: each index once"
+            );
+        }
+    }
+
+    #[test]
+    fn while_one_thread_is_busy_the_other_takes_the_rest_in_order() {
+        // Index 0 runs until every other index has run, so on two threads the other one runs
+        // them all, in turn: 1, 2, ... (split in halves, as rayon splits a slice, it would
+        // start on the second half and steal the first half's pieces after).
+        let ran = Mutex::new(Vec::new());
+        let n = 12;
+        let out = pool(2).install(|| {
+            run_in_turn(n, |i| {
+                if i == 0 {
+                    let since = std::time::Instant::now();
+                    while ran.lock().expect("lock").len() < n - 1 {
+                        assert!(since.elapsed().as_secs() < 20, "the other thread did not take the rest");
+                        std::thread::yield_now();
+                    }
+                } else {
+                    ran.lock().expect("lock").push(i);
+                }
+                i
+            })
+        });
+        assert_eq!(out, (0..n).collect::<Vec<_>>());
+        assert_eq!(ran.into_inner().expect("lock"), (1..n).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn no_work_gives_no_results() {
+        assert!(pool(2).install(|| run_in_turn(0, |i| i)).is_empty());
+    }
+}
