@@ -31,6 +31,20 @@ pub fn run_in_turn<T: Send + Sync>(n: usize, f: impl Fn(usize) -> T + Sync) -> V
         .collect()
 }
 
+/// `f(g, chunk)` for the `width`-long chunks of `items` (the last may be shorter; `g` counts
+/// them), run as [`run_in_turn`] runs them; their results one after the other.
+pub fn chunks_in_turn<I: Sync, R: Send + Sync>(
+    items: &[I],
+    width: usize,
+    f: impl Fn(usize, &[I]) -> Vec<R> + Sync,
+) -> Vec<R> {
+    let chunks: Vec<&[I]> = items.chunks(width.max(1)).collect();
+    run_in_turn(chunks.len(), |g| f(g, chunks[g]))
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,5 +108,13 @@ mod tests {
     #[test]
     fn no_work_gives_no_results() {
         assert!(pool(2).install(|| run_in_turn(0, |i| i)).is_empty());
+    }
+
+    #[test]
+    fn chunks_come_back_in_the_items_order_with_their_counts() {
+        let items: Vec<u32> = (0..10).collect();
+        let out = pool(2).install(|| chunks_in_turn(&items, 4, |g, chunk| chunk.iter().map(|&x| (g, x)).collect()));
+        let want: Vec<(usize, u32)> = (0..10).map(|x| (x as usize / 4, x)).collect();
+        assert_eq!(out, want);
     }
 }

@@ -8,7 +8,7 @@
 //! with a negative tension are settings. A run that diverges scores above every run that
 //! does not, the earlier the worse.
 
-use crate::in_turn::run_in_turn;
+use crate::in_turn::chunks_in_turn;
 use crate::lane_order::LaneOrder;
 use crate::optimiser::{Bounds, Need};
 use cdpr_model::Vec3;
@@ -211,11 +211,9 @@ impl Objective {
             // 600 episodes an iteration made 19 whole groups: 10 on one thread, 9 on the
             // other), and narrower where that idles fewer lanes at no cost per lane. Each
             // thread takes the next group as it comes free.
-            let chunks: Vec<&[Scenario]> = episodes.chunks(batch::group_size(&self.scenario, per)).collect();
-            run_in_turn(chunks.len(), |g| batch::run(chunks[g], &self.reference))
-                .into_iter()
-                .flatten()
-                .collect()
+            chunks_in_turn(&episodes, batch::group_size(&self.scenario, per), |_, group| {
+                batch::run(group, &self.reference)
+            })
         } else {
             // What the lanes do not cover runs one episode per task.
             episodes
@@ -257,16 +255,12 @@ impl Objective {
         let needs: Vec<Need> = ranked.iter().map(|&c| needs[c]).collect();
         let episodes: Vec<Scenario> = ranked.iter().flat_map(|&c| self.episodes_for(&xs[c])).collect();
         // The groups in turn, longest-lived first: the last to start are the shortest.
-        let chunks: Vec<&[Scenario]> = episodes.chunks(group).collect();
-        let endings: Vec<Ending> = run_in_turn(chunks.len(), |g| {
+        let endings: Vec<Ending> = chunks_in_turn(&episodes, group, |g, chunk| {
             let cutoff = |first: usize, lanes: &[Option<Ending>], stop: &mut [bool]| {
                 self.cut(g * group + first, lanes, &needs, stop)
             };
-            batch::run_with_cutoff(chunks[g], &self.reference, &cutoff)
-        })
-        .into_iter()
-        .flatten()
-        .collect();
+            batch::run_with_cutoff(chunk, &self.reference, &cutoff)
+        });
         let mut cut = 0;
         let mut steps = vec![0; xs.len()];
         for (&c, runs) in ranked.iter().zip(endings.chunks(per)) {
