@@ -382,6 +382,43 @@ fn a_stalled_plant_catches_up_with_closed_loop_ticks_not_held_tensions() {
     assert!(r.misses_by_cause.get("plant_wakeup").copied().unwrap_or(0) >= stalled.len() as u64);
 }
 
+/// A controller-proc the machine stalls (here: SIGSTOP for 15 ms in every 20, to the run's
+/// end) answers its backlog when it runs again: its ticks are late, none is lost, not even
+/// those of the run's last milliseconds, whose answers the plant waits for after its last
+/// tick (plant::DRAIN_NS). With a wait of one budget (0.5 ms) after the run, as before, the
+/// run most often ended with the controller stopped and its last ticks counted lost.
+#[test]
+fn a_controller_stalled_to_the_end_of_the_run_is_late_but_loses_no_tick() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let Realtime {
+        disturbance: d,
+        controller: c,
+        plant: mut p,
+        ..
+    } = start_realtime("cstall", dir.path(), "1", false);
+    let mut stalls = 0;
+    while !p.has_ended() {
+        c.signal(libc::SIGSTOP);
+        std::thread::sleep(Duration::from_millis(15));
+        c.signal(libc::SIGCONT);
+        stalls += 1;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let (p, c, d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
+    assert!(p.status.success(), "plant: {}", stderr(&p));
+    assert!(c.status.success(), "controller: {}", stderr(&c));
+    assert!(d.status.success(), "disturbance: {}", stderr(&d));
+    let r = report(dir.path());
+    accounted(&r);
+    assert_eq!(r.ticks, 1000);
+    assert_eq!(r.lost_samples, 0, "after {stalls} stalls: {r:?}");
+    assert!(r.late_tensions >= 100, "the stalls made answers late: {r:?}");
+    assert_eq!(
+        r.latency_us["sensor_to_actuator"].count, 1000,
+        "every tick's answer came"
+    );
+}
+
 #[test]
 fn a_killed_plant_is_noticed_by_the_controller_within_its_stale_time() {
     let dir = tempfile::tempdir().expect("temp dir");

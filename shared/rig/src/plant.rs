@@ -157,6 +157,12 @@ impl IntervalOptions {
 /// Misses logged tick by tick (more are counted, not logged).
 pub const MISS_LOG_CAPACITY: usize = 100_000;
 
+/// How long the plant waits, after its last tick, for answers still in flight. A controller
+/// the machine stalled (a VM's vCPU taken away for several ms) answers its backlog when it
+/// runs again: those ticks are late, not lost. A tick unanswered by then is lost. The wait
+/// ends as soon as every tick is accounted for.
+pub const DRAIN_NS: u64 = 250_000_000;
+
 /// The run's histograms, the current interval's when interval logs are kept, and the current
 /// tick's values (for the recording).
 struct StageBooks {
@@ -588,15 +594,31 @@ impl PlantLoop<'_> {
         if stopped_early {
             self.ports.stop_line.request();
         }
-        let drain_until = monotonic_ns() + self.budget_ns;
-        while monotonic_ns() < drain_until && self.on_time + self.n.late < self.n.ticks {
+        let drain_until = monotonic_ns() + DRAIN_NS;
+        // Answers without tensions (a controller with no command) that came in the drain:
+        // not applied, not booked, but answers all the same.
+        let mut answered_without = 0;
+        loop {
             while let Ok(Some(ts)) = self.ports.tension_sub.receive() {
                 let t = *ts.payload();
-                if t.status == TENSION_OK && t.tick < self.n.ticks {
+                if t.tick >= self.n.ticks {
+                    continue;
+                }
+                if t.status == TENSION_OK {
                     self.book_late(t, monotonic_ns());
+                } else {
+                    answered_without += 1;
                 }
             }
-            std::thread::sleep(Duration::from_micros(100));
+            let now = monotonic_ns();
+            if !self.awaiting_answers(answered_without) || now >= drain_until {
+                break;
+            }
+            // Wakes on the controller's notification; a peer that forgets to notify is read
+            // every millisecond all the same.
+            if wait_readable_until_ns(self.tension_fd, drain_until.min(now + 1_000_000)) {
+                let _ = self.ports.tension_listener.try_wait(|_| {});
+            }
         }
         self.book.close();
         if let Some(log) = self.histograms.interval.take() {
@@ -610,6 +632,13 @@ impl PlantLoop<'_> {
             misses: self.book.log().to_vec(),
         };
         Ok((run, self.tap))
+    }
+
+    /// Whether some tick may still be answered: neither applied, late, refused, dropped nor
+    /// among the `answered_without` a tension.
+    fn awaiting_answers(&self, answered_without: u64) -> bool {
+        let books = self.side.books();
+        self.on_time + self.n.late + self.n.rejected + books.dropped + answered_without < self.n.ticks
     }
 
     fn report(&mut self, stopped_early: bool) -> RunReport {
