@@ -387,6 +387,8 @@ fn a_stalled_plant_catches_up_with_closed_loop_ticks_not_held_tensions() {
 /// those of the run's last milliseconds, whose answers the plant waits for after its last
 /// tick (plant::DRAIN_NS). With a wait of one budget (0.5 ms) after the run, as before, the
 /// run most often ended with the controller stopped and its last ticks counted lost.
+/// A stop longer than the controller's 64 states of buffer would lose states for real: the
+/// longest is measured and said.
 #[test]
 fn a_controller_stalled_to_the_end_of_the_run_is_late_but_loses_no_tick() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -396,12 +398,13 @@ fn a_controller_stalled_to_the_end_of_the_run_is_late_but_loses_no_tick() {
         plant: mut p,
         ..
     } = start_realtime("cstall", dir.path(), "1", false);
-    let mut stalls = 0;
+    let (mut stalls, mut longest) = (0, Duration::ZERO);
     while !p.has_ended() {
+        let stopped = std::time::Instant::now();
         c.signal(libc::SIGSTOP);
         std::thread::sleep(Duration::from_millis(15));
         c.signal(libc::SIGCONT);
-        stalls += 1;
+        (stalls, longest) = (stalls + 1, longest.max(stopped.elapsed()));
         std::thread::sleep(Duration::from_millis(5));
     }
     let (p, c, d) = (p.finish(LONG), c.finish(LONG), d.finish(LONG));
@@ -411,7 +414,10 @@ fn a_controller_stalled_to_the_end_of_the_run_is_late_but_loses_no_tick() {
     let r = report(dir.path());
     accounted(&r);
     assert_eq!(r.ticks, 1000);
-    assert_eq!(r.lost_samples, 0, "after {stalls} stalls: {r:?}");
+    assert_eq!(
+        r.lost_samples, 0,
+        "after {stalls} stalls, the longest {longest:?}: {r:?}"
+    );
     assert!(r.late_tensions >= 100, "the stalls made answers late: {r:?}");
     assert_eq!(
         r.latency_us["sensor_to_actuator"].count, 1000,
