@@ -49,12 +49,15 @@ fn benches(c: &mut Criterion) {
         group.bench_function(format!("{name}_lanes_x{}", batch::LANES), |b| {
             b.iter(|| batch::run(black_box(&scenarios), &reference))
         });
-        // One narrow group (what the tuner runs on a plant read without encoders).
-        let narrow = vec![s; batch::NARROW];
-        group.throughput(criterion::Throughput::Elements(batch::NARROW as u64));
-        group.bench_function(format!("{name}_lanes_x{}", batch::NARROW), |b| {
-            b.iter(|| batch::run(black_box(&narrow), &reference))
-        });
+        // The tuner's widths (`batch::group_size`): a half group (a plant read with encoders)
+        // and a narrow one (without).
+        for width in [batch::HALF, batch::NARROW] {
+            let part = vec![s; width];
+            group.throughput(criterion::Throughput::Elements(width as u64));
+            group.bench_function(format!("{name}_lanes_x{width}"), |b| {
+                b.iter(|| batch::run(black_box(&part), &reference))
+            });
+        }
         group.throughput(criterion::Throughput::Elements(batch::LANES as u64));
     }
     group.finish();
