@@ -12,10 +12,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// `f(0)`, ..., `f(n - 1)` on the current rayon pool, started in that order, each by the
 /// first thread free; the results in index order (so they do not depend on the threads).
+///
+/// One taker per thread of the pool, spawned in a scope rather than broadcast: a thread busy
+/// elsewhere (in another parallel loop of the same pool) is not waited for, the free ones
+/// take its share.
 pub fn run_in_turn<T: Send + Sync>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
     let next = AtomicUsize::new(0);
     let slots: Vec<OnceLock<T>> = (0..n).map(|_| OnceLock::new()).collect();
-    rayon::broadcast(|_| {
+    let take = || {
         loop {
             let i = next.fetch_add(1, Ordering::Relaxed);
             let Some(slot) = slots.get(i) else {
@@ -23,6 +27,11 @@ pub fn run_in_turn<T: Send + Sync>(n: usize, f: impl Fn(usize) -> T + Sync) -> V
             };
             // Each index is taken once, so its slot is empty.
             let _ = slot.set(f(i));
+        }
+    };
+    rayon::scope(|s| {
+        for _ in 0..rayon::current_num_threads().min(n) {
+            s.spawn(|_| take());
         }
     });
     slots
@@ -103,6 +112,31 @@ mod tests {
         });
         assert_eq!(out, (0..n).collect::<Vec<_>>());
         assert_eq!(ran.into_inner().expect("lock"), (1..n).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_thread_busy_in_another_loop_of_the_pool_is_not_waited_for() {
+        // One thread spins until the turn, started beside it on the same pool, has run: the
+        // other thread must run all of it (a broadcast would wait for the spinning thread).
+        let done = std::sync::atomic::AtomicBool::new(false);
+        let (saw_it, out) = pool(2).install(|| {
+            rayon::join(
+                || {
+                    let since = std::time::Instant::now();
+                    while !done.load(Ordering::Acquire) && since.elapsed().as_secs() < 10 {
+                        std::thread::yield_now();
+                    }
+                    done.load(Ordering::Acquire)
+                },
+                || {
+                    let out = run_in_turn(6, |i| i * 2);
+                    done.store(true, Ordering::Release);
+                    out
+                },
+            )
+        });
+        assert!(saw_it, "the turn waited for the busy thread");
+        assert_eq!(out, vec![0, 2, 4, 6, 8, 10]);
     }
 
     #[test]
