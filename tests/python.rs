@@ -176,5 +176,16 @@ fn a_foxglove_protocol_client_receives_the_live_view_during_a_run() {
     let o = rig.join().expect("the rig's thread");
     assert!(o.plant.status.success(), "{}", stderr(&o.plant));
     assert!(client.status.success(), "{}{}", stdout(&client), stderr(&client));
-    assert!(stdout(&client).contains("/state 500"), "{}", stdout(&client));
+    // "/state N (ticks a..b), /tension M (...)": each at least 500 (one topic gets more while
+    // the client waits for the other's last).
+    let summary = stdout(&client);
+    for topic in ["/state", "/tension"] {
+        let n: u64 = summary
+            .split(&format!("{topic} "))
+            .nth(1)
+            .and_then(|rest| rest.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no count for {topic} in {summary}"));
+        assert!(n >= 500, "{topic}: {n} messages: {summary}");
+    }
 }

@@ -9,9 +9,10 @@ server, which plant-proc --live runs) and foxglove.websocket.v1 (the older ws-pr
 servers; the same messages), waits for the server's
 `advertise` of every named topic, subscribes to them, and receives binary message-data frames
 (opcode 0x01, u32 subscription id, u64 log time, payload; little-endian) until each topic had
---messages of them. Each payload must be JSON (the channel's encoding "json") with a `tick`.
-Exits 0 with a one-line summary; 1 on timeout, naming what was missing, or on a bad frame;
-2 when it cannot connect.
+--messages of them (a topic may get more while it waits for the others). Each payload must be
+JSON (the channel's encoding "json") with a `tick`. A refused connection (the rig still
+starting) is tried again every 0.1 s until --timeout-s. Exits 0 with a one-line summary; 1 on
+timeout, naming what was missing, or on a bad frame; 2 when it cannot connect.
 """
 
 import argparse
@@ -23,6 +24,7 @@ import time
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 OP_MESSAGE_DATA = 0x01
+RETRY_S = 0.1  # between connection attempts while nobody listens on the port yet
 
 
 class Failure(Exception):
@@ -50,13 +52,20 @@ async def run(host, port, topics, messages, timeout_s):
         return "; ".join(parts)
 
     uri = f"ws://{host}:{port}"
-    try:
-        ws = await asyncio.wait_for(
-            connect(uri, subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=None),
-            timeout=max(deadline - time.monotonic(), 0.001),
-        )
-    except (OSError, asyncio.TimeoutError) as e:
-        raise ConnectionError(f"cannot connect to {uri}: {e!r}") from e
+    while True:
+        try:
+            ws = await asyncio.wait_for(
+                connect(uri, subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=None),
+                timeout=max(deadline - time.monotonic(), 0.001),
+            )
+            break
+        except ConnectionRefusedError as e:
+            # The rig may still be starting: nobody listens yet. Try again until the deadline.
+            if time.monotonic() + RETRY_S >= deadline:
+                raise ConnectionError(f"cannot connect to {uri} within {timeout_s:g} s: {e!r}") from e
+            await asyncio.sleep(RETRY_S)
+        except (OSError, asyncio.TimeoutError) as e:
+            raise ConnectionError(f"cannot connect to {uri}: {e!r}") from e
     async with ws:
         if ws.subprotocol not in SUBPROTOCOLS:
             raise Failure(f"{uri} answered subprotocol {ws.subprotocol!r}, none of {SUBPROTOCOLS}")
