@@ -107,7 +107,13 @@ fn a_recorded_realtime_run_with_a_gains_push_replays_identically() {
     assert!(p.status.success(), "{}", stderr(&p));
     let reading = assert_every_tick(&mcap, 3000);
     let versions: Vec<u64> = reading.gains.iter().map(|g| g.version).collect();
-    assert_eq!(versions.len(), 1, "the push is recorded once: {versions:?}");
+    assert_eq!(
+        versions.len(),
+        1,
+        "the push is recorded once: {versions:?}; push: {}; plant: {}",
+        stdout(&push),
+        stderr(&p)
+    );
     let (code, text) = replay(&mcap, &["--json"]);
     assert_eq!(code, Some(0), "{text}");
     let json: serde_json::Value = serde_json::from_str(text.lines().next().expect("a line")).expect("json");

@@ -8,8 +8,11 @@
 //! scheduling (its CPU and priority, if `[rig]` set them) and the loop waits for room in a full
 //! queue, so nothing is lost however busy the machine is (a writer that died is the
 //! exception: its entries are then counted as dropped).
-//! The thread wakes every 20 ms to write what queued up, and also records the gains pushes it
-//! sees on the rig's gains topic.
+//! The thread wakes every 20 ms to write what queued up, and also records the gains pushes
+//! seen on the rig's gains topic. Those are watched by a thread of ordinary scheduling
+//! ([`watch_gains`]): a push's sample goes with its publisher, and `tuner-proc push` stays only
+//! 250 ms after the controller applied it, which a SCHED_IDLE writer on a busy machine can
+//! sleep through.
 
 use crate::RigError;
 use cdpr_ipc::samples::GainsSample;
@@ -18,7 +21,8 @@ use cdpr_record::frame::Entry;
 use cdpr_record::writer::{RecordOptions, RunInfo, Writer, Written};
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -104,11 +108,7 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
                     return Ok((Written::default(), 0));
                 }
             };
-            // Gains pushes as the controller receives them (history 1: also one made before).
-            let node = services::node("recorder").ok();
-            let gains = node
-                .as_ref()
-                .and_then(|n| services::subscriber::<GainsSample>(n, &rig, Topic::Gains).ok());
+            let (stop_watching, pushes, watcher) = watch_gains(rig);
             let mut ticks = 0;
             loop {
                 let mut any = false;
@@ -119,8 +119,8 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
                     }
                     writer.write(&entry);
                 }
-                while let Some(Ok(Some(g))) = gains.as_ref().map(|s| s.receive()) {
-                    writer.write(&Entry::Gains(*g.payload()));
+                while let Ok(g) = pushes.try_recv() {
+                    writer.write(&Entry::Gains(g));
                 }
                 if consumer.is_abandoned() && consumer.is_empty() {
                     break;
@@ -128,6 +128,13 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
                 if !any {
                     std::thread::sleep(WAKE_EVERY);
                 }
+            }
+            stop_watching.store(true, Ordering::Relaxed);
+            if let Some(w) = watcher {
+                let _ = w.join();
+            }
+            while let Ok(g) = pushes.try_recv() {
+                writer.write(&Entry::Gains(g));
             }
             let written = writer
                 .finish(gone.load(Ordering::Relaxed), ticks)
@@ -160,6 +167,45 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
             path: options.path.clone(),
         },
     ))
+}
+
+/// Watches the rig's gains topic (history 1: also a push made before the run) from a thread
+/// of ordinary scheduling that wakes every [`WAKE_EVERY`], and hands each push to the writer;
+/// it ends when told to. Where the topic cannot be opened the pushes are not recorded, and
+/// the run says so on stderr.
+fn watch_gains(rig: String) -> (Arc<AtomicBool>, mpsc::Receiver<GainsSample>, Option<JoinHandle<()>>) {
+    let stop = Arc::new(AtomicBool::new(false));
+    let (tx, rx) = mpsc::channel();
+    let told = stop.clone();
+    let watcher = std::thread::Builder::new()
+        .name("recorder-gains".into())
+        .spawn(move || {
+            crate::realtime::ordinary_thread();
+            let subscribed = services::node("recorder")
+                .and_then(|node| services::subscriber::<GainsSample>(&node, &rig, Topic::Gains).map(|s| (node, s)));
+            let (_node, gains) = match subscribed {
+                Ok(ports) => ports,
+                Err(e) => {
+                    eprintln!("plant-proc: the recording will not hold gains pushes: {e}");
+                    return;
+                }
+            };
+            while !told.load(Ordering::Relaxed) {
+                while let Ok(Some(g)) = gains.receive() {
+                    if tx.send(*g.payload()).is_err() {
+                        return;
+                    }
+                }
+                std::thread::sleep(WAKE_EVERY);
+            }
+        });
+    match watcher {
+        Ok(w) => (stop, rx, Some(w)),
+        Err(e) => {
+            eprintln!("plant-proc: the recording will not hold gains pushes: cannot start a thread: {e}");
+            (stop, rx, None)
+        }
+    }
 }
 
 impl RecordSummary {
