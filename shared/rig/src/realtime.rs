@@ -49,27 +49,29 @@ pub fn apply(cpu: i32, fifo_priority: i32, lock_memory: bool) -> Vec<String> {
 /// inherits both): SCHED_IDLE, so that it runs only when the loops leave a CPU free and any
 /// of them preempts it at once, on any CPU. What the system refuses is left as it is.
 pub fn background_thread() {
-    unpinned_thread(libc::SCHED_IDLE);
+    let _ = unpinned_thread(libc::SCHED_IDLE);
 }
 
 /// Makes the calling thread an ordinary one (SCHED_OTHER, on any CPU), whatever the thread
-/// that started it had: for a helper that must run within a few ms on a busy machine, and
-/// does little (what the system refuses is left as it is).
-pub fn ordinary_thread() {
-    unpinned_thread(libc::SCHED_OTHER);
+/// that started it had (leaving SCHED_FIFO is always allowed; leaving SCHED_IDLE needs
+/// privileges): for a helper that must run within a few ms on a busy machine, and does
+/// little. The error is the system's refusal of the policy.
+pub fn ordinary_thread() -> std::io::Result<()> {
+    unpinned_thread(libc::SCHED_OTHER)
 }
 
-fn unpinned_thread(policy: libc::c_int) {
+fn unpinned_thread(policy: libc::c_int) -> std::io::Result<()> {
     let param = libc::sched_param { sched_priority: 0 };
     // SAFETY: plain system calls on the calling thread (tid 0) with valid arguments; a zeroed
     // cpu_set_t is a valid empty set and CPU_SET bounds-checks the index.
     unsafe {
-        libc::sched_setscheduler(0, policy, &param);
+        let refused = (libc::sched_setscheduler(0, policy, &param) != 0).then(std::io::Error::last_os_error);
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         let cpus = libc::sysconf(libc::_SC_NPROCESSORS_ONLN).max(1) as usize;
         for cpu in 0..cpus.min(libc::CPU_SETSIZE as usize) {
             libc::CPU_SET(cpu, &mut set);
         }
         libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+        refused.map_or(Ok(()), Err)
     }
 }

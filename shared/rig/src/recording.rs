@@ -89,7 +89,9 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
     let dropped = Arc::new(AtomicU64::new(0));
     let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);
     let opts = options.clone();
-    let rig = run.rig.clone();
+    // Started from the plant's thread, before the writer makes itself SCHED_IDLE: an unprivileged
+    // thread cannot leave SCHED_IDLE again.
+    let (stop_watching, pushes, watcher) = watch_gains(run.rig.clone());
     let gone = dropped.clone();
     let lossless = run.mode == crate::Mode::Lockstep.name();
     let thread = std::thread::Builder::new()
@@ -108,7 +110,6 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
                     return Ok((Written::default(), 0));
                 }
             };
-            let (stop_watching, pushes, watcher) = watch_gains(rig);
             let mut ticks = 0;
             loop {
                 let mut any = false;
@@ -180,7 +181,9 @@ fn watch_gains(rig: String) -> (Arc<AtomicBool>, mpsc::Receiver<GainsSample>, Op
     let watcher = std::thread::Builder::new()
         .name("recorder-gains".into())
         .spawn(move || {
-            crate::realtime::ordinary_thread();
+            if let Err(e) = crate::realtime::ordinary_thread() {
+                eprintln!("plant-proc: the recording's gains watcher keeps its thread's scheduling: {e}");
+            }
             let subscribed = services::node("recorder")
                 .and_then(|node| services::subscriber::<GainsSample>(&node, &rig, Topic::Gains).map(|s| (node, s)));
             let (_node, gains) = match subscribed {
@@ -190,14 +193,19 @@ fn watch_gains(rig: String) -> (Arc<AtomicBool>, mpsc::Receiver<GainsSample>, Op
                     return;
                 }
             };
-            while !told.load(Ordering::Relaxed) {
+            let pass = || {
                 while let Ok(Some(g)) = gains.receive() {
                     if tx.send(*g.payload()).is_err() {
                         return;
                     }
                 }
+            };
+            while !told.load(Ordering::Relaxed) {
+                pass();
                 std::thread::sleep(WAKE_EVERY);
             }
+            // What came during the last sleep.
+            pass();
         });
     match watcher {
         Ok(w) => (stop, rx, Some(w)),
