@@ -10,7 +10,7 @@
 //! exception: its entries are then counted as dropped).
 //! The thread wakes every 20 ms to write what queued up, and also records the gains pushes
 //! seen on the rig's gains topic. Those are watched by a thread of ordinary scheduling
-//! ([`watch_gains`]): a push's sample goes with its publisher, and `tuner-proc push` stays only
+//! ([`GainsWatch`]): a push's sample goes with its publisher, and `tuner-proc push` stays only
 //! 250 ms after the controller applied it, which a SCHED_IDLE writer on a busy machine can
 //! sleep through.
 
@@ -91,7 +91,7 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
     let opts = options.clone();
     // Started from the plant's thread, before the writer makes itself SCHED_IDLE: an unprivileged
     // thread cannot leave SCHED_IDLE again.
-    let (stop_watching, pushes, watcher) = watch_gains(run.rig.clone());
+    let mut watch = GainsWatch::start(run.rig.clone());
     let gone = dropped.clone();
     let lossless = run.mode == crate::Mode::Lockstep.name();
     let thread = std::thread::Builder::new()
@@ -120,7 +120,7 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
                     }
                     writer.write(&entry);
                 }
-                while let Ok(g) = pushes.try_recv() {
+                for g in watch.pushes.try_iter() {
                     writer.write(&Entry::Gains(g));
                 }
                 if consumer.is_abandoned() && consumer.is_empty() {
@@ -130,11 +130,8 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
                     std::thread::sleep(WAKE_EVERY);
                 }
             }
-            stop_watching.store(true, Ordering::Relaxed);
-            if let Some(w) = watcher {
-                let _ = w.join();
-            }
-            while let Ok(g) = pushes.try_recv() {
+            watch.stop();
+            for g in watch.pushes.try_iter() {
                 writer.write(&Entry::Gains(g));
             }
             let written = writer
@@ -170,49 +167,68 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
     ))
 }
 
-/// Watches the rig's gains topic (history 1: also a push made before the run) from a thread
-/// of ordinary scheduling that wakes every [`WAKE_EVERY`], and hands each push to the writer;
-/// it ends when told to. Where the topic cannot be opened the pushes are not recorded, and
-/// the run says so on stderr.
-fn watch_gains(rig: String) -> (Arc<AtomicBool>, mpsc::Receiver<GainsSample>, Option<JoinHandle<()>>) {
-    let stop = Arc::new(AtomicBool::new(false));
-    let (tx, rx) = mpsc::channel();
-    let told = stop.clone();
-    let watcher = std::thread::Builder::new()
-        .name("recorder-gains".into())
-        .spawn(move || {
-            if let Err(e) = crate::realtime::ordinary_thread() {
-                eprintln!("plant-proc: the recording's gains watcher keeps its thread's scheduling: {e}");
-            }
-            let subscribed = services::node("recorder")
-                .and_then(|node| services::subscriber::<GainsSample>(&node, &rig, Topic::Gains).map(|s| (node, s)));
-            let (_node, gains) = match subscribed {
-                Ok(ports) => ports,
-                Err(e) => {
-                    eprintln!("plant-proc: the recording will not hold gains pushes: {e}");
-                    return;
+/// The gains pushes seen on the rig's gains topic (history 1: also a push made before the
+/// run), watched from a thread of ordinary scheduling that wakes every [`WAKE_EVERY`]. Where the
+/// topic cannot be opened the pushes are not recorded, and the run says so on stderr. Dropped
+/// (the writer ending early, or panicking), it stops the watcher, whose node goes with it.
+struct GainsWatch {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    /// What the watcher took, in order.
+    pushes: mpsc::Receiver<GainsSample>,
+}
+
+impl GainsWatch {
+    fn start(rig: String) -> GainsWatch {
+        let stop = Arc::new(AtomicBool::new(false));
+        let (tx, pushes) = mpsc::channel();
+        let told = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("recorder-gains".into())
+            .spawn(move || {
+                if let Err(e) = crate::realtime::ordinary_thread() {
+                    eprintln!("plant-proc: the recording's gains watcher keeps its thread's scheduling: {e}");
                 }
-            };
-            let pass = || {
-                while let Ok(Some(g)) = gains.receive() {
-                    if tx.send(*g.payload()).is_err() {
+                let subscribed = services::node("recorder")
+                    .and_then(|node| services::subscriber::<GainsSample>(&node, &rig, Topic::Gains).map(|s| (node, s)));
+                let (_node, gains) = match subscribed {
+                    Ok(ports) => ports,
+                    Err(e) => {
+                        eprintln!("plant-proc: the recording will not hold gains pushes: {e}");
                         return;
                     }
+                };
+                let pass = || {
+                    while let Ok(Some(g)) = gains.receive() {
+                        if tx.send(*g.payload()).is_err() {
+                            return;
+                        }
+                    }
+                };
+                while !told.load(Ordering::Relaxed) {
+                    pass();
+                    std::thread::sleep(WAKE_EVERY);
                 }
-            };
-            while !told.load(Ordering::Relaxed) {
+                // What came during the last sleep.
                 pass();
-                std::thread::sleep(WAKE_EVERY);
-            }
-            // What came during the last sleep.
-            pass();
-        });
-    match watcher {
-        Ok(w) => (stop, rx, Some(w)),
-        Err(e) => {
-            eprintln!("plant-proc: the recording will not hold gains pushes: cannot start a thread: {e}");
-            (stop, rx, None)
+            })
+            .map_err(|e| eprintln!("plant-proc: the recording will not hold gains pushes: cannot start a thread: {e}"))
+            .ok();
+        GainsWatch { stop, thread, pushes }
+    }
+
+    /// Stops the watcher and waits for it; what it took last is still in `pushes`.
+    fn stop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
         }
+    }
+}
+
+impl Drop for GainsWatch {
+    fn drop(&mut self) {
+        self.stop();
     }
 }
 
