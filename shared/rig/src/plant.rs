@@ -504,11 +504,15 @@ impl PlantLoop<'_> {
             if answered || monotonic_ns() >= wait_until {
                 return (got, answered);
             }
-            // Wakes on the controller's notification, or at the deadline to the microsecond
-            // (see `clock`: the listener's own timed wait sleeps whole jiffies).
-            if wait_readable_until_ns(self.tension_fd, wait_until) {
-                let _ = self.ports.tension_listener.try_wait(|_| {});
-            }
+            self.wait_for_tensions(wait_until);
+        }
+    }
+
+    /// Sleeps until the controller's notification of a tension sample, or until `until_ns` to
+    /// the microsecond (see `clock`: the listener's own timed wait sleeps whole jiffies).
+    fn wait_for_tensions(&mut self, until_ns: u64) {
+        if wait_readable_until_ns(self.tension_fd, until_ns) {
+            let _ = self.ports.tension_listener.try_wait(|_| {});
         }
     }
 
@@ -614,11 +618,8 @@ impl PlantLoop<'_> {
             if !self.awaiting_answers(answered_without) || now >= drain_until {
                 break;
             }
-            // Wakes on the controller's notification; a peer that forgets to notify is read
-            // every millisecond all the same.
-            if wait_readable_until_ns(self.tension_fd, drain_until.min(now + 1_000_000)) {
-                let _ = self.ports.tension_listener.try_wait(|_| {});
-            }
+            // A peer that forgets to notify is read every millisecond all the same.
+            self.wait_for_tensions(drain_until.min(now + 1_000_000));
         }
         self.book.close();
         if let Some(log) = self.histograms.interval.take() {
