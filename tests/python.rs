@@ -1,6 +1,7 @@
 //! The boundary from Python (python/, on PyPI's iceoryx2 0.10) and the recording read by
 //! libraries nobody here wrote (PyPI's mcap, a websockets client speaking Foxglove's
-//! protocol), in the venv that scripts/python-env.sh makes (the test command makes it first).
+//! protocol, and Foxglove's own npm client), in the venv that scripts/python-env.sh makes and
+//! the npm packages that scripts/node-env.sh installs (the test command does both first).
 
 use cdpr_tests::{Proc, launch, recorded_lockstep_run, report, rig_run, stderr, stdout, unique_rig};
 use std::path::{Path, PathBuf};
@@ -146,33 +147,37 @@ fn an_independent_reader_finds_all_20000_ticks_of_a_20_s_recording() {
     }
 }
 
-#[test]
-fn a_foxglove_protocol_client_receives_the_live_view_during_a_run() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    // A port free a moment ago (the server binds it at once).
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
+/// A free port a moment ago (the live server binds it at once).
+fn free_port() -> String {
+    std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .expect("a free port")
         .port()
-        .to_string();
-    let mut r = rig_run(&unique_rig("py-live"), dir.path());
+        .to_string()
+}
+
+/// Node, with the npm packages of tests/node installed (once per test binary).
+fn node() -> &'static Path {
+    static NODE: OnceLock<PathBuf> = OnceLock::new();
+    NODE.get_or_init(|| {
+        let o = Command::new(repo().join("scripts/node-env.sh"))
+            .output()
+            .expect("scripts/node-env.sh starts");
+        assert!(o.status.success(), "scripts/node-env.sh: {}", stderr(&o));
+        PathBuf::from(stdout(&o).trim())
+    })
+}
+
+/// A 6 s rig run served live on a port of its own while `client` (given the port) connects:
+/// the client must take 500 messages of /state and of /tension, and say how many it had.
+fn live_view_received_by(test: &str, client: impl FnOnce(&str) -> Output) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let port = free_port();
+    let mut r = rig_run(&unique_rig(test), dir.path());
     r.plant_args = ["--duration", "6", "--live", &port].map(String::from).to_vec();
     r.limit = LONG;
     let rig = std::thread::spawn(move || launch(&r));
-    let client = py(
-        "python/tools/foxglove_client.py",
-        &[
-            "--port",
-            &port,
-            "--topics",
-            "/state",
-            "/tension",
-            "--messages",
-            "500",
-            "--timeout-s",
-            "30",
-        ],
-    );
+    let client = client(&port);
     let o = rig.join().expect("the rig's thread");
     assert!(o.plant.status.success(), "{}", stderr(&o.plant));
     assert!(client.status.success(), "{}{}", stdout(&client), stderr(&client));
@@ -188,4 +193,44 @@ fn a_foxglove_protocol_client_receives_the_live_view_during_a_run() {
             .unwrap_or_else(|| panic!("no count for {topic} in {summary}"));
         assert!(n >= 500, "{topic}: {n} messages: {summary}");
     }
+}
+
+const CLIENT_ARGS: [&str; 7] = [
+    "--topics",
+    "/state",
+    "/tension",
+    "--messages",
+    "500",
+    "--timeout-s",
+    "30",
+];
+
+#[test]
+fn a_foxglove_protocol_client_receives_the_live_view_during_a_run() {
+    live_view_received_by("py-live", |port| {
+        let mut args = vec!["--port", port];
+        args.extend(CLIENT_ARGS);
+        py("python/tools/foxglove_client.py", &args)
+    });
+}
+
+/// Foxglove's own npm client offers only the protocol's original name, foxglove.websocket.v1,
+/// which the SDK's server alone refuses with HTTP 400 (`cdpr_record::live`).
+#[test]
+fn foxgloves_npm_client_offering_the_original_subprotocol_receives_the_live_view() {
+    live_view_received_by("npm-live", |port| {
+        let o = Command::new(node())
+            .arg(repo().join("tests/node/foxglove-client.mjs"))
+            .args(["--port", port])
+            .args(CLIENT_ARGS)
+            .output()
+            .expect("node starts");
+        assert!(
+            stdout(&o).contains("(foxglove.websocket.v1)"),
+            "the original name negotiated: {}{}",
+            stdout(&o),
+            stderr(&o)
+        );
+        o
+    });
 }

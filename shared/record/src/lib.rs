@@ -6,12 +6,14 @@
 //!   Foxglove plot every number as it is.
 //! - [`writer`]: turns entries into messages on an MCAP file and, if asked, the live Foxglove
 //!   WebSocket server; it runs on a thread of its own, never on the loop.
+//! - [`live`]: the live view's front door, which serves both names of the Foxglove protocol.
 //! - [`reader`]: reads a recording back (replay, tests).
 //!
 //! docs/recording.md lists the channels and their fields.
 
 pub mod channels;
 pub mod frame;
+pub mod live;
 pub mod reader;
 pub mod writer;
 

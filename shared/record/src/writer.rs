@@ -6,11 +6,13 @@
 use crate::RecordError;
 use crate::channels::{self, AnswerMessage, GainsMessage, TickMessages};
 use crate::frame::Entry;
+use crate::live::FrontDoor;
 use foxglove::{Context, McapWriteOptions, McapWriterHandle, PartialMetadata, RawChannel, WebSocketServerHandle};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -47,7 +49,8 @@ pub struct Writer {
     /// The context both sinks belong to (its own, so two recordings never cross).
     _context: Arc<Context>,
     file: Option<(PathBuf, McapWriterHandle<BufWriter<File>>)>,
-    live: Option<WebSocketServerHandle>,
+    /// The SDK's server (on a port of its own) and the front door clients connect to.
+    live: Option<(WebSocketServerHandle, FrontDoor)>,
     channels: BTreeMap<&'static str, Arc<RawChannel>>,
     every: u64,
     /// Log times: the wall clock at the start plus the tick's simulated time, so that
@@ -61,6 +64,28 @@ pub struct Writer {
     last_gains: Option<u64>,
     /// The last tick written (events are logged at its time, on the ticks' time line).
     last_tick: u64,
+}
+
+/// The live server on a free port of 127.0.0.1, behind the front door on `port`.
+fn open_live(
+    context: &Arc<Context>,
+    run: &RunInfo,
+    port: u16,
+) -> Result<(WebSocketServerHandle, FrontDoor), RecordError> {
+    let address = format!("127.0.0.1:{port}");
+    let fail = |detail: String| RecordError::Live {
+        address: address.clone(),
+        detail,
+    };
+    let server = context
+        .websocket_server()
+        .name(format!("cdpr-rig {}", run.rig))
+        .bind("127.0.0.1", 0)
+        .start_blocking()
+        .map_err(|e| fail(e.to_string()))?;
+    let inner = SocketAddr::from(([127, 0, 0, 1], server.port()));
+    let door = FrontDoor::open(SocketAddr::from(([127, 0, 0, 1], port)), inner).map_err(|e| fail(e.to_string()))?;
+    Ok((server, door))
 }
 
 impl Writer {
@@ -94,17 +119,7 @@ impl Writer {
             None => None,
         };
         let live = match options.live_port {
-            Some(port) => Some(
-                context
-                    .websocket_server()
-                    .name(format!("cdpr-rig {}", run.rig))
-                    .bind("127.0.0.1", port)
-                    .start_blocking()
-                    .map_err(|e| RecordError::Live {
-                        address: format!("127.0.0.1:{port}"),
-                        detail: e.to_string(),
-                    })?,
-            ),
+            Some(port) => Some(open_live(&context, run, port)?),
             None => None,
         };
         let mut declared = BTreeMap::new();
@@ -137,7 +152,7 @@ impl Writer {
 
     /// The live server's port, when there is one.
     pub fn live_port(&self) -> Option<u16> {
-        self.live.as_ref().map(|l| l.port())
+        self.live.as_ref().map(|(_, door)| door.port())
     }
 
     /// Writes one entry's messages.
@@ -156,7 +171,7 @@ impl Writer {
                 self.log(channels::LATENCY, &m.latency, at);
                 self.log(channels::SAFETY, &m.safety, at);
                 self.log(channels::CONTROLLER_INPUT, &m.input, at);
-                if let Some(live) = &self.live {
+                if let Some((live, _)) = &self.live {
                     live.broadcast_time(at);
                 }
             }
@@ -198,8 +213,9 @@ impl Writer {
     /// Ends the recording: the closing metadata (`dropped`: entries the queue had no room for,
     /// `ticks`), then the file's summary, flushed to the disk.
     pub fn finish(self, dropped: u64, ticks: u64) -> Result<Written, RecordError> {
-        if let Some(live) = self.live {
+        if let Some((live, door)) = self.live {
             live.stop().wait_blocking();
+            drop(door);
         }
         if let Some((path, handle)) = self.file {
             let fail = |detail: String| RecordError::Create {
