@@ -349,7 +349,7 @@ fn cyclictest_at(us: usize, samples: u64) -> String {
 
 #[test]
 fn the_latency_report_holds_the_rig_against_cyclictest_taken_during_its_run() {
-    use cdpr_rig::latency::{Stage, StageHistograms};
+    use cdpr_latency::{Stage, StageHistograms};
     let dir = tempfile::tempdir().expect("temp dir");
     let d = dir.path();
     std::fs::create_dir_all(d.join("rig")).expect("rig dir");

@@ -1,6 +1,7 @@
-//! plant-proc: the simulated CDPR of the rig. Owns the loop clock, publishes the state every
-//! tick, applies the controller's tensions and disturbance-proc's forces, and writes the run's
-//! report (report.json, one .hgrm per stage, misses.csv, trace.csv) into the run directory.
+//! plant-proc: the rig's plant loop with the simulated CDPR in its slot. Owns the loop clock,
+//! publishes the state every tick, applies the controller's tensions and disturbance-proc's
+//! forces, and writes the run's report (report.json, one .hgrm per stage, misses.csv,
+//! trace.csv) into the run directory.
 
 use cdpr_rig::cli::{self, Failure, Loaded};
 use cdpr_rig::plant::{self, PlantArgs};
@@ -13,9 +14,9 @@ fn main() -> std::process::ExitCode {
 fn run(args: PlantArgs, loaded: Loaded) -> Result<(), Failure> {
     cli::realtime("plant-proc", loaded.rig.plant_cpu, &loaded.rig);
     let stop = cli::ctrl_c()?;
-    let opts = args.options(loaded)?;
-    let run = plant::run(&opts, &stop)?;
-    run.write(&args.out, opts.scenario.dt_s, opts.trace)?;
+    let (opts, scenario) = args.options(loaded)?;
+    let run = plant::run_simulation(&opts, &scenario, &stop)?;
+    run.write(&args.out, opts.period_s, opts.trace)?;
     if args.json {
         println!("{}", run.report.to_json());
     } else {

@@ -8,8 +8,8 @@
 
 use crate::Failure;
 
+use cdpr_latency::Percentiles;
 use cdpr_report::profile::{self, Distribution};
-use cdpr_rig::latency::Percentiles;
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 

@@ -4,8 +4,8 @@
 
 use crate::Failure;
 
+use cdpr_latency::CSV_STAGES;
 use cdpr_report::soak::{self, SoakSummary};
-use cdpr_rig::intervals::CSV_STAGES;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
@@ -49,7 +49,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     for (i, stage) in CSV_STAGES.iter().enumerate() {
         if matches!(
             stage,
-            cdpr_rig::latency::Stage::SensorToActuator | cdpr_rig::latency::Stage::TimerWakeup
+            cdpr_latency::Stage::SensorToActuator | cdpr_latency::Stage::TimerWakeup
         ) {
             latency.push((
                 format!("{} p99", stage.name()),

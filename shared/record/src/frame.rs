@@ -54,3 +54,16 @@ pub enum Entry {
     /// A gains push, as the controller received it.
     Gains(GainsSample),
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_recordings_stage_order_is_the_books() {
+        // The plant's loop stores each tick's stage at `stage as usize`; the recording names
+        // the slots by `STAGES`.
+        for (i, s) in cdpr_latency::Stage::ALL.iter().enumerate() {
+            assert_eq!(*s as usize, i);
+            assert_eq!(s.name(), super::STAGES[i]);
+        }
+    }
+}

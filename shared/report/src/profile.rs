@@ -3,7 +3,7 @@
 //! write) and cyclictest's histograms (`cyclictest -h N`: one line per microsecond bucket).
 //! Microseconds throughout.
 
-use cdpr_rig::latency::Percentiles;
+use cdpr_latency::Percentiles;
 
 /// A latency distribution: `(quantile, value)` points in increasing order, and its summary.
 #[derive(Debug, Clone, PartialEq)]
@@ -151,7 +151,7 @@ pub fn parse_cyclictest(text: &str) -> Result<Distribution, ProfileError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cdpr_rig::latency::{Stage, StageHistograms};
+    use cdpr_latency::{Stage, StageHistograms};
     use proptest::prelude::*;
 
     #[test]

@@ -2,7 +2,7 @@
 //! and `intervals.csv`, and `rss.csv` (`t_s,process,rss_kib`, sampled by `scripts/soak.sh`).
 //! Pure: text in, summary out (`tuner-proc soak-report` does the reading and plotting).
 
-use cdpr_rig::intervals::CSV_STAGES;
+use cdpr_latency::CSV_STAGES;
 use serde::Serialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -155,7 +155,7 @@ pub fn summarise(
     let ticks = u("ticks")?;
     let s2a = CSV_STAGES
         .iter()
-        .position(|s| *s == cdpr_rig::latency::Stage::SensorToActuator)
+        .position(|s| *s == cdpr_latency::Stage::SensorToActuator)
         .unwrap_or(CSV_STAGES.len() - 1);
     let worst_interval = intervals
         .iter()

@@ -8,8 +8,8 @@
 
 use cdpr_ipc::samples::{StateSample, TensionSample};
 use cdpr_ipc::services::{self, Topic};
+use cdpr_latency::{Stage, StageHistograms};
 use cdpr_rig::clock::{monotonic_ns, sleep_until_ns};
-use cdpr_rig::latency::{Stage, StageHistograms};
 use std::time::Duration;
 
 fn zero_state(tick: u64, sent_ns: u64) -> StateSample {

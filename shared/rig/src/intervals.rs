@@ -7,7 +7,7 @@
 //! one, and that interval simply lasts longer (its true start and length are logged).
 
 use super::RigError;
-use crate::latency::{Stage, StageHistograms};
+use cdpr_latency::{CSV_STAGES, Stage, StageHistograms};
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use std::fs::File;
@@ -44,14 +44,6 @@ pub struct IntervalLog {
     interval_ns: u64,
     started_ns: u64,
 }
-
-/// The columns of `intervals.csv` after the totals: p50, p99 and max per stage, microseconds.
-pub const CSV_STAGES: [Stage; 4] = [
-    Stage::TimerWakeup,
-    Stage::PlantWakeup,
-    Stage::RoundTrip,
-    Stage::SensorToActuator,
-];
 
 impl IntervalLog {
     /// Opens the logs in `dir` (created if missing) and starts the writer thread; `progress`

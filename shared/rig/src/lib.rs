@@ -5,7 +5,7 @@
 //! `clock` the monotonic clock and absolute sleeps, `realtime` pinning, SCHED_FIFO and
 //! locked memory, `plant` and `controller` the two loops of the timing contract
 //! (docs/ipc.md), `injector` disturbance-proc's work, `convert` the crossing between the contract's samples and the model's types,
-//! `latency` the per-stage histograms, `misses` the attribution of deadline misses to stages,
+//! `misses` the attribution of deadline misses to stages,
 //! `intervals` the interval logs of long runs, `report` what a run leaves behind (and reads it back), `launch` the one launcher of a rig
 //! run. The maths
 //! stays in `cdpr_model`; these modules only keep the clock and move its inputs and outputs.
@@ -16,7 +16,6 @@ pub mod controller;
 pub mod convert;
 pub mod injector;
 pub mod intervals;
-pub mod latency;
 pub mod launch;
 pub mod misses;
 pub mod plant;

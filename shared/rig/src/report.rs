@@ -2,9 +2,8 @@
 //! run directory, and the same summary as a table.
 
 use super::RigError;
-use crate::latency::{Percentiles, Stage, StageHistograms};
 use crate::misses::Miss;
-use crate::plant::TraceRow;
+use cdpr_latency::{Percentiles, Stage, StageHistograms};
 use cdpr_model::fault::Schedule;
 use cdpr_model::metrics::Metrics;
 use cdpr_model::safety::{Refusals, SafeStateEntry, Watchdog};
@@ -20,6 +19,23 @@ pub fn write_misses(dir: &Path, misses: &[Miss], dt_s: f64) -> Result<(), RigErr
         text += &format!("{},{:.3},{}\n", m.tick, m.tick as f64 * dt_s, m.cause.name());
     }
     std::fs::write(&path, text).map_err(|source| RigError::Write { path, source })
+}
+
+/// One tick of the trace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceRow {
+    pub tick: u64,
+    pub position_m: [f64; 3],
+    pub force_n: [f64; 3],
+    /// The tensions the winches applied in the tick (after actuator faults).
+    pub tensions_n: [f64; 4],
+    pub gains_version: u64,
+    /// The tick's tension arrived within its budget.
+    pub on_time: bool,
+    /// The tick's own tension was applied (on time, or late while the plant caught up).
+    pub applied: bool,
+    /// The state's publication after the tick's schedule, microseconds (the plant's lateness).
+    pub published_after_us: f64,
 }
 
 /// Writes `trace.csv` (one row per tick: position, force, applied tensions, gains version,

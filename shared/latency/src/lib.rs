@@ -1,4 +1,4 @@
-//! Latency bookkeeping for the rig: one HdrHistogram per loop stage, recorded in nanoseconds
+//! The rig's latency books: one HdrHistogram per loop stage, recorded in nanoseconds
 //! without allocating (the histograms are sized up front), reported in microseconds.
 //!
 //! Stages (design notes, loop timing contract), all taken from the scheduled tick or the
@@ -172,17 +172,16 @@ pub fn write_hgrm(h: &Histogram<u64>, w: &mut impl Write) -> std::io::Result<()>
     Ok(())
 }
 
+/// The stages `intervals.csv` reports after its totals (p50, p99 and max each, microseconds).
+pub const CSV_STAGES: [Stage; 4] = [
+    Stage::TimerWakeup,
+    Stage::PlantWakeup,
+    Stage::RoundTrip,
+    Stage::SensorToActuator,
+];
+
 #[cfg(test)]
 mod tests {
-    #[test]
-    fn the_recordings_stage_order_is_the_books() {
-        // The plant's loop stores each tick's stage at `stage as usize`; the recording names
-        // the slots by `cdpr_record::frame::STAGES`.
-        for (i, s) in super::Stage::ALL.iter().enumerate() {
-            assert_eq!(*s as usize, i);
-            assert_eq!(s.name(), cdpr_record::frame::STAGES[i]);
-        }
-    }
     use super::*;
 
     #[test]
