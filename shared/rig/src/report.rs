@@ -26,6 +26,8 @@ pub fn write_misses(dir: &Path, misses: &[Miss], dt_s: f64) -> Result<(), RigErr
 pub struct TraceRow {
     pub tick: u64,
     pub position_m: [f64; 3],
+    /// The path's position at the tick, which the error is measured against.
+    pub reference_m: [f64; 3],
     pub force_n: [f64; 3],
     /// The tensions the winches applied in the tick (after actuator faults).
     pub tensions_n: [f64; 4],
@@ -47,13 +49,13 @@ pub fn write_trace(dir: &Path, trace: &[TraceRow]) -> Result<(), RigError> {
         let mut w = std::io::BufWriter::new(std::fs::File::create(&path)?);
         writeln!(
             w,
-            "tick,x_m,y_m,z_m,fx_n,fy_n,fz_n,t1_n,t2_n,t3_n,t4_n,gains_version,on_time,applied,published_after_us"
+            "tick,x_m,y_m,z_m,fx_n,fy_n,fz_n,t1_n,t2_n,t3_n,t4_n,gains_version,on_time,applied,published_after_us,ref_x_m,ref_y_m,ref_z_m"
         )?;
         for r in trace {
             let (p, f, t) = (r.position_m, r.force_n, r.tensions_n);
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.1},{},{},{}",
                 r.tick,
                 p[0],
                 p[1],
@@ -68,7 +70,10 @@ pub fn write_trace(dir: &Path, trace: &[TraceRow]) -> Result<(), RigError> {
                 r.gains_version,
                 u8::from(r.on_time),
                 u8::from(r.applied),
-                r.published_after_us
+                r.published_after_us,
+                r.reference_m[0],
+                r.reference_m[1],
+                r.reference_m[2]
             )?;
         }
         w.flush()
@@ -242,6 +247,49 @@ pub struct RunReport {
     /// What the recording kept, when the run was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recording: Option<RecordingReport>,
+    /// How the run's processes ended, written by the launcher when one did not end well or
+    /// the launcher stepped in (`rig::launch`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub launch: Option<LaunchReport>,
+}
+
+/// How a launched run's processes ended (`report.json`'s `launch`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LaunchReport {
+    /// Every process exited 0 and the launcher did nothing to the run.
+    pub complete: bool,
+    pub processes: Vec<ProcessEnd>,
+    /// What the launcher did (a scenario's fault, a stop after a peer failed, Ctrl-C).
+    pub actions: Vec<String>,
+    /// What was cut: the processes that did not exit 0, and how they ended.
+    pub cut: Vec<String>,
+    /// The run's wall time, seconds.
+    pub wall_s: f64,
+}
+
+/// How one process ended: "exit 0", "killed by signal 9 (SIGKILL)".
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcessEnd {
+    pub name: String,
+    pub pid: i32,
+    pub ended: String,
+}
+
+impl LaunchReport {
+    pub fn of(processes: Vec<ProcessEnd>, actions: Vec<String>, wall_s: f64) -> Self {
+        let cut: Vec<String> = processes
+            .iter()
+            .filter(|p| p.ended != "exit 0")
+            .map(|p| format!("{} (pid {}) {}", p.name, p.pid, p.ended))
+            .collect();
+        LaunchReport {
+            complete: cut.is_empty() && actions.is_empty(),
+            processes,
+            actions,
+            cut,
+            wall_s,
+        }
+    }
 }
 
 /// A recorded run's recording (`rig::recording`).

@@ -194,6 +194,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             self.trace.push(TraceRow {
                 tick: k,
                 position_m: out.position_m,
+                reference_m: out.reference_m,
                 force_n: out.force_n,
                 tensions_n: out.applied_n,
                 gains_version: out.gains_version,
@@ -460,6 +461,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             faults: own.faults,
             warnings: std::mem::take(&mut self.warnings),
             recording: None,
+            launch: None,
         }
     }
 }

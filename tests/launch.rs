@@ -1,0 +1,69 @@
+//! The launcher (rig-proc run, behind scripts/rig.sh): a run whose process is killed still
+//! leaves a report.json that says what was cut.
+
+use cdpr_tests::{Proc, stderr, stdout, unique_rig};
+use std::time::{Duration, Instant};
+
+const LONG: Duration = Duration::from_secs(120);
+
+/// The pid the launcher wrote for `name` into the run directory's pids.txt (waits for it).
+fn pid_of(dir: &std::path::Path, name: &str) -> i32 {
+    let t0 = Instant::now();
+    loop {
+        if let Ok(text) = std::fs::read_to_string(dir.join("pids.txt"))
+            && let Some(pid) = text
+                .lines()
+                .find_map(|l| l.strip_prefix(&format!("{name} ")))
+                .and_then(|p| p.trim().parse().ok())
+        {
+            return pid;
+        }
+        assert!(t0.elapsed() < LONG, "no pid of {name} in pids.txt");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn report_json_says_what_was_cut_when_any_process_of_a_run_is_killed() {
+    for victim in ["plant-proc", "controller-proc", "disturbance-proc"] {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let out = dir.path().to_str().expect("utf-8");
+        let rig = unique_rig("launch-kill");
+        let launcher = Proc::start(
+            "rig-proc",
+            &["run", "--rig", &rig, "--duration", "30", "--no-record", "--out", out],
+        );
+        let pid = pid_of(dir.path(), victim);
+        // Into the run: the plant waits for its peers, then ticks.
+        std::thread::sleep(Duration::from_millis(1500));
+        // SAFETY: kill(2) on a pid the launcher (our child) started and named; it is its child
+        // and stays unreaped until the launcher waits for it.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0, "{victim} {pid} runs");
+        let o = launcher.finish(LONG);
+        assert_eq!(o.status.code(), Some(1), "{victim}: {}{}", stdout(&o), stderr(&o));
+        let text = std::fs::read_to_string(dir.path().join("report.json"))
+            .unwrap_or_else(|e| panic!("{victim}: no report.json: {e}; {}", stderr(&o)));
+        let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+        let launch = &report["launch"];
+        assert_eq!(launch["complete"], false, "{victim}: {launch}");
+        let cut = launch["cut"].as_array().expect("cut").iter().filter_map(|c| c.as_str());
+        let said = format!("{victim} (pid {pid}) killed by signal 9 (SIGKILL)");
+        assert!(cut.clone().any(|c| c == said), "{victim}: {launch}");
+        if victim == "plant-proc" {
+            // Nothing of the plant's: the launcher wrote the report, and says so.
+            assert_eq!(report["complete"], false, "{report}");
+            assert!(report["ticks"].is_null(), "{report}");
+        } else {
+            // The plant was stopped, wrote its report, and the launcher added how all ended.
+            assert_eq!(report["stopped_early"], true, "{victim}: {report}");
+            assert!(report["ticks"].as_u64().is_some_and(|t| t > 0), "{victim}: {report}");
+            let actions = launch["actions"].to_string();
+            assert!(actions.contains(&format!("{victim} killed by signal 9")), "{actions}");
+        }
+        assert!(
+            stderr(&o).contains(&format!("{victim} killed by signal 9 (SIGKILL)")),
+            "the launcher says it too: {}",
+            stderr(&o)
+        );
+    }
+}
