@@ -364,7 +364,7 @@ fn load_j<const W: usize>(j: &LJ<W>, q: usize) -> [[F4; 3]; 4] {
     std::array::from_fn(|i| std::array::from_fn(|c| F4::load(&j[i][c], q)))
 }
 
-/// `tension::solve_normal_equations`, per lane: `(J^T J)^-1 f` and whether `J^T J` was regular.
+/// `kinematics::solve_normal_equations`, per lane: `(J^T J)^-1 f` and whether `J^T J` was regular.
 #[inline(always)]
 fn solve_normal_equations<const W: usize>(j: &LJ<W>, f: &L3<W>) -> (L3<W>, [bool; W]) {
     let mut out = [[0.0; W]; 3];

@@ -8,6 +8,8 @@
 //! Forward kinematics goes the other way, from four measured lengths back to `P`: a
 //! least-squares fit (Gauss-Newton on the residuals `|P - A_i| - l_i`, steps from `J^T J`),
 //! warm-started from the last estimate so that at 1 kHz it converges in a couple of steps.
+//! Both it and the tension distribution solve the Jacobian's normal equations `J^T J x = f`,
+//! which live here beside `J`.
 
 use crate::{Vec3, Vec4};
 use nalgebra::Matrix4x3;
@@ -109,10 +111,10 @@ impl Frame {
             let (u, at_p) = self.unit_vectors_and_lengths(&p)?;
             let j = Jacobian::from_fn(|i, c| u[i][c]);
             let residual_m = at_p - lengths_m;
-            // Normal equations J^T J dp = -J^T r, solved by the adjugate like the tension
-            // distribution's (a general factorisation was a fifth of a realistic episode);
-            // `None` where the four cable directions stop spanning space.
-            let dp = crate::tension::solve_normal_equations(&j, &(-(j.transpose() * residual_m)))?;
+            // Normal equations J^T J dp = -J^T r, solved by the adjugate as the tension
+            // distribution solves its own (a general factorisation was a fifth of a realistic
+            // episode); `None` where the four cable directions stop spanning space.
+            let dp = solve_normal_equations(&j, &(-(j.transpose() * residual_m)))?;
             p += dp;
             let dp_m = dp.norm();
             if !dp_m.is_finite() {
@@ -130,6 +132,41 @@ impl Default for Frame {
     fn default() -> Self {
         Self::paper()
     }
+}
+
+/// The six entries of the symmetric `J^T J` the normal equations need, `[(0,0), (0,1), (0,2),
+/// (1,1), (1,2), (2,2)]`, each summed over the cables in order, as nalgebra's product sums them
+/// (the same bits). By hand: whether the compiler inlined the product into the control law
+/// changed with unrelated code elsewhere in the crate (+3% of an episode).
+#[inline(always)]
+fn normal_matrix(j: &Jacobian) -> [f64; 6] {
+    let m = |r: usize, c: usize| {
+        j[(0, r)] * j[(0, c)] + j[(1, r)] * j[(1, c)] + j[(2, r)] * j[(2, c)] + j[(3, r)] * j[(3, c)]
+    };
+    [m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)]
+}
+
+/// `(J^T J)^-1 f` by the adjugate of the symmetric 3x3 `J^T J` (a general factorisation was a
+/// tenth of an episode's time), or `None` when `J^T J` is singular relative to its size. The
+/// Jacobian's normal equations: forward kinematics steps by them, and the pseudo-inverse
+/// tension distribution (`tension::pseudo_inverse`) solves them for its force.
+#[inline(always)]
+pub(crate) fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
+    let [a, b, c, d, e, g] = normal_matrix(j);
+    let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);
+    let (cd, ce, cf) = (a * g - c * c, b * c - a * e, a * d - b * b);
+    let det = a * ca + b * cb + c * cc;
+    let scale = (a + d + g) / 3.0;
+    // A NaN determinant fails the test too.
+    if det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale {
+        return None;
+    }
+    let inv = 1.0 / det;
+    Some(Vec3::new(
+        (ca * f.x + cb * f.y + cc * f.z) * inv,
+        (cb * f.x + cd * f.y + ce * f.z) * inv,
+        (cc * f.x + ce * f.y + cf * f.z) * inv,
+    ))
 }
 
 #[cfg(test)]
@@ -157,6 +194,16 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn the_normal_matrix_by_hand_is_nalgebras_product_bit_for_bit(
+            entries in proptest::collection::vec(prop_oneof![-1e3..1e3f64, -1e-3..1e-3f64], 12),
+        ) {
+            let j = Jacobian::from_row_slice(&entries);
+            let m = j.transpose() * j;
+            let want = [m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 1)], m[(1, 2)], m[(2, 2)]];
+            prop_assert_eq!(normal_matrix(&j).map(f64::to_bits), want.map(f64::to_bits));
+        }
+
         #[test]
         fn jacobian_matches_finite_differences_of_the_cable_lengths(p in workspace_point()) {
             let f = Frame::paper();

@@ -5,7 +5,7 @@
 //! = -J (J^T J)^-1 f`, which reproduces `f` exactly but may ask a cable to push (a negative
 //! tension); such steps are counted, since no real winch can follow them. Newtons.
 
-use crate::kinematics::Jacobian;
+use crate::kinematics::{Jacobian, solve_normal_equations};
 use crate::{Vec3, Vec4};
 
 /// How the controller turns a desired force into tensions.
@@ -517,39 +517,6 @@ impl FreeSystem {
     }
 }
 
-/// The six entries of the symmetric `J^T J` the normal equations need, `[(0,0), (0,1), (0,2),
-/// (1,1), (1,2), (2,2)]`, each summed over the cables in order, as nalgebra's product sums them
-/// (the same bits). By hand: whether the compiler inlined the product into the control law
-/// changed with unrelated code elsewhere in the crate (+3% of an episode).
-#[inline(always)]
-fn normal_matrix(j: &Jacobian) -> [f64; 6] {
-    let m = |r: usize, c: usize| {
-        j[(0, r)] * j[(0, c)] + j[(1, r)] * j[(1, c)] + j[(2, r)] * j[(2, c)] + j[(3, r)] * j[(3, c)]
-    };
-    [m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)]
-}
-
-/// `(J^T J)^-1 f` by the adjugate of the symmetric 3x3 `J^T J` (a general factorisation was a
-/// tenth of an episode's time), or `None` when `J^T J` is singular relative to its size.
-#[inline(always)]
-pub(crate) fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
-    let [a, b, c, d, e, g] = normal_matrix(j);
-    let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);
-    let (cd, ce, cf) = (a * g - c * c, b * c - a * e, a * d - b * b);
-    let det = a * ca + b * cb + c * cc;
-    let scale = (a + d + g) / 3.0;
-    // A NaN determinant fails the test too.
-    if det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale {
-        return None;
-    }
-    let inv = 1.0 / det;
-    Some(Vec3::new(
-        (ca * f.x + cb * f.y + cc * f.z) * inv,
-        (cb * f.x + cd * f.y + ce * f.z) * inv,
-        (cc * f.x + ce * f.y + cf * f.z) * inv,
-    ))
-}
-
 /// The force that tensions `T` apply to the end-effector: `-J^T T`, newtons.
 #[inline(always)]
 pub fn cable_force(j: &Jacobian, tensions_n: &Vec4) -> Vec3 {
@@ -646,16 +613,6 @@ mod tests {
     }
 
     proptest! {
-        #[test]
-        fn the_normal_matrix_by_hand_is_nalgebras_product_bit_for_bit(
-            entries in proptest::collection::vec(prop_oneof![-1e3..1e3f64, -1e-3..1e-3f64], 12),
-        ) {
-            let j = Jacobian::from_row_slice(&entries);
-            let m = j.transpose() * j;
-            let want = [m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 1)], m[(1, 2)], m[(2, 2)]];
-            prop_assert_eq!(normal_matrix(&j).map(f64::to_bits), want.map(f64::to_bits));
-        }
-
         #[test]
         fn pseudo_inverse_tensions_reproduce_the_requested_force(
             x in 0.2..3.8f64, y in 0.2..3.8f64, z in 0.2..2.7f64,
