@@ -6,10 +6,11 @@
 use crate::Failure;
 use crate::report::print_json;
 use cdpr_config::load_scenario;
-use cdpr_model::episode::{self, Outcome, Scenario};
+use cdpr_model::episode::{self, Outcome};
 use cdpr_model::gains::Gains;
 use cdpr_model::paper::Case;
 use cdpr_model::realism::Realism;
+use cdpr_model::scenario::Scenario;
 use cdpr_model::tension::TensionMethod;
 use serde::Serialize;
 use std::path::PathBuf;

@@ -4,9 +4,10 @@
 use crate::Failure;
 use crate::report::print_json;
 use cdpr_config::GainsTable;
-use cdpr_model::episode::{self, Scenario};
+use cdpr_model::episode;
 use cdpr_model::gains::Gains;
 use cdpr_model::paper::Case;
+use cdpr_model::scenario::Scenario;
 use cdpr_tuner::lane_order::LaneOrder;
 use cdpr_tuner::optimiser::{DaSchedule, DaSettings, DaVariant, Need, Progress, RunResult, dragonfly};
 use cdpr_tuner::tuning::{Metric, Objective, ObjectiveSettings, Phase};

@@ -27,7 +27,7 @@ pub use realism::{RealismSection, RealismSetting, SensingName};
 pub use rig::{LatePlant, NegativeTensions, RigSection};
 pub use sections::*;
 
-use cdpr_model::episode::Scenario;
+use cdpr_model::scenario::Scenario;
 use std::path::Path;
 
 /// The scenario of a configuration file (the defaults without one) with a gains file

@@ -5,6 +5,7 @@
 
 use cdpr_model::controller::{ControlInput, Controller};
 use cdpr_model::kinematics::{Frame, Jacobian};
+use cdpr_model::scenario::Scenario;
 use cdpr_model::{Vec3, Vec4, tension};
 use cdpr_model::{batch, episode};
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
@@ -12,7 +13,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn benches(c: &mut Criterion) {
-    let scenario = episode::Scenario::paper();
+    let scenario = Scenario::paper();
     c.bench_function("episode_20s_robust_fuzzy_pid_disturbed", |b| {
         b.iter(|| episode::run(black_box(&scenario), &mut ()))
     });

@@ -9,7 +9,8 @@
 //! `batch::HALF` episodes runs that narrow).
 
 use cdpr_model::batch;
-use cdpr_model::episode::{self, Reference, Scenario};
+use cdpr_model::episode::{self, Reference};
+use cdpr_model::scenario::Scenario;
 
 fn main() {
     let mut args = std::env::args().skip(1);

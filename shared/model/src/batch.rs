@@ -26,10 +26,11 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::controller::{AnyController, ControllerSpec, Switching};
-use crate::episode::{self, Reference, Scenario, Summary};
+use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
 use crate::realism::{MAX_DELAY_TICKS, Sensing};
+use crate::scenario::Scenario;
 use crate::sensing::{EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
 use crate::simd::{self, F4, M4};
 use crate::tension::TensionMethod;

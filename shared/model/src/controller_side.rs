@@ -17,10 +17,10 @@
 //! bit for bit).
 
 use crate::controller::ControllerSpec;
-use crate::episode::Scenario;
 use crate::gains::{Envelope, GainError, Gains};
 use crate::law::{Command, ControlLaw, LawError};
 use crate::realism::Sensor;
+use crate::scenario::Scenario;
 use crate::sensing::{EstimatorError, EstimatorKind};
 use crate::tick::StateInput;
 use crate::trajectory::Waypoint;

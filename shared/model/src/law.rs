@@ -193,8 +193,8 @@ impl ControlLaw {
 #[cfg(test)]
 mod tests {
     use crate::Vec3;
-    use crate::episode::Scenario;
     use crate::realism::Realism;
+    use crate::scenario::Scenario;
 
     /// The run of `scenario`'s law with the plant braked (held still, the controller preloaded
     /// to hold the weight and rejoining, as controller-proc does) from `brake_s` for

@@ -30,6 +30,7 @@ pub mod realism;
 pub mod recovery;
 pub mod rejoin;
 pub mod safety;
+pub mod scenario;
 pub mod sensing;
 mod simd;
 pub mod tension;

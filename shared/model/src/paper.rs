@@ -2,7 +2,7 @@
 
 use crate::controller::{ControllerSpec, Switching};
 use crate::disturbance::Disturbance;
-use crate::episode::Scenario;
+use crate::scenario::Scenario;
 
 /// One of the four rows of the paper's Table 3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -23,7 +23,6 @@
 
 use crate::activity::{Activity, ActivityAccumulator};
 use crate::dynamics::{Plant, PlantError};
-use crate::episode::Scenario;
 use crate::estimation::{EstimateAccumulator, EstimateError};
 use crate::fault::{DELAY_MAX_TICKS, Fault, Injector, MAX_FAULTS, Schedule};
 use crate::kinematics::{Frame, Jacobian};
@@ -31,6 +30,7 @@ use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::realism::{DelayLine, Sensor, Winches};
 use crate::recovery::Recovery;
 use crate::safety::{NegativeTensions, Refusal, SafetySettings, Watchdog};
+use crate::scenario::Scenario;
 use crate::sensing::EstimatorError;
 use crate::tension::{self, TensionBooks, Tensions};
 use crate::tick::{StateInput, TensionCommand};

@@ -5,7 +5,7 @@
 //! it would saturate or slacken cables whatever the controller did. The check samples the path
 //! every [`SAMPLE_S`] and names the first point outside, with the cables that cannot hold it.
 
-use crate::episode::Scenario;
+use crate::scenario::Scenario;
 use crate::tension::{self, cable_force};
 use crate::{Vec3, Vec4};
 

@@ -5,7 +5,7 @@
 
 use crate::{RigError, realtime};
 use cdpr_config::{ConfigError, RigSection};
-use cdpr_model::episode::Scenario;
+use cdpr_model::scenario::Scenario;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;

@@ -14,8 +14,8 @@ use cdpr_ipc::samples::{
 use cdpr_ipc::services::{self, StopLine, Topic};
 use cdpr_model::Vec3;
 use cdpr_model::controller_side::{ControllerEvents, ControllerSide};
-use cdpr_model::episode::Scenario;
 use cdpr_model::law::{Command, LawError};
+use cdpr_model::scenario::Scenario;
 use iceoryx2::prelude::FileDescriptorBased;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;

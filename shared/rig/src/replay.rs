@@ -5,7 +5,7 @@
 
 use crate::convert;
 use cdpr_model::controller_side::ControllerSide;
-use cdpr_model::episode::Scenario;
+use cdpr_model::scenario::Scenario;
 use cdpr_record::reader::Reading;
 use std::collections::BTreeMap;
 

@@ -13,10 +13,11 @@ use crate::lane_order::LaneOrder;
 use crate::optimiser::{Bounds, Need};
 use cdpr_model::Vec3;
 use cdpr_model::batch::{self, Ending, Partial};
-use cdpr_model::episode::{self, Reference, Scenario, Summary};
+use cdpr_model::episode::{self, Reference, Summary};
 use cdpr_model::gains::{Envelope, Gains};
 use cdpr_model::paper::Case;
 use cdpr_model::realism::Realism;
+use cdpr_model::scenario::Scenario;
 use rayon::prelude::*;
 
 /// Which tracking metric is minimised.
