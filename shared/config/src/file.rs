@@ -5,16 +5,12 @@ use crate::gains::{EnvelopeSection, GainsTable};
 use crate::realism::{RealismSection, RealismSetting};
 use crate::rig::RigSection;
 use crate::sections::*;
-use cdpr_model::Vec3;
 use cdpr_model::controller::{ControllerSpec, Switching};
-use cdpr_model::disturbance::Disturbance;
-use cdpr_model::dynamics::{PlantParams, State};
 use cdpr_model::fuzzy::FuzzySystem;
 use cdpr_model::gains::{Gains, PidGains};
-use cdpr_model::kinematics::Frame;
 use cdpr_model::scenario::Scenario;
 use cdpr_model::sensing::EstimatorKind;
-use cdpr_model::tension::{self, TensionMethod};
+use cdpr_model::tension::TensionMethod;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -131,81 +127,51 @@ impl ConfigFile {
         parse_str(&text, origin)
     }
 
-    /// Checks every field and builds the scenario.
+    /// Checks every field and builds the scenario, section by section in the file's order (the
+    /// first bad value is the one named).
     pub fn validate(&self) -> Result<Scenario, ConfigError> {
-        let mut anchors = [Vec3::zeros(); 4];
-        for (i, a) in self.robot.anchors_m.iter().enumerate() {
-            anchors[i] = vec3_finite(&format!("robot.anchors-m[{i}]"), a)?;
-        }
-        for i in 0..4 {
-            for j in i + 1..4 {
-                if (anchors[i] - anchors[j]).norm() < 1e-6 {
-                    return Err(ConfigError::invalid(
-                        format!("robot.anchors-m[{j}]"),
-                        fmt3(&self.robot.anchors_m[j]),
-                        format!("coincides with anchor {i}"),
-                    ));
-                }
-            }
-        }
-        let frame = Frame { anchors_m: anchors };
-
-        let p = &self.plant;
-        let plant = PlantParams {
-            mass_kg: positive("plant.mass-kg", p.mass_kg)?,
-            gravity_m_s2: non_negative("plant.gravity-m-s2", p.gravity_m_s2)?,
-            viscous_n_s_m: vec3_non_negative("plant.viscous-n-s-m", &p.viscous_n_s_m)?,
-            coulomb_n: vec3_non_negative("plant.coulomb-n", &p.coulomb_n)?,
-        };
-        if !(1..=1000).contains(&p.substeps) {
-            return Err(ConfigError::invalid(
-                "plant.substeps",
-                p.substeps,
-                "must be between 1 and 1000",
-            ));
-        }
-        let integrator = p.integrator;
-
-        let s = &self.simulation;
-        let dt_s = positive("simulation.dt-s", s.dt_s)?;
-        if dt_s > 0.1 {
-            return Err(ConfigError::invalid("simulation.dt-s", dt_s, "must be at most 0.1 s"));
-        }
-        let duration_s = positive("simulation.duration-s", s.duration_s)?;
-        let steps = (duration_s / dt_s).round();
-        if !(1.0..=1e9).contains(&steps) {
-            return Err(ConfigError::invalid(
-                "simulation.duration-s",
-                duration_s,
-                format!("gives {steps} steps of {dt_s} s; must be 1 to 1e9"),
-            ));
-        }
-        let divergence_limit_m = positive("simulation.divergence-limit-m", s.divergence_limit_m)?;
-
+        let frame = self.robot.validate()?;
+        let plant = self.plant.validate()?;
+        let simulation = self.simulation.validate()?;
         let trajectory = self.trajectory.validate()?;
-        let initial = State {
-            position_m: vec3_finite("initial-state.position-m", &self.initial_state.position_m)?,
-            velocity_m_s: vec3_finite("initial-state.velocity-m-s", &self.initial_state.velocity_m_s)?,
-        };
-        let j = frame.jacobian(&initial.position_m);
-        if j.and_then(|j| tension::pseudo_inverse(&j, &Vec3::zeros())).is_none() {
-            return Err(ConfigError::invalid(
-                "initial-state.position-m",
-                fmt3(&self.initial_state.position_m),
-                "lies on an anchor or in the anchor plane",
-            ));
-        }
+        let initial = self.initial_state.validate(&frame)?;
+        let disturbance = self.disturbance.validate()?;
+        let control = self.validate_controller(simulation.dt_s)?;
+        self.rig.validate_within_period(simulation.dt_s)?;
 
-        let d = &self.disturbance;
-        let disturbance = match d.kind {
-            DisturbanceKind::None => Disturbance::None,
-            DisturbanceKind::Sinusoid => Disturbance::Sinusoid {
-                amplitude_n: vec3_finite("disturbance.amplitude-n", &d.amplitude_n)?,
-                omega_rad_s: finite("disturbance.omega-rad-s", d.omega_rad_s)?,
-                start_s: non_negative("disturbance.start-s", d.start_s)?,
-            },
+        let c = &self.controller;
+        let scenario = Scenario {
+            frame,
+            plant,
+            integrator: self.plant.integrator,
+            plant_substeps: self.plant.substeps,
+            dt_s: simulation.dt_s,
+            steps: simulation.steps,
+            trajectory,
+            initial,
+            disturbance,
+            controller: control.controller,
+            tension: control.tension,
+            divergence_limit_m: simulation.divergence_limit_m,
+            bumpless_start: c.bumpless_start,
+            rejoin_s: non_negative("controller.rejoin-s", c.rejoin_s)?,
+            realism: self.realism.validate()?,
+            tension_max_n: positive("controller.tension-max-n", c.tension_max_n)?,
+            gains_envelope: self.gains_envelope.validate()?,
+            estimator: control.estimator,
         };
+        // The start and the path within what the cables can hold, with the configured bounds.
+        let (min_n, max_n) = (
+            non_negative("controller.tension-min-n", c.tension_min_n)?,
+            scenario.tension_max_n,
+        );
+        cdpr_model::workspace::check(&scenario, min_n, max_n).map_err(ConfigError::Workspace)?;
+        Ok(scenario)
+    }
 
+    /// The `[controller]` section with the `[fuzzy]`, `[gains]` and `[pid]` sections it reads,
+    /// for the control period `dt_s`.
+    fn validate_controller(&self, dt_s: f64) -> Result<ControlStack, ConfigError> {
         let c = &self.controller;
         let model_mass_kg = positive("controller.model-mass-kg", c.model_mass_kg)?;
         let model_gravity_m_s2 = non_negative("controller.model-gravity-m-s2", c.model_gravity_m_s2)?;
@@ -242,74 +208,31 @@ impl ConfigFile {
                 model_gravity_m_s2,
             },
         };
-        let tension = match c.tension {
-            TensionName::PseudoInverse => TensionMethod::PseudoInverse,
-            TensionName::Feasible | TensionName::FeasibleMidpoint | TensionName::RateLimited => {
-                let min_n = non_negative("controller.tension-min-n", c.tension_min_n)?;
-                let max_n = positive("controller.tension-max-n", c.tension_max_n)?;
-                if max_n <= min_n {
-                    return Err(ConfigError::invalid(
-                        "controller.tension-max-n",
-                        max_n,
-                        "must be above controller.tension-min-n",
-                    ));
-                }
-                match c.tension {
-                    TensionName::Feasible => TensionMethod::Feasible { min_n, max_n },
-                    TensionName::FeasibleMidpoint => TensionMethod::FeasibleMidpoint { min_n, max_n },
-                    _ => TensionMethod::RateLimited {
-                        min_n,
-                        max_n,
-                        max_step_n: tension_rate_n_s * dt_s,
-                    },
-                }
-            }
-        };
-        self.rig.validate()?;
-        if self.rig.spin_us >= dt_s * 1e6 {
-            return Err(ConfigError::invalid(
-                "rig.spin-us",
-                self.rig.spin_us,
-                format!("must be shorter than the period (simulation.dt-s = {} us)", dt_s * 1e6),
-            ));
-        }
-
-        let scenario = Scenario {
-            frame,
-            plant,
-            integrator,
-            plant_substeps: p.substeps,
-            dt_s,
-            steps: steps as u64,
-            trajectory,
-            initial,
-            disturbance,
+        Ok(ControlStack {
             controller,
-            tension,
-            divergence_limit_m,
-            bumpless_start: c.bumpless_start,
-            rejoin_s: non_negative("controller.rejoin-s", c.rejoin_s)?,
-            realism: self.realism.validate()?,
-            tension_max_n: positive("controller.tension-max-n", c.tension_max_n)?,
-            gains_envelope: self.gains_envelope.validate()?,
+            tension: c.tension_method(tension_rate_n_s, dt_s)?,
             estimator: match c.estimator {
                 EstimatorName::Difference => EstimatorKind::Difference,
                 EstimatorName::Kalman => EstimatorKind::Kalman { accel_noise_m_s2 },
             },
-        };
-        // The start and the path within what the cables can hold, with the configured bounds.
-        let (min_n, max_n) = (
-            non_negative("controller.tension-min-n", c.tension_min_n)?,
-            scenario.tension_max_n,
-        );
-        cdpr_model::workspace::check(&scenario, min_n, max_n).map_err(ConfigError::Workspace)?;
-        Ok(scenario)
+        })
     }
+}
+
+/// What the `[controller]` section validates to: the control law, the tension distribution and
+/// the velocity estimator.
+struct ControlStack {
+    controller: ControllerSpec,
+    tension: TensionMethod,
+    estimator: EstimatorKind,
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use cdpr_model::Vec3;
+    use cdpr_model::disturbance::Disturbance;
+    use cdpr_model::dynamics::State;
     use cdpr_model::realism::{Realism, Sensing};
     use cdpr_model::trajectory::Trajectory;
     use proptest::prelude::*;

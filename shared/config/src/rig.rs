@@ -137,4 +137,18 @@ impl RigSection {
         }
         Ok(())
     }
+
+    /// [`RigSection::validate`], and the spin before each tick shorter than the control period
+    /// `dt_s` (`simulation.dt-s`).
+    pub(crate) fn validate_within_period(&self, dt_s: f64) -> Result<(), ConfigError> {
+        self.validate()?;
+        if self.spin_us >= dt_s * 1e6 {
+            return Err(ConfigError::invalid(
+                "rig.spin-us",
+                self.spin_us,
+                format!("must be shorter than the period (simulation.dt-s = {} us)", dt_s * 1e6),
+            ));
+        }
+        Ok(())
+    }
 }

@@ -3,10 +3,13 @@
 //! and `[fuzzy]`, with the validation of each part.
 
 use crate::check::*;
-use cdpr_model::dynamics::{Integrator, PlantParams};
+use cdpr_model::Vec3;
+use cdpr_model::disturbance::Disturbance;
+use cdpr_model::dynamics::{Integrator, PlantParams, State};
 use cdpr_model::fuzzy::{FuzzySpec, LABELS, SETS};
 use cdpr_model::gains::PidGains;
 use cdpr_model::kinematics::Frame;
+use cdpr_model::tension::{self, TensionMethod};
 use cdpr_model::trajectory::{Path, Trajectory};
 use serde::{Deserialize, Serialize};
 
@@ -317,6 +320,83 @@ impl Default for FuzzySection {
     }
 }
 
+impl RobotSection {
+    /// The frame: four finite anchors, no two within a micrometre of each other.
+    pub(crate) fn validate(&self) -> Result<Frame, ConfigError> {
+        let mut anchors = [Vec3::zeros(); 4];
+        for (i, a) in self.anchors_m.iter().enumerate() {
+            anchors[i] = vec3_finite(&format!("robot.anchors-m[{i}]"), a)?;
+        }
+        for i in 0..4 {
+            for j in i + 1..4 {
+                if (anchors[i] - anchors[j]).norm() < 1e-6 {
+                    return Err(ConfigError::invalid(
+                        format!("robot.anchors-m[{j}]"),
+                        fmt3(&self.anchors_m[j]),
+                        format!("coincides with anchor {i}"),
+                    ));
+                }
+            }
+        }
+        Ok(Frame { anchors_m: anchors })
+    }
+}
+
+impl PlantSection {
+    /// The plant's parameters; the substeps must be 1 to 1000 (the scenario takes them and the
+    /// integrator as they are).
+    pub(crate) fn validate(&self) -> Result<PlantParams, ConfigError> {
+        let plant = PlantParams {
+            mass_kg: positive("plant.mass-kg", self.mass_kg)?,
+            gravity_m_s2: non_negative("plant.gravity-m-s2", self.gravity_m_s2)?,
+            viscous_n_s_m: vec3_non_negative("plant.viscous-n-s-m", &self.viscous_n_s_m)?,
+            coulomb_n: vec3_non_negative("plant.coulomb-n", &self.coulomb_n)?,
+        };
+        if !(1..=1000).contains(&self.substeps) {
+            return Err(ConfigError::invalid(
+                "plant.substeps",
+                self.substeps,
+                "must be between 1 and 1000",
+            ));
+        }
+        Ok(plant)
+    }
+}
+
+/// What the `[simulation]` section validates to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Simulation {
+    /// Control period, seconds.
+    pub(crate) dt_s: f64,
+    /// Control steps in the run (1 to 1e9).
+    pub(crate) steps: u64,
+    pub(crate) divergence_limit_m: f64,
+}
+
+impl SimulationSection {
+    /// The period (at most 0.1 s), the number of steps the duration gives, the divergence limit.
+    pub(crate) fn validate(&self) -> Result<Simulation, ConfigError> {
+        let dt_s = positive("simulation.dt-s", self.dt_s)?;
+        if dt_s > 0.1 {
+            return Err(ConfigError::invalid("simulation.dt-s", dt_s, "must be at most 0.1 s"));
+        }
+        let duration_s = positive("simulation.duration-s", self.duration_s)?;
+        let steps = (duration_s / dt_s).round();
+        if !(1.0..=1e9).contains(&steps) {
+            return Err(ConfigError::invalid(
+                "simulation.duration-s",
+                duration_s,
+                format!("gives {steps} steps of {dt_s} s; must be 1 to 1e9"),
+            ));
+        }
+        Ok(Simulation {
+            dt_s,
+            steps: steps as u64,
+            divergence_limit_m: positive("simulation.divergence-limit-m", self.divergence_limit_m)?,
+        })
+    }
+}
+
 impl TrajectorySection {
     pub(crate) fn validate(&self) -> Result<Path, ConfigError> {
         let shape = match self.kind {
@@ -340,6 +420,69 @@ impl TrajectorySection {
         Ok(Path {
             shape,
             ease_in_s: non_negative("trajectory.ease-in-s", self.ease_in_s)?,
+        })
+    }
+}
+
+impl InitialStateSection {
+    /// The start, which must lie where the cables of `frame` span space (off the anchors and
+    /// their plane).
+    pub(crate) fn validate(&self, frame: &Frame) -> Result<State, ConfigError> {
+        let initial = State {
+            position_m: vec3_finite("initial-state.position-m", &self.position_m)?,
+            velocity_m_s: vec3_finite("initial-state.velocity-m-s", &self.velocity_m_s)?,
+        };
+        let j = frame.jacobian(&initial.position_m);
+        if j.and_then(|j| tension::pseudo_inverse(&j, &Vec3::zeros())).is_none() {
+            return Err(ConfigError::invalid(
+                "initial-state.position-m",
+                fmt3(&self.position_m),
+                "lies on an anchor or in the anchor plane",
+            ));
+        }
+        Ok(initial)
+    }
+}
+
+impl DisturbanceSection {
+    pub(crate) fn validate(&self) -> Result<Disturbance, ConfigError> {
+        Ok(match self.kind {
+            DisturbanceKind::None => Disturbance::None,
+            DisturbanceKind::Sinusoid => Disturbance::Sinusoid {
+                amplitude_n: vec3_finite("disturbance.amplitude-n", &self.amplitude_n)?,
+                omega_rad_s: finite("disturbance.omega-rad-s", self.omega_rad_s)?,
+                start_s: non_negative("disturbance.start-s", self.start_s)?,
+            },
+        })
+    }
+}
+
+impl ControllerSection {
+    /// The tension distribution, its bounds checked where it has them (the rate-limited one
+    /// steps at most `tension_rate_n_s` per control period `dt_s`).
+    pub(crate) fn tension_method(&self, tension_rate_n_s: f64, dt_s: f64) -> Result<TensionMethod, ConfigError> {
+        Ok(match self.tension {
+            TensionName::PseudoInverse => TensionMethod::PseudoInverse,
+            TensionName::Feasible | TensionName::FeasibleMidpoint | TensionName::RateLimited => {
+                let min_n = non_negative("controller.tension-min-n", self.tension_min_n)?;
+                let max_n = positive("controller.tension-max-n", self.tension_max_n)?;
+                if max_n <= min_n {
+                    return Err(ConfigError::invalid(
+                        "controller.tension-max-n",
+                        max_n,
+                        "must be above controller.tension-min-n",
+                    ));
+                }
+                match self.tension {
+                    TensionName::Feasible => TensionMethod::Feasible { min_n, max_n },
+                    TensionName::FeasibleMidpoint => TensionMethod::FeasibleMidpoint { min_n, max_n },
+                    _ => TensionMethod::RateLimited {
+                        min_n,
+                        max_n,
+                        max_step_n: tension_rate_n_s * dt_s,
+                    },
+                }
+            }
         })
     }
 }
