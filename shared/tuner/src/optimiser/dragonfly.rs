@@ -164,27 +164,13 @@ pub fn dragonfly(
         for (rd, w) in r.iter_mut().zip(&width) {
             *rd = sch.radius(*w, k, t);
         }
-        let w = sch.inertia(k, t);
-        let factor = sch.factor(k, t);
-        let (s_w, a_w, c_w, f_w, e_w) = (
-            2.0 * rng.random::<f64>() * factor,
-            2.0 * rng.random::<f64>() * factor,
-            2.0 * rng.random::<f64>() * factor,
-            2.0 * rng.random::<f64>(),
-            factor,
-        );
+        let weights = Weights::draw(sch, k, t, &mut rng);
 
         let needs = needs(settings.variant, &x, bounds, tracker.best, enemy.0, previous.as_ref());
         evaluate(&x, &needs, &mut fitness);
         tracker.evaluations += n as u64;
-        if let (DaVariant::Greedy, Some((px, pf))) = (settings.variant, &previous) {
-            for i in 0..n {
-                if fitness[i].is_nan() || fitness[i] > pf[i] {
-                    x[i].copy_from_slice(&px[i]);
-                    fitness[i] = pf[i];
-                    dx[i].iter_mut().for_each(|v| *v = 0.0);
-                }
-            }
+        if let (DaVariant::Greedy, Some(previous)) = (settings.variant, &previous) {
+            go_back_where_worse(&mut x, &mut dx, &mut fitness, previous);
         }
         for i in 0..n {
             tracker.offer(&x[i], fitness[i]);
@@ -198,82 +184,222 @@ pub fn dragonfly(
         let food = tracker.best_position.clone();
         let within = |a: &[f64], b: &[f64]| a.iter().zip(b).zip(&r).all(|((p, q), rd)| (p - q).abs() <= *rd);
 
+        // Agents move one after another: an agent's neighbours are where they are now, those
+        // before it moved already in this iteration.
         for i in 0..n {
-            // Neighbours: within the radius in every dimension, different in every dimension.
-            let mut count = 0usize;
-            let mut sum_x = vec![0.0; dim];
-            let mut sum_dx = vec![0.0; dim];
-            for j in 0..n {
-                let near = x[i].iter().zip(&x[j]).zip(&r).all(|((p, q), rd)| {
-                    let d = (p - q).abs();
-                    d <= *rd && d != 0.0
-                });
-                if near {
-                    count += 1;
-                    for d in 0..dim {
-                        sum_x[d] += x[j][d];
-                        sum_dx[d] += dx[j][d];
-                    }
-                }
-            }
-            let swarm = count > 1;
-            let xi = x[i].clone();
-            let sep: Vec<f64> = (0..dim)
-                .map(|d| if swarm { count as f64 * xi[d] - sum_x[d] } else { 0.0 })
-                .collect();
-            let align: Vec<f64> = (0..dim)
-                .map(|d| if swarm { sum_dx[d] / count as f64 } else { dx[i][d] })
-                .collect();
-            let coh: Vec<f64> = (0..dim)
-                .map(|d| if swarm { sum_x[d] / count as f64 - xi[d] } else { 0.0 })
-                .collect();
-            let food_near = within(&xi, &food);
-            let enemy_near = within(&xi, &enemy.1);
-
-            // DA.m wraps an agent outside the box to the opposite bound with a random step.
-            for d in 0..dim {
-                if x[i][d] > bounds.upper[d] {
-                    x[i][d] = bounds.lower[d];
-                    dx[i][d] = rng.random();
-                } else if x[i][d] < bounds.lower[d] {
-                    x[i][d] = bounds.upper[d];
-                    dx[i][d] = rng.random();
-                }
-            }
-
-            if !food_near {
-                if swarm {
-                    for d in 0..dim {
-                        let v = w * dx[i][d]
-                            + rng.random::<f64>() * align[d]
-                            + rng.random::<f64>() * coh[d]
-                            + rng.random::<f64>() * sep[d];
-                        dx[i][d] = v.clamp(-max_step[d], max_step[d]);
-                        x[i][d] += dx[i][d];
-                    }
-                } else {
-                    for d in 0..dim {
-                        let u: f64 = rng.sample::<f64, _>(StandardNormal) * sigma;
-                        let v: f64 = rng.sample(StandardNormal);
-                        let levy = 0.01 * u / v.abs().powf(1.0 / 1.5);
-                        x[i][d] += levy * x[i][d];
-                        dx[i][d] = 0.0;
-                    }
-                }
+            let neighbours = Neighbours::of(&x[i], &x, &dx, &r);
+            let terms = neighbours.terms(x[i].clone(), &dx[i]);
+            let food_near = within(&terms.position, &food);
+            let enemy_near = within(&terms.position, &enemy.1);
+            wrap_into_the_box(&mut x[i], &mut dx[i], bounds, &mut rng);
+            if food_near {
+                let enemy = enemy_near.then_some(enemy.1.as_slice());
+                towards_food(&mut x[i], &mut dx[i], &terms, &weights, &food, enemy, &max_step);
+            } else if neighbours.swarm() {
+                with_the_swarm(&mut x[i], &mut dx[i], &terms, weights.inertia, &max_step, &mut rng);
             } else {
-                for d in 0..dim {
-                    let f_term = food[d] - xi[d];
-                    let e_term = if enemy_near { enemy.1[d] + xi[d] } else { 0.0 };
-                    let v = a_w * align[d] + c_w * coh[d] + s_w * sep[d] + f_w * f_term + e_w * e_term + w * dx[i][d];
-                    dx[i][d] = v.clamp(-max_step[d], max_step[d]);
-                    x[i][d] += dx[i][d];
-                }
+                levy_flight(&mut x[i], &mut dx[i], sigma, &mut rng);
             }
             bounds.clamp(&mut x[i]);
         }
         tracker.end_iteration(k, t, on_iteration);
     }
     tracker.finish()
+}
+
+/// One iteration's weights of eq 28's terms (DA.m's draws, one each, in this order).
+struct Weights {
+    separation: f64,
+    alignment: f64,
+    cohesion: f64,
+    food: f64,
+    enemy: f64,
+    inertia: f64,
+}
+
+impl Weights {
+    /// The weights of iteration `k` of `t`: `s, a, c = 2 rand factor`, `f = 2 rand`,
+    /// `e = factor`, the inertia weight `w`.
+    fn draw(sch: &DaSchedule, k: usize, t: usize, rng: &mut ChaCha8Rng) -> Self {
+        let inertia = sch.inertia(k, t);
+        let factor = sch.factor(k, t);
+        Self {
+            separation: 2.0 * rng.random::<f64>() * factor,
+            alignment: 2.0 * rng.random::<f64>() * factor,
+            cohesion: 2.0 * rng.random::<f64>() * factor,
+            food: 2.0 * rng.random::<f64>(),
+            enemy: factor,
+            inertia,
+        }
+    }
+}
+
+/// Greedy selection: an agent whose new position scored worse than its last one (or NaN) goes
+/// back to the last one, with its score, and stops.
+fn go_back_where_worse(
+    x: &mut [Vec<f64>],
+    dx: &mut [Vec<f64>],
+    fitness: &mut [f64],
+    (px, pf): &(Vec<Vec<f64>>, Vec<f64>),
+) {
+    for i in 0..x.len() {
+        if fitness[i].is_nan() || fitness[i] > pf[i] {
+            x[i].copy_from_slice(&px[i]);
+            fitness[i] = pf[i];
+            dx[i].iter_mut().for_each(|v| *v = 0.0);
+        }
+    }
+}
+
+/// An agent's neighbours: the agents within the radius `r` of it in every dimension and
+/// different from it in every dimension, counted, their positions and steps summed.
+struct Neighbours {
+    count: usize,
+    sum_x: Vec<f64>,
+    sum_dx: Vec<f64>,
+}
+
+/// Separation (eq 29), alignment (eq 30) and cohesion (eq 31) of one agent, and the position
+/// they were found at (before the agent moves).
+struct SwarmTerms {
+    position: Vec<f64>,
+    separation: Vec<f64>,
+    alignment: Vec<f64>,
+    cohesion: Vec<f64>,
+}
+
+impl Neighbours {
+    /// The neighbours of the agent at `xi` among the agents at `x` with steps `dx`.
+    fn of(xi: &[f64], x: &[Vec<f64>], dx: &[Vec<f64>], r: &[f64]) -> Self {
+        let dim = xi.len();
+        let mut count = 0usize;
+        let mut sum_x = vec![0.0; dim];
+        let mut sum_dx = vec![0.0; dim];
+        for (xj, dxj) in x.iter().zip(dx) {
+            let near = xi.iter().zip(xj).zip(r).all(|((p, q), rd)| {
+                let d = (p - q).abs();
+                d <= *rd && d != 0.0
+            });
+            if near {
+                count += 1;
+                for d in 0..dim {
+                    sum_x[d] += xj[d];
+                    sum_dx[d] += dxj[d];
+                }
+            }
+        }
+        Self { count, sum_x, sum_dx }
+    }
+
+    /// Whether there are enough neighbours for the swarm terms (two).
+    fn swarm(&self) -> bool {
+        self.count > 1
+    }
+
+    /// The swarm terms of the agent at `xi` with step `dxi`: `S = sum (X - X_j)`, `A` the
+    /// neighbours' mean step and `C = mean X_j - X`; without a swarm none, and `A` the agent's
+    /// own step.
+    fn terms(&self, xi: Vec<f64>, dxi: &[f64]) -> SwarmTerms {
+        let (swarm, count, dim) = (self.swarm(), self.count, xi.len());
+        SwarmTerms {
+            separation: (0..dim)
+                .map(|d| {
+                    if swarm {
+                        count as f64 * xi[d] - self.sum_x[d]
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+            alignment: (0..dim)
+                .map(|d| if swarm { self.sum_dx[d] / count as f64 } else { dxi[d] })
+                .collect(),
+            cohesion: (0..dim)
+                .map(|d| {
+                    if swarm {
+                        self.sum_x[d] / count as f64 - xi[d]
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+            position: xi,
+        }
+    }
+}
+
+/// DA.m wraps an agent outside the box to the opposite bound with a random step.
+fn wrap_into_the_box(xi: &mut [f64], dxi: &mut [f64], bounds: &Bounds, rng: &mut ChaCha8Rng) {
+    for d in 0..xi.len() {
+        if xi[d] > bounds.upper[d] {
+            xi[d] = bounds.lower[d];
+            dxi[d] = rng.random();
+        } else if xi[d] < bounds.lower[d] {
+            xi[d] = bounds.upper[d];
+            dxi[d] = rng.random();
+        }
+    }
+}
+
+/// Food in reach: `dX = s S + a A + c C + f F + e E + w dX` (eq 28, `F` and `E` from the
+/// position the terms were found at, before the agent was wrapped into the box; `E` only with
+/// the enemy in reach), clamped to `max_step`, and `X += dX` (eq 34).
+fn towards_food(
+    xi: &mut [f64],
+    dxi: &mut [f64],
+    terms: &SwarmTerms,
+    weights: &Weights,
+    food: &[f64],
+    enemy: Option<&[f64]>,
+    max_step: &[f64],
+) {
+    for d in 0..xi.len() {
+        let f_term = food[d] - terms.position[d];
+        let e_term = match enemy {
+            Some(enemy) => enemy[d] + terms.position[d],
+            None => 0.0,
+        };
+        let v = weights.alignment * terms.alignment[d]
+            + weights.cohesion * terms.cohesion[d]
+            + weights.separation * terms.separation[d]
+            + weights.food * f_term
+            + weights.enemy * e_term
+            + weights.inertia * dxi[d];
+        dxi[d] = v.clamp(-max_step[d], max_step[d]);
+        xi[d] += dxi[d];
+    }
+}
+
+/// Food out of reach, two or more neighbours: `dX = w dX + rand A + rand C + rand S` per
+/// dimension, clamped to `max_step`; `X += dX`.
+fn with_the_swarm(
+    xi: &mut [f64],
+    dxi: &mut [f64],
+    terms: &SwarmTerms,
+    inertia: f64,
+    max_step: &[f64],
+    rng: &mut ChaCha8Rng,
+) {
+    for d in 0..xi.len() {
+        let v = inertia * dxi[d]
+            + rng.random::<f64>() * terms.alignment[d]
+            + rng.random::<f64>() * terms.cohesion[d]
+            + rng.random::<f64>() * terms.separation[d];
+        dxi[d] = v.clamp(-max_step[d], max_step[d]);
+        xi[d] += dxi[d];
+    }
+}
+
+/// Food out of reach and at most one neighbour: a Levy flight `X += Levy(dim) X` (eqs 35-36,
+/// Mantegna's method with sigma `sigma`), `dX = 0`.
+fn levy_flight(xi: &mut [f64], dxi: &mut [f64], sigma: f64, rng: &mut ChaCha8Rng) {
+    for d in 0..xi.len() {
+        let u: f64 = rng.sample::<f64, _>(StandardNormal) * sigma;
+        let v: f64 = rng.sample(StandardNormal);
+        let levy = 0.01 * u / v.abs().powf(1.0 / 1.5);
+        xi[d] += levy * xi[d];
+        dxi[d] = 0.0;
+    }
 }
 
 #[cfg(test)]
