@@ -34,6 +34,7 @@ use crate::scenario::Scenario;
 use crate::sensing::{EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
 use crate::simd::{self, F4, M4};
 use crate::tension::TensionMethod;
+use crate::trajectory::Waypoint;
 use crate::{Vec3, Vec4};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::SeedableRng;
@@ -352,6 +353,95 @@ fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L
     }
 }
 
+/// Whether each lane's position `p` and velocity `v` are finite, as the law needs them.
+#[inline(always)]
+fn finite_states<const W: usize>(p: &L3<W>, v: &L3<W>) -> [bool; W] {
+    let mut ok = [true; W];
+    let inf = F4::splat(f64::INFINITY);
+    for q in quarters::<W>() {
+        let finite = |x: &L<W>| F4::load(x, q).abs().lt(inf);
+        let m = (finite(&p[0]) & finite(&p[1]) & finite(&p[2])) & (finite(&v[0]) & finite(&v[1]) & finite(&v[2]));
+        m.store(&mut ok, q);
+    }
+    ok
+}
+
+/// The plant's semi-implicit Euler step of every lane (`Plant::step`, one substep, no
+/// friction): the cables' force `-cable`, the `disturbance_n` and `gravity_m_s2` on each lane's
+/// mass, over `dt`.
+#[inline(always)]
+fn plant_step<const W: usize>(
+    p: &mut L3<W>,
+    v: &mut L3<W>,
+    mass_kg: &L<W>,
+    cable: &L3<W>,
+    disturbance_n: &Vec3,
+    gravity_m_s2: f64,
+    dt: f64,
+) {
+    for l in 0..W {
+        let m = mass_kg[l];
+        let a = [
+            (-cable[0][l] + disturbance_n[0]) / m - 0.0,
+            (-cable[1][l] + disturbance_n[1]) / m - 0.0,
+            (-cable[2][l] + disturbance_n[2]) / m - gravity_m_s2,
+        ];
+        for c in 0..3 {
+            let v1 = v[c][l] + a[c] * dt;
+            v[c][l] = v1;
+            p[c][l] += v1 * dt;
+        }
+    }
+}
+
+/// `Frame::forward_kinematics` of every lane from its last fit `fit` (in place) to the cable
+/// lengths `lengths`, stepping until each lane converges or fails (a lane not `alive` is not
+/// waited for); `j` and `len` are its scratch. True where a lane's fit converged; a lane
+/// whose fit failed keeps the fit of its last step.
+#[inline(always)]
+fn fit_lanes<const W: usize>(
+    frame: &Frame,
+    lengths: &L4<W>,
+    alive: &[bool; W],
+    fit: &mut L3<W>,
+    j: &mut LJ<W>,
+    len: &mut L4<W>,
+) -> [bool; W] {
+    let mut done = [false; W];
+    let mut failed = [false; W];
+    let mut ok = [true; W];
+    for _ in 1..=FK_MAX_ITERATIONS {
+        jacobian(frame, fit, j, len, &mut ok);
+        let residual: L4<W> = each4(|i| lanes(|l| len[i][l] - lengths[i][l]));
+        let jr = jt_times(j, &residual);
+        let rhs = each3(|c| lanes(|l| -jr[c][l]));
+        let (dp, regular) = solve_normal_equations(j, &rhs);
+        // Without branches, so that it vectorises: a lane that has converged or failed keeps
+        // its fit; one whose Jacobian lost rank fails; the others step, and fail on a step
+        // that is not finite, or converge on one below the tolerance.
+        for l in 0..W {
+            let active = !(done[l] | failed[l]);
+            let steps = active & ok[l] & regular[l];
+            for c in 0..3 {
+                let moved = fit[c][l] + dp[c][l];
+                fit[c][l] = if steps { moved } else { fit[c][l] };
+            }
+            let step_m = (dp[0][l] * dp[0][l] + dp[1][l] * dp[1][l] + dp[2][l] * dp[2][l]).sqrt();
+            let finite = step_m.is_finite();
+            failed[l] |= (active & !steps) | (steps & !finite);
+            done[l] |= steps & finite & (step_m < FK_STEP_TOLERANCE_M);
+        }
+        let mut pending = [false; W];
+        for l in 0..W {
+            pending[l] = !(done[l] | failed[l]) & alive[l];
+        }
+        if !any(&pending) {
+            break;
+        }
+    }
+    done
+}
+
 /// The starts of a group's quarters: `W` lanes as [`F4`]s.
 #[inline(always)]
 fn quarters<const W: usize>() -> impl Iterator<Item = usize> {
@@ -560,6 +650,43 @@ struct Controllers<const W: usize> {
 }
 
 impl<const W: usize> Controllers<W> {
+    /// The lanes' controllers: the first lane's law (the lanes differ only in their gains),
+    /// each lane's gains and, with a bumpless start, its integrator as the scalar law
+    /// preloads it.
+    fn new(lanes: &[Scenario; W]) -> Self {
+        let gains = lanes.map(|s| s.controller.fuzzy_gains().unwrap_or_default());
+        let vector = |f: fn(&crate::gains::Gains) -> Vec3| -> L3<W> {
+            [0, 1, 2].map(|a| std::array::from_fn(|l| f(&gains[l])[a]))
+        };
+        let (fuzzy, robust) = match lanes[0].controller {
+            ControllerSpec::FuzzyPid { fuzzy, .. } => (fuzzy, None),
+            ControllerSpec::RobustFuzzyPid {
+                fuzzy,
+                model_mass_kg,
+                switching,
+                ..
+            } => (fuzzy, Some((switching, model_mass_kg))),
+            ControllerSpec::Pid { .. } => (FuzzySystem::default(), None),
+        };
+        // The bumpless start's integrator, as the scalar law preloads it.
+        let integrals = lanes.map(|s| match s.law().controller {
+            AnyController::FuzzyPid(c) => c.integral_s(),
+            AnyController::RobustFuzzyPid(c) => c.inner.integral_s(),
+            AnyController::Pid(_) => Vec3::zeros(),
+        });
+        Controllers {
+            fuzzy,
+            kp: vector(|g| g.kp),
+            ki: vector(|g| g.ki),
+            kd: vector(|g| g.kd),
+            ko: vector(|g| g.ko),
+            c: vector(|g| g.c),
+            ks: vector(|g| g.ks),
+            robust,
+            integral_s: [0, 1, 2].map(|a| std::array::from_fn(|l| integrals[l][a])),
+        }
+    }
+
     /// `AnyController::force` of the lanes of quarter `q` (from lane `q`), the three axes side
     /// by side in registers.
     #[inline(always)]
@@ -658,6 +785,168 @@ struct KalmanLanes<const W: usize> {
     gravity_m_s2: Vec3,
 }
 
+impl<'a, const W: usize> Encoders<'a, W> {
+    /// The lanes' encoders and estimator as the first lane's realism and estimator set them
+    /// up (each lane with the noise of its own seed), or `None` where the controllers read the
+    /// true state.
+    fn new(lanes: &[Scenario; W], reference: &'a Reference) -> Option<Self> {
+        let s = &lanes[0];
+        let Sensing::Encoders {
+            resolution_m,
+            noise_m,
+            velocity_cutoff_hz,
+        } = s.realism.sensing
+        else {
+            return None;
+        };
+        let start = s.initial.position_m;
+        Some(Encoders {
+            resolution_m,
+            noise: std::array::from_fn(|l| Noise::of(lanes[l].realism.seed, noise_m, s.steps, reference)),
+            fit_m: splat3(&start),
+            velocity_m_s: [[0.0; W]; 3],
+            seen_p: [[0.0; W]; 3],
+            seen_v: [[0.0; W]; 3],
+            alpha: PositionEstimator::filter_share(velocity_cutoff_hz, s.dt_s),
+            dt_s: s.dt_s,
+            first_fit: true,
+            kalman: match s.estimator {
+                EstimatorKind::Difference => None,
+                EstimatorKind::Kalman { accel_noise_m_s2 } => Some(KalmanLanes::new(
+                    s,
+                    KalmanSettings {
+                        accel_noise_m_s2,
+                        position_noise_m: KalmanSettings::position_noise_for(resolution_m, noise_m),
+                    },
+                )),
+            },
+        })
+    }
+}
+
+impl<const W: usize> Encoders<'_, W> {
+    /// `Sensor::read` of the true `lengths`, in place: the noise of tick `k`, then the counts.
+    #[inline(always)]
+    fn read(&mut self, k: u64, lengths: &mut L4<W>) {
+        for (l, noise) in self.noise.iter_mut().enumerate() {
+            match noise {
+                Noise::None => {}
+                Noise::Table(draws) => {
+                    for (length, draw) in lengths.iter_mut().zip(&draws[k as usize]) {
+                        length[l] += draw;
+                    }
+                }
+                Noise::Live(normal, rng) => {
+                    for length in lengths.iter_mut() {
+                        length[l] += normal.sample(rng.as_mut());
+                    }
+                }
+            }
+        }
+        if self.resolution_m != 0.0 {
+            let res = self.resolution_m;
+            *lengths = each4(|i| lanes(|l| (lengths[i][l] / res).round() * res));
+        }
+    }
+
+    /// `PositionEstimator::update` of every lane from this tick's fit (`first`: the first
+    /// tick's; `missed`: the lanes whose fit failed, which kept their last; `last_fit`: the
+    /// filtered difference's fit of the last tick), into `seen_p` and `seen_v`.
+    #[inline(always)]
+    fn estimate(&mut self, first: bool, missed: &[bool; W], last_fit: Option<L3<W>>) {
+        let fit = &self.fit_m;
+        match self.kalman.as_mut() {
+            Some(kf) if first => {
+                kf.shared.reset(Vec3::zeros());
+                for a in 0..3 {
+                    kf.x[a] = [fit[a], [0.0; W], [0.0; W]];
+                }
+                (self.seen_p, self.seen_v) = (*fit, [[0.0; W]; 3]);
+            }
+            Some(kf) => kf.correct(fit, missed, &mut self.seen_p, &mut self.seen_v),
+            None => {
+                if let Some(last) = last_fit.filter(|_| !first) {
+                    // `PositionEstimator::update` with no missed update (`missed = 0`): a lane whose
+                    // fit failed was handed back.
+                    let elapsed_s = (f64::from(0u32) + 1.0) * self.dt_s;
+                    for c in 0..3 {
+                        for l in 0..W {
+                            let raw = (fit[c][l] - last[c][l]) / elapsed_s;
+                            self.velocity_m_s[c][l] += (raw - self.velocity_m_s[c][l]) * self.alpha;
+                        }
+                    }
+                }
+                (self.seen_p, self.seen_v) = (*fit, self.velocity_m_s);
+            }
+        }
+    }
+}
+
+impl<'a> Noise<'a> {
+    /// The noise of the encoders of seed `seed` and noise `noise_m` over `steps` ticks: from
+    /// `reference`'s table where it holds them, drawn live otherwise.
+    fn of(seed: u64, noise_m: f64, steps: u64, reference: &'a Reference) -> Self {
+        match Normal::new(0.0, noise_m).ok().filter(|_| noise_m > 0.0) {
+            None => Noise::None,
+            Some(normal) => match reference.noise_for(seed, noise_m) {
+                Some(table) if table.len() >= steps as usize => Noise::Table(table),
+                _ => Noise::Live(normal, Box::new(ChaCha8Rng::seed_from_u64(seed))),
+            },
+        }
+    }
+}
+
+impl<const W: usize> KalmanLanes<W> {
+    /// The lanes' filters at the start of scenario `s`, with `settings`: the shared covariance
+    /// from the start, the force model holding the weight.
+    fn new(s: &Scenario, settings: KalmanSettings) -> Self {
+        let r = &s.realism;
+        let weight_n = s.weight_n();
+        let mass_kg = s.controller_mass_kg();
+        KalmanLanes {
+            shared: Kalman::new(settings, s.dt_s, s.initial.position_m),
+            own: [None; W],
+            any_own: false,
+            x: [[[0.0; W]; 3]; 3],
+            h: s.dt_s,
+            ring: [splat3(&weight_n); MAX_DELAY_TICKS as usize + 1],
+            k: 0,
+            delay: r.delay_ticks.min(MAX_DELAY_TICKS) as usize,
+            lag_share: r.lag_share(s.dt_s),
+            force_n: splat3(&weight_n),
+            inv_mass: 1.0 / mass_kg,
+            gravity_m_s2: -weight_n / mass_kg,
+        }
+    }
+}
+
+impl<const W: usize> KalmanLanes<W> {
+    /// The correction of every lane by its fit `fit`, with the shared gain, into `seen_p` and
+    /// `seen_v`; lane by lane ([`correct_apart`]) where a lane `missed` its fit or has a
+    /// covariance of its own.
+    #[inline(always)]
+    fn correct(&mut self, fit: &L3<W>, missed: &[bool; W], seen_p: &mut L3<W>, seen_v: &mut L3<W>) {
+        let g = self.shared.gain();
+        if any(missed) | self.any_own {
+            correct_apart(self, fit, &g, missed, seen_p, seen_v);
+            return;
+        }
+        for a in 0..3 {
+            for l in 0..W {
+                let innovation = fit[a][l] - self.x[a][0][l];
+                for r in 0..3 {
+                    self.x[a][r][l] += g[r] * innovation;
+                }
+            }
+        }
+        self.shared.correct_covariance(&g);
+        for a in 0..3 {
+            seen_p[a] = self.x[a][0];
+            seen_v[a] = self.x[a][1];
+        }
+    }
+}
+
 /// The Kalman correction of a tick on which some lane's fit failed or some lane has a
 /// covariance of its own: a lane without a fit is not corrected and keeps what it saw (and
 /// leaves the shared covariance, as it was before this correction); one with its own
@@ -713,6 +1002,37 @@ struct Actuation<const W: usize> {
 }
 
 impl<const W: usize> Actuation<W> {
+    /// The delay and the winches of scenario `s`, holding the weight at the start, or `None`
+    /// where the plant applies the commanded tensions as they are.
+    fn new(s: &Scenario) -> Option<Self> {
+        let r = &s.realism;
+        let weight_n = s.weight_n();
+        let start = s.initial.position_m;
+        let hold_n = s
+            .frame
+            .jacobian(&start)
+            .and_then(|j| crate::tension::pseudo_inverse(&j, &weight_n))
+            .map_or(Vec4::zeros(), |t| t.tensions_n);
+        let ideal_actuation =
+            !r.pull_only && r.actuator_lag_s == 0.0 && r.tension_rate_n_s == f64::INFINITY && r.delay_ticks == 0;
+        (!ideal_actuation).then(|| {
+            let initial = if r.pull_only {
+                hold_n.map(|v| v.max(0.0))
+            } else {
+                hold_n
+            };
+            Actuation {
+                ring: [[0, 1, 2, 3].map(|i| [hold_n[i]; W]); MAX_DELAY_TICKS as usize + 1],
+                delay: r.delay_ticks.min(MAX_DELAY_TICKS) as usize,
+                k: 0,
+                alpha: r.lag_share(s.dt_s),
+                max_step_n: r.tension_rate_n_s * s.dt_s,
+                pull_only: r.pull_only,
+                tensions_n: [0, 1, 2, 3].map(|i| [initial[i]; W]),
+            }
+        })
+    }
+
     /// `DelayLine::push` then `Winches::step`: the tensions applied.
     #[inline(always)]
     fn step(&mut self, commanded: &L4<W>) -> &L4<W> {
@@ -763,10 +1083,77 @@ struct Books<const W: usize> {
     moves_started: bool,
 }
 
+impl<const W: usize> Books<W> {
+    /// Books the step at `t` (period `dt`) of every lane, with its tracking `error` and its
+    /// `commanded` tensions after the `last` ones (`tension_max_n`: saturated at this); the
+    /// squared error norms, m^2. A lane that has ended is booked too, and keeps the summary it
+    /// ended with.
+    #[inline(always)]
+    fn book(&mut self, t: f64, dt: f64, error: &L3<W>, commanded: &L4<W>, last: &L4<W>, tension_max_n: f64) -> L<W> {
+        let b = self;
+        let counted = b.moves_started && t >= crate::activity::SETTLING_S;
+        b.moves_started = true;
+        let time_weight = t * dt;
+        for c in 0..3 {
+            for l in 0..W {
+                b.itae[c][l] += error[c][l].abs() * time_weight;
+            }
+        }
+        // `sq.sum()` and `norm_squared`: in order from the first axis.
+        let error2 = lanes::<W>(|l| error[0][l] * error[0][l] + error[1][l] * error[1][l] + error[2][l] * error[2][l]);
+        for l in 0..W {
+            b.sum_sq[l] += error2[l];
+            b.max_sq[l] = b.max_sq[l].max(error2[l]);
+        }
+        b.samples += 1;
+        if counted {
+            for i in 0..4 {
+                for l in 0..W {
+                    b.moves_n[i][l] += (commanded[i][l] - last[i][l]).abs();
+                }
+            }
+            b.moved_steps += 1;
+        }
+        // Vec4::min and max fold from the first cable.
+        let lowest = lanes::<W>(|l| {
+            commanded[0][l]
+                .min(commanded[1][l])
+                .min(commanded[2][l])
+                .min(commanded[3][l])
+        });
+        let highest = lanes::<W>(|l| {
+            commanded[0][l]
+                .max(commanded[1][l])
+                .max(commanded[2][l])
+                .max(commanded[3][l])
+        });
+        for l in 0..W {
+            b.negative_steps[l] += u64::from(lowest[l] < 0.0);
+            b.saturated_steps[l] += u64::from(highest[l] >= tension_max_n - 1e-9);
+        }
+        error2
+    }
+
+    /// Nothing booked yet.
+    fn new() -> Self {
+        Books {
+            itae: [[0.0; W]; 3],
+            sum_sq: [0.0; W],
+            max_sq: [0.0; W],
+            samples: 0,
+            negative_steps: [0; W],
+            saturated_steps: [0; W],
+            moves_n: [[0.0; W]; 4],
+            moved_steps: 0,
+            moves_started: false,
+        }
+    }
+}
+
 /// One group of `W` episodes in progress.
 struct Group<'a, const W: usize> {
     scenario: Scenario,
-    table: &'a [(crate::trajectory::Waypoint, Vec3)],
+    table: &'a [(Waypoint, Vec3)],
     controllers: Controllers<W>,
     p: L3<W>,
     v: L3<W>,
@@ -797,123 +1184,12 @@ struct Group<'a, const W: usize> {
 
 impl<'a, const W: usize> Group<'a, W> {
     fn new(lanes: &[Scenario; W], reference: &'a Reference) -> Self {
-        let table = reference.steps();
         let s = lanes[0];
-        let gains = lanes.map(|s| s.controller.fuzzy_gains().unwrap_or_default());
-        let vector = |f: fn(&crate::gains::Gains) -> Vec3| -> L3<W> {
-            [0, 1, 2].map(|a| std::array::from_fn(|l| f(&gains[l])[a]))
-        };
-        let (fuzzy, robust) = match s.controller {
-            ControllerSpec::FuzzyPid { fuzzy, .. } => (fuzzy, None),
-            ControllerSpec::RobustFuzzyPid {
-                fuzzy,
-                model_mass_kg,
-                switching,
-                ..
-            } => (fuzzy, Some((switching, model_mass_kg))),
-            ControllerSpec::Pid { .. } => (FuzzySystem::default(), None),
-        };
-        // The bumpless start's integrator, as the scalar law preloads it.
-        let integrals = lanes.map(|s| match s.law().controller {
-            AnyController::FuzzyPid(c) => c.integral_s(),
-            AnyController::RobustFuzzyPid(c) => c.inner.integral_s(),
-            AnyController::Pid(_) => Vec3::zeros(),
-        });
-        let controllers = Controllers {
-            fuzzy,
-            kp: vector(|g| g.kp),
-            ki: vector(|g| g.ki),
-            kd: vector(|g| g.kd),
-            ko: vector(|g| g.ko),
-            c: vector(|g| g.c),
-            ks: vector(|g| g.ks),
-            robust,
-            integral_s: [0, 1, 2].map(|a| std::array::from_fn(|l| integrals[l][a])),
-        };
-        let r = &s.realism;
-        let weight_n = s.weight_n();
         let start = s.initial.position_m;
-        let hold_n = s
-            .frame
-            .jacobian(&start)
-            .and_then(|j| crate::tension::pseudo_inverse(&j, &weight_n))
-            .map_or(Vec4::zeros(), |t| t.tensions_n);
-        let ideal_actuation =
-            !r.pull_only && r.actuator_lag_s == 0.0 && r.tension_rate_n_s == f64::INFINITY && r.delay_ticks == 0;
-        let actuation = (!ideal_actuation).then(|| {
-            let initial = if r.pull_only {
-                hold_n.map(|v| v.max(0.0))
-            } else {
-                hold_n
-            };
-            Actuation {
-                ring: [[0, 1, 2, 3].map(|i| [hold_n[i]; W]); MAX_DELAY_TICKS as usize + 1],
-                delay: r.delay_ticks.min(MAX_DELAY_TICKS) as usize,
-                k: 0,
-                alpha: r.lag_share(s.dt_s),
-                max_step_n: r.tension_rate_n_s * s.dt_s,
-                pull_only: r.pull_only,
-                tensions_n: [0, 1, 2, 3].map(|i| [initial[i]; W]),
-            }
-        });
-        let encoders = match r.sensing {
-            Sensing::Truth => None,
-            Sensing::Encoders {
-                resolution_m,
-                noise_m,
-                velocity_cutoff_hz,
-            } => Some(Encoders {
-                resolution_m,
-                noise: std::array::from_fn(|l| {
-                    let seed = lanes[l].realism.seed;
-                    match Normal::new(0.0, noise_m).ok().filter(|_| noise_m > 0.0) {
-                        None => Noise::None,
-                        Some(normal) => match reference.noise_for(seed, noise_m) {
-                            Some(table) if table.len() >= s.steps as usize => Noise::Table(table),
-                            _ => Noise::Live(normal, Box::new(ChaCha8Rng::seed_from_u64(seed))),
-                        },
-                    }
-                }),
-                fit_m: splat3(&start),
-                velocity_m_s: [[0.0; W]; 3],
-                seen_p: [[0.0; W]; 3],
-                seen_v: [[0.0; W]; 3],
-                alpha: PositionEstimator::filter_share(velocity_cutoff_hz, s.dt_s),
-                dt_s: s.dt_s,
-                first_fit: true,
-                kalman: match s.estimator {
-                    EstimatorKind::Difference => None,
-                    EstimatorKind::Kalman { accel_noise_m_s2 } => {
-                        let mass_kg = s.controller_mass_kg();
-                        Some(KalmanLanes {
-                            shared: Kalman::new(
-                                KalmanSettings {
-                                    accel_noise_m_s2,
-                                    position_noise_m: KalmanSettings::position_noise_for(resolution_m, noise_m),
-                                },
-                                s.dt_s,
-                                start,
-                            ),
-                            own: [None; W],
-                            any_own: false,
-                            x: [[[0.0; W]; 3]; 3],
-                            h: s.dt_s,
-                            ring: [splat3(&weight_n); MAX_DELAY_TICKS as usize + 1],
-                            k: 0,
-                            delay: r.delay_ticks.min(MAX_DELAY_TICKS) as usize,
-                            lag_share: r.lag_share(s.dt_s),
-                            force_n: splat3(&weight_n),
-                            inv_mass: 1.0 / mass_kg,
-                            gravity_m_s2: -weight_n / mass_kg,
-                        })
-                    }
-                },
-            }),
-        };
         Group {
             scenario: s,
-            table,
-            controllers,
+            table: reference.steps(),
+            controllers: Controllers::new(lanes),
             p: splat3(&start),
             v: splat3(&s.initial.velocity_m_s),
             mass_kg: std::array::from_fn(|l| lanes[l].plant.mass_kg * lanes[l].realism.payload_factor),
@@ -922,19 +1198,9 @@ impl<'a, const W: usize> Group<'a, W> {
             j_true: [[[0.0; W]; 3]; 4],
             truth_free: [true; W],
             lengths: [[0.0; W]; 4],
-            encoders,
-            actuation,
-            books: Books {
-                itae: [[0.0; W]; 3],
-                sum_sq: [0.0; W],
-                max_sq: [0.0; W],
-                samples: 0,
-                negative_steps: [0; W],
-                saturated_steps: [0; W],
-                moves_n: [[0.0; W]; 4],
-                moved_steps: 0,
-                moves_started: false,
-            },
+            encoders: Encoders::new(lanes, reference),
+            actuation: Actuation::new(&s),
+            books: Books::new(),
             alive: [true; W],
             ended: [None; W],
             cut: [None; W],
@@ -1030,64 +1296,14 @@ impl<'a, const W: usize> Group<'a, W> {
         // move before the plant's step, so the Jacobian it steps with is taken here too.
         let mut lengths = [[0.0; W]; 4];
         jacobian(&frame, &self.p, &mut self.j_true, &mut lengths, &mut self.truth_free);
-        for (l, noise) in enc.noise.iter_mut().enumerate() {
-            match noise {
-                Noise::None => {}
-                Noise::Table(draws) => {
-                    for (length, draw) in lengths.iter_mut().zip(&draws[k as usize]) {
-                        length[l] += draw;
-                    }
-                }
-                Noise::Live(normal, rng) => {
-                    for length in lengths.iter_mut() {
-                        length[l] += normal.sample(rng.as_mut());
-                    }
-                }
-            }
-        }
-        if enc.resolution_m != 0.0 {
-            let res = enc.resolution_m;
-            lengths = each4(|i| lanes(|l| (lengths[i][l] / res).round() * res));
-        }
+        enc.read(k, &mut lengths);
         // `Frame::forward_kinematics` from the last fit, lane by lane until each converges.
         // The filtered difference's last fit, for its velocity.
         let last_fit = enc.kalman.is_none().then_some(enc.fit_m);
         // Where a fit fails, the scalar estimator keeps its last fit as the next warm start.
         let start = enc.fit_m;
         let fit = &mut enc.fit_m;
-        let mut done = [false; W];
-        let mut failed = [false; W];
-        let (j, len) = (&mut self.j_law, &mut self.lengths);
-        let mut ok = [true; W];
-        for _ in 1..=FK_MAX_ITERATIONS {
-            jacobian(&frame, fit, j, len, &mut ok);
-            let residual: L4<W> = each4(|i| lanes(|l| len[i][l] - lengths[i][l]));
-            let jr = jt_times(j, &residual);
-            let rhs = each3(|c| lanes(|l| -jr[c][l]));
-            let (dp, regular) = solve_normal_equations(j, &rhs);
-            // Without branches, so that it vectorises: a lane that has converged or failed keeps
-            // its fit; one whose Jacobian lost rank fails; the others step, and fail on a step
-            // that is not finite, or converge on one below the tolerance.
-            for l in 0..W {
-                let active = !(done[l] | failed[l]);
-                let steps = active & ok[l] & regular[l];
-                for c in 0..3 {
-                    let moved = fit[c][l] + dp[c][l];
-                    fit[c][l] = if steps { moved } else { fit[c][l] };
-                }
-                let step_m = (dp[0][l] * dp[0][l] + dp[1][l] * dp[1][l] + dp[2][l] * dp[2][l]).sqrt();
-                let finite = step_m.is_finite();
-                failed[l] |= (active & !steps) | (steps & !finite);
-                done[l] |= steps & finite & (step_m < FK_STEP_TOLERANCE_M);
-            }
-            let mut pending = [false; W];
-            for l in 0..W {
-                pending[l] = !(done[l] | failed[l]) & self.alive[l];
-            }
-            if !any(&pending) {
-                break;
-            }
-        }
+        let done = fit_lanes(&frame, &lengths, &self.alive, fit, &mut self.j_law, &mut self.lengths);
         let first = std::mem::replace(&mut enc.first_fit, false);
         let mut missed = [false; W];
         for l in 0..W {
@@ -1108,49 +1324,7 @@ impl<'a, const W: usize> Group<'a, W> {
                 }
             }
         }
-        match enc.kalman.as_mut() {
-            Some(kf) if first => {
-                kf.shared.reset(Vec3::zeros());
-                for a in 0..3 {
-                    kf.x[a] = [fit[a], [0.0; W], [0.0; W]];
-                }
-                (enc.seen_p, enc.seen_v) = (*fit, [[0.0; W]; 3]);
-            }
-            Some(kf) => {
-                let g = kf.shared.gain();
-                if any(&missed) | kf.any_own {
-                    correct_apart(kf, fit, &g, &missed, &mut enc.seen_p, &mut enc.seen_v);
-                    return;
-                }
-                for a in 0..3 {
-                    for l in 0..W {
-                        let innovation = fit[a][l] - kf.x[a][0][l];
-                        for r in 0..3 {
-                            kf.x[a][r][l] += g[r] * innovation;
-                        }
-                    }
-                }
-                kf.shared.correct_covariance(&g);
-                for a in 0..3 {
-                    enc.seen_p[a] = kf.x[a][0];
-                    enc.seen_v[a] = kf.x[a][1];
-                }
-            }
-            None => {
-                if let Some(last) = last_fit.filter(|_| !first) {
-                    // `PositionEstimator::update` with no missed update (`missed = 0`): a lane whose
-                    // fit failed was handed back.
-                    let elapsed_s = (f64::from(0u32) + 1.0) * enc.dt_s;
-                    for c in 0..3 {
-                        for l in 0..W {
-                            let raw = (fit[c][l] - last[c][l]) / elapsed_s;
-                            enc.velocity_m_s[c][l] += (raw - enc.velocity_m_s[c][l]) * enc.alpha;
-                        }
-                    }
-                }
-                (enc.seen_p, enc.seen_v) = (*fit, enc.velocity_m_s);
-            }
-        }
+        enc.estimate(first, &missed, last_fit);
     }
 
     /// `Sensor::commanded`: the Kalman filters' prediction with the commanded forces.
@@ -1191,11 +1365,48 @@ impl<'a, const W: usize> Group<'a, W> {
         let dt = self.scenario.dt_s;
         let t = k as f64 * dt;
         let (path, disturbance_n) = self.table[k as usize];
-        let frame = self.scenario.frame;
-        let tension_max_n = self.scenario.tension_max_n;
         let truth = self.encoders.is_none();
 
         // The controller side: the state it goes by, the law.
+        let (now, on_anchor_free) = self.control(k, &path);
+
+        // The plant side: the books, the actuation, the step.
+        let (commanded, last) = (&self.commanded[now], &self.commanded[1 - now]);
+        let applied = match self.actuation.as_mut() {
+            None => commanded,
+            Some(a) => a.step(commanded),
+        };
+        let error: L3<W> = each3(|c| lanes(|l| path.position_m[c] - self.p[c][l]));
+        let error2 = self
+            .books
+            .book(t, dt, &error, commanded, last, self.scenario.tension_max_n);
+        // The plant's step, with the Jacobian at the true position (the law's, for the truth).
+        let (j_true, plant_ok) = if truth {
+            (&self.j_law, on_anchor_free)
+        } else {
+            (&self.j_true, self.truth_free)
+        };
+        let cable = jt_times(j_true, applied);
+        let gravity = self.scenario.plant.gravity_m_s2;
+        plant_step(
+            &mut self.p,
+            &mut self.v,
+            &self.mass_kg,
+            &cable,
+            &disturbance_n,
+            gravity,
+            dt,
+        );
+        self.end_diverged(k, &error2, &plant_ok);
+    }
+
+    /// The controller side of tick k: the state the lanes go by, the law's force, its tensions
+    /// into `commanded[now]` (this tick's slot, returned with where the law's Jacobian is
+    /// defined), the lanes without a command ended, the filters' prediction.
+    #[inline(always)]
+    fn control(&mut self, k: u64, path: &Waypoint) -> (usize, [bool; W]) {
+        let dt = self.scenario.dt_s;
+        let frame = self.scenario.frame;
         self.sense(k);
         // Copied, not borrowed: a reference chosen by the match was resolved element by element
         // (an address select and a scalar load per lane; docs/tuning.md, "The step without
@@ -1208,14 +1419,7 @@ impl<'a, const W: usize> Group<'a, W> {
         // `is_finite` as `|x| < inf` (false for NaN), four lanes at a time, and the masks below
         // as bytes: in eight-lane groups the loops over bools took 13 instructions a lane-step
         // (0.4 in sixteen-lane ones; callgrind, docs/tuning.md "Eight lanes").
-        let mut law_ok = [true; W];
-        let inf = F4::splat(f64::INFINITY);
-        for q in quarters::<W>() {
-            let finite = |x: &L<W>| F4::load(x, q).abs().lt(inf);
-            let m = (finite(&p_seen[0]) & finite(&p_seen[1]) & finite(&p_seen[2]))
-                & (finite(&v_seen[0]) & finite(&v_seen[1]) & finite(&v_seen[2]));
-            m.store(&mut law_ok, q);
-        }
+        let law_ok = finite_states(p_seen, v_seen);
         let e: L3<W> = each3(|c| lanes(|l| path.position_m[c] - p_seen[c][l]));
         let edot: L3<W> = each3(|c| lanes(|l| path.velocity_m_s[c] - v_seen[c][l]));
         let mut on_anchor_free = [true; W];
@@ -1248,77 +1452,13 @@ impl<'a, const W: usize> Group<'a, W> {
             }
         }
         self.predict(&force);
+        (now, on_anchor_free)
+    }
 
-        // The plant side: the books, the actuation, the step.
-        let (commanded, last) = (&self.commanded[now], &self.commanded[1 - now]);
-        let applied = match self.actuation.as_mut() {
-            None => commanded,
-            Some(a) => a.step(commanded),
-        };
-        let error: L3<W> = each3(|c| lanes(|l| path.position_m[c] - self.p[c][l]));
-        // Every lane is booked; a lane that has ended keeps the summary it ended with.
-        let b = &mut self.books;
-        let counted = b.moves_started && t >= crate::activity::SETTLING_S;
-        b.moves_started = true;
-        let time_weight = t * dt;
-        for c in 0..3 {
-            for l in 0..W {
-                b.itae[c][l] += error[c][l].abs() * time_weight;
-            }
-        }
-        // `sq.sum()` and `norm_squared`: in order from the first axis.
-        let error2 = lanes::<W>(|l| error[0][l] * error[0][l] + error[1][l] * error[1][l] + error[2][l] * error[2][l]);
-        for l in 0..W {
-            b.sum_sq[l] += error2[l];
-            b.max_sq[l] = b.max_sq[l].max(error2[l]);
-        }
-        b.samples += 1;
-        if counted {
-            for i in 0..4 {
-                for l in 0..W {
-                    b.moves_n[i][l] += (commanded[i][l] - last[i][l]).abs();
-                }
-            }
-            b.moved_steps += 1;
-        }
-        // Vec4::min and max fold from the first cable.
-        let lowest = lanes::<W>(|l| {
-            commanded[0][l]
-                .min(commanded[1][l])
-                .min(commanded[2][l])
-                .min(commanded[3][l])
-        });
-        let highest = lanes::<W>(|l| {
-            commanded[0][l]
-                .max(commanded[1][l])
-                .max(commanded[2][l])
-                .max(commanded[3][l])
-        });
-        for l in 0..W {
-            b.negative_steps[l] += u64::from(lowest[l] < 0.0);
-            b.saturated_steps[l] += u64::from(highest[l] >= tension_max_n - 1e-9);
-        }
-        // The plant's step, with the Jacobian at the true position (the law's, for the truth).
-        let (j_true, plant_ok) = if truth {
-            (&self.j_law, on_anchor_free)
-        } else {
-            (&self.j_true, self.truth_free)
-        };
-        let cable = jt_times(j_true, applied);
-        let gravity = self.scenario.plant.gravity_m_s2;
-        for l in 0..W {
-            let m = self.mass_kg[l];
-            let a = [
-                (-cable[0][l] + disturbance_n[0]) / m - 0.0,
-                (-cable[1][l] + disturbance_n[1]) / m - 0.0,
-                (-cable[2][l] + disturbance_n[2]) / m - gravity,
-            ];
-            for c in 0..3 {
-                let v1 = self.v[c][l] + a[c] * dt;
-                self.v[c][l] = v1;
-                self.p[c][l] += v1 * dt;
-            }
-        }
+    /// The lanes alive whose error `error2` (squared, m^2) passed the divergence limit or whose
+    /// plant could not step (not `plant_ok`) end after step k.
+    #[inline(always)]
+    fn end_diverged(&mut self, k: u64, error2: &L<W>, plant_ok: &[bool; W]) {
         let limit = self.scenario.divergence_limit_m * self.scenario.divergence_limit_m;
         let mut diverged = [false; W];
         for l in 0..W {
