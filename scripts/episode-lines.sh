@@ -2,7 +2,7 @@
 # Where the instructions of the tuner's episodes go, source line by source line: valgrind's
 # callgrind over one lane group (cdpr_model::batch::LANES episodes, the AVX2 path) or one
 # scalar episode, annotated by callgrind_annotate. A line that runs far more instructions than
-# its arithmetic asks is where the compiler's code went astray (docs/tuning.md, "The step
+# its arithmetic asks is where the compiler's code went astray (CHANGELOG.md's lab notebook, "The step
 # without AVX-512": an address chosen per element, a closure left as a call). Counts, not
 # times: the same on a busy machine.
 #   scripts/episode-lines.sh [paper|realistic] [lanes|scalar] [LINES]

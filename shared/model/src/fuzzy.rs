@@ -209,7 +209,7 @@ impl FuzzySystem {
             }
         }
         // `defuzzify` lane by lane; the paper's table as constants, so that its products by
-        // 0 and +-1 (exact) fold away (docs/tuning.md has the instruction counts).
+        // 0 and +-1 (exact) fold away (CHANGELOG.md's lab notebook, "The step without AVX-512", has the instruction counts).
         let num = if self.paper_table {
             rule_sums(&PAPER_TABLE, &w1, &w2)
         } else {

@@ -3,7 +3,7 @@
 //!
 //! Why not arrays of lanes there: the compiler vectorises a loop over a group's 16 lanes four
 //! registers at a time, so every intermediate quantity takes four of AVX2's sixteen registers
-//! and goes to the stack between the loops (`docs/tuning.md`, "Four lanes in a register"); on
+//! and goes to the stack between the loops (`CHANGELOG.md`'s lab notebook, "Four lanes in a register"); on
 //! arrays of four it falls back to scalar code. Written in [`F4`], a function keeps four
 //! lanes' intermediates in registers and loops over a group's quarters.
 //!

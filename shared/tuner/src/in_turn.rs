@@ -5,7 +5,7 @@
 //! optimiser waits for its last group. Split in halves, as rayon splits a slice, one thread
 //! gets the long groups and the other the short ones, and the batch ends on a long group
 //! still running on one thread while the other has run out of work; taken in turn, the last
-//! groups to start are the short ones (docs/tuning.md, "Groups in turn", measures it).
+//! groups to start are the short ones (CHANGELOG.md's lab notebook, "Groups in turn", measures it).
 
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};

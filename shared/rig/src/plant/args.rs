@@ -3,7 +3,7 @@
 use super::PlantOptions;
 use crate::Mode;
 use crate::cli::{Failure, Loaded};
-use cdpr_model::episode::Scenario;
+use cdpr_model::scenario::Scenario;
 use cdpr_record::writer::{RecordOptions, RunInfo};
 
 /// plant-proc's own command-line arguments (beside [`crate::cli::RigArgs`]).

@@ -28,7 +28,7 @@ use crate::{Mode, RigError};
 use cdpr_config::RigSection;
 use cdpr_ipc::samples::DisturbanceSample;
 use cdpr_latency::StageHistograms;
-use cdpr_model::episode::Scenario;
+use cdpr_model::scenario::Scenario;
 use cdpr_record::writer::{RecordOptions, RunInfo};
 use iceoryx2::prelude::*;
 use ports::Ports;
