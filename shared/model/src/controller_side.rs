@@ -12,7 +12,7 @@
 //!
 //! Events are counted in [`ControllerEvents`], values only: nothing here formats or allocates.
 //!
-//! `crate::batch` repeats the tick's arithmetic for the tuner, operation for operation, in SIMD
+//! The lane tick (batch.rs) repeats the tick's arithmetic for the tuner, operation for operation, in SIMD
 //! lanes: a change to what a tick computes must be made there too (its tests compare the two
 //! bit for bit).
 

@@ -80,7 +80,7 @@ pub struct Outcome {
 }
 
 /// What a tuner scores of a run (`cdpr_tuner`'s objective): the tracking metrics and the
-/// books its penalties count. The batched episodes (`crate::batch`) give exactly this.
+/// books its penalties count. The batched episodes (batch.rs) give exactly this.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Summary {
     /// Over the steps that ran, as [`Metrics`].
@@ -179,7 +179,7 @@ impl Reference {
     }
 
     /// This table with the encoders' noise of each of `realisms` drawn for its steps, so that
-    /// the batched episodes (`crate::batch`) read it instead of drawing it again for every
+    /// the batched episodes (batch.rs) read it instead of drawing it again for every
     /// candidate. The draws are the sensor's own: the same generator, seed and order.
     pub fn with_noise(mut self, realisms: &[crate::realism::Realism]) -> Self {
         use rand_chacha::rand_core::SeedableRng;

@@ -17,7 +17,7 @@
 //! The time-dependent inputs (the path's position and the disturbance at `t_k`) come in as
 //! values, so a tuner computes them once per scenario (`episode::Reference`).
 //!
-//! `crate::batch` repeats the tick's arithmetic for the tuner, operation for operation, in SIMD
+//! The lane tick (batch.rs) repeats the tick's arithmetic for the tuner, operation for operation, in SIMD
 //! lanes: a change to what a tick computes must be made there too (its tests compare the two
 //! bit for bit).
 
