@@ -6,13 +6,18 @@
 //! `episodes [paper|realistic] [N] [scalar|lanes] [WIDTH]`: with WIDTH, the lanes are handed to
 //! `batch::run` WIDTH episodes at a time, as the tuner hands them (`batch::group_size`), so
 //! that groups of that width run (at most `batch::LANES`; a group of up to `batch::NARROW` or
-//! `batch::HALF` episodes runs that narrow).
+//! `batch::HALF` episodes runs that narrow). `episodes --lanes` prints `batch::LANES` (what
+//! the scripts count in).
 
 use cdpr_model::batch;
 use cdpr_model::episode::{self, Reference};
 use cdpr_model::scenario::Scenario;
 
 fn main() {
+    if std::env::args().nth(1).as_deref() == Some("--lanes") {
+        println!("{}", batch::LANES);
+        return;
+    }
     let mut args = std::env::args().skip(1);
     let plant = args.next().unwrap_or_else(|| "paper".into());
     let n: u32 = args.next().and_then(|v| v.parse().ok()).unwrap_or(10);

@@ -16,7 +16,7 @@ const AXIS_COLOURS: [RGBColor; 4] = [
 ];
 
 /// One colour per series of a figure (matplotlib's tab10), so no two curves share one.
-const SERIES_COLOURS: [RGBColor; 10] = [
+pub(crate) const SERIES_COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -35,7 +35,7 @@ const LOG_LABELS: usize = 30;
 /// Ticks of a log axis over `[lo, hi]`: the decades, or 1-2-5 of each, or 1-9 of each, the
 /// first of these that gives at least three ticks; the ends for a range narrower than that.
 /// (plotters' own labels only the decades inside the range: none for one within a decade.)
-fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+pub(crate) fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let mut ticks = Vec::new();
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo) {
         return ticks;
@@ -62,7 +62,7 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
 
 /// The range of a log axis over the positive finite `values`, widened by the factors `below`
 /// and `above`; `empty` when there is none.
-fn log_range(values: impl Iterator<Item = f64>, below: f64, above: f64, empty: (f64, f64)) -> (f64, f64) {
+pub(crate) fn log_range(values: impl Iterator<Item = f64>, below: f64, above: f64, empty: (f64, f64)) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite() && *v > 0.0)
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
@@ -74,7 +74,7 @@ fn log_range(values: impl Iterator<Item = f64>, below: f64, above: f64, empty: (
 }
 
 /// A log axis's tick label: short, without trailing zeros (0.02, 0.5, 3, 100, 2e5).
-fn log_label(v: &f64) -> String {
+pub(crate) fn log_label(v: &f64) -> String {
     let a = v.abs();
     if a == 0.0 {
         "0".into()
@@ -86,7 +86,8 @@ fn log_label(v: &f64) -> String {
     }
 }
 
-fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+/// The span of `values` with 5% of room either side; (0, 1) when there is none.
+pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if !lo.is_finite() || !hi.is_finite() {
         return (0.0, 1.0);
@@ -344,7 +345,7 @@ pub fn over_time(
 }
 
 /// Draws each named series as a line in its colour, with a legend.
-fn lines<'a, X, Y, S>(
+pub(crate) fn lines<'a, X, Y, S>(
     chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
     series: impl Iterator<Item = (&'a str, S)>,
 ) -> PlotResult

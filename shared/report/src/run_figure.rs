@@ -2,7 +2,9 @@
 //! against the reference, the tracking error, the applied tensions (from `trace.csv`) and each
 //! stage's latency percentiles (from `report.json`).
 
+use crate::plot::{SERIES_COLOURS, lines, log_label, log_range, log_ticks, range};
 use cdpr_latency::Percentiles;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -110,167 +112,112 @@ pub fn draw(dir: &Path, title: &str) -> Result<PathBuf, FigureError> {
 }
 
 type Drawn = Result<(), Box<dyn std::error::Error>>;
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
-const COLOURS: [RGBColor; 4] = [
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(31, 119, 180),
-    RGBColor(148, 103, 189),
-];
-
-fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-    if !(lo.is_finite() && hi.is_finite()) {
-        return (0.0, 1.0);
-    }
-    let pad = ((hi - lo) * 0.05).max(1e-9);
-    (lo - pad, hi + pad)
+/// A panel over the run's time span with `y` as its value range; its series drawn by `draw`.
+fn time_panel<'a>(
+    area: &Area<'a>,
+    caption: &str,
+    t: (f64, f64),
+    y: (f64, f64),
+    draw: impl FnOnce(&mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>) -> Drawn,
+) -> Drawn {
+    let mut c = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 18))
+        .margin(8)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(t.0..t.1, y.0..y.1)?;
+    c.configure_mesh().x_desc("t (s)").draw()?;
+    draw(&mut c)
 }
 
 /// Four panels: path and reference per axis, error norm, tensions, latency percentiles.
-fn figure(file: &Path, title: &str, trace: &[TraceTick], latency: &BTreeMap<String, Percentiles>) -> Drawn {
+fn figure<'a>(file: &'a Path, title: &str, trace: &[TraceTick], latency: &'a BTreeMap<String, Percentiles>) -> Drawn {
     let root = BitMapBackend::new(file, (1400, 1000)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 26))?;
     let panels = root.split_evenly((2, 2));
-    let t = bounds(trace.iter().map(|r| r.t_s));
-    // The path against the reference, per axis.
-    {
-        let v = bounds(trace.iter().flat_map(|r| r.position_m.into_iter().chain(r.reference_m)));
-        let mut c = ChartBuilder::on(&panels[0])
-            .caption("position (solid) and reference (dashed), m", ("sans-serif", 18))
-            .margin(8)
-            .x_label_area_size(35)
-            .y_label_area_size(60)
-            .build_cartesian_2d(t.0..t.1, v.0..v.1)?;
-        c.configure_mesh().x_desc("t (s)").draw()?;
-        for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
-            let colour = COLOURS[i];
-            c.draw_series(LineSeries::new(
-                trace.iter().map(|r| (r.t_s, r.position_m[i])),
-                colour.stroke_width(2),
-            ))?
-            .label(axis)
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
-            c.draw_series(DashedLineSeries::new(
-                trace.iter().map(|r| (r.t_s, r.reference_m[i])),
-                6,
-                4,
-                colour.mix(0.6).stroke_width(1),
-            ))?;
-        }
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
-    }
-    // The tracking error's norm.
-    {
-        let err = |r: &TraceTick| {
-            (0..3)
-                .map(|i| (r.reference_m[i] - r.position_m[i]).powi(2))
-                .sum::<f64>()
-                .sqrt()
-                * 1e3
-        };
-        let v = bounds(trace.iter().map(err).chain([0.0]));
-        let mut c = ChartBuilder::on(&panels[1])
-            .caption("tracking error |reference - position|, mm", ("sans-serif", 18))
-            .margin(8)
-            .x_label_area_size(35)
-            .y_label_area_size(60)
-            .build_cartesian_2d(t.0..t.1, v.0..v.1)?;
-        c.configure_mesh().x_desc("t (s)").draw()?;
-        c.draw_series(LineSeries::new(
-            trace.iter().map(|r| (r.t_s, err(r))),
-            COLOURS[2].stroke_width(2),
-        ))?;
-    }
-    // The applied tensions.
-    {
-        let v = bounds(trace.iter().flat_map(|r| r.tensions_n).chain([0.0]));
-        let mut c = ChartBuilder::on(&panels[2])
-            .caption("applied tensions, N", ("sans-serif", 18))
-            .margin(8)
-            .x_label_area_size(35)
-            .y_label_area_size(60)
-            .build_cartesian_2d(t.0..t.1, v.0..v.1)?;
-        c.configure_mesh().x_desc("t (s)").draw()?;
-        for (i, &colour) in COLOURS.iter().enumerate() {
-            c.draw_series(LineSeries::new(
-                trace.iter().map(|r| (r.t_s, r.tensions_n[i])),
-                colour.stroke_width(2),
-            ))?
-            .label(format!("T{}", i + 1))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
-        }
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
-    }
+    let t = range(trace.iter().map(|r| r.t_s));
+    let axis = |i: usize| move |r: &TraceTick| (r.t_s, r.position_m[i]);
+    time_panel(
+        &panels[0],
+        "position (solid) and reference (dashed), m",
+        t,
+        range(trace.iter().flat_map(|r| r.position_m.into_iter().chain(r.reference_m))),
+        |c| {
+            lines(
+                c,
+                ["x", "y", "z"]
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, n)| (n, trace.iter().map(axis(i)))),
+            )?;
+            for (i, colour) in SERIES_COLOURS.iter().take(3).enumerate() {
+                let reference = trace.iter().map(|r| (r.t_s, r.reference_m[i]));
+                c.draw_series(DashedLineSeries::new(reference, 6, 4, colour.mix(0.6).stroke_width(1)))?;
+            }
+            Ok(())
+        },
+    )?;
+    let error_mm = |r: &TraceTick| {
+        let e2: f64 = (0..3).map(|i| (r.reference_m[i] - r.position_m[i]).powi(2)).sum();
+        (r.t_s, e2.sqrt() * 1e3)
+    };
+    time_panel(
+        &panels[1],
+        "tracking error |reference - position|, mm",
+        t,
+        range(trace.iter().map(|r| error_mm(r).1).chain([0.0])),
+        |c| lines(c, std::iter::once(("error", trace.iter().map(error_mm)))),
+    )?;
+    time_panel(
+        &panels[2],
+        "applied tensions, N",
+        t,
+        range(trace.iter().flat_map(|r| r.tensions_n).chain([0.0])),
+        |c| {
+            let cable = |i: usize| trace.iter().map(move |r| (r.t_s, r.tensions_n[i]));
+            lines(
+                c,
+                ["T1", "T2", "T3", "T4"]
+                    .into_iter()
+                    .enumerate()
+                    .map(|(i, n)| (n, cable(i))),
+            )
+        },
+    )?;
     latency_panel(&panels[3], latency)?;
     root.present()?;
     Ok(())
 }
 
 /// Each stage's percentiles (p50 .. max) on a log axis, one line per stage.
-fn latency_panel(
-    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-    latency: &BTreeMap<String, Percentiles>,
-) -> Drawn {
-    let names = ["p50", "p90", "p99", "p99.9", "p99.99", "max"];
+fn latency_panel<'a>(area: &Area<'a>, latency: &'a BTreeMap<String, Percentiles>) -> Drawn {
+    const NAMES: [&str; 6] = ["p50", "p90", "p99", "p99.9", "p99.99", "max"];
     let values = |p: &Percentiles| [p.p50, p.p90, p.p99, p.p999, p.p9999, p.max];
-    let measured: Vec<(&String, [f64; 6])> = latency
+    let measured: Vec<(&'a String, [f64; 6])> = latency
         .iter()
         .filter(|(_, p)| p.count > 0)
         .map(|(n, p)| (n, values(p)))
         .collect();
-    let all = measured.iter().flat_map(|(_, v)| *v).filter(|v| *v > 0.0);
-    let (lo, hi) = all.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-    let (lo, hi) = if lo.is_finite() {
-        (lo * 0.8, hi * 1.25)
-    } else {
-        (0.1, 1000.0)
-    };
+    let (lo, hi) = log_range(measured.iter().flat_map(|(_, v)| *v), 0.8, 1.25, (0.1, 1000.0));
     let mut c = ChartBuilder::on(area)
-        .caption("latency per stage, us (log)", ("sans-serif", 18))
+        .caption("latency per stage, us", ("sans-serif", 18))
         .margin(8)
         .x_label_area_size(35)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..5.0f64, (lo..hi).log_scale())?;
+        .build_cartesian_2d(0.0..5.0f64, (lo..hi).log_scale().with_key_points(log_ticks(lo, hi)))?;
     c.configure_mesh()
         .x_labels(6)
-        .x_label_formatter(&|x| names.get(x.round() as usize).copied().unwrap_or("").to_string())
+        .x_label_formatter(&|x| NAMES.get(x.round() as usize).copied().unwrap_or("").to_string())
+        .y_label_formatter(&log_label)
         .draw()?;
-    let palette = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-    ];
-    for (i, (name, v)) in measured.iter().enumerate() {
-        let colour = palette[i % palette.len()];
-        let points = v
-            .iter()
-            .enumerate()
-            .filter(|(_, y)| **y > 0.0)
-            .map(|(x, y)| (x as f64, *y));
-        c.draw_series(LineSeries::new(points, colour.stroke_width(2)))?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
-    }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
-    Ok(())
+    let curve = |v: &[f64; 6]| {
+        let v = *v;
+        (0..6).filter(move |&x| v[x] > 0.0).map(move |x| (x as f64, v[x]))
+    };
+    lines(&mut c, measured.iter().map(|(name, v)| (name.as_str(), curve(v))))
 }
 
 #[cfg(test)]

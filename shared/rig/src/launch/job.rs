@@ -124,7 +124,14 @@ pub fn run(args: &JobArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<Job
     })?;
     let run = args.rig_run(&dir)?;
     let outputs = run.start(bin_dir)?.wait(Some(interrupt))?;
-    let failed = [
+    let failed = failed(&outputs);
+    let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap_or_default();
+    Ok(JobEnd { dir, summary, failed })
+}
+
+/// The processes of a run that did not exit 0, with how they ended.
+pub fn failed(outputs: &super::Outputs) -> Vec<String> {
+    [
         ("plant-proc", &outputs.plant),
         ("controller-proc", &outputs.controller),
         ("disturbance-proc", &outputs.disturbance),
@@ -132,9 +139,7 @@ pub fn run(args: &JobArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<Job
     .into_iter()
     .filter(|(_, o)| !o.status.success())
     .map(|(n, o)| format!("{n} {}", super::process::ended(&o.status)))
-    .collect();
-    let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap_or_default();
-    Ok(JobEnd { dir, summary, failed })
+    .collect()
 }
 
 /// The local date and time as YYYYmmdd-HHMMSS (run directories' names).

@@ -8,14 +8,18 @@
 //!   process past its limit is ended by its pid; afterwards, how each process ended goes into
 //!   `report.json` (`launch`), and the launcher writes `report.json` itself when the plant
 //!   died without one;
-//! - [`job`]: the main job (`scripts/rig.sh`, `rig-proc run`).
+//! - [`job`], [`soak`], [`faults`], [`profile`]: the main job and the other scripts' runs
+//!   (`rig-proc run`, `soak`, `faults`, `profile`).
 //!
 //! The run's report is read back with [`RunReport::read`].
 //!
 //! [`RunReport::read`]: crate::report::RunReport::read
 
+pub mod faults;
 pub mod job;
 pub mod process;
+pub mod profile;
+pub mod soak;
 
 pub use process::{Process, Sink};
 
@@ -252,7 +256,17 @@ impl Running {
     /// (it then writes its report, cut short), `interrupt` set (the launcher's Ctrl-C) stops
     /// all three, and a process past the run's limit is ended by its pid. Afterwards,
     /// `report.json` says how each process ended when one did not end well.
-    pub fn wait(mut self, interrupt: Option<&AtomicBool>) -> Result<Outputs, LaunchError> {
+    pub fn wait(self, interrupt: Option<&AtomicBool>) -> Result<Outputs, LaunchError> {
+        self.wait_watching(interrupt, |_, _| {})
+    }
+
+    /// [`Running::wait`], calling `watch` with the run and its seconds since the start every
+    /// few milliseconds while the plant runs (a soak's samples of memory, its gains pushes).
+    pub fn wait_watching(
+        mut self,
+        interrupt: Option<&AtomicBool>,
+        mut watch: impl FnMut(&Running, f64),
+    ) -> Result<Outputs, LaunchError> {
         let limit = self.run.limit;
         let mut interrupted = false;
         let mut peer_failed = false;
@@ -282,6 +296,7 @@ impl Running {
             if self.started.elapsed() > limit {
                 break;
             }
+            watch(&self, self.elapsed_s());
             std::thread::sleep(POLL);
         }
         let Running {
@@ -371,6 +386,49 @@ fn note(launch: &LaunchReport, path: &Path) -> Result<(), LaunchError> {
         path: path.to_path_buf(),
         source,
     })
+}
+
+/// Runs a tool (`program`: a path, or a name found on the PATH) to its end, within `limit`.
+pub fn tool(program: &Path, args: &[&str], sink: &Sink, limit: Duration) -> Result<Output, LaunchError> {
+    let name = program
+        .file_name()
+        .map_or_else(|| program.display().to_string(), |n| n.to_string_lossy().into_owned());
+    Process::start_program(program, &name, args, sink)?.finish(limit)
+}
+
+/// A run directory under runs/ named `prefix-<local date and time>suffix`, or `out`; made.
+pub fn run_dir(out: Option<&Path>, prefix: &str, suffix: &str) -> Result<PathBuf, LaunchError> {
+    let dir = out.map_or_else(
+        || PathBuf::from(format!("runs/{prefix}{}{suffix}", job::local_stamp())),
+        Path::to_path_buf,
+    );
+    std::fs::create_dir_all(&dir).map_err(|source| LaunchError::Report {
+        path: dir.clone(),
+        source,
+    })?;
+    Ok(dir)
+}
+
+/// Writes `text` into `path`.
+pub fn write(path: &Path, text: &str) -> Result<(), LaunchError> {
+    std::fs::write(path, text).map_err(|source| LaunchError::Report {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// A `[rig]` section with this placement and locked memory (the soak's and the profile's).
+pub fn placement_config(plant_cpu: i32, controller_cpu: i32, fifo_priority: i32) -> String {
+    format!(
+        "[rig]\nplant-cpu = {plant_cpu}\ncontroller-cpu = {controller_cpu}\nfifo-priority = {fifo_priority}\nlock-memory = true\n"
+    )
+}
+
+/// The machine's last CPU (where the soak and the profile place the loop).
+pub fn last_cpu() -> i32 {
+    // SAFETY: sysconf has no preconditions.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    (n.max(1) - 1) as i32
 }
 
 /// A peer after the plant ended: given [`PEERS_END_WITHIN`] to end with the run, then asked
