@@ -81,13 +81,17 @@ fn step(program: &Path, args: &[String], file: &Path, what: &str, limit: Duratio
         echo: false,
     };
     let o = tool(program, &a, &sink, limit)?;
+    let stderr = file.with_extension("stderr");
     if o.status.success() {
+        if std::fs::metadata(&stderr).is_ok_and(|m| m.len() == 0) {
+            let _ = std::fs::remove_file(&stderr);
+        }
         return Ok(());
     }
     Err(ProfileError::Step {
         what: what.into(),
         how: super::process::ended(&o.status),
-        stderr: std::fs::read_to_string(file.with_extension("stderr")).unwrap_or_default(),
+        stderr: std::fs::read_to_string(&stderr).unwrap_or_default(),
     })
 }
 
