@@ -25,7 +25,7 @@ fn assert_every_tick(mcap: &Path, ticks: u64) -> cdpr_record::reader::Reading {
     let ticks_seen: Vec<u64> = reading.inputs.iter().map(|i| i.tick).collect();
     assert_eq!(ticks_seen, (0..ticks).collect::<Vec<_>>());
     assert!(reading.end.is_some(), "the recording was finished");
-    assert_eq!(reading.dropped(), 0);
+    assert_eq!(reading.dropped, 0);
     reading
 }
 

@@ -77,13 +77,19 @@ impl Topic {
 /// handling (ctrlc), and with dead nodes' resources cleaned on creation (iceoryx2's default).
 pub fn node(name: &str) -> Result<Node<Service>, IpcError> {
     set_log_level_from_env_or(LogLevel::Error);
-    let node_name: NodeName = name.try_into().map_err(|e| IpcError::new("node name", e))?;
+    let node_name: NodeName = name.try_into().map_err(|source| IpcError::NodeName {
+        name: name.into(),
+        source,
+    })?;
     NodeBuilder::new()
         .name(&node_name)
         .config(&Config::default())
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Service>()
-        .map_err(|e| IpcError::new("cannot create the iceoryx2 node", e))
+        .map_err(|source| IpcError::Node {
+            name: name.into(),
+            source,
+        })
 }
 
 /// The publish-subscribe service of `topic`, opened or created with the rig's settings.
@@ -93,7 +99,10 @@ pub fn pubsub<T: Debug + ZeroCopySend>(
     topic: Topic,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Service, T, ()>, IpcError> {
     let name = topic.name(rig);
-    let service_name: ServiceName = name.as_str().try_into().map_err(|e| IpcError::new("service name", e))?;
+    let service_name: ServiceName = name.as_str().try_into().map_err(|source| IpcError::ServiceName {
+        name: name.clone(),
+        source,
+    })?;
     let (buffer, history) = topic.buffering();
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
@@ -104,7 +113,7 @@ pub fn pubsub<T: Debug + ZeroCopySend>(
         .history_size(history)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| IpcError::new(&format!("cannot open service {name}"), e))
+        .map_err(|source| IpcError::OpenPubSub { service: name, source })
 }
 
 /// The event service paired with `topic`.
@@ -114,14 +123,17 @@ pub fn event(
     topic: Topic,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Service>, IpcError> {
     let name = topic.name(rig);
-    let service_name: ServiceName = name.as_str().try_into().map_err(|e| IpcError::new("service name", e))?;
+    let service_name: ServiceName = name.as_str().try_into().map_err(|source| IpcError::ServiceName {
+        name: name.clone(),
+        source,
+    })?;
     node.service_builder(&service_name)
         .event()
         .max_notifiers(4)
         .max_listeners(8)
         .max_nodes(16)
         .open_or_create()
-        .map_err(|e| IpcError::new(&format!("cannot open event service {name}"), e))
+        .map_err(|source| IpcError::OpenEvent { service: name, source })
 }
 
 /// A publisher of `topic` that never blocks the sender (a slow reader loses its oldest sample).
@@ -141,11 +153,17 @@ pub fn publisher<T: Debug + ZeroCopySend>(
                 _ => None,
             };
             match (e, holder) {
-                (iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers, Some(h)) => IpcError {
-                    what: format!("rig {rig:?} already has {h} publishing on {}", topic.name(rig)),
-                    detail: "one per rig".into(),
+                (iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers, Some(holder)) => {
+                    IpcError::Taken {
+                        rig: rig.into(),
+                        holder,
+                        service: topic.name(rig),
+                    }
+                }
+                (source, _) => IpcError::Publisher {
+                    service: topic.name(rig),
+                    source,
                 },
-                (e, _) => IpcError::new(&format!("cannot create a publisher on {}", topic.name(rig)), e),
             }
         })
 }
@@ -161,22 +179,30 @@ pub fn subscriber<T: Debug + ZeroCopySend>(
     if history > 0 {
         b = b.history_request(history);
     }
-    b.create()
-        .map_err(|e| IpcError::new(&format!("cannot create a subscriber on {}", topic.name(rig)), e))
+    b.create().map_err(|source| IpcError::Subscriber {
+        service: topic.name(rig),
+        source,
+    })
 }
 
 pub fn notifier(node: &Node<Service>, rig: &str, topic: Topic) -> Result<Notifier<Service>, IpcError> {
     event(node, rig, topic)?
         .notifier_builder()
         .create()
-        .map_err(|e| IpcError::new(&format!("cannot create a notifier on {}", topic.name(rig)), e))
+        .map_err(|source| IpcError::Notifier {
+            service: topic.name(rig),
+            source,
+        })
 }
 
 pub fn listener(node: &Node<Service>, rig: &str, topic: Topic) -> Result<Listener<Service>, IpcError> {
     event(node, rig, topic)?
         .listener_builder()
         .create()
-        .map_err(|e| IpcError::new(&format!("cannot create a listener on {}", topic.name(rig)), e))
+        .map_err(|source| IpcError::Listener {
+            service: topic.name(rig),
+            source,
+        })
 }
 
 /// The type each topic carries, for documentation and type checks.

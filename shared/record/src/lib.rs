@@ -11,21 +11,48 @@
 //!
 //! docs/recording.md lists the channels and their fields.
 
+use std::path::PathBuf;
+
 pub mod channels;
 pub mod frame;
 pub mod live;
 pub mod reader;
 pub mod writer;
 
-/// Why a recording could not be written or read.
+/// Why a recording could not be written or read: one variant per operation, its cause kept.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("cannot create the recording {path}: {detail}")]
-    Create { path: String, detail: String },
-    #[error("cannot start the live view on {address}: {detail}")]
-    Live { address: String, detail: String },
-    #[error("writing the recording: {0}")]
-    Write(String),
-    #[error("cannot read the recording {path}: {detail}")]
-    Read { path: String, detail: String },
+    #[error("cannot make the directory {} for the recording: {source}", path.display())]
+    Directory { path: PathBuf, source: std::io::Error },
+    #[error("cannot create the recording {}: {source}", path.display())]
+    Create {
+        path: PathBuf,
+        source: foxglove::FoxgloveError,
+    },
+    #[error("cannot finish the recording {}: {source}", path.display())]
+    Finish {
+        path: PathBuf,
+        source: foxglove::FoxgloveError,
+    },
+    #[error("cannot write the recording {} to the disk: {source}", path.display())]
+    Flush { path: PathBuf, source: std::io::Error },
+    #[error("cannot start the live view's server: {source}")]
+    LiveServer { source: foxglove::FoxgloveError },
+    #[error("cannot open the live view on {address}: {source}")]
+    Live { address: String, source: std::io::Error },
+    #[error("cannot declare the channel {topic}: {source}")]
+    Declare {
+        topic: &'static str,
+        source: foxglove::FoxgloveError,
+    },
+    #[error("cannot start the recorder's thread: {source}")]
+    Thread { source: std::io::Error },
+    #[error("the recorder's thread {0}")]
+    ThreadEnded(&'static str),
+    #[error("cannot read the recording {}: {source}", path.display())]
+    Open { path: PathBuf, source: std::io::Error },
+    #[error("the recording {} is not MCAP as written here: {source}", path.display())]
+    Mcap { path: PathBuf, source: mcap::McapError },
+    #[error("the recording {}: {what}", path.display())]
+    Content { path: PathBuf, what: String },
 }

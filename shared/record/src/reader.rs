@@ -25,6 +25,9 @@ pub struct Reading {
     pub run: BTreeMap<String, String>,
     /// The closing metadata record ([`channels::END_METADATA`]); None: the recording was cut.
     pub end: Option<BTreeMap<String, String>>,
+    /// Entries the recorder's queue had no room for, from the closing record (0 when the
+    /// recording was cut short before it).
+    pub dropped: u64,
     /// What the controller was shown, in tick order.
     pub inputs: Vec<ControllerInputMessage>,
     /// Its answers by tick.
@@ -34,36 +37,40 @@ pub struct Reading {
     pub counts: BTreeMap<String, u64>,
 }
 
-impl Reading {
-    /// Entries the recorder's queue had no room for (0 when the recording was cut short).
-    pub fn dropped(&self) -> u64 {
-        self.end
-            .as_ref()
-            .and_then(|e| e.get("dropped"))
-            .and_then(|d| d.parse().ok())
-            .unwrap_or(0)
-    }
-}
-
 /// Reads the recording at `path`.
 pub fn read(path: &Path) -> Result<Reading, RecordError> {
-    let fail = |detail: String| RecordError::Read {
-        path: path.display().to_string(),
-        detail,
+    let fail = |what: String| RecordError::Content {
+        path: path.to_path_buf(),
+        what,
     };
-    let bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+    let bytes = std::fs::read(path).map_err(|source| RecordError::Open {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mcap = |source| RecordError::Mcap {
+        path: path.to_path_buf(),
+        source,
+    };
     let mut reading = Reading::default();
-    for record in mcap::read::LinearReader::new(&bytes).map_err(|e| fail(e.to_string()))? {
-        if let mcap::records::Record::Metadata(m) = record.map_err(|e| fail(e.to_string()))? {
+    for record in mcap::read::LinearReader::new(&bytes).map_err(mcap)? {
+        if let mcap::records::Record::Metadata(m) = record.map_err(mcap)? {
             match m.name.as_str() {
                 channels::RUN_METADATA => reading.run = m.metadata,
-                channels::END_METADATA => reading.end = Some(m.metadata),
+                channels::END_METADATA => {
+                    reading.dropped = match m.metadata.get("dropped") {
+                        Some(d) => d
+                            .parse()
+                            .map_err(|_| fail(format!("the closing record's dropped = {d:?} is not a count")))?,
+                        None => return Err(fail("the closing record has no dropped count".into())),
+                    };
+                    reading.end = Some(m.metadata);
+                }
                 _ => {}
             }
         }
     }
-    for message in mcap::MessageStream::new(&bytes).map_err(|e| fail(e.to_string()))? {
-        let message = message.map_err(|e| fail(e.to_string()))?;
+    for message in mcap::MessageStream::new(&bytes).map_err(mcap)? {
+        let message = message.map_err(mcap)?;
         let topic = message.channel.topic.as_str();
         *reading.counts.entry(topic.to_string()).or_default() += 1;
         fn parse<T: DeserializeOwned>(topic: &str, data: &[u8]) -> Result<T, String> {

@@ -73,18 +73,16 @@ fn open_live(
     port: u16,
 ) -> Result<(WebSocketServerHandle, FrontDoor), RecordError> {
     let address = format!("127.0.0.1:{port}");
-    let fail = |detail: String| RecordError::Live {
-        address: address.clone(),
-        detail,
-    };
+
     let server = context
         .websocket_server()
         .name(format!("cdpr-rig {}", run.rig))
         .bind("127.0.0.1", 0)
         .start_blocking()
-        .map_err(|e| fail(e.to_string()))?;
+        .map_err(|source| RecordError::LiveServer { source })?;
     let inner = SocketAddr::from(([127, 0, 0, 1], server.port()));
-    let door = FrontDoor::open(SocketAddr::from(([127, 0, 0, 1], port)), inner).map_err(|e| fail(e.to_string()))?;
+    let door = FrontDoor::open(SocketAddr::from(([127, 0, 0, 1], port)), inner)
+        .map_err(|source| RecordError::Live { address, source })?;
     Ok((server, door))
 }
 
@@ -94,26 +92,27 @@ impl Writer {
         let context = Context::new();
         let file = match &options.path {
             Some(path) => {
-                let create = |detail: String| RecordError::Create {
-                    path: path.display().to_string(),
-                    detail,
+                let create = |source| RecordError::Create {
+                    path: path.clone(),
+                    source,
                 };
                 if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    std::fs::create_dir_all(dir).map_err(|e| create(e.to_string()))?;
+                    std::fs::create_dir_all(dir).map_err(|source| RecordError::Directory {
+                        path: dir.to_path_buf(),
+                        source,
+                    })?;
                 }
                 let handle = context
                     .mcap_writer_with_options(McapWriteOptions::default())
                     .create_new_buffered_file(path)
-                    .map_err(|e| create(e.to_string()))?;
+                    .map_err(create)?;
                 let mut meta = BTreeMap::new();
                 meta.insert("rig".to_string(), run.rig.clone());
                 meta.insert("mode".to_string(), run.mode.clone());
                 meta.insert("period_s".to_string(), format!("{:?}", run.period_s));
                 meta.insert("record_every".to_string(), options.every.to_string());
                 meta.insert("config".to_string(), run.config.clone());
-                handle
-                    .write_metadata(channels::RUN_METADATA, meta)
-                    .map_err(|e| create(e.to_string()))?;
+                handle.write_metadata(channels::RUN_METADATA, meta).map_err(create)?;
                 Some((path.clone(), handle))
             }
             None => None,
@@ -130,7 +129,7 @@ impl Writer {
                 .message_encoding("json")
                 .schema(foxglove::Schema::new(name, "jsonschema", schema.into_bytes()))
                 .build_raw()
-                .map_err(|e| RecordError::Write(format!("declaring {topic}: {e}")))?;
+                .map_err(|source| RecordError::Declare { topic, source })?;
             declared.insert(topic, channel);
         }
         Ok(Writer {
@@ -218,9 +217,13 @@ impl Writer {
             drop(door);
         }
         if let Some((path, handle)) = self.file {
-            let fail = |detail: String| RecordError::Create {
-                path: path.display().to_string(),
-                detail,
+            let fail = |source| RecordError::Finish {
+                path: path.clone(),
+                source,
+            };
+            let flush = |source| RecordError::Flush {
+                path: path.clone(),
+                source,
             };
             let mut meta = BTreeMap::new();
             meta.insert("dropped".to_string(), dropped.to_string());
@@ -228,12 +231,10 @@ impl Writer {
             for (topic, n) in &self.written.messages {
                 meta.insert(format!("messages {topic}"), n.to_string());
             }
-            handle
-                .write_metadata(channels::END_METADATA, meta)
-                .map_err(|e| fail(e.to_string()))?;
-            let file = handle.close().map_err(|e| fail(e.to_string()))?;
-            let file = file.into_inner().map_err(|e| fail(e.error().to_string()))?;
-            file.sync_all().map_err(|e| fail(e.to_string()))?;
+            handle.write_metadata(channels::END_METADATA, meta).map_err(fail)?;
+            let file = handle.close().map_err(fail)?;
+            let file = file.into_inner().map_err(|e| flush(e.into_error()))?;
+            file.sync_all().map_err(flush)?;
         }
         Ok(self.written)
     }

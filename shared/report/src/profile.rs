@@ -96,8 +96,14 @@ pub fn parse_hgrm(text: &str) -> Result<Distribution, ProfileError> {
         }
         points.push((q, v));
     }
-    let max = max.or(points.last().map(|p| p.1)).unwrap_or(0.0);
-    Distribution::summarise(points, count.unwrap_or(0), max)
+    let (Some(max), Some(count)) = (max, count) else {
+        return Err(bad(
+            text.lines().count(),
+            "no `#[Max = ..., Total count = ...]` footer",
+            "",
+        ));
+    };
+    Distribution::summarise(points, count, max)
 }
 
 /// Reads cyclictest's `-h` output for one thread: `# Max Latencies: N` and bucket lines
@@ -115,7 +121,10 @@ pub fn parse_cyclictest(text: &str) -> Result<Distribution, ProfileError> {
             continue;
         }
         if let Some(rest) = l.strip_prefix("# Histogram Overflows:") {
-            overflows = rest.split_whitespace().next().and_then(|v| v.parse().ok()).unwrap_or(0);
+            overflows = match rest.split_whitespace().next().map(str::parse::<u64>) {
+                Some(Ok(n)) => n,
+                _ => return Err(bad(i, "unreadable overflow count", line)),
+            };
             continue;
         }
         if l.is_empty() || l.starts_with('#') || !l.as_bytes()[0].is_ascii_digit() {

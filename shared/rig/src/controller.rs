@@ -8,6 +8,7 @@ use crate::RigError;
 use crate::clock::{monotonic_ns, wait_readable_until_ns};
 use crate::convert;
 use cdpr_config::RigSection;
+use cdpr_ipc::IpcError;
 use cdpr_ipc::samples::{
     GainsReplySample, GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
 };
@@ -195,7 +196,10 @@ fn serve(
                 let _ = state_listener.try_wait(|_| {});
             }
         }
-        while let Ok(Some(g)) = gains_sub.receive() {
+        while let Some(g) = gains_sub.receive().map_err(|source| IpcError::Receive {
+            what: "receiving a gains push",
+            source,
+        })? {
             // The pusher hears the answer; a refusal is also counted (and said after the run).
             let version = g.payload().version;
             let offered = side.offer_gains(version, convert::gains(g.payload()));
@@ -209,7 +213,10 @@ fn serve(
             }
         }
         let mut any = false;
-        while let Ok(Some(sample)) = state_sub.receive() {
+        while let Some(sample) = state_sub.receive().map_err(|source| IpcError::Receive {
+            what: "receiving a state",
+            source,
+        })? {
             let st = *sample.payload();
             drop(sample);
             any = true;
@@ -227,10 +234,14 @@ fn serve(
             }
             tension_pub
                 .send_copy(tension_sample(&st, received, &command, side))
-                .map_err(|e| RigError::ipc("sending tensions", e))?;
-            tension_notifier
-                .notify()
-                .map_err(|e| RigError::ipc("notifying tensions", e))?;
+                .map_err(|source| IpcError::Send {
+                    what: "sending tensions",
+                    source,
+                })?;
+            tension_notifier.notify().map_err(|source| IpcError::Notify {
+                what: "notifying tensions",
+                source,
+            })?;
             side.end_tick();
         }
         let now = monotonic_ns();

@@ -56,9 +56,24 @@ pub fn command(t: &TensionSample) -> TensionCommand {
     }
 }
 
+/// Why a disturbance definition cannot be put into a sample.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DefinitionError {
+    #[error("{count} faults: a definition sample holds at most {max}")]
+    TooManyFaults { count: usize, max: usize },
+    #[error("the fault kind {name:?} has no code in the IPC contract (cdpr_ipc::samples::FAULT_KINDS)")]
+    UnknownKind { name: &'static str },
+}
+
 /// The disturbance `d` with the fault schedule `s` (at most [`MAX_FAULTS`] faults) as one
 /// definition sample.
-pub fn disturbance_sample(seq: u64, d: &Disturbance, s: &Schedule) -> DisturbanceSample {
+pub fn disturbance_sample(seq: u64, d: &Disturbance, s: &Schedule) -> Result<DisturbanceSample, DefinitionError> {
+    if s.faults.len() > MAX_FAULTS {
+        return Err(DefinitionError::TooManyFaults {
+            count: s.faults.len(),
+            max: MAX_FAULTS,
+        });
+    }
     let (kind, amplitude_n, omega_rad_s, start_s) = match *d {
         Disturbance::None => (DISTURBANCE_NONE, [0.0; 3], 0.0, 0.0),
         Disturbance::Sinusoid {
@@ -74,13 +89,13 @@ pub fn disturbance_sample(seq: u64, d: &Disturbance, s: &Schedule) -> Disturbanc
         omega_rad_s,
         start_s,
         fault_seed: s.seed,
-        fault_count: s.faults.len().min(MAX_FAULTS) as u64,
+        fault_count: s.faults.len() as u64,
         faults: [FaultSlot::default(); FAULT_SLOTS],
     };
     for (slot, f) in out.faults.iter_mut().zip(&s.faults) {
-        *slot = fault_slot(f);
+        *slot = fault_slot(f)?;
     }
-    out
+    Ok(out)
 }
 
 /// The disturbance of a definition, if it is well formed.
@@ -123,7 +138,7 @@ pub fn fault_slots(s: &DisturbanceSample) -> Option<(u64, [Option<Fault>; MAX_FA
     Some((s.fault_seed, out))
 }
 
-fn fault_slot(f: &Fault) -> FaultSlot {
+fn fault_slot(f: &Fault) -> Result<FaultSlot, DefinitionError> {
     use FaultKind as K;
     let v = |a: Vec3, w: f64| [a.x, a.y, a.z, w];
     let (name, params) = match f.kind {
@@ -143,13 +158,16 @@ fn fault_slot(f: &Fault) -> FaultSlot {
         K::Slack { cable } => ("slack", [cable as f64, 0.0, 0.0, 0.0]),
         K::Limit { cable, max_n } => ("limit", [cable as f64, max_n, 0.0, 0.0]),
     };
-    let kind = FAULT_KINDS.iter().position(|k| *k == name).map_or(0, |i| i as u64 + 1);
-    FaultSlot {
-        kind,
+    let index = FAULT_KINDS
+        .iter()
+        .position(|k| *k == name)
+        .ok_or(DefinitionError::UnknownKind { name })?;
+    Ok(FaultSlot {
+        kind: index as u64 + 1,
         start_s: f.start_s,
         duration_s: f.duration_s,
         params,
-    }
+    })
 }
 
 fn fault(slot: &FaultSlot) -> Option<Fault> {
@@ -208,6 +226,26 @@ mod tests {
     }
 
     #[test]
+    fn a_schedule_too_long_for_the_sample_is_refused_not_cut() {
+        let one = Fault {
+            kind: FaultKind::Stuck,
+            start_s: 1.0,
+            duration_s: 0.5,
+        };
+        let schedule = Schedule {
+            seed: 1,
+            faults: vec![one; MAX_FAULTS + 1],
+        };
+        assert_eq!(
+            disturbance_sample(1, &Disturbance::None, &schedule),
+            Err(DefinitionError::TooManyFaults {
+                count: MAX_FAULTS + 1,
+                max: MAX_FAULTS
+            })
+        );
+    }
+
+    #[test]
     fn a_schedule_survives_the_sample() {
         let schedule = Schedule {
             seed: 9,
@@ -224,7 +262,7 @@ mod tests {
                 },
             ],
         };
-        let s = disturbance_sample(4, &Disturbance::paper(), &schedule);
+        let s = disturbance_sample(4, &Disturbance::paper(), &schedule).expect("a definition");
         assert_eq!(super::schedule(&s), Some(schedule.clone()));
         let (seed, slots) = fault_slots(&s).expect("well formed");
         assert_eq!(seed, 9);
@@ -250,7 +288,7 @@ mod tests {
             amplitude in prop::array::uniform3(any_f64()),
             dkind in 0u64..3,
         ) {
-            let mut s = disturbance_sample(1, &Disturbance::None, &Schedule::default());
+            let mut s = disturbance_sample(1, &Disturbance::None, &Schedule::default()).expect("a definition");
             s.kind = dkind;
             s.amplitude_n = amplitude;
             s.fault_count = count;

@@ -5,6 +5,7 @@
 use crate::RigError;
 use crate::cli::Failure;
 use crate::convert;
+use cdpr_ipc::IpcError;
 use cdpr_ipc::samples::{DisturbanceSample, STATE_END, StateSample};
 use cdpr_ipc::services::{self, StopLine, Topic};
 use cdpr_model::Vec3;
@@ -129,8 +130,11 @@ pub fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool)
     let state = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
     let stop_line = StopLine::open(&node, rig)?;
     publisher
-        .send_copy(convert::disturbance_sample(1, d, schedule))
-        .map_err(|e| RigError::ipc("sending the disturbance", e))?;
+        .send_copy(convert::disturbance_sample(1, d, schedule)?)
+        .map_err(|source| IpcError::Send {
+            what: "sending the disturbance",
+            source,
+        })?;
     eprintln!(
         "disturbance-proc: publishing {d:?} and {} faults on {}",
         schedule.faults.len(),
@@ -153,8 +157,14 @@ pub fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool)
             return Ok(());
         }
         // Delivers the history (the definition) to subscribers that joined since.
-        let _ = publisher.update_connections();
-        while let Ok(Some(s)) = state.receive() {
+        publisher.update_connections().map_err(|source| IpcError::Connect {
+            what: "delivering the definition to new subscribers",
+            source,
+        })?;
+        while let Some(s) = state.receive().map_err(|source| IpcError::Receive {
+            what: "receiving a state",
+            source,
+        })? {
             if s.payload().flags & STATE_END != 0 {
                 return Ok(());
             }

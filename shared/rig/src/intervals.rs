@@ -8,8 +8,9 @@
 
 use super::RigError;
 use cdpr_latency::{CSV_STAGES, Stage, StageHistograms};
-use hdrhistogram::serialization::V2DeflateSerializer;
+use hdrhistogram::serialization::interval_log::IntervalLogWriterError;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use hdrhistogram::serialization::{V2DeflateSerializeError, V2DeflateSerializer};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -40,9 +41,25 @@ pub struct IntervalLog {
     current: Box<StageHistograms>,
     to_writer: SyncSender<Interval>,
     from_writer: Receiver<Box<StageHistograms>>,
-    writer: Option<JoinHandle<Result<(), String>>>,
+    writer: Option<JoinHandle<Result<(), IntervalError>>>,
     interval_ns: u64,
     started_ns: u64,
+}
+
+/// Why the interval logs could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum IntervalError {
+    #[error("cannot start the interval logs' thread: {source}")]
+    Thread { source: std::io::Error },
+    #[error("the interval logs' thread panicked")]
+    Panicked,
+    #[error("cannot write {}: {source}", path.display())]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("cannot write an interval into {}: {source:?}", path.display())]
+    Interval {
+        path: PathBuf,
+        source: IntervalLogWriterError<V2DeflateSerializeError>,
+    },
 }
 
 impl IntervalLog {
@@ -69,7 +86,7 @@ impl IntervalLog {
         let writer = std::thread::Builder::new()
             .name("interval-log".into())
             .spawn(move || write_intervals(dir, files, csv, from_loop, to_loop, now_ns, progress))
-            .map_err(|e| RigError::IntervalLog(format!("cannot start its thread: {e}")))?;
+            .map_err(|source| IntervalError::Thread { source })?;
         Ok(Self {
             current: Box::new(StageHistograms::new()),
             to_writer,
@@ -128,8 +145,8 @@ impl IntervalLog {
         drop(std::mem::replace(&mut self.to_writer, dead));
         match self.writer.take().map(JoinHandle::join) {
             Some(Ok(Ok(()))) | None => Ok(()),
-            Some(Ok(Err(e))) => Err(RigError::IntervalLog(e.to_string())),
-            Some(Err(_)) => Err(RigError::IntervalLog("its thread failed".into())),
+            Some(Ok(Err(e))) => Err(e.into()),
+            Some(Err(_)) => Err(IntervalError::Panicked.into()),
         }
     }
 }
@@ -148,8 +165,13 @@ fn write_intervals(
     to_loop: SyncSender<Box<StageHistograms>>,
     run_start_ns: u64,
     progress: bool,
-) -> Result<(), String> {
-    let fail = |what: &str, e: &dyn std::fmt::Display| format!("{}: {what}: {e}", dir.display());
+) -> Result<(), IntervalError> {
+    let csv_path = dir.join("intervals.csv");
+    let hlog = |stage: Stage| dir.join(format!("{}.hlog", stage.name()));
+    let write = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| IntervalError::Write { path, source }
+    };
     let now = SystemTime::now();
     let mut serializers: Vec<V2DeflateSerializer> = Stage::ALL.iter().map(|_| V2DeflateSerializer::new()).collect();
     let mut logs = Vec::new();
@@ -160,7 +182,7 @@ fn write_intervals(
             .with_base_time(now)
             .with_max_value_divisor(1e3)
             .begin_log_with(file, serializer)
-            .map_err(|e| fail("writing the .hlog headers", &e))?;
+            .map_err(write(&hlog(stage)))?;
         logs.push(log);
     }
     let mut header = "start_s,end_s,ticks,misses,late,rejected,states_missed".to_string();
@@ -168,7 +190,7 @@ fn write_intervals(
         let n = stage.name();
         header += &format!(",{n}_p50_us,{n}_p99_us,{n}_max_us");
     }
-    writeln!(csv, "{header}").map_err(|e| fail("writing intervals.csv", &e))?;
+    writeln!(csv, "{header}").map_err(write(&csv_path))?;
     let mut previous = Totals::default();
     while let Ok(mut interval) = from_loop.recv() {
         let start = Duration::from_nanos(interval.start_ns - run_start_ns);
@@ -180,7 +202,10 @@ fn write_intervals(
                 length,
                 Tag::new(stage.name()),
             )
-            .map_err(|e| fail("writing an interval", &format!("{e:?}")))?;
+            .map_err(|source| IntervalError::Interval {
+                path: hlog(stage),
+                source,
+            })?;
         }
         let t = interval.totals;
         let mut line = format!(
@@ -197,8 +222,8 @@ fn write_intervals(
             let p = interval.histograms.percentiles(stage);
             line += &format!(",{:.1},{:.1},{:.1}", p.p50, p.p99, p.max);
         }
-        writeln!(csv, "{line}").map_err(|e| fail("writing intervals.csv", &e))?;
-        csv.flush().map_err(|e| fail("writing intervals.csv", &e))?;
+        writeln!(csv, "{line}").map_err(write(&csv_path))?;
+        csv.flush().map_err(write(&csv_path))?;
         if progress {
             let s2a = interval.histograms.percentiles(Stage::SensorToActuator);
             eprintln!(
@@ -218,8 +243,8 @@ fn write_intervals(
         let _ = to_loop.try_send(interval.histograms);
     }
     drop(logs);
-    for f in &mut files {
-        f.flush().map_err(|e| fail("writing an .hlog", &e))?;
+    for (f, stage) in files.iter_mut().zip(Stage::ALL) {
+        f.flush().map_err(write(&hlog(stage)))?;
     }
     Ok(())
 }

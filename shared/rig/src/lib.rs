@@ -49,6 +49,8 @@ pub enum RigError {
     Ipc(#[from] cdpr_ipc::IpcError),
     #[error("recording: {0}")]
     Record(cdpr_record::RecordError),
+    #[error("the disturbance definition: {0}")]
+    Definition(#[from] convert::DefinitionError),
     #[error("stopped before the first tick")]
     StoppedBeforeStart,
     #[error("no controller on {service}: start controller-proc with the same rig name (waited {waited_s} s)")]
@@ -68,8 +70,8 @@ pub enum RigError {
         side: &'static str,
         source: cdpr_model::sensing::EstimatorError,
     },
-    #[error("interval log: {0}")]
-    IntervalLog(String),
+    #[error(transparent)]
+    IntervalLog(#[from] intervals::IntervalError),
     #[error("cannot write {path}: {source}")]
     Write {
         path: std::path::PathBuf,
@@ -77,10 +79,4 @@ pub enum RigError {
     },
     #[error("cannot read {path}: {message}")]
     Read { path: std::path::PathBuf, message: String },
-}
-
-impl RigError {
-    pub(crate) fn ipc(what: &str, e: impl std::fmt::Debug) -> Self {
-        RigError::Ipc(cdpr_ipc::IpcError::new(what, e))
-    }
 }

@@ -139,7 +139,7 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
                 .map_err(RigError::Record)?;
             Ok((written, ticks))
         })
-        .map_err(|e| RigError::Record(cdpr_record::RecordError::Write(format!("cannot start its thread: {e}"))))?;
+        .map_err(|source| RigError::Record(cdpr_record::RecordError::Thread { source }))?;
     let live_port = match ready_rx.recv() {
         Ok(Ok(port)) => port,
         Ok(Err(e)) => {
@@ -147,8 +147,8 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
             return Err(RigError::Record(e));
         }
         Err(_) => {
-            return Err(RigError::Record(cdpr_record::RecordError::Write(
-                "its thread ended before it started".into(),
+            return Err(RigError::Record(cdpr_record::RecordError::ThreadEnded(
+                "ended before it started",
             )));
         }
     };
@@ -198,9 +198,12 @@ impl GainsWatch {
                         return;
                     }
                 };
-                let pass = || {
-                    while let Ok(Some(g)) = gains.receive() {
-                        if tx.send(*g.payload()).is_err() {
+                let pass = || loop {
+                    match gains.receive() {
+                        Ok(Some(g)) if tx.send(*g.payload()).is_ok() => {}
+                        Ok(_) => return,
+                        Err(e) => {
+                            eprintln!("plant-proc: the recording's gains watcher cannot receive: {e:?}");
                             return;
                         }
                     }
@@ -259,7 +262,7 @@ impl Recorder {
         let (written, ticks) = self
             .thread
             .join()
-            .map_err(|_| RigError::Record(cdpr_record::RecordError::Write("its thread panicked".into())))??;
+            .map_err(|_| RigError::Record(cdpr_record::RecordError::ThreadEnded("panicked")))??;
         Ok(RecordSummary {
             path: self.path,
             written,

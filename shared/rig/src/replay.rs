@@ -22,7 +22,7 @@ pub enum ReplayError {
     )]
     Gaps { missing: u64, every: String },
     #[error("the controller cannot be built: {0}")]
-    Controller(String),
+    Controller(#[from] cdpr_model::sensing::EstimatorError),
 }
 
 /// A tick whose replayed answer is not the recorded one.
@@ -85,7 +85,7 @@ pub fn replay(reading: &Reading, scenario: &Scenario) -> Result<ReplayReport, Re
             });
         }
     }
-    let mut side = ControllerSide::new(scenario).map_err(|e| ReplayError::Controller(e.to_string()))?;
+    let mut side = ControllerSide::new(scenario)?;
     let gains: BTreeMap<u64, _> = reading.gains.iter().map(|g| (g.version, g.sample())).collect();
     let mut report = ReplayReport {
         ticks: reading.inputs.len() as u64,

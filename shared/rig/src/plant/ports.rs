@@ -4,6 +4,7 @@
 use super::PlantOptions;
 use crate::RigError;
 use crate::clock::monotonic_ns;
+use cdpr_ipc::IpcError;
 use cdpr_ipc::samples::{DisturbanceSample, StateSample, TensionSample};
 use cdpr_ipc::services::{self, Service, StopLine, Topic};
 use iceoryx2::port::listener::Listener;
@@ -51,7 +52,11 @@ impl Ports {
     pub fn next_definition(&self) -> Result<Option<DisturbanceSample>, RigError> {
         match self.disturbance_sub.receive() {
             Ok(d) => Ok(d.map(|d| *d.payload())),
-            Err(e) => Err(RigError::ipc("receiving a disturbance definition", e)),
+            Err(source) => Err(IpcError::Receive {
+                what: "receiving a disturbance definition",
+                source,
+            }
+            .into()),
         }
     }
 
@@ -59,17 +64,23 @@ impl Ports {
     pub fn next_tension(&self) -> Result<Option<TensionSample>, RigError> {
         match self.tension_sub.receive() {
             Ok(t) => Ok(t.map(|t| *t.payload())),
-            Err(e) => Err(RigError::ipc("receiving a tension sample", e)),
+            Err(source) => Err(IpcError::Receive {
+                what: "receiving a tension sample",
+                source,
+            }
+            .into()),
         }
     }
 
     pub fn send(&self, sample: StateSample) -> Result<(), RigError> {
-        self.state_pub
-            .send_copy(sample)
-            .map_err(|e| RigError::ipc("sending state", e))?;
-        self.state_notifier
-            .notify()
-            .map_err(|e| RigError::ipc("notifying state", e))?;
+        self.state_pub.send_copy(sample).map_err(|source| IpcError::Send {
+            what: "sending state",
+            source,
+        })?;
+        self.state_notifier.notify().map_err(|source| IpcError::Notify {
+            what: "notifying state",
+            source,
+        })?;
         Ok(())
     }
 }
@@ -120,6 +131,9 @@ pub(super) fn wait_for_peers(
     ports
         .state_pub
         .update_connections()
-        .map_err(|e| RigError::ipc("connecting the state publisher", e))?;
+        .map_err(|source| IpcError::Connect {
+            what: "connecting the state publisher",
+            source,
+        })?;
     Ok(definition)
 }
