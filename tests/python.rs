@@ -18,16 +18,19 @@ fn repo() -> PathBuf {
         .to_path_buf()
 }
 
-/// The venv's python (made once per test binary; the script is quick when it is there).
+/// The program an environment script of scripts/ sets up and prints (quick when it is there).
+fn set_up(script: &str) -> PathBuf {
+    let o = Command::new(repo().join(script))
+        .output()
+        .unwrap_or_else(|e| panic!("{script} starts: {e}"));
+    assert!(o.status.success(), "{script}: {}", stderr(&o));
+    PathBuf::from(stdout(&o).trim())
+}
+
+/// The venv's python (made once per test binary).
 fn python() -> &'static Path {
     static PY: OnceLock<PathBuf> = OnceLock::new();
-    PY.get_or_init(|| {
-        let o = Command::new(repo().join("scripts/python-env.sh"))
-            .output()
-            .expect("scripts/python-env.sh starts");
-        assert!(o.status.success(), "scripts/python-env.sh: {}", stderr(&o));
-        PathBuf::from(stdout(&o).trim())
-    })
+    PY.get_or_init(|| set_up("scripts/python-env.sh"))
 }
 
 /// Runs a python script of the repository with `args` and waits for it.
@@ -159,13 +162,7 @@ fn free_port() -> String {
 /// Node, with the npm packages of tests/node installed (once per test binary).
 fn node() -> &'static Path {
     static NODE: OnceLock<PathBuf> = OnceLock::new();
-    NODE.get_or_init(|| {
-        let o = Command::new(repo().join("scripts/node-env.sh"))
-            .output()
-            .expect("scripts/node-env.sh starts");
-        assert!(o.status.success(), "scripts/node-env.sh: {}", stderr(&o));
-        PathBuf::from(stdout(&o).trim())
-    })
+    NODE.get_or_init(|| set_up("scripts/node-env.sh"))
 }
 
 /// A 6 s rig run served live on a port of its own while `client` (given the port) connects:

@@ -233,16 +233,6 @@ pub fn run(args: &FaultsArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<
     let d = dir.to_string_lossy().into_owned();
     let mut a = vec!["fault-report", d.as_str()];
     a.extend(wanted.iter().copied());
-    let o = tool(
-        &bin_dir.join("tuner-proc"),
-        &a,
-        &Sink::Capture,
-        Duration::from_secs(300),
-    )?;
-    if !o.status.success() {
-        failed.push(format!("tuner-proc fault-report {}", super::process::ended(&o.status)));
-    }
-    eprint!("{}", String::from_utf8_lossy(&o.stderr));
-    let report = String::from_utf8_lossy(&o.stdout).into_owned();
+    let report = super::report(bin_dir, &a, &mut failed)?;
     Ok(FaultsEnd { dir, report, failed })
 }

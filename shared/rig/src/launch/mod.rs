@@ -396,6 +396,27 @@ pub fn tool(program: &Path, args: &[&str], sink: &Sink, limit: Duration) -> Resu
     Process::start_program(program, &name, args, sink)?.finish(limit)
 }
 
+/// Runs one of tuner-proc's reports (`args`: its subcommand and arguments) on a finished run:
+/// its standard error passed on, its standard output returned; a report that fails is added
+/// to `failed`.
+pub fn report(bin_dir: &Path, args: &[&str], failed: &mut Vec<String>) -> Result<String, LaunchError> {
+    let o = tool(
+        &bin_dir.join("tuner-proc"),
+        args,
+        &Sink::Capture,
+        Duration::from_secs(300),
+    )?;
+    if !o.status.success() {
+        failed.push(format!(
+            "tuner-proc {} {}",
+            args.first().copied().unwrap_or(""),
+            process::ended(&o.status)
+        ));
+    }
+    eprint!("{}", String::from_utf8_lossy(&o.stderr));
+    Ok(String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
 /// A run directory under runs/ named `prefix-<local date and time>suffix`, or `out`; made.
 pub fn run_dir(out: Option<&Path>, prefix: &str, suffix: &str) -> Result<PathBuf, LaunchError> {
     let dir = out.map_or_else(

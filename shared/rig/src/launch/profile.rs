@@ -193,23 +193,11 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
         limit,
     )?;
     let dir_arg = dir.to_string_lossy().into_owned();
-    let o = tool(
-        &bin_dir.join("tuner-proc"),
-        &["latency-report", &dir_arg, "--settings", &settings],
-        &Sink::Capture,
-        Duration::from_secs(300),
-    )?;
     let mut failed = end.failed;
-    if !o.status.success() {
-        failed.push(format!(
-            "tuner-proc latency-report {}",
-            super::process::ended(&o.status)
-        ));
-    }
-    eprint!("{}", String::from_utf8_lossy(&o.stderr));
-    Ok(ProfileEnd {
-        dir,
-        report: String::from_utf8_lossy(&o.stdout).into_owned(),
-        failed,
-    })
+    let report = super::report(
+        bin_dir,
+        &["latency-report", &dir_arg, "--settings", &settings],
+        &mut failed,
+    )?;
+    Ok(ProfileEnd { dir, report, failed })
 }

@@ -214,17 +214,7 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
     let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap_or_default();
     let report = if dir.join("report.json").exists() {
         let d = dir.to_string_lossy().into_owned();
-        let o = tool(
-            &tuner,
-            &["soak-report", &d, "--placement", &text],
-            &Sink::Capture,
-            Duration::from_secs(300),
-        )?;
-        if !o.status.success() {
-            failed.push(format!("tuner-proc soak-report {}", super::process::ended(&o.status)));
-        }
-        eprint!("{}", String::from_utf8_lossy(&o.stderr));
-        String::from_utf8_lossy(&o.stdout).into_owned()
+        super::report(bin_dir, &["soak-report", &d, "--placement", &text], &mut failed)?
     } else {
         String::new()
     };

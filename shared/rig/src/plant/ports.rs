@@ -50,26 +50,12 @@ impl Ports {
 
     /// The next disturbance definition, if one is waiting.
     pub fn next_definition(&self) -> Result<Option<DisturbanceSample>, RigError> {
-        match self.disturbance_sub.receive() {
-            Ok(d) => Ok(d.map(|d| *d.payload())),
-            Err(source) => Err(IpcError::Receive {
-                what: "receiving a disturbance definition",
-                source,
-            }
-            .into()),
-        }
+        next(&self.disturbance_sub, "receiving a disturbance definition")
     }
 
     /// The next tension sample, if one is waiting.
     pub fn next_tension(&self) -> Result<Option<TensionSample>, RigError> {
-        match self.tension_sub.receive() {
-            Ok(t) => Ok(t.map(|t| *t.payload())),
-            Err(source) => Err(IpcError::Receive {
-                what: "receiving a tension sample",
-                source,
-            }
-            .into()),
-        }
+        next(&self.tension_sub, "receiving a tension sample")
     }
 
     pub fn send(&self, sample: StateSample) -> Result<(), RigError> {
@@ -82,6 +68,17 @@ impl Ports {
             source,
         })?;
         Ok(())
+    }
+}
+
+/// The next sample `sub` holds, copied out, if one is waiting.
+fn next<T: std::fmt::Debug + Copy + ZeroCopySend>(
+    sub: &Subscriber<Service, T, ()>,
+    what: &'static str,
+) -> Result<Option<T>, RigError> {
+    match sub.receive() {
+        Ok(s) => Ok(s.map(|s| *s.payload())),
+        Err(source) => Err(IpcError::Receive { what, source }.into()),
     }
 }
 
