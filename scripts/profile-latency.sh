@@ -15,7 +15,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
-case "${1:-}" in -h|--help) sed -n '2,14p' "$0"; exit 0 ;; esac
+for a in "$@"; do case "$a" in -h|--help) sed -n '2,14p' "$0"; exit 0 ;; esac; done
 pkgs=(rt-tests); [[ " $* " == *" --load "* ]] && pkgs+=(stress-ng)
 build_rig "${pkgs[@]}"
 cargo build --release --locked -q -p cdpr-rig --example bare_roundtrip

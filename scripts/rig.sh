@@ -11,6 +11,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
-case "${1:-}" in -h|--help) sed -n '2,10p' "$0"; exit 0 ;; esac
+for a in "$@"; do case "$a" in -h|--help) sed -n '2,10p' "$0"; exit 0 ;; esac; done
 build_rig
 exec "$bin/rig-proc" run "$@"

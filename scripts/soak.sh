@@ -13,6 +13,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/lib.sh
-case "${1:-}" in -h|--help) sed -n '2,13p' "$0"; exit 0 ;; esac
+for a in "$@"; do case "$a" in -h|--help) sed -n '2,13p' "$0"; exit 0 ;; esac; done
 if [[ " $* " == *" --load "* ]]; then build_rig stress-ng; else build_rig; fi
 exec "$bin/rig-proc" soak "$@"

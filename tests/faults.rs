@@ -311,7 +311,7 @@ fn a_killed_controller_restarted_rejoins_the_running_plant_and_the_error_recover
     let dir = tempfile::tempdir().expect("temp dir");
     let Realtime {
         disturbance: d,
-        controller: c,
+        controller: mut c,
         plant: p,
         rig,
         cfg,
@@ -351,7 +351,7 @@ fn a_stalled_plant_catches_up_with_closed_loop_ticks_not_held_tensions() {
     let Realtime {
         disturbance: d,
         controller: c,
-        plant: p,
+        plant: mut p,
         ..
     } = start_realtime("stall", dir.path(), "4", true);
     std::thread::sleep(Duration::from_millis(2000));
@@ -394,7 +394,7 @@ fn a_controller_stalled_to_the_end_of_the_run_is_late_but_loses_no_tick() {
     let dir = tempfile::tempdir().expect("temp dir");
     let Realtime {
         disturbance: d,
-        controller: c,
+        controller: mut c,
         plant: mut p,
         ..
     } = start_realtime("cstall", dir.path(), "1", false);
@@ -430,10 +430,10 @@ fn a_killed_plant_is_noticed_by_the_controller_within_its_stale_time() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("plantkill");
     let out = dir.path().to_str().expect("utf-8");
-    let d = Proc::start("disturbance-proc", &["--rig", &rig]);
+    let mut d = Proc::start("disturbance-proc", &["--rig", &rig]);
     // Counted from the start too: long enough for the plant to start on a loaded machine.
     let c = Proc::start("controller-proc", &["--rig", &rig, "--stale-exit-ms", "2000"]);
-    let p = Proc::start("plant-proc", &["--rig", &rig, "--duration", "30", "--out", out]);
+    let mut p = Proc::start("plant-proc", &["--rig", &rig, "--duration", "30", "--out", out]);
     std::thread::sleep(Duration::from_millis(1500));
     p.signal(libc::SIGKILL);
     let _ = p.finish(LONG);

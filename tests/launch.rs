@@ -68,35 +68,43 @@ fn report_json_says_what_was_cut_when_any_process_of_a_run_is_killed() {
     }
 }
 
+/// SIGINT (Ctrl-C) and SIGTERM (what service managers and `timeout` send) to the launcher.
 #[test]
-fn ctrl_c_to_the_launcher_stops_all_three_and_the_report_says_so() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let out = dir.path().to_str().expect("utf-8");
-    let rig = unique_rig("launch-int");
-    let launcher = Proc::start(
-        "rig-proc",
-        &["run", "--rig", &rig, "--duration", "30", "--no-record", "--out", out],
-    );
-    let plant = pid_of(dir.path(), "plant-proc");
-    std::thread::sleep(Duration::from_millis(1500));
-    launcher.signal(libc::SIGINT);
-    let o = launcher.finish(LONG);
-    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).expect("report.json"))
-            .expect("json");
-    assert_eq!(report["stopped_early"], true, "{report}");
-    let launch = &report["launch"];
-    assert!(
-        launch["actions"].to_string().contains("stopped with Ctrl-C"),
-        "{launch}"
-    );
-    let ends = launch["processes"].as_array().expect("processes");
-    assert_eq!(ends.len(), 3, "{launch}");
-    assert!(ends.iter().all(|p| p["ended"] == "exit 0"), "{launch}");
-    assert!(ends.iter().any(|p| p["pid"] == plant), "{launch}");
-    // SAFETY: kill(2) with signal 0 only asks whether the pid still exists.
-    assert_ne!(unsafe { libc::kill(plant, 0) }, 0, "plant-proc {plant} still runs");
+fn ctrl_c_or_sigterm_to_the_launcher_stops_all_three_and_the_report_says_so() {
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let out = dir.path().to_str().expect("utf-8");
+        let rig = unique_rig("launch-int");
+        let mut launcher = Proc::start(
+            "rig-proc",
+            &["run", "--rig", &rig, "--duration", "30", "--no-record", "--out", out],
+        );
+        let plant = pid_of(dir.path(), "plant-proc");
+        std::thread::sleep(Duration::from_millis(1500));
+        launcher.signal(signal);
+        let o = launcher.finish(LONG);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "signal {signal}: {}{}",
+            stdout(&o),
+            stderr(&o)
+        );
+        let text = std::fs::read_to_string(dir.path().join("report.json")).expect("report.json");
+        let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+        assert_eq!(report["stopped_early"], true, "{report}");
+        let launch = &report["launch"];
+        assert!(
+            launch["actions"].to_string().contains("stopped (Ctrl-C or SIGTERM)"),
+            "{launch}"
+        );
+        let ends = launch["processes"].as_array().expect("processes");
+        assert_eq!(ends.len(), 3, "{launch}");
+        assert!(ends.iter().all(|p| p["ended"] == "exit 0"), "{launch}");
+        assert!(ends.iter().any(|p| p["pid"] == plant), "{launch}");
+        // SAFETY: kill(2) with signal 0 only asks whether the pid still exists.
+        assert_ne!(unsafe { libc::kill(plant, 0) }, 0, "plant-proc {plant} still runs");
+    }
 }
 
 #[test]

@@ -57,7 +57,7 @@ impl Proc {
     }
 
     /// Sends a signal to this process only.
-    pub fn signal(&self, sig: i32) {
+    pub fn signal(&mut self, sig: i32) {
         self.0.signal(sig);
     }
 

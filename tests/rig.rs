@@ -224,7 +224,7 @@ fn ctrl_c_in_the_controller_stops_the_whole_rig_cleanly() {
     let dir = tempfile::tempdir().expect("temp dir");
     let rig = unique_rig("ctrlc");
     let d = Proc::start("disturbance-proc", &["--rig", &rig]);
-    let c = Proc::start("controller-proc", &["--rig", &rig]);
+    let mut c = Proc::start("controller-proc", &["--rig", &rig]);
     let p = Proc::start(
         "plant-proc",
         &[

@@ -27,6 +27,8 @@ pub const SDK: &str = "foxglove.sdk.v1";
 
 /// The largest HTTP head a handshake may have.
 const MAX_HEAD: usize = 16 * 1024;
+/// How long a client may take to send its opening handshake.
+const HANDSHAKE_WITHIN: Duration = Duration::from_secs(10);
 /// How often the door looks for a new connection or the order to close.
 const POLL: Duration = Duration::from_millis(20);
 
@@ -96,7 +98,10 @@ fn accept(listener: &TcpListener, server: SocketAddr, close: &AtomicBool) {
 /// One client's connection: its handshake renamed where needed, then bytes both ways.
 fn forward(mut client: TcpStream, server: SocketAddr) -> io::Result<()> {
     client.set_nonblocking(false)?;
+    // A client that connects and says nothing does not hold its thread for the run.
+    client.set_read_timeout(Some(HANDSHAKE_WITHIN))?;
     let (request, rest) = read_head(&mut client)?;
+    client.set_read_timeout(None)?;
     let (request, renamed) = offer_known_name(&request);
     let mut upstream = TcpStream::connect(server)?;
     upstream.write_all(request.as_bytes())?;

@@ -21,6 +21,29 @@ use iceoryx2::prelude::FileDescriptorBased;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+/// A receive's sample, if one came; an error ends that drain, is counted and, the first time,
+/// said by name (a publisher that died mid-connection, for one): the loop goes on.
+fn said_once<S>(
+    received: Result<Option<S>, iceoryx2::port::ReceiveError>,
+    what: &'static str,
+    errors: &mut u64,
+    on_message: &mut dyn FnMut(&str),
+) -> Option<S> {
+    match received {
+        Ok(s) => s,
+        Err(source) => {
+            *errors += 1;
+            if *errors == 1 {
+                on_message(&format!(
+                    "{}; going on (later ones are not said)",
+                    IpcError::Receive { what, source }
+                ));
+            }
+            None
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct ControllerOptions {
     pub scenario: Scenario,
@@ -180,6 +203,7 @@ fn serve(
     let mut last_state_ns = monotonic_ns();
     let mut stale_reported = false;
 
+    let mut receive_errors = 0u64;
     'outer: loop {
         if stop.load(Ordering::Relaxed) {
             // Our own Ctrl-C stops the whole rig, not just this process.
@@ -196,10 +220,12 @@ fn serve(
                 let _ = state_listener.try_wait(|_| {});
             }
         }
-        while let Some(g) = gains_sub.receive().map_err(|source| IpcError::Receive {
-            what: "receiving a gains push",
-            source,
-        })? {
+        while let Some(g) = said_once(
+            gains_sub.receive(),
+            "receiving a gains push",
+            &mut receive_errors,
+            on_message,
+        ) {
             // The pusher hears the answer; a refusal is also counted (and said after the run).
             let version = g.payload().version;
             let offered = side.offer_gains(version, convert::gains(g.payload()));
@@ -213,10 +239,12 @@ fn serve(
             }
         }
         let mut any = false;
-        while let Some(sample) = state_sub.receive().map_err(|source| IpcError::Receive {
-            what: "receiving a state",
-            source,
-        })? {
+        while let Some(sample) = said_once(
+            state_sub.receive(),
+            "receiving a state",
+            &mut receive_errors,
+            on_message,
+        ) {
             let st = *sample.payload();
             drop(sample);
             any = true;

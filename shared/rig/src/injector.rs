@@ -161,10 +161,20 @@ pub fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool)
             what: "delivering the definition to new subscribers",
             source,
         })?;
-        while let Some(s) = state.receive().map_err(|source| IpcError::Receive {
-            what: "receiving a state",
-            source,
-        })? {
+        while let Some(s) = match state.receive() {
+            Ok(s) => s,
+            Err(source) => {
+                // Only the run's end is looked for here: said, and looked for again.
+                eprintln!(
+                    "disturbance-proc: {}",
+                    IpcError::Receive {
+                        what: "receiving a state",
+                        source
+                    }
+                );
+                None
+            }
+        } {
             if s.payload().flags & STATE_END != 0 {
                 return Ok(());
             }

@@ -220,7 +220,9 @@ pub fn run(args: &FaultsArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<
             break;
         }
         eprintln!("rig-proc faults: {name}");
-        let f = scenario(name, &dir, &config_path, args.duration, bin_dir, interrupt)?;
+        // A scenario that could not be run is said and counted; the others still run.
+        let f = scenario(name, &dir, &config_path, args.duration, bin_dir, interrupt)
+            .unwrap_or_else(|e| vec![e.to_string()]);
         if !f.is_empty() {
             eprintln!(
                 "rig-proc faults: {name}: {}; logs in {}",

@@ -43,6 +43,10 @@ pub struct JobArgs {
     pub limit_s: Option<f64>,
 }
 
+/// The longest run that gets a trace and a picture, seconds (a trace row per tick, about
+/// 140 bytes: 600 s is 84 MB).
+pub const PICTURE_UP_TO_S: f64 = 600.0;
+
 /// How the main job ended.
 #[derive(Debug)]
 pub struct JobEnd {
@@ -96,8 +100,11 @@ impl JobArgs {
         if let Some(port) = self.live {
             run.plant_args.extend(["--live".into(), port.to_string()]);
         }
-        // The trace feeds the run's picture (run.png).
-        run.plant_args.push("--trace".into());
+        // The trace feeds the run's picture (run.png); it is held in memory to the run's end,
+        // so a long run goes without (the soak has its interval logs).
+        if self.duration.is_none_or(|d| d <= PICTURE_UP_TO_S) {
+            run.plant_args.push("--trace".into());
+        }
         run.echo_plant = self.live.is_some();
         run.limit = match self.limit_s {
             Some(l) if l.is_finite() && l > 0.0 => Duration::from_secs_f64(l),

@@ -274,8 +274,8 @@ impl Running {
             if !interrupted && interrupt.is_some_and(|i| i.load(Ordering::Relaxed)) {
                 interrupted = true;
                 self.actions
-                    .push(format!("stopped with Ctrl-C at {:.2} s", self.elapsed_s()));
-                for p in [&self.plant, &self.controller, &self.disturbance] {
+                    .push(format!("stopped (Ctrl-C or SIGTERM) at {:.2} s", self.elapsed_s()));
+                for p in [&mut self.plant, &mut self.controller, &mut self.disturbance] {
                     p.signal(libc::SIGINT);
                 }
             }
@@ -301,8 +301,8 @@ impl Running {
         }
         let Running {
             plant,
-            controller,
-            disturbance,
+            mut controller,
+            mut disturbance,
             run,
             started,
             mut actions,

@@ -127,8 +127,10 @@ impl Process {
     }
 
     /// Sends `signal` to this process only (nothing once it has ended or been waited for).
-    pub fn signal(&self, signal: i32) {
-        if self.ended.is_some() {
+    /// Whether it ended is looked at first, so a pid whose child was reaped since is not
+    /// signalled (the window left is the few instructions between the look and the kill).
+    pub fn signal(&mut self, signal: i32) {
+        if !self.has_ended() && self.ended.is_some() {
             // SAFETY: kill(2) on the pid of a child we started; it is reaped only by our
             // waiting thread, and `ended` is taken once that thread's answer is received.
             unsafe { libc::kill(self.pid, signal) };

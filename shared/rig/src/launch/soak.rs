@@ -5,7 +5,7 @@
 //! (`tuner-proc soak-report`).
 
 use super::{LaunchError, RigRun, Sink, last_cpu, placement_config, run_dir, tool, write};
-use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
@@ -174,8 +174,13 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
             args.record_every.to_string(),
         ]);
     }
-    let mut rss = String::from("t_s,process,rss_kib\n");
-    let mut pushes = String::new();
+    // Both written as they come, so a soak cut short keeps what it had.
+    let create = |name: &str| {
+        let path = dir.join(name);
+        std::fs::File::create(&path).map_err(|source| LaunchError::Report { path, source })
+    };
+    let (mut rss, mut pushes) = (create("rss.csv")?, create("tuner.log")?);
+    let _ = writeln!(rss, "t_s,process,rss_kib");
     let (mut next_rss, mut next_push) = (0, PUSH_AT_S);
     let tuner = bin_dir.join("tuner-proc");
     let gains_arg = gains.to_string_lossy().into_owned();
@@ -191,28 +196,21 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
         }
         if s >= next_push {
             let a = ["push", gains_arg.as_str(), "--rig", rig.as_str()];
-            match tool(&tuner, &a, &Sink::Capture, Duration::from_secs(30)) {
-                Ok(o) if o.status.success() => {
-                    pushes += &String::from_utf8_lossy(&o.stdout);
-                    pushes += &String::from_utf8_lossy(&o.stderr);
-                }
-                Ok(o) => {
-                    pushes += &String::from_utf8_lossy(&o.stderr);
-                    let _ = writeln!(pushes, "push at {next_push} s failed");
-                }
-                Err(e) => {
-                    let _ = writeln!(pushes, "push at {next_push} s failed: {e}");
-                }
-            }
+            let _ = match tool(&tuner, &a, &Sink::Capture, Duration::from_secs(30)) {
+                Ok(o) if o.status.success() => pushes.write_all(&o.stdout).and_then(|()| pushes.write_all(&o.stderr)),
+                Ok(o) => pushes
+                    .write_all(&o.stderr)
+                    .and_then(|()| writeln!(pushes, "push at {next_push} s failed")),
+                Err(e) => writeln!(pushes, "push at {next_push} s failed: {e}"),
+            };
             next_push += PUSH_EVERY_S;
         }
     })?;
     drop(stress);
-    write(&dir.join("rss.csv"), &rss)?;
-    write(&dir.join("tuner.log"), &pushes)?;
     let mut failed = super::job::failed(&outputs);
     let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap_or_default();
-    let report = if dir.join("report.json").exists() {
+    let plants_report = std::fs::read_to_string(dir.join("report.json")).is_ok_and(|t| t.contains("\"ticks\""));
+    let report = if plants_report {
         let d = dir.to_string_lossy().into_owned();
         super::report(bin_dir, &["soak-report", &d, "--placement", &text], &mut failed)?
     } else {

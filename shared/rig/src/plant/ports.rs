@@ -26,6 +26,8 @@ pub(super) struct Ports {
     pub stop_line: StopLine,
     /// Whether a controller is there: someone publishes tensions and subscribes to states.
     pub controller_present: Box<dyn Fn() -> bool>,
+    /// Receive errors met so far (said in the report).
+    pub receive_errors: ReceiveErrors,
 }
 
 impl Ports {
@@ -44,18 +46,23 @@ impl Ports {
                 tension_service.dynamic_config().number_of_publishers() > 0
                     && state_service.dynamic_config().number_of_subscribers() > 0
             }),
+            receive_errors: ReceiveErrors::default(),
         };
         Ok((node, ports))
     }
 
     /// The next disturbance definition, if one is waiting.
-    pub fn next_definition(&self) -> Result<Option<DisturbanceSample>, RigError> {
-        next(&self.disturbance_sub, "receiving a disturbance definition")
+    pub fn next_definition(&self) -> Option<DisturbanceSample> {
+        next(
+            &self.disturbance_sub,
+            "receiving a disturbance definition",
+            &self.receive_errors,
+        )
     }
 
     /// The next tension sample, if one is waiting.
-    pub fn next_tension(&self) -> Result<Option<TensionSample>, RigError> {
-        next(&self.tension_sub, "receiving a tension sample")
+    pub fn next_tension(&self) -> Option<TensionSample> {
+        next(&self.tension_sub, "receiving a tension sample", &self.receive_errors)
     }
 
     pub fn send(&self, sample: StateSample) -> Result<(), RigError> {
@@ -72,13 +79,41 @@ impl Ports {
 }
 
 /// The next sample `sub` holds, copied out, if one is waiting.
+/// A receive error (a publisher that died mid-connection, for one) ends that drain: it is
+/// counted, the first kept, and said in the report; the loop goes on.
 fn next<T: std::fmt::Debug + Copy + ZeroCopySend>(
     sub: &Subscriber<Service, T, ()>,
     what: &'static str,
-) -> Result<Option<T>, RigError> {
+    book: &ReceiveErrors,
+) -> Option<T> {
     match sub.receive() {
-        Ok(s) => Ok(s.map(|s| *s.payload())),
-        Err(source) => Err(IpcError::Receive { what, source }.into()),
+        Ok(s) => s.map(|s| *s.payload()),
+        Err(source) => {
+            book.count.set(book.count.get() + 1);
+            if book.first.get().is_none() {
+                book.first.set(Some((what, source)));
+            }
+            None
+        }
+    }
+}
+
+/// Receive errors of a run: how many, and the first (no allocation when one happens).
+#[derive(Debug, Default)]
+pub(super) struct ReceiveErrors {
+    pub count: std::cell::Cell<u64>,
+    pub first: std::cell::Cell<Option<(&'static str, iceoryx2::port::ReceiveError)>>,
+}
+
+impl ReceiveErrors {
+    /// The report's warning, if there were any.
+    pub fn warning(&self) -> Option<String> {
+        let (what, source) = self.first.take()?;
+        let first = IpcError::Receive { what, source };
+        Some(format!(
+            "{} receive errors (each ended that wait; the loop went on); the first: {first}",
+            self.count.get()
+        ))
     }
 }
 
@@ -98,7 +133,7 @@ pub(super) fn wait_for_peers(
         if stop.load(Ordering::Relaxed) || ports.stop_line.requested() {
             return Err(RigError::StoppedBeforeStart);
         }
-        while let Some(d) = ports.next_definition()? {
+        while let Some(d) = ports.next_definition() {
             if accepts(&d) {
                 definition = Some(d);
             } else {

@@ -216,7 +216,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
 
     /// A definition that arrived mid-run applies from this tick.
     fn take_definitions(&mut self) -> Result<(), RigError> {
-        while let Some(d) = self.ports.next_definition()? {
+        while let Some(d) = self.ports.next_definition() {
             if !self.slot.define(&d) {
                 self.malformed_definitions += 1;
             }
@@ -270,7 +270,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         let mut got = None;
         let mut answered = false;
         loop {
-            while let Some(t) = self.ports.next_tension()? {
+            while let Some(t) = self.ports.next_tension() {
                 let arrival_ns = monotonic_ns();
                 self.n.states_missed = self.n.states_missed.max(t.states_missed);
                 answered |= t.tick == k;
@@ -390,7 +390,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         // not applied, not booked, but answers all the same.
         let mut answered_without = 0;
         loop {
-            while let Some(t) = self.ports.next_tension()? {
+            while let Some(t) = self.ports.next_tension() {
                 if t.tick >= self.n.ticks {
                     continue;
                 }
@@ -433,6 +433,9 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         let received = self.on_time + n.late;
         let lost = n.ticks.saturating_sub(received + self.slot.dropped());
         let mut own = self.slot.report(n.ticks, received, lost);
+        if let Some(w) = self.ports.receive_errors.warning() {
+            self.warnings.push(w);
+        }
         own.faults.malformed_definitions = self.malformed_definitions;
         RunReport {
             mode: self.opts.mode.name().to_string(),
