@@ -413,7 +413,7 @@ fn an_independent_plant_side_drives_the_unchanged_controller() {
             std::thread::sleep(Duration::from_micros(100));
         };
         let expected = reference
-            .step(&cdpr_rig::convert::state_input(&sample), None)
+            .step(&cdpr_rig::convert::state_input(&sample).expect("a valid state"), None)
             .expect("a command");
         reference.end_tick();
         assert_eq!(t.tick, k as u64);

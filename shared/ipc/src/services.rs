@@ -249,3 +249,39 @@ impl StopLine {
         asked
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::samples::StateSample;
+
+    /// The state sample's layout under an older version's name.
+    #[derive(Debug, Clone, Copy, ZeroCopySend)]
+    #[repr(C)]
+    #[type_name("cdpr::StateSample.v0")]
+    struct RenamedState([u64; 20]);
+
+    /// The right name over a layout of another size.
+    #[derive(Debug, Clone, Copy, ZeroCopySend)]
+    #[repr(C)]
+    #[type_name("cdpr::StateSample.v1")]
+    struct ShorterState([u64; 19]);
+
+    #[test]
+    fn a_service_opened_with_another_layout_is_refused_by_name() {
+        let rig = format!("layout-test-{}", std::process::id());
+        let node = super::node("layout-test").expect("node");
+        let _open = pubsub::<StateSample>(&node, &rig, Topic::State).expect("the rig's own layout");
+        assert_eq!(std::mem::size_of::<RenamedState>(), std::mem::size_of::<StateSample>());
+        for refused in [
+            pubsub::<RenamedState>(&node, &rig, Topic::State).map(|_| ()),
+            pubsub::<ShorterState>(&node, &rig, Topic::State).map(|_| ()),
+        ] {
+            let e = refused.expect_err("another layout opened the rig's state service");
+            assert!(
+                matches!(e, IpcError::OpenPubSub { .. }) && e.to_string().contains(&Topic::State.name(&rig)),
+                "{e}"
+            );
+        }
+    }
+}

@@ -16,6 +16,7 @@
 //! lanes: a change to what a tick computes must be made there too (its tests compare the two
 //! bit for bit).
 
+use crate::admission::{RefusalCounts, StateRefusal, StateRules};
 use crate::controller::ControllerSpec;
 use crate::gains::{Envelope, GainError, Gains};
 use crate::law::{Command, ControlLaw, LawError};
@@ -28,6 +29,17 @@ use crate::{Vec3, Vec4};
 
 /// Missed ticks the estimator predicts across (a longer gap is a restart in all but name).
 const MAX_PREDICTED_GAP: u64 = 1000;
+
+/// Why pushed gains were refused.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum GainsRefusal {
+    #[error("version 0: it names the configured gains, a push needs a version of its own")]
+    VersionZero,
+    #[error("version {version}: not newer than version {newest}, already taken (versions increase)")]
+    NotNewer { version: u64, newest: u64 },
+    #[error(transparent)]
+    Values(#[from] GainError),
+}
 
 /// How a controller joined a running plant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,8 +57,8 @@ pub struct ControllerEvents {
     pub states_missed: u64,
     pub gains_applied: u64,
     pub gains_rejected: u64,
-    /// The last rejected gains: their version and the first bad value.
-    pub last_rejected: Option<(u64, GainError)>,
+    /// The last rejected gains: their version and why (the first bad value, or the version).
+    pub last_rejected: Option<(u64, GainsRefusal)>,
     /// The last gains applied: their version and the tick after which they took over.
     pub last_applied: Option<(u64, u64)>,
     /// States refused for a `period_s` other than the controller's period.
@@ -55,6 +67,10 @@ pub struct ControllerEvents {
     pub switches_not_bumpless: u64,
     /// The join into a running plant, if this controller started into one.
     pub joined: Option<Join>,
+    /// States refused by [`ControllerSide::admit`] (or the wire's decoding), by rule
+    /// (`crate::admission::RULES`), and the first refusal of each rule with its tick.
+    pub refused: RefusalCounts,
+    pub first_refused: [Option<(u64, StateRefusal)>; crate::admission::RULES.len()],
 }
 
 /// The controller side of the loop (see the module's text).
@@ -72,6 +88,8 @@ pub struct ControllerSide {
     started: bool,
     last_tick: Option<u64>,
     gains_version: u64,
+    /// The newest version taken (in use or pending): a push must be newer.
+    newest_version: u64,
     /// The gains version the last command was computed with.
     answered_with: u64,
     pending: Option<(u64, Gains)>,
@@ -84,6 +102,8 @@ pub struct ControllerSide {
     computed_from: (Vec3, Vec3),
     /// The last force commanded (the weight before the first).
     last_force_n: Vec3,
+    /// What a state from another process must be to be taken.
+    rules: StateRules,
 }
 
 /// The tick after which pending gains take over, and what the bumpless switch starts from.
@@ -124,6 +144,7 @@ impl ControllerSide {
             started: false,
             last_tick: None,
             gains_version: 0,
+            newest_version: 0,
             answered_with: 0,
             pending: None,
             envelope: scenario.gains_envelope,
@@ -131,7 +152,44 @@ impl ControllerSide {
             events: ControllerEvents::default(),
             computed_from: (initial_m, Vec3::zeros()),
             last_force_n: scenario.weight_n(),
+            rules: StateRules::new(
+                &scenario.frame,
+                scenario.dt_s,
+                matches!(scenario.realism.sensing, crate::realism::Sensing::Encoders { .. }),
+            ),
         })
+    }
+
+    /// Whether a state from another process may be taken ([`crate::admission`]): a refused
+    /// one is counted and must not be stepped, so that the controller goes on as if it had
+    /// been lost in transit. Only the events change.
+    #[inline]
+    pub fn admit(&mut self, state: &StateInput) -> Result<(), StateRefusal> {
+        let checked = self.rules.check(state, self.last_tick);
+        if let Err(r) = checked {
+            self.refuse(state.tick, r);
+        }
+        checked
+    }
+
+    /// Counts a state refused at the wire (by `tick`), as [`ControllerSide::admit`] does.
+    #[inline]
+    pub fn refuse(&mut self, tick: u64, refusal: StateRefusal) {
+        let rule = refusal.rule();
+        self.events.refused[rule] += 1;
+        self.events.no_command += 1;
+        self.events.first_refused[rule].get_or_insert((tick, refusal));
+    }
+
+    /// The rules [`ControllerSide::admit`] holds states to.
+    pub fn rules(&self) -> &StateRules {
+        &self.rules
+    }
+
+    /// These rules instead (the mutation check switches single rules off).
+    pub fn with_rules(mut self, rules: StateRules) -> Self {
+        self.rules = rules;
+        self
     }
 
     /// The command for `state`, or why there is none; `path`: the path's waypoint at the
@@ -154,6 +212,8 @@ impl ControllerSide {
             for _ in 0..missed.min(MAX_PREDICTED_GAP) {
                 self.sensor.commanded(&self.last_force_n);
             }
+            // The encoders' next difference spans the ticks not seen.
+            self.sensor.missed(missed);
         }
         if (state.period_s - self.period_s).abs() > 1e-9 * self.period_s {
             // Gains and integrator are for one period: a state at another gets no command.
@@ -252,19 +312,33 @@ impl ControllerSide {
         }
     }
 
-    /// New gains of `version`, to take over after the next tick that gives a command. Gains
-    /// that fail [`Gains::check`] or lie outside the scenario's envelope are refused (and
-    /// counted): the error says which value and why; a version already in use is ignored.
-    pub fn offer_gains(&mut self, version: u64, gains: Gains) -> Result<(), GainError> {
-        if let Err(e) = self.envelope.check(&gains) {
-            self.events.gains_rejected += 1;
-            self.events.last_rejected = Some((version, e));
-            return Err(e);
+    /// New gains of `version`, to take over after the next tick that gives a command. Refused
+    /// (and counted), with the reason: version 0 (the configured gains' own), a version not
+    /// newer than the newest taken (a repeat, or one from the past), gains that fail
+    /// [`Gains::check`] or lie outside the scenario's envelope. A refusal changes nothing else.
+    pub fn offer_gains(&mut self, version: u64, gains: Gains) -> Result<(), GainsRefusal> {
+        let checked = if version == 0 {
+            Err(GainsRefusal::VersionZero)
+        } else if version <= self.newest_version {
+            Err(GainsRefusal::NotNewer {
+                version,
+                newest: self.newest_version,
+            })
+        } else {
+            self.envelope.check(&gains).map_err(GainsRefusal::Values)
+        };
+        match checked {
+            Ok(()) => {
+                self.newest_version = version;
+                self.pending = Some((version, gains));
+                Ok(())
+            }
+            Err(e) => {
+                self.events.gains_rejected += 1;
+                self.events.last_rejected = Some((version, e));
+                Err(e)
+            }
         }
-        if version != self.gains_version {
-            self.pending = Some((version, gains));
-        }
-        Ok(())
     }
 
     /// Ends the tick: gains offered meanwhile take over now, starting from the force just

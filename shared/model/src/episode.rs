@@ -313,6 +313,7 @@ impl<'a> Runner<'a> {
         let command = TensionCommand {
             tick: k,
             ok: true,
+            stamped: true,
             tensions_n: cmd.tensions.tensions_n,
             force_n: cmd.force_n,
             force_error_n: cmd.tensions.force_error_n,

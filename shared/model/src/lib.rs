@@ -11,6 +11,7 @@
 //! the cable force is `-J^T T` with `T >= 0`, and `m Pddot = -J^T T + m (0, 0, -g) + d`.
 
 pub mod activity;
+pub mod admission;
 pub mod batch;
 pub mod controller;
 pub mod controller_side;

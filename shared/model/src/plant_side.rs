@@ -138,6 +138,8 @@ pub struct PlantSide {
     watchdog: Watchdog,
     slack_negative: bool,
     held: TensionCommand,
+    /// The last tick whose answer was taken (accepted or dropped).
+    answered: Option<u64>,
     books: PlantBooks,
     metrics: MetricsAccumulator,
     /// The metrics after the start: from [`crate::activity::SETTLING_S`] past the ease-in on.
@@ -189,12 +191,14 @@ impl PlantSide {
             held: TensionCommand {
                 tick: 0,
                 ok: true,
+                stamped: true,
                 tensions_n: hold_n,
                 force_n: weight_n,
                 force_error_n: 0.0,
                 gains_version: 0,
                 estimated_m: (scenario.initial.position_m, scenario.initial.velocity_m_s),
             },
+            answered: None,
             books: PlantBooks::default(),
             metrics: MetricsAccumulator::new(scenario.dt_s),
             after_start: MetricsAccumulator::new(scenario.dt_s),
@@ -272,10 +276,16 @@ impl PlantSide {
             Receipt::Refused(r)
         } else if command.tick < k {
             Receipt::Late
+        } else if self.answered == Some(k) {
+            // The first answer to a tick counts; another cannot replace it.
+            self.watchdog.count(Refusal::Repeated);
+            Receipt::Refused(Refusal::Repeated)
         } else if self.faulty && self.injector.drops_tension(self.t_s) {
+            self.answered = Some(k);
             self.books.dropped += 1;
             Receipt::Dropped
         } else {
+            self.answered = Some(k);
             Receipt::Accepted
         }
     }
@@ -508,6 +518,7 @@ mod tests {
                 Ok(c) => TensionCommand {
                     tick: k,
                     ok: true,
+                    stamped: true,
                     tensions_n: c.tensions.tensions_n,
                     force_n: c.force_n,
                     force_error_n: c.tensions.force_error_n,
@@ -517,6 +528,7 @@ mod tests {
                 Err(_) => TensionCommand {
                     tick: k,
                     ok: false,
+                    stamped: true,
                     tensions_n: Vec4::zeros(),
                     force_n: Vec3::zeros(),
                     force_error_n: 0.0,
@@ -728,6 +740,7 @@ mod tests {
         let mut c = TensionCommand {
             tick: 0,
             ok: true,
+            stamped: true,
             tensions_n: Vec4::new(10.0, -3.0, 12.0, 9.0),
             force_n: Vec3::zeros(),
             force_error_n: 0.0,

@@ -371,6 +371,15 @@ impl Sensor {
         self.last
     }
 
+    /// `n` samples that never came (lost in transit, or refused): the encoders' next
+    /// difference spans them.
+    #[inline]
+    pub fn missed(&mut self, n: u64) {
+        if let Some(e) = self.estimator.as_mut() {
+            e.missed(n);
+        }
+    }
+
     /// Starts the estimate again from `position_m` at rest (a controller joining a running
     /// plant).
     pub fn restart(&mut self, position_m: Vec3) {

@@ -72,18 +72,28 @@ impl Default for SafetySettings {
 /// Why a tension sample was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Refusal {
-    /// The controller said it has no command (e.g. it saw a NaN state).
+    /// The controller said it has no command (e.g. it saw a NaN state), or a status that is
+    /// not in the contract.
     NoCommand,
+    /// Its time stamps are out of order, or it does not echo the state it answers.
+    Stamps,
     NotFinite,
+    /// `force_error_n` below zero.
+    OutOfRange,
     Negative,
     OverLimit,
+    /// A second answer to a tick already answered.
+    Repeated,
 }
 
 impl Refusal {
     pub fn name(self) -> &'static str {
         match self {
             Refusal::NoCommand => "no command",
+            Refusal::Stamps => "time stamps out of order, or not answering this tick's state",
             Refusal::NotFinite => "a value not finite",
+            Refusal::OutOfRange => "a negative force error",
+            Refusal::Repeated => "a second answer to the tick",
             Refusal::Negative => "a negative tension",
             Refusal::OverLimit => "a tension over the limit",
         }
@@ -92,16 +102,26 @@ impl Refusal {
 
 /// Refusals by reason.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Refusals {
     pub no_command: u64,
+    pub stamps: u64,
     pub not_finite: u64,
+    pub out_of_range: u64,
     pub negative: u64,
     pub over_limit: u64,
+    pub repeated: u64,
 }
 
 impl Refusals {
     pub fn total(&self) -> u64 {
-        self.no_command + self.not_finite + self.negative + self.over_limit
+        self.no_command
+            + self.stamps
+            + self.not_finite
+            + self.out_of_range
+            + self.negative
+            + self.over_limit
+            + self.repeated
     }
 }
 
@@ -187,10 +207,22 @@ impl Watchdog {
         if !self.check_commands {
             return Ok(());
         }
+        let (p, v) = &t.estimated_m;
         let refusal = if !t.ok {
             Some(Refusal::NoCommand)
-        } else if !t.tensions_n.iter().chain(&t.force_n).all(|v| v.is_finite()) {
+        } else if !t.stamped {
+            Some(Refusal::Stamps)
+        } else if !t
+            .tensions_n
+            .iter()
+            .chain(&t.force_n)
+            .chain([&t.force_error_n])
+            .chain(p.iter().chain(v))
+            .all(|v| v.is_finite())
+        {
             Some(Refusal::NotFinite)
+        } else if t.force_error_n < 0.0 {
+            Some(Refusal::OutOfRange)
         } else if self.refuse_negative && t.tensions_n.iter().any(|&v| v < 0.0) {
             Some(Refusal::Negative)
         } else if t.tensions_n.iter().any(|&v| v > self.max_n) {
@@ -201,16 +233,26 @@ impl Watchdog {
         match refusal {
             None => Ok(()),
             Some(r) => {
-                match r {
-                    Refusal::NoCommand => self.refusals.no_command += 1,
-                    Refusal::NotFinite => self.refusals.not_finite += 1,
-                    Refusal::Negative => self.refusals.negative += 1,
-                    Refusal::OverLimit => self.refusals.over_limit += 1,
-                }
-                self.last_refusal = Some(r);
+                self.count(r);
                 Err(r)
             }
         }
+    }
+
+    /// Counts a refusal made elsewhere on the plant side (a second answer to a tick).
+    #[inline]
+    pub fn count(&mut self, r: Refusal) {
+        let n = &mut self.refusals;
+        match r {
+            Refusal::NoCommand => n.no_command += 1,
+            Refusal::Stamps => n.stamps += 1,
+            Refusal::NotFinite => n.not_finite += 1,
+            Refusal::OutOfRange => n.out_of_range += 1,
+            Refusal::Negative => n.negative += 1,
+            Refusal::OverLimit => n.over_limit += 1,
+            Refusal::Repeated => n.repeated += 1,
+        }
+        self.last_refusal = Some(r);
     }
 
     /// The end of tick `tick` (time `t_s`), which had a valid tension applied or not;
@@ -282,6 +324,7 @@ mod tests {
         TensionCommand {
             tick: 0,
             ok: true,
+            stamped: true,
             tensions_n: Vec4::from(t),
             force_n: Vec3::zeros(),
             force_error_n: 0.0,
@@ -392,6 +435,9 @@ mod tests {
             t in proptest::array::uniform4(any_f64()),
             f in proptest::array::uniform3(any_f64()),
             ok in proptest::bool::ANY,
+            stamped in proptest::bool::ANY,
+            force_error in any_f64(),
+            estimate in proptest::array::uniform3(any_f64()),
         ) {
             let settings = SafetySettings {
                 negative_tensions: NegativeTensions::Refuse,
@@ -399,11 +445,13 @@ mod tests {
             };
             let mut w = Watchdog::new(&settings, 1e-3);
             let command = TensionCommand {
-                tick: 0, ok, tensions_n: Vec4::from(t), force_n: Vec3::from(f), force_error_n: 0.0, gains_version: 0,
-                estimated_m: (Vec3::zeros(), Vec3::zeros()),
+                tick: 0, ok, stamped, tensions_n: Vec4::from(t), force_n: Vec3::from(f), force_error_n: force_error,
+                gains_version: 0, estimated_m: (Vec3::from(estimate), Vec3::zeros()),
             };
             let valid = ok
-                && t.iter().chain(&f).all(|v| v.is_finite())
+                && stamped
+                && t.iter().chain(&f).chain(&estimate).all(|v| v.is_finite())
+                && force_error.is_finite() && force_error >= 0.0
                 && t.iter().all(|&v| (0.0..=settings.max_tension_n).contains(&v));
             proptest::prop_assert_eq!(w.check(&command).is_ok(), valid);
         }

@@ -337,6 +337,14 @@ impl PositionEstimator {
         Some((p, self.velocity_m_s))
     }
 
+    /// `n` samples that never came: the next difference spans them as it spans failed fits.
+    #[inline]
+    pub fn missed(&mut self, n: u64) {
+        if let Some(missed) = self.missed_since_fit.as_mut() {
+            *missed = missed.saturating_add(u32::try_from(n).unwrap_or(u32::MAX));
+        }
+    }
+
     /// The last position estimate, metres (the start of the next fit).
     pub fn position_m(&self) -> Vec3 {
         self.position_m

@@ -31,6 +31,9 @@ pub struct TensionCommand {
     pub tick: u64,
     /// The controller computed tensions (false: it had no command for that state).
     pub ok: bool,
+    /// Its time stamps are in order and echo the state it answers: the wire's check
+    /// (`cdpr_rig::convert::command`); true in-process.
+    pub stamped: bool,
     pub tensions_n: Vec4,
     /// The task-space force the tensions were computed from, newtons.
     pub force_n: Vec3,

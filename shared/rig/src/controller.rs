@@ -14,8 +14,8 @@ use cdpr_ipc::samples::{
 };
 use cdpr_ipc::services::{self, StopLine, Topic};
 use cdpr_model::Vec3;
+use cdpr_model::admission::StateRefusal;
 use cdpr_model::controller_side::{ControllerEvents, ControllerSide};
-use cdpr_model::law::{Command, LawError};
 use cdpr_model::scenario::Scenario;
 use iceoryx2::prelude::FileDescriptorBased;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -110,23 +110,28 @@ impl ControllerStats {
     }
 }
 
-/// The tension sample answering `st`.
+/// The tension sample answering `st`, taken at `received_ns`, and the refusal if the state
+/// broke a rule of the contract (`cdpr_model::admission`): a refused state is answered with
+/// no command and never reaches the law, so the controller goes on as if it had been lost.
+/// Every answer that is not OK carries zero tensions.
 #[inline]
-fn tension_sample(
-    st: &StateSample,
-    received_ns: u64,
-    command: &Result<Command, LawError>,
-    side: &ControllerSide,
-) -> TensionSample {
-    let (status, tensions_n, force_n, force_error_n, (p, v)) = match command {
-        Ok(cmd) => (
+pub fn answer(side: &mut ControllerSide, st: &StateSample, received_ns: u64) -> (TensionSample, Option<StateRefusal>) {
+    let taken = convert::state_input(st)
+        .inspect_err(|r| side.refuse(st.tick, *r))
+        .and_then(|input| side.admit(&input).map(|()| input));
+    let (command, refused) = match taken {
+        Ok(input) => (side.step(&input, None).ok(), None),
+        Err(r) => (None, Some(r)),
+    };
+    let (status, tensions_n, force_n, force_error_n, (p, v)) = match &command {
+        Some(cmd) => (
             TENSION_OK,
             cmd.tensions.tensions_n.into(),
             cmd.force_n.into(),
             cmd.tensions.force_error_n,
             side.computed_from(),
         ),
-        Err(_) => (
+        None => (
             TENSION_NO_COMMAND,
             [0.0; 4],
             [0.0; 3],
@@ -134,7 +139,7 @@ fn tension_sample(
             (Vec3::zeros(), Vec3::zeros()),
         ),
     };
-    TensionSample {
+    let sample = TensionSample {
         tick: st.tick,
         state_sent_ns: st.sent_ns,
         received_ns,
@@ -147,7 +152,8 @@ fn tension_sample(
         force_error_n,
         estimated_position_m: p.into(),
         estimated_velocity_m_s: v.into(),
-    }
+    };
+    (sample, refused)
 }
 
 /// Runs the controller until the plant ends the run, `stop` is set or a stop is requested.
@@ -253,24 +259,25 @@ fn serve(
                 break 'outer;
             }
             let received = monotonic_ns();
-            let command = side.step(&convert::state_input(&st), None);
-            if let Err(e @ LawError::WrongPeriod { .. }) = &command
-                && side.events().wrong_period == 1
-            {
-                // Said once (the rest are counted): a plant side at another period.
-                on_message(&format!("refusing states with {e}; they get no command"));
-            }
-            tension_pub
-                .send_copy(tension_sample(&st, received, &command, side))
-                .map_err(|source| IpcError::Send {
-                    what: "sending tensions",
-                    source,
-                })?;
+            let (answer, refused) = answer(side, &st, received);
+            tension_pub.send_copy(answer).map_err(|source| IpcError::Send {
+                what: "sending tensions",
+                source,
+            })?;
             tension_notifier.notify().map_err(|source| IpcError::Notify {
                 what: "notifying tensions",
                 source,
             })?;
             side.end_tick();
+            if let Some(r) = refused
+                && side.events().refused[r.rule()] == 1
+            {
+                // Said once per rule, after the answer went out (the rest are counted).
+                on_message(&format!(
+                    "refusing a state (tick {}): {r}; it gets no command, as if lost (later ones are counted)",
+                    st.tick
+                ));
+            }
         }
         let now = monotonic_ns();
         if any {

@@ -4,9 +4,10 @@
 
 use cdpr_ipc::samples::{
     DISTURBANCE_NONE, DISTURBANCE_SINUSOID, DisturbanceSample, FAULT_KINDS, FAULT_SLOTS, FaultSlot, GainsSample,
-    STATE_BRAKED, StateSample, TENSION_OK, TensionSample,
+    STATE_BRAKED, STATE_END, StateSample, TENSION_OK, TensionSample,
 };
 use cdpr_model::Vec3;
+use cdpr_model::admission::StateRefusal;
 use cdpr_model::disturbance::Disturbance;
 use cdpr_model::fault::{Fault, FaultKind, KINDS, MAX_FAULTS, Schedule};
 use cdpr_model::gains::Gains;
@@ -42,12 +43,17 @@ pub fn gains(s: &GainsSample) -> Gains {
     }
 }
 
-/// What the plant side receives from a tension sample.
+/// What the plant side receives from a tension sample that arrived during tick `k`, whose
+/// state was sent at `k_sent_ns`: its stamps must be in order (`state_sent_ns <= received_ns
+/// <= sent_ns`) and, for tick k's own answer, echo that state's `sent_ns` (else the watchdog
+/// refuses it: `Refusal::Stamps`); a status other than OK is no command.
 #[inline]
-pub fn command(t: &TensionSample) -> TensionCommand {
+pub fn command(t: &TensionSample, k: u64, k_sent_ns: u64) -> TensionCommand {
+    let in_order = t.state_sent_ns <= t.received_ns && t.received_ns <= t.sent_ns;
     TensionCommand {
         tick: t.tick,
         ok: t.status == TENSION_OK,
+        stamped: in_order && (t.tick != k || t.state_sent_ns == k_sent_ns),
         tensions_n: t.tensions_n.into(),
         force_n: t.force_n.into(),
         force_error_n: t.force_error_n,
@@ -175,10 +181,18 @@ fn fault(slot: &FaultSlot) -> Option<Fault> {
     Fault::from_parts(name, slot.start_s, slot.duration_s, slot.params).ok()
 }
 
-/// What the controller side takes from a state sample.
+/// What the controller side takes from a state sample; flags outside the contract refuse it
+/// (the other fields are [`cdpr_model::admission`]'s to check).
 #[inline]
-pub fn state_input(st: &StateSample) -> StateInput {
-    StateInput {
+pub fn state_input(st: &StateSample) -> Result<StateInput, StateRefusal> {
+    let unknown = st.flags & !(STATE_END | STATE_BRAKED);
+    if unknown != 0 {
+        return Err(StateRefusal::UnknownFlags {
+            flags: st.flags,
+            unknown,
+        });
+    }
+    Ok(StateInput {
         tick: st.tick,
         t_s: st.t_s,
         period_s: st.period_s,
@@ -187,7 +201,7 @@ pub fn state_input(st: &StateSample) -> StateInput {
         velocity_m_s: st.velocity_m_s.into(),
         lengths_m: st.cable_lengths_m.into(),
         exact: false,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -211,12 +225,20 @@ mod tests {
             estimated_position_m: [0.0; 3],
             estimated_velocity_m_s: [0.0; 3],
         };
-        let c = command(&t);
-        assert!(c.ok && c.tick == 7 && c.gains_version == 3 && c.force_error_n == 0.25);
+        let c = command(&t, 7, 0);
+        assert!(c.ok && c.stamped && c.tick == 7 && c.gains_version == 3 && c.force_error_n == 0.25);
         assert_eq!(c.tensions_n, cdpr_model::Vec4::new(1.0, 2.0, 3.0, 4.0));
+        assert!(!command(&t, 7, 5).stamped, "not the echo of tick 7's state");
+        assert!(command(&t, 8, 5).stamped, "a late answer is not held to tick 8's state");
+        let backwards = TensionSample {
+            received_ns: 9,
+            sent_ns: 8,
+            ..t
+        };
+        assert!(!command(&backwards, 7, 0).stamped, "sent before it was received");
         for status in [cdpr_ipc::samples::TENSION_NO_COMMAND, 2, u64::MAX] {
             t.status = status;
-            assert!(!command(&t).ok, "status {status}");
+            assert!(!command(&t, 7, 0).ok, "status {status}");
         }
     }
 

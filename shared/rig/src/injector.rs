@@ -4,6 +4,7 @@
 
 use crate::RigError;
 use crate::cli::Failure;
+use crate::clock::monotonic_ns;
 use crate::convert;
 use cdpr_ipc::IpcError;
 use cdpr_ipc::samples::{DisturbanceSample, STATE_END, StateSample};
@@ -130,7 +131,8 @@ pub fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool)
     let state = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
     let stop_line = StopLine::open(&node, rig)?;
     publisher
-        .send_copy(convert::disturbance_sample(1, d, schedule)?)
+        // The clock as `seq`: a restarted disturbance-proc's definition is newer than its last.
+        .send_copy(convert::disturbance_sample(monotonic_ns().max(1), d, schedule)?)
         .map_err(|source| IpcError::Send {
             what: "sending the disturbance",
             source,

@@ -10,6 +10,8 @@
 //! run. The maths
 //! stays in `cdpr_model`; these modules only keep the clock and move its inputs and outputs.
 
+#[cfg(test)]
+mod boundary;
 pub mod cli;
 pub mod clock;
 pub mod controller;

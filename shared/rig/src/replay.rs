@@ -107,17 +107,15 @@ pub fn replay(reading: &Reading, scenario: &Scenario) -> Result<ReplayReport, Re
             // A refusal is counted by the controller side, as it was by controller-proc.
             let _ = side.offer_gains(g.version, convert::gains(g));
         }
-        let command = side.step(&convert::state_input(&input.sample()), None);
+        // What controller-proc does with the sample: the contract's rules, then the tick.
+        let (answer, _) = crate::controller::answer(&mut side, &input.sample(), 0);
         side.end_tick();
         let Some(recorded) = reading.answers.get(&tick) else {
             report.unrecorded += 1;
             continue;
         };
         report.compared += 1;
-        let (status, tensions) = match &command {
-            Ok(c) => (cdpr_ipc::samples::TENSION_OK, c.tensions.tensions_n.into()),
-            Err(_) => (cdpr_ipc::samples::TENSION_NO_COMMAND, [0.0; 4]),
-        };
+        let (status, tensions) = (answer.status, answer.tensions_n);
         let equal = status == recorded.status && (0..4).all(|i| same(tensions[i], recorded.tensions_n[i]));
         if !equal {
             report.differing += 1;

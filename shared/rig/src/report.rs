@@ -96,6 +96,9 @@ pub struct FaultReport {
     pub delayed: u64,
     /// Disturbance definitions refused as malformed during the run.
     pub malformed_definitions: u64,
+    /// Definitions ignored during the run for a `seq` not greater than the one in use.
+    #[serde(default)]
+    pub stale_definitions: u64,
     /// Ticks in which a negative commanded tension was applied as a slack cable
     /// (`rig.negative-tensions = "slack"`).
     pub slack_steps: u64,
@@ -141,6 +144,7 @@ impl FaultReport {
             dropped: 0,
             delayed: 0,
             malformed_definitions: 0,
+            stale_definitions: 0,
             slack_steps: 0,
             refused: Refusals::default(),
             safe_state_entries: 0,

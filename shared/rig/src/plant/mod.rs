@@ -128,7 +128,8 @@ pub fn run<S: Slot>(
         let mut warnings = Vec::new();
         let first = ports::wait_for_peers(opts, &ports, stop, maker.accepts, &mut warnings)?;
         let slot = (maker.make)(first.as_ref())?;
-        PlantLoop::new(opts, ports, tension_fd, slot, tap, warnings)?.run(stop)
+        let seq = first.as_ref().map(|d| d.seq);
+        PlantLoop::new(opts, ports, tension_fd, slot, tap, warnings, seq)?.run(stop)
     })();
     let Some(recorder) = recorder else {
         return ran.map(|(run, _)| run);

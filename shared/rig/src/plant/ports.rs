@@ -134,7 +134,12 @@ pub(super) fn wait_for_peers(
             return Err(RigError::StoppedBeforeStart);
         }
         while let Some(d) = ports.next_definition() {
-            if accepts(&d) {
+            let newer = definition
+                .as_ref()
+                .is_none_or(|old: &DisturbanceSample| d.seq > old.seq);
+            if !newer {
+                // The history delivered again, or one from the past: the newest counts.
+            } else if accepts(&d) {
                 definition = Some(d);
             } else {
                 warnings.push("refused a malformed disturbance definition".into());

@@ -76,6 +76,10 @@ pub(super) struct PlantLoop<'a, S: Slot> {
     on_time: u64,
     late_applied: u64,
     malformed_definitions: u64,
+    /// Definitions not newer than the one in use (`seq` not greater), ignored.
+    stale_definitions: u64,
+    /// The `seq` of the definition in use.
+    definition_seq: Option<u64>,
     book: MissBook,
     histograms: StageBooks,
     trace: Vec<TraceRow>,
@@ -99,6 +103,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         slot: S,
         tap: Option<Tap>,
         warnings: Vec<String>,
+        definition_seq: Option<u64>,
     ) -> Result<Self, RigError> {
         let period_ns = (opts.period_s * 1e9).round() as u64;
         let t0 = monotonic_ns() + 2 * period_ns;
@@ -111,6 +116,8 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             on_time: 0,
             late_applied: 0,
             malformed_definitions: 0,
+            stale_definitions: 0,
+            definition_seq,
             book: MissBook::new(if opts.mode == Mode::Realtime {
                 MISS_LOG_CAPACITY
             } else {
@@ -170,7 +177,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             Mode::Realtime => scheduled + self.budget_ns,
             Mode::Lockstep => sent + self.lockstep_wait_ns,
         };
-        let (got, answered) = self.await_tension(k, wait_until)?;
+        let (got, answered) = self.await_tension(k, sent, wait_until)?;
         self.book_arrival(k, scheduled, sent, plant_late, got, answered)?;
         let command = got.map(|g| g.command);
         // A late tick that waited had its chance: only one that held is excused.
@@ -217,7 +224,12 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
     /// A definition that arrived mid-run applies from this tick.
     fn take_definitions(&mut self) -> Result<(), RigError> {
         while let Some(d) = self.ports.next_definition() {
-            if !self.slot.define(&d) {
+            if self.definition_seq.is_some_and(|seq| d.seq <= seq) {
+                // A repeat (the history delivered again) or one from the past.
+                self.stale_definitions += 1;
+            } else if self.slot.define(&d) {
+                self.definition_seq = Some(d.seq);
+            } else {
                 self.malformed_definitions += 1;
             }
         }
@@ -266,7 +278,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
 
     /// Takes tension samples until tick k's arrives (applied, refused or dropped: answered) or
     /// `wait_until` passes; the tick's own valid one is returned.
-    fn await_tension(&mut self, k: u64, wait_until: u64) -> Result<(Option<Arrived>, bool), RigError> {
+    fn await_tension(&mut self, k: u64, sent: u64, wait_until: u64) -> Result<(Option<Arrived>, bool), RigError> {
         let mut got = None;
         let mut answered = false;
         loop {
@@ -274,7 +286,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
                 let arrival_ns = monotonic_ns();
                 self.n.states_missed = self.n.states_missed.max(t.states_missed);
                 answered |= t.tick == k;
-                let command = convert::command(&t);
+                let command = convert::command(&t, k, sent);
                 match self.slot.receive(k, &command) {
                     Receipt::Accepted => {
                         got = Some(Arrived {
@@ -437,6 +449,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             self.warnings.push(w);
         }
         own.faults.malformed_definitions = self.malformed_definitions;
+        own.faults.stale_definitions = self.stale_definitions;
         RunReport {
             mode: self.opts.mode.name().to_string(),
             period_us: self.opts.period_s * 1e6,
