@@ -35,6 +35,9 @@ pub enum LawError {
     Singular { position_m: Vec3 },
     #[error("period_s = {period_s} s: the controller runs at a period of {expected_s} s")]
     WrongPeriod { period_s: f64, expected_s: f64 },
+    /// A controller that joined a moving plant estimates for a few ticks before it commands.
+    #[error("joining a moving plant: estimating, {ticks_left} ticks before the first command")]
+    Joining { ticks_left: u32 },
 }
 
 /// Trajectory, controller and tension method together.

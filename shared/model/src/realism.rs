@@ -371,6 +371,17 @@ impl Sensor {
         self.last
     }
 
+    /// A controller that joined a moving plant starts commanding `force_n`: the Kalman filter
+    /// (if any) goes on from its estimate with a settled covariance, its bias emptied, and its
+    /// model's force `force_n` (as if that had been commanded all along).
+    pub fn join_at(&mut self, force_n: &Vec3) {
+        if let (Some(m), Some(e)) = (self.force_model.as_mut(), self.estimator.as_mut()) {
+            let _ = e.take_bias_m_s2();
+            m.ring = [*force_n; MAX_DELAY_TICKS as usize + 1];
+            m.force_n = *force_n;
+        }
+    }
+
     /// `n` samples that never came (lost in transit, or refused): the encoders' next
     /// difference spans them.
     #[inline]

@@ -181,6 +181,30 @@ impl Kalman {
         Vec3::new(self.x[0][2], self.x[1][2], self.x[2][2])
     }
 
+    /// The covariance a filter running this long settles to (its own, propagated as the
+    /// corrections and predictions of 10 s of ticks would): what a filter that joined a moving
+    /// plant goes on with once it has its first estimate, so that it weighs new fits as a
+    /// filter that has been running does rather than as one that knows nothing yet.
+    pub fn settle(&mut self) {
+        let mut k = *self;
+        for _ in 0..((10.0 / self.h) as usize).min(100_000) {
+            let gain = k.gain();
+            k.correct_covariance(&gain);
+            k.predict_covariance();
+        }
+        self.p = k.p;
+    }
+
+    /// Takes the learnt bias out of the state (it is zero afterwards) and returns it: the
+    /// model's force is to carry it from now on, m/s^2.
+    pub fn take_bias_m_s2(&mut self) -> Vec3 {
+        let b = self.bias_m_s2();
+        for a in 0..3 {
+            self.x[a][2] = 0.0;
+        }
+        b
+    }
+
     /// The filter's own standard deviation of its velocity, per axis, m/s.
     pub fn velocity_sigma_m_s(&self) -> Vec3 {
         Vec3::repeat(self.p[(1, 1)].sqrt())
@@ -335,6 +359,15 @@ impl PositionEstimator {
         self.position_m = p;
         self.missed_since_fit = Some(0);
         Some((p, self.velocity_m_s))
+    }
+
+    /// The Kalman filter's learnt bias, taken out of it (see [`Kalman::take_bias_m_s2`]); `None`
+    /// for the filtered difference.
+    pub fn take_bias_m_s2(&mut self) -> Option<Vec3> {
+        self.kalman.as_mut().map(|k| {
+            k.settle();
+            k.take_bias_m_s2()
+        })
     }
 
     /// `n` samples that never came: the next difference spans them as it spans failed fits.

@@ -71,12 +71,29 @@ impl ControllerStats {
             } else {
                 " without a bumpless start"
             };
-            lines.push(format!("joined the running plant at tick {}{how}", j.tick));
+            let estimate = match e.join_estimate_ticks {
+                0 => String::new(),
+                n => format!(", after {n} ticks of estimate (no command in them)"),
+            };
+            lines.push(format!("joined the running plant at tick {}{how}{estimate}", j.tick));
         }
         if let Some((version, tick)) = e.last_applied {
             lines.push(format!(
                 "{} gains pushes applied; the last, version {version}, after tick {tick}",
                 e.gains_applied
+            ));
+        }
+        let refused: u64 = e.refused.iter().sum();
+        if refused > 0 {
+            let by_rule: Vec<String> = cdpr_model::admission::RULES
+                .iter()
+                .zip(&e.refused)
+                .filter(|(_, n)| **n > 0)
+                .map(|(rule, n)| format!("{n} on {rule}"))
+                .collect();
+            lines.push(format!(
+                "{refused} states refused, answered as if lost ({})",
+                by_rule.join(", ")
             ));
         }
         if e.wrong_period > 0 {
