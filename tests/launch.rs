@@ -120,3 +120,97 @@ fn the_launcher_refuses_an_unknown_fault_scenario_by_name() {
     );
     assert!(!dir.path().join("drop-5pct").exists(), "nothing ran");
 }
+
+/// What a run's directory holds after its end: the plant's own report (ticks counted) and a
+/// recording that Foxglove's mcap crate opens (magic at both ends, summary readable) and whose
+/// messages it reads to the end.
+fn report_and_recording(dir: &std::path::Path, what: &str) -> (serde_json::Value, usize) {
+    let text =
+        std::fs::read_to_string(dir.join("report.json")).unwrap_or_else(|e| panic!("{what}: no report.json: {e}"));
+    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap_or_else(|e| panic!("{what}: no run.mcap: {e}"));
+    mcap::read::Summary::read(&bytes).unwrap_or_else(|e| panic!("{what}: mcap's summary reader: {e}"));
+    let messages = mcap::MessageStream::new(&bytes)
+        .unwrap_or_else(|e| panic!("{what}: mcap's reader: {e}"))
+        .map(|m| m.map(|_| ()))
+        .collect::<Result<Vec<()>, _>>()
+        .unwrap_or_else(|e| panic!("{what}: mcap's reader, to the end: {e}"));
+    (report, messages.len())
+}
+
+/// SIGTERM (service managers, `timeout`) and SIGHUP (a closed terminal) end any process of a
+/// running rig as Ctrl-C does: the rig stops, the plant writes its report and closes the
+/// recording, which a standard MCAP reader opens whole.
+#[test]
+fn sigterm_or_sighup_to_any_process_leaves_a_report_and_a_readable_recording() {
+    let cases = [
+        ("plant-proc", libc::SIGTERM),
+        ("controller-proc", libc::SIGTERM),
+        ("disturbance-proc", libc::SIGTERM),
+        ("plant-proc", libc::SIGHUP),
+        ("controller-proc", libc::SIGHUP),
+    ];
+    for (victim, signal) in cases {
+        let what = format!("{victim} signal {signal}");
+        let dir = tempfile::tempdir().expect("temp dir");
+        let out = dir.path().to_str().expect("utf-8");
+        let rig = unique_rig("launch-term");
+        let launcher = Proc::start("rig-proc", &["run", "--rig", &rig, "--duration", "30", "--out", out]);
+        let pid = pid_of(dir.path(), victim);
+        std::thread::sleep(Duration::from_millis(1500));
+        // SAFETY: kill(2) on a pid the launcher (our child) started and named; it is its child
+        // and stays unreaped until the launcher waits for it.
+        assert_eq!(unsafe { libc::kill(pid, signal) }, 0, "{what}: {pid} runs");
+        let o = launcher.finish(LONG);
+        let (report, messages) = report_and_recording(dir.path(), &what);
+        assert_eq!(report["stopped_early"], true, "{what}: {report}");
+        assert!(report["ticks"].as_u64().is_some_and(|t| t > 0), "{what}: {report}");
+        assert!(messages > 0, "{what}: an empty recording");
+        let reading = cdpr_record::reader::read(&dir.path().join("run.mcap")).expect("our reader");
+        assert!(
+            reading.end.is_some(),
+            "{what}: the plant closed the recording; {}",
+            stderr(&o)
+        );
+        if victim == "plant-proc" {
+            assert!(
+                reading.inputs.len() as u64 == report["ticks"].as_u64().unwrap_or(0),
+                "{what}: every tick recorded ({} of {}): {}",
+                reading.inputs.len(),
+                report["ticks"],
+                stderr(&o)
+            );
+        }
+    }
+}
+
+/// A plant-proc killed outright (SIGKILL) cannot close its recording: the launcher closes it
+/// after its last complete chunk, says so in the report, and a standard reader opens it.
+#[test]
+fn a_recording_cut_by_sigkill_is_closed_by_the_launcher_and_opens_in_a_standard_reader() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().to_str().expect("utf-8");
+    let rig = unique_rig("launch-cut");
+    let launcher = Proc::start("rig-proc", &["run", "--rig", &rig, "--duration", "30", "--out", out]);
+    let pid = pid_of(dir.path(), "plant-proc");
+    // Long enough for some chunks (1 MiB each, uncompressed) to be complete.
+    std::thread::sleep(Duration::from_millis(6000));
+    // SAFETY: as above.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0, "plant-proc {pid} runs");
+    let o = launcher.finish(LONG);
+    let (report, messages) = report_and_recording(dir.path(), "plant-proc SIGKILL");
+    let actions = report["launch"]["actions"].to_string();
+    assert!(
+        actions.contains("run.mcap left open by plant-proc: closed after its last complete chunk"),
+        "{actions}; {}",
+        stderr(&o)
+    );
+    assert!(messages > 1000, "{messages} messages kept of about 6 s of ticks");
+    let reading = cdpr_record::reader::read(&dir.path().join("run.mcap")).expect("our reader");
+    assert!(reading.end.is_none(), "the plant never wrote its closing record");
+    let ticks: Vec<u64> = reading.inputs.iter().map(|i| i.tick).collect();
+    assert!(
+        ticks.windows(2).all(|w| w[1] == w[0] + 1),
+        "the kept ticks are a prefix, in order"
+    );
+}

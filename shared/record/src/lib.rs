@@ -8,6 +8,7 @@
 //!   WebSocket server; it runs on a thread of its own, never on the loop.
 //! - [`live`]: the live view's front door, which serves both names of the Foxglove protocol.
 //! - [`reader`]: reads a recording back (replay, tests).
+//! - [`recover`]: closes a recording whose writer was killed, up to its last complete chunk.
 //!
 //! docs/recording.md lists the channels and their fields.
 
@@ -17,6 +18,7 @@ pub mod channels;
 pub mod frame;
 pub mod live;
 pub mod reader;
+pub mod recover;
 pub mod writer;
 
 /// Why a recording could not be written or read: one variant per operation, its cause kept.

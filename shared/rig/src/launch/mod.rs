@@ -315,6 +315,8 @@ impl Running {
             // A plant that failed may not have told its peers: Ctrl-C ends them cleanly.
             controller.signal(libc::SIGINT);
             disturbance.signal(libc::SIGINT);
+            // Nor closed its recording: closed here up to its last complete chunk.
+            actions.extend(close_recordings(&run.out));
         }
         let controller = end_peer(controller, limit);
         let disturbance = end_peer(disturbance, limit);
@@ -344,6 +346,29 @@ impl Running {
             disturbance: disturbance?,
         })
     }
+}
+
+/// The recordings in `dir` that their writer left open, closed after their last complete
+/// chunk (`cdpr_record::recover`); what was done, for the report.
+fn close_recordings(dir: &Path) -> Vec<String> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut said = Vec::new();
+    for path in entries.flatten().map(|e| e.path()) {
+        if path.extension().is_none_or(|e| e != "mcap") {
+            continue;
+        }
+        let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+        match cdpr_record::recover::recover(&path) {
+            Ok(cdpr_record::recover::Recovery::Complete) => {}
+            Ok(cdpr_record::recover::Recovery::Closed { kept, length, chunks }) => said.push(format!(
+                "{name} left open by plant-proc: closed after its last complete chunk ({chunks} chunks, {kept} of {length} bytes kept)"
+            )),
+            Err(e) => said.push(format!("{name} could not be closed: {e}")),
+        }
+    }
+    said
 }
 
 /// Puts `launch` into the plant's `report.json` when a process did not end well (or the
