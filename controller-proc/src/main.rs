@@ -5,6 +5,10 @@ use cdpr_rig::cli::{self, Failure, Loaded};
 use cdpr_rig::controller::{self, ControllerOptions};
 use std::time::Duration;
 
+/// Counted, so that `--heap-log` can show the heap staying flat over hours.
+#[global_allocator]
+static HEAP: cdpr_rig::heap::Counting = cdpr_rig::heap::Counting;
+
 /// controller-proc's own arguments.
 #[derive(clap::Args)]
 struct Args {

@@ -6,6 +6,10 @@
 use cdpr_rig::cli::{self, Failure, Loaded};
 use cdpr_rig::plant::{self, PlantArgs};
 
+/// Counted, so that `--heap-log` can show the heap staying flat over hours.
+#[global_allocator]
+static HEAP: cdpr_rig::heap::Counting = cdpr_rig::heap::Counting;
+
 fn main() -> std::process::ExitCode {
     let about = "cdpr-rig plant: the simulated robot, owner of the 1 kHz clock";
     cli::rig_main("plant-proc", about, run)

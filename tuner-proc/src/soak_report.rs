@@ -33,7 +33,17 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let report: serde_json::Value = serde_json::from_str(&read(&dir.join("report.json"))?).map_err(|e| bad(&e))?;
     let intervals = soak::parse_intervals(&read(&dir.join("intervals.csv"))?).map_err(|e| bad(&e))?;
     let rss = soak::parse_rss(&read(&dir.join("rss.csv"))?).map_err(|e| bad(&e))?;
-    let summary = soak::summarise(&report, &intervals, &rss, &args.placement).map_err(|e| bad(&e))?;
+    let mut heap = std::collections::BTreeMap::new();
+    for process in ["plant-proc", "controller-proc", "disturbance-proc"] {
+        let path = dir.join(format!("heap-{process}.csv"));
+        if path.exists() {
+            heap.insert(
+                process.to_string(),
+                soak::parse_heap(&read(&path)?).map_err(|e| bad(&e))?,
+            );
+        }
+    }
+    let summary = soak::summarise(&report, &intervals, &rss, &heap, &args.placement).map_err(|e| bad(&e))?;
 
     let write = |name: &str, text: String| {
         let path = dir.join(name);
@@ -111,6 +121,10 @@ fn readable(s: &SoakSummary) -> String {
     for (p, g) in &s.rss_growth_kib {
         let end = s.rss_final_kib.get(p).copied().unwrap_or(0);
         t += &format!("memory {p}: {end} KiB at the end, growth after the first minute {g} KiB\n");
+    }
+    for (p, (settled, end)) in &s.heap_bytes {
+        let g = s.heap_growth_bytes.get(p).copied().unwrap_or(0);
+        t += &format!("heap {p}: {settled} bytes after the first minute, {end} at the end ({g:+} bytes)\n");
     }
     t += &format!(
         "{:<20} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}\n",

@@ -99,6 +99,12 @@ impl StageHistograms {
         self.histograms[stage as usize].saturating_record(v);
     }
 
+    /// Records `count` values of `ns` for `stage` (within the trackable range).
+    pub fn record_n(&mut self, stage: Stage, ns: u64, count: u64) {
+        let v = ns.clamp(1, MAX_TRACKABLE_NS);
+        let _ = self.histograms[stage as usize].record_n(v, count);
+    }
+
     /// Empties every histogram (keeps their memory).
     pub fn reset(&mut self) {
         self.histograms.iter_mut().for_each(Histogram::reset);

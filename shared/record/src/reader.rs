@@ -33,6 +33,8 @@ pub struct Reading {
     /// Its answers by tick.
     pub answers: BTreeMap<u64, Answer>,
     pub gains: Vec<GainsMessage>,
+    /// The true error's norm at each recorded tick: `(t_s, metres)`, in tick order.
+    pub errors: Vec<(f64, f64)>,
     /// Messages per channel.
     pub counts: BTreeMap<String, u64>,
 }
@@ -106,9 +108,14 @@ pub fn read(path: &Path) -> Result<Reading, RecordError> {
                 });
             }
             channels::GAINS => reading.gains.push(parse(topic, &message.data).map_err(fail)?),
+            channels::STATE => {
+                let st: crate::channels::StateMessage = parse(topic, &message.data).map_err(fail)?;
+                reading.errors.push((st.t_s, st.error_norm_m));
+            }
             _ => {}
         }
     }
     reading.inputs.sort_by_key(|i| i.tick);
+    reading.errors.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(reading)
 }

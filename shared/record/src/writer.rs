@@ -66,6 +66,16 @@ pub struct Writer {
     last_tick: u64,
 }
 
+/// Records without chunks: every message goes to the file as it comes, so the writer holds
+/// nothing that grows with the run (a chunked writer keeps an index entry per chunk for the
+/// summary, and its chunk's buffers rise and fall with the chunk), and a writer killed loses
+/// only the message it was writing. The price is no compression: a soak's recording (every
+/// 100th tick) takes about 0.1 GB an hour, a full-rate one about 10 GB (docs/recording.md).
+/// Readers scan a file without chunk indexes from start to end.
+fn write_options() -> McapWriteOptions {
+    McapWriteOptions::new().use_chunks(false)
+}
+
 /// The live server on a free port of 127.0.0.1, behind the front door on `port`.
 fn open_live(
     context: &Arc<Context>,
@@ -103,7 +113,7 @@ impl Writer {
                     })?;
                 }
                 let handle = context
-                    .mcap_writer_with_options(McapWriteOptions::default())
+                    .mcap_writer_with_options(write_options())
                     .create_new_buffered_file(path)
                     .map_err(create)?;
                 let mut meta = BTreeMap::new();

@@ -35,6 +35,11 @@ pub struct SoakSummary {
     pub rss_growth_kib: BTreeMap<String, i64>,
     /// Resident memory per process at the end, KiB.
     pub rss_final_kib: BTreeMap<String, u64>,
+    /// Heap growth per process (its counting allocator's live bytes, `heap-<process>.csv`)
+    /// from the first sample after `RSS_SETTLED_S` to the last, bytes.
+    pub heap_growth_bytes: BTreeMap<String, i64>,
+    /// The heap per process at the first sample after `RSS_SETTLED_S` and at the end, bytes.
+    pub heap_bytes: BTreeMap<String, (u64, u64)>,
     pub latency_us: Value,
     /// The interval with the highest p99 sensor-to-actuator time.
     pub worst_interval: Option<WorstInterval>,
@@ -127,6 +132,33 @@ pub fn parse_rss(text: &str) -> Result<BTreeMap<String, Vec<(f64, u64)>>, SoakEr
     Ok(series)
 }
 
+/// Reads a process's `heap-<process>.csv` (`t_s,heap_bytes,heap_max_bytes,rss_kib`: the least
+/// and the most heap of each period) into `(t_s, heap_bytes)`, the least.
+pub fn parse_heap(text: &str) -> Result<Vec<(f64, u64)>, SoakError> {
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let cols: Vec<&str> = line.split(',').collect();
+        if cols.len() != 4 {
+            return Err(SoakError::Line {
+                file: "heap-*.csv",
+                line: i + 1,
+                problem: format!(
+                    "{} columns, expected 4 (t_s,heap_bytes,heap_max_bytes,rss_kib)",
+                    cols.len()
+                ),
+            });
+        }
+        out.push((
+            number("heap-*.csv", i, cols[0], "t_s")?,
+            number("heap-*.csv", i, cols[1], "heap_bytes")?,
+        ));
+    }
+    Ok(out)
+}
+
 /// Growth from the first sample at or after `RSS_SETTLED_S` (the first sample if the run was
 /// shorter) to the last, KiB.
 pub fn rss_growth_kib(samples: &[(f64, u64)]) -> i64 {
@@ -144,6 +176,7 @@ pub fn summarise(
     report: &Value,
     intervals: &[IntervalRow],
     rss: &BTreeMap<String, Vec<(f64, u64)>>,
+    heap: &BTreeMap<String, Vec<(f64, u64)>>,
     placement: &str,
 ) -> Result<SoakSummary, SoakError> {
     let u = |k: &'static str| report.get(k).and_then(Value::as_u64).ok_or(SoakError::Report(k));
@@ -185,6 +218,14 @@ pub fn summarise(
             .iter()
             .filter_map(|(p, s)| s.last().map(|l| (p.clone(), l.1)))
             .collect(),
+        heap_growth_bytes: heap.iter().map(|(p, s)| (p.clone(), rss_growth_kib(s))).collect(),
+        heap_bytes: heap
+            .iter()
+            .filter_map(|(p, s)| {
+                let settled = s.iter().find(|(t, _)| *t >= RSS_SETTLED_S).or(s.first())?;
+                Some((p.clone(), (settled.1, s.last()?.1)))
+            })
+            .collect(),
         latency_us: field("latency_us")?,
         worst_interval,
         misses_over_time,
@@ -220,7 +261,14 @@ mod tests {
             "period_us": 1000.0, "ticks": 30_000, "lost_samples": 0, "deadline_misses": 5,
             "misses_by_cause": {"plant_wakeup": 5}, "latency_us": {}, "tracking": {"itae": 1.0}
         });
-        let s = summarise(&report, &rows, &rss, "test").expect("summary");
+        let heap = BTreeMap::from([(
+            "plant-proc".to_string(),
+            parse_heap("t_s,heap_bytes,heap_max_bytes,rss_kib\n0,500,600,1\n60,900,1000,2\n600,964,1200,2\n")
+                .expect("heap"),
+        )]);
+        let s = summarise(&report, &rows, &rss, &heap, "test").expect("summary");
+        assert_eq!(s.heap_growth_bytes["plant-proc"], 64);
+        assert_eq!(s.heap_bytes["plant-proc"], (900, 964));
         assert_eq!(s.duration_s, 30.0);
         let w = s.worst_interval.expect("worst");
         assert_eq!((w.start_s, w.sensor_to_actuator_p99_us), (10.0, 900.0));
@@ -237,7 +285,8 @@ mod tests {
         assert!(e.to_string().starts_with("intervals.csv line 2"), "{e}");
         let e = parse_rss("h\n1,plant-proc,lots\n").expect_err("not a number");
         assert!(e.to_string().contains("rss_kib"), "{e}");
-        let e = summarise(&serde_json::json!({}), &[], &BTreeMap::new(), "").expect_err("empty report");
+        let e =
+            summarise(&serde_json::json!({}), &[], &BTreeMap::new(), &BTreeMap::new(), "").expect_err("empty report");
         assert_eq!(e, SoakError::Report("period_us"));
     }
 }

@@ -84,6 +84,10 @@ pub struct RigArgs {
     /// Rig instance name (overrides rig.name): its services are `cdpr/<name>/...`
     #[arg(long)]
     pub rig: Option<String>,
+    /// Write the process's heap (a counting allocator's live bytes) and resident memory to
+    /// FILE every 10 s, as CSV (what the soak checks for growth).
+    #[arg(long, value_name = "FILE")]
+    pub heap_log: Option<std::path::PathBuf>,
 }
 
 /// What a rig process runs: the configuration as loaded, its scenario and its `[rig]` section.
@@ -164,6 +168,9 @@ pub fn rig_main<T: clap::Args>(
     let result = RigCommand::<T>::from_arg_matches(&matches)
         .map_err(|e| Failure::usage(e.to_string()))
         .and_then(|c| {
+            if let Some(path) = &c.rig.heap_log {
+                crate::heap::watch(process, path.clone());
+            }
             let loaded = c.rig.load_all()?;
             run(c.own, loaded)
         });

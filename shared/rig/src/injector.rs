@@ -42,6 +42,13 @@ pub struct InjectionArgs {
     /// Seed of the faults' random draws (overrides the file's).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// The chaos soak's faults (`cdpr_rig::chaos`): those of the plan of this seed, published
+    /// as a rolling window as the run goes (the launcher's supervisor passes it).
+    #[arg(long, value_name = "SEED", conflicts_with_all = ["faults", "fault"])]
+    pub chaos: Option<u64>,
+    /// The chaos plan's run length, seconds (with --chaos).
+    #[arg(long, value_name = "S", requires = "chaos")]
+    pub chaos_duration: Option<f64>,
 }
 
 impl InjectionArgs {
@@ -124,30 +131,66 @@ impl InjectionArgs {
     }
 }
 
+/// Where the faults come from: one schedule for the run, or the chaos plan's rolling window.
+pub enum Faults {
+    Fixed(Schedule),
+    Plan(Box<crate::chaos::Plan>),
+}
+
+impl Faults {
+    /// The faults to publish at simulated time `t_s`.
+    fn at(&self, t_s: f64) -> Schedule {
+        match self {
+            Faults::Fixed(s) => s.clone(),
+            Faults::Plan(p) => p.window(t_s),
+        }
+    }
+}
+
 /// Publishes `d` and `schedule` on `rig` until the run ends, `stop` is set or a stop is requested.
 pub fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool) -> Result<(), RigError> {
+    serve_faults(rig, d, &Faults::Fixed(schedule.clone()), stop)
+}
+
+/// [`serve`] with the faults of `faults`: a plan's window is published again whenever it
+/// changes as the run's simulated time (from the state samples) goes on.
+pub fn serve_faults(rig: &str, d: &Disturbance, faults: &Faults, stop: &AtomicBool) -> Result<(), RigError> {
     let node = services::node("disturbance")?;
     let publisher = services::publisher::<DisturbanceSample>(&node, rig, Topic::Disturbance)?;
     let state = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
     let stop_line = StopLine::open(&node, rig)?;
-    publisher
+    let publish = |schedule: &Schedule| -> Result<(), RigError> {
         // The clock as `seq`: a restarted disturbance-proc's definition is newer than its last.
-        .send_copy(convert::disturbance_sample(monotonic_ns().max(1), d, schedule)?)
-        .map_err(|source| IpcError::Send {
-            what: "sending the disturbance",
-            source,
-        })?;
+        publisher
+            .send_copy(convert::disturbance_sample(monotonic_ns().max(1), d, schedule)?)
+            .map_err(|source| IpcError::Send {
+                what: "sending the disturbance",
+                source,
+            })?;
+        Ok(())
+    };
+    let mut published = faults.at(0.0);
+    publish(&published)?;
     eprintln!(
         "disturbance-proc: publishing {d:?} and {} faults on {}",
-        schedule.faults.len(),
+        published.faults.len(),
         Topic::Disturbance.name(rig)
     );
-    for f in &schedule.faults {
+    if let Faults::Plan(p) = faults {
+        eprintln!(
+            "disturbance-proc: the chaos plan of seed {}: {} faults over {} s, as a rolling window",
+            p.seed,
+            p.faults.len(),
+            p.duration_s
+        );
+    }
+    for f in &published.faults {
         eprintln!(
             "disturbance-proc: fault {:?} from {} s for {} s",
             f.kind, f.start_s, f.duration_s
         );
     }
+    let mut republished = 0u64;
     // Stay up (late joiners get the definition from the history) until the run ends.
     loop {
         if stop.load(Ordering::Relaxed) {
@@ -163,6 +206,7 @@ pub fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool)
             what: "delivering the definition to new subscribers",
             source,
         })?;
+        let mut t_s = None;
         while let Some(s) = match state.receive() {
             Ok(s) => s,
             Err(source) => {
@@ -178,7 +222,19 @@ pub fn serve(rig: &str, d: &Disturbance, schedule: &Schedule, stop: &AtomicBool)
             }
         } {
             if s.payload().flags & STATE_END != 0 {
+                if republished > 0 {
+                    eprintln!("disturbance-proc: the fault window published {republished} times");
+                }
                 return Ok(());
+            }
+            t_s = Some(s.payload().t_s);
+        }
+        if let (Faults::Plan(_), Some(t)) = (faults, t_s) {
+            let now = faults.at(t);
+            if now.faults != published.faults {
+                publish(&now)?;
+                published = now;
+                republished += 1;
             }
         }
         std::thread::sleep(Duration::from_millis(20));

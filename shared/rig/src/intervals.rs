@@ -157,6 +157,29 @@ impl Drop for IntervalLog {
     }
 }
 
+/// Serializes, once, a histogram with a large count in every bucket with each serializer: its
+/// buffers (which keep the largest size they were asked for) are then at the size no real
+/// interval exceeds, so the heap stays the same for the whole run instead of stepping up
+/// whenever an interval's tail is longer than any before.
+fn warm(serializers: &mut [V2DeflateSerializer]) {
+    let mut full = StageHistograms::new();
+    let buckets: Vec<u64> = full
+        .histogram(Stage::SensorToActuator)
+        .iter_all()
+        .map(|v| v.value_iterated_to())
+        .collect();
+    for stage in Stage::ALL {
+        for &v in &buckets {
+            // More than an interval's ticks in every bucket: the longest encoding a count takes.
+            full.record_n(stage, v, 1 << 40);
+        }
+    }
+    for (serializer, stage) in serializers.iter_mut().zip(Stage::ALL) {
+        let _ =
+            hdrhistogram::serialization::Serializer::serialize(serializer, full.histogram(stage), &mut std::io::sink());
+    }
+}
+
 fn write_intervals(
     dir: PathBuf,
     mut files: Vec<BufWriter<File>>,
@@ -174,6 +197,7 @@ fn write_intervals(
     };
     let now = SystemTime::now();
     let mut serializers: Vec<V2DeflateSerializer> = Stage::ALL.iter().map(|_| V2DeflateSerializer::new()).collect();
+    warm(&mut serializers);
     let mut logs = Vec::new();
     for ((file, serializer), stage) in files.iter_mut().zip(serializers.iter_mut()).zip(Stage::ALL) {
         let log = IntervalLogWriterBuilder::new()

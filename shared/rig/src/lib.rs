@@ -12,10 +12,12 @@
 
 #[cfg(test)]
 mod boundary;
+pub mod chaos;
 pub mod cli;
 pub mod clock;
 pub mod controller;
 pub mod convert;
+pub mod heap;
 pub mod injector;
 pub mod intervals;
 pub mod launch;

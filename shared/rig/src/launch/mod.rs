@@ -15,6 +15,7 @@
 //!
 //! [`RunReport::read`]: crate::report::RunReport::read
 
+pub mod chaos;
 pub mod faults;
 pub mod job;
 pub mod process;
@@ -100,6 +101,9 @@ pub struct Running {
     actions: Vec<String>,
     /// Processes that ended before the run was over, by the launcher's hand or not.
     replaced: Vec<ProcessEnd>,
+    /// The launcher's supervisor kills and restarts peers (the chaos soak): a peer that ended
+    /// is not a failure of the run.
+    pub supervised: bool,
 }
 
 impl RigRun {
@@ -153,12 +157,9 @@ impl RigRun {
     }
 
     /// Starts controller-proc (again, for a restart), with the run's arguments.
-    fn start_controller(&self, bin_dir: &Path, append: bool) -> Result<Process, LaunchError> {
+    fn start_controller(&self, bin_dir: &Path, restart: usize) -> Result<Process, LaunchError> {
         let mut sink = self.sink("controller", None, false);
-        if append && let Sink::Files { stderr, .. } = &mut sink {
-            // A restarted controller logs beside the first one.
-            *stderr = stderr.with_extension("restarted.log");
-        }
+        restart_log(&mut sink, restart);
         let args = self
             .with_gains()
             .into_iter()
@@ -182,7 +183,7 @@ impl RigRun {
             d_args,
             &self.sink("disturbance", None, false),
         )?;
-        let controller = self.start_controller(bin_dir, false)?;
+        let controller = self.start_controller(bin_dir, 0)?;
         let mut plant = self.with_gains();
         plant.extend(["--out".into(), self.out.to_string_lossy().into_owned()]);
         plant.extend(self.plant_args.iter().cloned());
@@ -211,6 +212,7 @@ impl RigRun {
             started: Instant::now(),
             actions: Vec::new(),
             replaced: Vec::new(),
+            supervised: false,
         })
     }
 
@@ -232,9 +234,41 @@ impl Running {
         self.actions.push(format!("{what} at {:.2} s", self.elapsed_s()));
     }
 
+    /// Says what the launcher did, for the report (`launch.actions`), with the time.
+    pub fn act(&mut self, what: &str) {
+        self.actions.push(format!("{what} at {:.2} s", self.elapsed_s()));
+    }
+
+    /// A new disturbance-proc in place of one that ended (its end is kept for the report).
+    pub fn restart_disturbance(&mut self) -> Result<(), LaunchError> {
+        let mut sink = self.run.sink("disturbance", None, false);
+        restart_log(
+            &mut sink,
+            1 + self.replaced.iter().filter(|p| p.name == "disturbance-proc").count(),
+        );
+        let args = self
+            .run
+            .common()
+            .into_iter()
+            .chain(self.run.disturbance_args.clone())
+            .collect();
+        let new = self.run.start_one(&self.bin_dir, "disturbance-proc", args, &sink)?;
+        let old = std::mem::replace(&mut self.disturbance, new);
+        let (pid, name) = (old.pid(), old.name.clone());
+        let out = old.finish(self.run.limit)?;
+        self.replaced.push(ProcessEnd {
+            name,
+            pid,
+            ended: process::ended(&out.status),
+        });
+        self.act(&format!("disturbance-proc restarted (pid {})", self.disturbance.pid()));
+        Ok(())
+    }
+
     /// A new controller-proc in place of one that ended (its end is kept for the report).
     pub fn restart_controller(&mut self) -> Result<(), LaunchError> {
-        let new = self.run.start_controller(&self.bin_dir, true)?;
+        let n = 1 + self.replaced.iter().filter(|p| p.name == "controller-proc").count();
+        let new = self.run.start_controller(&self.bin_dir, n)?;
         let old = std::mem::replace(&mut self.controller, new);
         let pid = old.pid();
         let name = old.name.clone();
@@ -265,7 +299,7 @@ impl Running {
     pub fn wait_watching(
         mut self,
         interrupt: Option<&AtomicBool>,
-        mut watch: impl FnMut(&Running, f64),
+        mut watch: impl FnMut(&mut Running, f64),
     ) -> Result<Outputs, LaunchError> {
         let limit = self.run.limit;
         let mut interrupted = false;
@@ -279,7 +313,7 @@ impl Running {
                     p.signal(libc::SIGINT);
                 }
             }
-            if !peer_failed {
+            if !peer_failed && !self.supervised {
                 for peer in [&mut self.controller, &mut self.disturbance] {
                     if peer.has_ended() && !peer.status().is_some_and(|s| s.success()) {
                         peer_failed = true;
@@ -296,7 +330,8 @@ impl Running {
             if self.started.elapsed() > limit {
                 break;
             }
-            watch(&self, self.elapsed_s());
+            let t = self.elapsed_s();
+            watch(&mut self, t);
             std::thread::sleep(POLL);
         }
         let Running {
@@ -345,6 +380,18 @@ impl Running {
             controller: controller?,
             disturbance: disturbance?,
         })
+    }
+}
+
+/// A restarted process logs beside the first one: `<name>.restarted.log`, then
+/// `<name>.restarted-2.log` and on (`restart` 0: the first start, its own log).
+fn restart_log(sink: &mut Sink, restart: usize) {
+    if let Sink::Files { stderr, .. } = sink {
+        match restart {
+            0 => {}
+            1 => *stderr = stderr.with_extension("restarted.log"),
+            n => *stderr = stderr.with_extension(format!("restarted-{n}.log")),
+        }
     }
 }
 

@@ -41,6 +41,14 @@ pub struct SoakArgs {
     /// Record every N-th tick into DIR/run.mcap (0: no recording).
     #[arg(long, value_name = "N", default_value_t = 100)]
     pub record_every: u64,
+    /// The chaos soak: disturbance-proc injects the plan's random faults, and the launcher kills,
+    /// stops and restarts controller-proc and disturbance-proc at random (the plan of --seed,
+    /// printed at the start and written to DIR/chaos-plan.txt); the verdict in DIR/chaos.txt.
+    #[arg(long)]
+    pub chaos: bool,
+    /// The chaos plan's seed (the same seed and duration give the same plan).
+    #[arg(long, default_value_t = 1, requires = "chaos")]
+    pub seed: u64,
 }
 
 /// Why the soak could not run.
@@ -52,6 +60,8 @@ pub enum SoakError {
     Duration(f64),
     #[error("tuner-proc print-config failed: {0}")]
     Gains(String),
+    #[error("--chaos needs the recording (--record-every N, N > 0): its verdict reads it")]
+    ChaosUnrecorded,
 }
 
 /// How the soak ended: its summary and report, and the processes that did not exit 0.
@@ -141,6 +151,20 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
     write(&dir.join("rig.toml"), &placement_config(pcpu, ccpu, prio))?;
     let gains = dir.join("gains.toml");
     write(&gains, &running_gains(bin_dir)?)?;
+    let chaos = if args.chaos {
+        if args.record_every == 0 {
+            return Err(SoakError::ChaosUnrecorded);
+        }
+        let scenario = cdpr_config::load_scenario(Some(&dir.join("rig.toml")), Some(&gains))
+            .map_err(|e| SoakError::Gains(e.to_string()))?;
+        let plan = crate::chaos::Plan::new(args.seed, args.duration, scenario.rejoin_s);
+        let text = plan.text();
+        eprint!("{text}");
+        write(&dir.join("chaos-plan.txt"), &text)?;
+        Some((plan, scenario.rejoin_s))
+    } else {
+        None
+    };
     let stress = if args.load {
         let timeout = format!("{}s", args.duration as u64 + 60);
         let a = ["--cpu", "2", "--cpu-load", "50", "--timeout", &timeout, "--quiet"];
@@ -165,6 +189,24 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
     run.plant_args = ["--duration", &args.duration.to_string(), "--intervals", "10"]
         .map(String::from)
         .to_vec();
+    // Each process's heap (its counting allocator) and resident memory, from inside it.
+    let heap_log = |process: &str| {
+        vec![
+            "--heap-log".to_string(),
+            dir.join(format!("heap-{process}.csv")).to_string_lossy().into_owned(),
+        ]
+    };
+    run.plant_args.extend(heap_log("plant-proc"));
+    if !args.chaos {
+        // A chaos soak restarts these two: their heaps start again.
+        run.controller_args.extend(heap_log("controller-proc"));
+        run.disturbance_args.extend(heap_log("disturbance-proc"));
+    }
+    if chaos.is_some() {
+        let d = args.duration.to_string();
+        run.disturbance_args
+            .extend(["--chaos", &args.seed.to_string(), "--chaos-duration", &d].map(String::from));
+    }
     if args.record_every > 0 {
         let mcap = dir.join("run.mcap").to_string_lossy().into_owned();
         run.plant_args.extend([
@@ -184,7 +226,15 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
     let (mut next_rss, mut next_push) = (0, PUSH_AT_S);
     let tuner = bin_dir.join("tuner-proc");
     let gains_arg = gains.to_string_lossy().into_owned();
-    let outputs = run.start(bin_dir)?.wait_watching(Some(interrupt), |r, t_s| {
+    let mut supervisor = chaos
+        .as_ref()
+        .map(|(plan, _)| super::chaos::Supervisor::new(plan.clone()));
+    let mut running = run.start(bin_dir)?;
+    running.supervised = supervisor.is_some();
+    let outputs = running.wait_watching(Some(interrupt), |r, t_s| {
+        if let Some(s) = supervisor.as_mut() {
+            s.tick(r, t_s);
+        }
         let s = t_s as u64;
         if s >= next_rss {
             for p in [&r.plant, &r.controller, &r.disturbance] {
@@ -194,7 +244,9 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
             }
             next_rss += RSS_EVERY_S;
         }
-        if s >= next_push {
+        // A chaos soak pushes no gains: a push waits for its answer, which a stopped controller
+        // does not give, and the supervisor's next event would wait with it.
+        if s >= next_push && chaos.is_none() {
             let a = ["push", gains_arg.as_str(), "--rig", rig.as_str()];
             let _ = match tool(&tuner, &a, &Sink::Capture, Duration::from_secs(30)) {
                 Ok(o) if o.status.success() => pushes.write_all(&o.stdout).and_then(|()| pushes.write_all(&o.stderr)),
@@ -216,10 +268,26 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
     } else {
         String::new()
     };
+    let chaos = match (chaos, supervisor) {
+        (Some((plan, rejoin_s)), Some(s)) => {
+            let v = super::chaos::verdict(&dir, &plan, rejoin_s, args.record_every, &s);
+            let text = format!(
+                "chaos soak, seed {}, {} s: {}\n{}\n",
+                args.seed,
+                args.duration,
+                if v.failures.is_empty() { "passed" } else { "FAILED" },
+                v.lines.join("\n")
+            );
+            write(&dir.join("chaos.txt"), &text)?;
+            failed.extend(v.failures.iter().map(|f| format!("chaos: {f}")));
+            text
+        }
+        _ => String::new(),
+    };
     Ok(SoakEnd {
         dir,
         summary,
-        report,
+        report: report + &chaos,
         failed,
     })
 }
