@@ -214,3 +214,42 @@ fn a_recording_cut_by_sigkill_is_closed_by_the_launcher_and_opens_in_a_standard_
         "the kept ticks are a prefix, in order"
     );
 }
+
+/// The chaos soak of a fixed seed for two minutes: the supervisor kills, stops and restarts the
+/// controller and disturbance-proc as its plan says, disturbance-proc injects the plan's faults,
+/// and the verdict holds (every tick accounted for, no NaN or negative tension applied, every
+/// brake released and the error back under 5 mm within rejoin-s + 1 s, the recording whole).
+#[test]
+fn a_two_minute_chaos_soak_of_a_fixed_seed_passes_its_verdict() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().to_str().expect("utf-8");
+    let rig = unique_rig("chaos");
+    let args = [
+        "soak",
+        "--chaos",
+        "--seed",
+        "7",
+        "--duration",
+        "120",
+        "--placement",
+        "none",
+        "--rig",
+        &rig,
+        "--out",
+        out,
+    ];
+    let o = Proc::start("rig-proc", &args).finish(Duration::from_secs(600));
+    let verdict = std::fs::read_to_string(dir.path().join("chaos.txt")).unwrap_or_default();
+    assert!(
+        o.status.success() && verdict.starts_with("chaos soak, seed 7, 120 s: passed"),
+        "{verdict}\n{}",
+        stderr(&o)
+    );
+    let plan = std::fs::read_to_string(dir.path().join("chaos-plan.txt")).expect("the plan is kept");
+    let events = plan.lines().filter(|l| l.contains("event at")).count();
+    assert!(events >= 3, "{plan}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).expect("report")).expect("json");
+    let actions = report["launch"]["actions"].to_string();
+    assert!(actions.matches("chaos: ").count() >= events, "{actions}");
+}

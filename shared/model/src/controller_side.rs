@@ -486,6 +486,28 @@ mod tests {
     }
 
     #[test]
+    fn a_push_of_version_0_or_of_a_version_not_newer_is_refused_and_changes_nothing() {
+        let s = Scenario::paper();
+        let mut c = ControllerSide::new(&s).expect("controller side");
+        let g = s.controller.fuzzy_gains().expect("the paper's fuzzy gains");
+        assert_eq!(c.offer_gains(0, g), Err(GainsRefusal::VersionZero));
+        assert_eq!(c.offer_gains(5, g), Ok(()));
+        assert_eq!(
+            c.offer_gains(5, g),
+            Err(GainsRefusal::NotNewer { version: 5, newest: 5 })
+        );
+        assert_eq!(
+            c.offer_gains(4, g),
+            Err(GainsRefusal::NotNewer { version: 4, newest: 5 })
+        );
+        assert_eq!(c.offer_gains(0, g), Err(GainsRefusal::VersionZero));
+        assert!(c.step(&state_at(0, s.dt_s, &s), None).is_ok());
+        c.end_tick();
+        assert_eq!((c.events().gains_applied, c.events().gains_rejected), (1, 4));
+        assert_eq!(c.events().last_applied, Some((5, 0)));
+    }
+
+    #[test]
     fn a_state_at_another_period_gets_no_command_and_is_counted() {
         let s = Scenario::paper();
         let mut c = ControllerSide::new(&s).expect("controller side");

@@ -337,7 +337,20 @@ fn tension_case(field: &str, refuse: bool, token: &str) -> Result<(), String> {
 }
 
 fn disturbance_case(field: &str, refuse: bool, token: &str) -> Result<(), String> {
-    let mut d = convert::disturbance_sample(7, &Disturbance::paper(), &Schedule::default()).expect("a definition");
+    // Every slot in use, so that a count past them is refused for itself, not for an empty slot.
+    let full = Schedule {
+        seed: 1,
+        faults: vec![
+            cdpr_model::fault::Fault {
+                kind: cdpr_model::fault::FaultKind::Stuck,
+                start_s: 1.0,
+                duration_s: 0.5,
+            };
+            cdpr_model::fault::MAX_FAULTS
+        ],
+    };
+    let mut d = convert::disturbance_sample(7, &Disturbance::paper(), &full).expect("a definition");
+    assert!(Simulation::accepts(&d), "the valid definition");
     assert_eq!(d.kind, DISTURBANCE_SINUSOID);
     set_disturbance(&mut d, field, token);
     if Simulation::accepts(&d) != refuse {
