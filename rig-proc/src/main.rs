@@ -25,6 +25,12 @@ enum Command {
     Faults(FaultsArgs),
     /// cyclictest, the rig beside a second cyclictest, the bare iceoryx2 round trip.
     Profile(ProfileArgs),
+    /// Closes a recording whose writer was killed after its last complete record, so that any
+    /// MCAP reader opens it (the launcher does this itself when plant-proc is killed).
+    Recover {
+        /// The MCAP file.
+        file: PathBuf,
+    },
 }
 
 fn main() -> std::process::ExitCode {
@@ -50,6 +56,17 @@ fn main() -> std::process::ExitCode {
                 let end = profile::run(&a, &bin, &interrupt).map_err(runtime)?;
                 print!("{}", end.report);
                 failed(&end.failed, &end.dir)
+            }
+            Command::Recover { file } => {
+                use cdpr_record::recover::{Recovery, recover};
+                match recover(&file).map_err(|e| Failure::usage(e.to_string()))? {
+                    Recovery::Complete => println!("{}: complete, left as it is", file.display()),
+                    Recovery::Closed { kept, length, chunks } => println!(
+                        "{}: closed after its last complete record: {kept} of {length} bytes kept ({chunks} chunks)",
+                        file.display()
+                    ),
+                }
+                Ok(())
             }
         }
     })();

@@ -136,11 +136,16 @@ pub fn parse_rss(text: &str) -> Result<BTreeMap<String, Vec<(f64, u64)>>, SoakEr
 /// and the most heap of each period) into `(t_s, heap_bytes)`, the least.
 pub fn parse_heap(text: &str) -> Result<Vec<(f64, u64)>, SoakError> {
     let mut out = Vec::new();
+    let lines = text.lines().count();
     for (i, line) in text.lines().enumerate().skip(1) {
         if line.trim().is_empty() {
             continue;
         }
         let cols: Vec<&str> = line.split(',').collect();
+        if cols.len() != 4 && i + 1 == lines && !text.ends_with('\n') {
+            // The last line, cut by the process's exit.
+            break;
+        }
         if cols.len() != 4 {
             return Err(SoakError::Line {
                 file: "heap-*.csv",

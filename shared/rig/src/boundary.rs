@@ -470,6 +470,7 @@ fn the_rules_table_in_docs_ipc_md_is_what_the_code_does() {
         tried > 40,
         "only {tried} values tested: the table lost its test column?"
     );
+    eprintln!("{tried} values of docs/ipc.md's rules table tested");
     assert!(
         failures.is_empty(),
         "docs/ipc.md and the code disagree:\n{}",

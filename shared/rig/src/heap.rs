@@ -104,7 +104,8 @@ pub fn watch(process: &'static str, path: PathBuf) {
             first = false;
             let rss = rss_kib().map_or_else(String::new, |k| k.to_string());
             let t = started.elapsed().as_secs_f64();
-            let _ = writeln!(file, "{t:.1},{least},{most},{rss}");
+            // One write per line: a process that exits meanwhile leaves whole lines.
+            let _ = file.write_all(format!("{t:.1},{least},{most},{rss}\n").as_bytes());
         }
     });
     if let Err(e) = spawned {
