@@ -38,6 +38,10 @@ pub struct Tap {
     dropped: Arc<AtomicU64>,
     /// Wait for room instead of dropping (a lockstep run).
     lossless: bool,
+    /// Only every this many ticks is recorded: the others are not queued at all, so that a
+    /// writer kept from the CPU (it runs SCHED_IDLE) has the queue's 8,192 entries for
+    /// 8,192 recorded ticks, not 8 s.
+    every: u64,
 }
 
 impl Tap {
@@ -45,6 +49,11 @@ impl Tap {
     /// counted as dropped; in lockstep the loop sleeps until the writer made room.
     #[inline]
     pub fn push(&mut self, entry: Entry) {
+        if let Entry::Tick(r) = &entry
+            && r.shown.tick % self.every != 0
+        {
+            return;
+        }
         let mut entry = entry;
         loop {
             match self.producer.push(entry) {
@@ -157,6 +166,7 @@ pub fn start(options: &RecordOptions, run: RunInfo) -> Result<(Tap, Recorder), R
             producer,
             dropped: dropped.clone(),
             lossless,
+            every: options.every.max(1),
         },
         Recorder {
             thread,
