@@ -581,16 +581,7 @@ mod tests {
                 let cmd = c.step(&shown, None).ok()?;
                 let version = c.answered_with();
                 c.end_tick();
-                Some(TensionCommand {
-                    tick: k,
-                    ok: true,
-                    stamped: true,
-                    tensions_n: cmd.tensions.tensions_n,
-                    force_n: cmd.force_n,
-                    force_error_n: cmd.tensions.force_error_n,
-                    gains_version: version,
-                    estimated_m: (cmd.desired_m, Vec3::zeros()),
-                })
+                Some(TensionCommand::answering(k, &cmd, version, c.computed_from()))
             });
             let accepted = command.filter(|c| plant.receive(k, c) == Receipt::Accepted);
             let inputs = TickInputs {

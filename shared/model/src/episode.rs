@@ -310,16 +310,8 @@ impl<'a> Runner<'a> {
                 return false;
             }
         };
-        let command = TensionCommand {
-            tick: k,
-            ok: true,
-            stamped: true,
-            tensions_n: cmd.tensions.tensions_n,
-            force_n: cmd.force_n,
-            force_error_n: cmd.tensions.force_error_n,
-            gains_version: self.controller.answered_with(),
-            estimated_m: self.controller.computed_from(),
-        };
+        let command =
+            TensionCommand::answering(k, cmd, self.controller.answered_with(), self.controller.computed_from());
         let accepted = (self.plant.receive(k, &command) == Receipt::Accepted).then_some(command);
         let inputs = TickInputs {
             desired_m: path.position_m,

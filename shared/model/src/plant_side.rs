@@ -515,16 +515,7 @@ mod tests {
             let answer = r.controller.step(&sensed, None);
             let version = r.controller.answered_with();
             let command = match answer {
-                Ok(c) => TensionCommand {
-                    tick: k,
-                    ok: true,
-                    stamped: true,
-                    tensions_n: c.tensions.tensions_n,
-                    force_n: c.force_n,
-                    force_error_n: c.tensions.force_error_n,
-                    gains_version: version,
-                    estimated_m: r.controller.computed_from(),
-                },
+                Ok(c) => TensionCommand::answering(k, &c, version, r.controller.computed_from()),
                 Err(_) => TensionCommand {
                     tick: k,
                     ok: false,

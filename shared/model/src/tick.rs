@@ -45,3 +45,21 @@ pub struct TensionCommand {
     /// or the state it was shown), metres and m/s.
     pub estimated_m: (Vec3, Vec3),
 }
+
+impl TensionCommand {
+    /// The in-process answer to tick `tick`: the law's command `cmd`, computed with gains
+    /// `gains_version` from `estimated_m` (what the offline episode and the tests hand the
+    /// plant side; over the wire, `cdpr_rig::convert::command` makes it from a sample).
+    pub fn answering(tick: u64, cmd: &crate::law::Command, gains_version: u64, estimated_m: (Vec3, Vec3)) -> Self {
+        Self {
+            tick,
+            ok: true,
+            stamped: true,
+            tensions_n: cmd.tensions.tensions_n,
+            force_n: cmd.force_n,
+            force_error_n: cmd.tensions.force_error_n,
+            gains_version,
+            estimated_m,
+        }
+    }
+}

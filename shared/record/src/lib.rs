@@ -58,3 +58,11 @@ pub enum RecordError {
     #[error("the recording {}: {what}", path.display())]
     Content { path: PathBuf, what: String },
 }
+
+/// The bytes of the recording at `path`.
+fn read_file(path: &std::path::Path) -> Result<Vec<u8>, RecordError> {
+    std::fs::read(path).map_err(|source| RecordError::Open {
+        path: path.to_path_buf(),
+        source,
+    })
+}

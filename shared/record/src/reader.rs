@@ -45,10 +45,7 @@ pub fn read(path: &Path) -> Result<Reading, RecordError> {
         path: path.to_path_buf(),
         what,
     };
-    let bytes = std::fs::read(path).map_err(|source| RecordError::Open {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::read_file(path)?;
     let mcap = |source| RecordError::Mcap {
         path: path.to_path_buf(),
         source,

@@ -39,10 +39,7 @@ pub fn recover(path: &Path) -> Result<Recovery, RecordError> {
         path: path.to_path_buf(),
         what,
     };
-    let bytes = std::fs::read(path).map_err(|source| RecordError::Open {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::read_file(path)?;
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         return Err(content(format!(
             "{} bytes, not starting with the MCAP magic: not a recording to recover",

@@ -58,13 +58,18 @@ fn sample(s: &StateInput, lengths_m: Vec4, sent_ns: u64) -> StateSample {
     }
 }
 
+/// The two sides of `s`, the plant guarded as plant-proc's and publishing its lengths.
+fn closed_loop(s: &Scenario) -> (PlantSide, ControllerSide) {
+    let plant = PlantSide::new(s, &SafetySettings::default(), &Schedule::default())
+        .expect("plant side")
+        .publishing_lengths();
+    (plant, ControllerSide::new(s).expect("controller side"))
+}
+
 /// The valid state samples of a closed-loop run of `ticks` (the plant stepped with the
 /// controller's answers), replayed open-loop below.
 fn valid_states(s: &Scenario, ticks: u64) -> Vec<StateSample> {
-    let mut plant = PlantSide::new(s, &SafetySettings::default(), &Schedule::default())
-        .expect("plant side")
-        .publishing_lengths();
-    let mut controller = ControllerSide::new(s).expect("controller side");
+    let (mut plant, mut controller) = closed_loop(s);
     let mut out = Vec::new();
     for k in 0..ticks {
         let shown = plant.sense(k);
@@ -718,10 +723,7 @@ proptest! {
 /// tensions' bits and the ticks a non-finite one reached the integrator.
 fn plant_run(s: &Scenario, bad: &[(u64, u8, f64)], sent: bool) -> (Vec<[u64; 4]>, u64) {
     let include = sent;
-    let mut plant = PlantSide::new(s, &SafetySettings::default(), &Schedule::default())
-        .expect("plant side")
-        .publishing_lengths();
-    let mut controller = ControllerSide::new(s).expect("controller side");
+    let (mut plant, mut controller) = closed_loop(s);
     let mut applied = Vec::new();
     for k in 0..TICKS {
         let shown = plant.sense(k);
