@@ -185,7 +185,7 @@ fn sigterm_or_sighup_to_any_process_leaves_a_report_and_a_readable_recording() {
 }
 
 /// A plant-proc killed outright (SIGKILL) cannot close its recording: the launcher closes it
-/// after its last complete chunk, says so in the report, and a standard reader opens it.
+/// after its last complete record, says so in the report, and a standard reader opens it.
 #[test]
 fn a_recording_cut_by_sigkill_is_closed_by_the_launcher_and_opens_in_a_standard_reader() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -193,7 +193,7 @@ fn a_recording_cut_by_sigkill_is_closed_by_the_launcher_and_opens_in_a_standard_
     let rig = unique_rig("launch-cut");
     let launcher = Proc::start("rig-proc", &["run", "--rig", &rig, "--duration", "30", "--out", out]);
     let pid = pid_of(dir.path(), "plant-proc");
-    // Long enough for some chunks (1 MiB each, uncompressed) to be complete.
+    // Long enough for some thousand messages.
     std::thread::sleep(Duration::from_millis(6000));
     // SAFETY: as above.
     assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0, "plant-proc {pid} runs");
@@ -201,7 +201,7 @@ fn a_recording_cut_by_sigkill_is_closed_by_the_launcher_and_opens_in_a_standard_
     let (report, messages) = report_and_recording(dir.path(), "plant-proc SIGKILL");
     let actions = report["launch"]["actions"].to_string();
     assert!(
-        actions.contains("run.mcap left open by plant-proc: closed after its last complete chunk"),
+        actions.contains("run.mcap left open by plant-proc: closed after its last complete record"),
         "{actions}; {}",
         stderr(&o)
     );

@@ -336,6 +336,11 @@ impl ControllerSide {
     /// plant holds the last one, as it does for a lost tick).
     #[cold]
     fn estimate_before_joining(&mut self, p: Vec3, v: Vec3) -> Result<Command, LawError> {
+        if self.estimating == self.join_estimate_ticks {
+            // The first tick of the estimate (no command follows): the join's own tick, which
+            // does, then only copies the filter's settled covariance.
+            self.sensor.prepare_join();
+        }
         self.estimating -= 1;
         self.estimating_done = self.estimating == 0;
         self.events.join_estimate_ticks += 1;

@@ -371,6 +371,13 @@ impl Sensor {
         self.last
     }
 
+    /// Prepares a join ahead of its tick (see [`PositionEstimator::prepare_join`]).
+    pub fn prepare_join(&mut self) {
+        if let Some(e) = self.estimator.as_mut() {
+            e.prepare_join();
+        }
+    }
+
     /// A controller that joined a moving plant starts commanding `force_n`: the Kalman filter
     /// (if any) goes on from its estimate with a settled covariance, its bias emptied, and its
     /// model's force `force_n` (as if that had been commanded all along).

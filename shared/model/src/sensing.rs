@@ -186,13 +186,20 @@ impl Kalman {
     /// plant goes on with once it has its first estimate, so that it weighs new fits as a
     /// filter that has been running does rather than as one that knows nothing yet.
     pub fn settle(&mut self) {
+        self.p = self.settled_covariance();
+    }
+
+    /// The covariance [`Kalman::settle`] sets: 10 s of ticks of the recursion (10,000 rounds
+    /// of 3x3 products at 1 kHz, about a millisecond: a joining controller computes it on a
+    /// tick that gives no command, [`PositionEstimator::prepare_join`]).
+    pub fn settled_covariance(&self) -> nalgebra::Matrix3<f64> {
         let mut k = *self;
         for _ in 0..((10.0 / self.h) as usize).min(100_000) {
             let gain = k.gain();
             k.correct_covariance(&gain);
             k.predict_covariance();
         }
-        self.p = k.p;
+        k.p
     }
 
     /// Takes the learnt bias out of the state (it is zero afterwards) and returns it: the
@@ -243,6 +250,8 @@ pub struct PositionEstimator {
     missed_since_fit: Option<u32>,
     /// The Kalman filter, when it estimates the velocity (else the filtered difference).
     kalman: Option<Kalman>,
+    /// Its settled covariance, computed ahead of a join ([`PositionEstimator::prepare_join`]).
+    settled: Option<nalgebra::Matrix3<f64>>,
 }
 
 impl PositionEstimator {
@@ -271,6 +280,7 @@ impl PositionEstimator {
             velocity_m_s: Vec3::zeros(),
             missed_since_fit: None,
             kalman: None,
+            settled: None,
         };
         estimator.reset(initial_position_m)?;
         Ok(estimator)
@@ -364,10 +374,20 @@ impl PositionEstimator {
     /// The Kalman filter's learnt bias, taken out of it (see [`Kalman::take_bias_m_s2`]); `None`
     /// for the filtered difference.
     pub fn take_bias_m_s2(&mut self) -> Option<Vec3> {
+        let settled = self.settled.take();
         self.kalman.as_mut().map(|k| {
-            k.settle();
+            match settled {
+                Some(p) => k.p = p,
+                None => k.settle(),
+            }
             k.take_bias_m_s2()
         })
+    }
+
+    /// Computes the Kalman filter's settled covariance ahead of a join (see
+    /// [`Kalman::settled_covariance`]), so that the join's own tick only copies it.
+    pub fn prepare_join(&mut self) {
+        self.settled = self.kalman.as_ref().map(Kalman::settled_covariance);
     }
 
     /// `n` samples that never came: the next difference spans them as it spans failed fits.

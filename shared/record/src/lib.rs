@@ -8,7 +8,7 @@
 //!   WebSocket server; it runs on a thread of its own, never on the loop.
 //! - [`live`]: the live view's front door, which serves both names of the Foxglove protocol.
 //! - [`reader`]: reads a recording back (replay, tests).
-//! - [`recover`]: closes a recording whose writer was killed, up to its last complete chunk.
+//! - [`recover`]: closes a recording whose writer was killed, after its last complete record.
 //!
 //! docs/recording.md lists the channels and their fields.
 

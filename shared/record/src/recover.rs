@@ -1,7 +1,8 @@
 //! A recording whose writer was killed (SIGKILL, a power cut) made whole again: the file is cut
-//! after its last complete record (a chunk is complete with its last byte) and closed with a
-//! data-end record and a footer without a summary, so that any MCAP reader opens it and reads
-//! every message of the complete chunks; the open chunk is what is lost. MCAP allows a file
+//! after its last complete record and closed with a data-end record and a footer without a
+//! summary, so that any MCAP reader opens it and reads every complete message (in a chunked
+//! file, every message of the complete chunks). What the writer had not yet written out of its
+//! buffer is lost. MCAP allows a file
 //! without a summary section (the footer's `summary_start` 0): readers then scan it.
 //!
 //! Records are `opcode (u8), length (u64 LE), body`, after the 8-byte magic; see the MCAP

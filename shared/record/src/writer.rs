@@ -69,7 +69,7 @@ pub struct Writer {
 /// Records without chunks: every message goes to the file as it comes, so the writer holds
 /// nothing that grows with the run (a chunked writer keeps an index entry per chunk for the
 /// summary, and its chunk's buffers rise and fall with the chunk), and a writer killed loses
-/// only the message it was writing. The price is no compression: a soak's recording (every
+/// only what its 8 KiB file buffer held. The price is no compression: a soak's recording (every
 /// 100th tick) takes about 64 MB an hour, a full-rate one about 6.5 GB (docs/recording.md).
 /// Readers scan a file without chunk indexes from start to end.
 fn write_options() -> McapWriteOptions {

@@ -271,7 +271,8 @@ fn serve(
             let st = *sample.payload();
             drop(sample);
             any = true;
-            if st.flags & STATE_END != 0 {
+            // The end, unless it carries bits outside the contract (then refused as a state).
+            if st.flags & STATE_END != 0 && convert::state_input(&st).is_ok() {
                 run_ended = true;
                 break 'outer;
             }

@@ -396,7 +396,7 @@ fn restart_log(sink: &mut Sink, restart: usize) {
 }
 
 /// The recordings in `dir` that their writer left open, closed after their last complete
-/// chunk (`cdpr_record::recover`); what was done, for the report.
+/// record (`cdpr_record::recover`); what was done, for the report.
 fn close_recordings(dir: &Path) -> Vec<String> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Vec::new();
@@ -409,8 +409,8 @@ fn close_recordings(dir: &Path) -> Vec<String> {
         let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
         match cdpr_record::recover::recover(&path) {
             Ok(cdpr_record::recover::Recovery::Complete) => {}
-            Ok(cdpr_record::recover::Recovery::Closed { kept, length, chunks }) => said.push(format!(
-                "{name} left open by plant-proc: closed after its last complete chunk ({chunks} chunks, {kept} of {length} bytes kept)"
+            Ok(cdpr_record::recover::Recovery::Closed { kept, length, .. }) => said.push(format!(
+                "{name} left open by plant-proc: closed after its last complete record ({kept} of {length} bytes kept)"
             )),
             Err(e) => said.push(format!("{name} could not be closed: {e}")),
         }
