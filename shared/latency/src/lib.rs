@@ -116,17 +116,7 @@ impl StageHistograms {
 
     /// Percentiles of `stage` in microseconds.
     pub fn percentiles(&self, stage: Stage) -> Percentiles {
-        let h = self.histogram(stage);
-        let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
-        Percentiles {
-            p50: us(0.5),
-            p90: us(0.9),
-            p99: us(0.99),
-            p999: us(0.999),
-            p9999: us(0.9999),
-            max: h.max() as f64 / 1e3,
-            count: h.len(),
-        }
+        percentiles(self.histogram(stage))
     }
 
     /// Writes `stage` as a percentile distribution in HdrHistogram's .hgrm text format
@@ -134,6 +124,26 @@ impl StageHistograms {
     pub fn write_hgrm(&self, stage: Stage, mut w: impl Write) -> std::io::Result<()> {
         write_hgrm(self.histogram(stage), &mut w)
     }
+}
+
+/// Percentiles of a histogram of nanoseconds, in microseconds.
+pub fn percentiles(h: &Histogram<u64>) -> Percentiles {
+    let us = |q: f64| h.value_at_quantile(q) as f64 / 1e3;
+    Percentiles {
+        p50: us(0.5),
+        p90: us(0.9),
+        p99: us(0.99),
+        p999: us(0.999),
+        p9999: us(0.9999),
+        max: h.max() as f64 / 1e3,
+        count: h.len(),
+    }
+}
+
+/// An empty histogram of nanoseconds with the stages' bounds (1 ns to 60 s, 3 digits).
+pub fn histogram() -> Histogram<u64> {
+    // Constant, valid bounds: creation cannot fail.
+    Histogram::new_with_bounds(1, MAX_TRACKABLE_NS, 3).unwrap_or_else(|_| unreachable!("valid bounds"))
 }
 
 /// A histogram (nanoseconds) as .hgrm text in microseconds, 5 ticks per half-distance.

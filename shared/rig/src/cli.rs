@@ -44,7 +44,10 @@ impl From<ConfigError> for Failure {
 
 impl From<RigError> for Failure {
     fn from(e: RigError) -> Self {
-        Failure::runtime(e.to_string())
+        match e {
+            RigError::SlotRefused(_) => Failure::usage(e.to_string()),
+            _ => Failure::runtime(e.to_string()),
+        }
     }
 }
 

@@ -83,4 +83,11 @@ pub enum RigError {
     },
     #[error("cannot read {path}: {message}")]
     Read { path: std::path::PathBuf, message: String },
+    /// What is in the slot refused to start (a bridge's drives do not match its drive file):
+    /// bad input, exit code 2.
+    #[error("{0}")]
+    SlotRefused(String),
+    /// What is in the slot could not start (the bus failed): exit code 1.
+    #[error("{0}")]
+    SlotFailed(String),
 }

@@ -176,6 +176,74 @@ impl FaultReport {
     }
 }
 
+/// Writes one histogram as `<name>.hgrm` into `dir`.
+pub fn write_histogram(dir: &Path, name: &str, h: &hdrhistogram::Histogram<u64>) -> Result<(), RigError> {
+    let path = dir.join(format!("{name}.hgrm"));
+    let io = |source| RigError::Write {
+        path: path.clone(),
+        source,
+    };
+    let file = std::fs::File::create(&path).map_err(io)?;
+    let mut w = std::io::BufWriter::new(file);
+    cdpr_latency::write_hgrm(h, &mut w).map_err(io)?;
+    std::io::Write::flush(&mut w).map_err(io)
+}
+
+/// The bus exchange's stage name (`latency_us`, `bus_exchange.hgrm`): a bridge's runs only.
+pub const BUS_EXCHANGE: &str = "bus_exchange";
+
+/// A bridge's bus books (`report.json`'s `bus`): what went over the bus and what the drives
+/// did.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct BusReport {
+    pub interface: String,
+    /// Process-data exchanges tried, and how they went.
+    pub exchanges: u64,
+    /// Exchanges whose frame never came back within the deadline (the tick used the last
+    /// inputs).
+    pub lost_exchanges: u64,
+    /// Exchanges that came back with another working counter than `expected_wkc`.
+    pub wkc_mismatches: u64,
+    pub expected_wkc: u16,
+    /// Exchanges in which some drive was not in OP.
+    pub not_op: u64,
+    /// Frames the bus thread sent and got back; replies it could not place (duplicates,
+    /// late ones), counted and ignored.
+    pub frames_sent: u64,
+    pub frames_returned: u64,
+    pub stray_replies: u64,
+    pub send_errors: u64,
+    /// AL recoveries requested (a drive back to OP after its watchdog or a link loss).
+    pub al_recoveries: u64,
+    /// Target torques that the bridge clamped to the file's limit, and non-finite tensions
+    /// it sent as 0.
+    pub torques_clamped: u64,
+    pub torques_not_finite: u64,
+    pub drives: Vec<DriveReport>,
+    /// The group's phase changes, with their tick and cause.
+    pub phases: Vec<String>,
+    /// Every drive fault seen: tick, drive, error code.
+    pub faults: Vec<String>,
+    /// The pcap capture, if any, and its frames.
+    pub capture: Option<String>,
+    pub captured_frames: Option<u64>,
+}
+
+/// One drive's part of the bus books.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DriveReport {
+    pub name: String,
+    pub position: usize,
+    pub cable: usize,
+    /// Exchanges spent in each CiA 402 state.
+    pub states: BTreeMap<String, u64>,
+    pub faults: u64,
+    pub last_error_code: u16,
+    /// The largest target torque sent and torque read back, per mille.
+    pub max_target_permille: i16,
+    pub max_actual_permille: i16,
+}
+
 /// One stay in the safe state, as `report.json` keeps it (its cause as text).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SafeStateRow {
@@ -255,6 +323,9 @@ pub struct RunReport {
     /// the launcher stepped in (`rig::launch`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub launch: Option<LaunchReport>,
+    /// A bridge's bus books (`bridge-proc`'s runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bus: Option<BusReport>,
 }
 
 /// How a launched run's processes ended (`report.json`'s `launch`).
@@ -365,6 +436,46 @@ impl RunReport {
 
     /// The readable summary.
     pub fn table(&self) -> String {
+        let mut s = self.table_without_bus();
+        if let Some(b) = &self.bus {
+            s += &format!(
+                "bus {}: {} exchanges, {} lost, {} with a wrong working counter (expected {}), {} with a drive out of OP; frames sent {}, returned {}, stray replies {}\n",
+                b.interface,
+                b.exchanges,
+                b.lost_exchanges,
+                b.wkc_mismatches,
+                b.expected_wkc,
+                b.not_op,
+                b.frames_sent,
+                b.frames_returned,
+                b.stray_replies
+            );
+            if let Some(l) = self.latency_us.get(BUS_EXCHANGE) {
+                s += &format!(
+                    "bus exchange (us): p50 {:.1}, p99 {:.1}, p99.9 {:.1}, max {:.1}\n",
+                    l.p50, l.p99, l.p999, l.max
+                );
+            }
+            for d in &b.drives {
+                s += &format!(
+                    "  drive {} (position {}, cable {}): faults {}, last error {:#06x}, largest torque sent {} per mille, read back {}\n",
+                    d.name,
+                    d.position,
+                    d.cable,
+                    d.faults,
+                    d.last_error_code,
+                    d.max_target_permille,
+                    d.max_actual_permille
+                );
+            }
+            for f in &b.faults {
+                s += &format!("  fault: {f}\n");
+            }
+        }
+        s
+    }
+
+    fn table_without_bus(&self) -> String {
         let mut s = format!(
             "{} run: {} ticks of {} us, budget {} us; lost samples {}, deadline misses {} ({} late{}, {} rejected){}\n",
             self.mode,

@@ -62,6 +62,8 @@ pub struct PlantRun {
     pub trace: Vec<TraceRow>,
     /// The deadline misses with their causes, in the order they were attributed.
     pub misses: Vec<Miss>,
+    /// A bridge's bus exchange latency, nanoseconds.
+    pub bus_histogram: Option<hdrhistogram::Histogram<u64>>,
 }
 
 impl PlantRun {
@@ -69,6 +71,9 @@ impl PlantRun {
     /// if `trace` (even a run without ticks gets its header).
     pub fn write(&self, dir: &std::path::Path, dt_s: f64, trace: bool) -> Result<(), RigError> {
         self.report.write(dir, &self.histograms)?;
+        if let Some(h) = &self.bus_histogram {
+            crate::report::write_histogram(dir, crate::report::BUS_EXCHANGE, h)?;
+        }
         crate::report::write_misses(dir, &self.misses, dt_s)?;
         if trace {
             crate::report::write_trace(dir, &self.trace)?;
@@ -252,6 +257,9 @@ mod tests {
                 activity: Default::default(),
                 estimate: Default::default(),
                 faults,
+                bus: None,
+                bus_histogram: None,
+                warnings: Vec::new(),
             }
         }
     }

@@ -146,6 +146,9 @@ impl Slot for Simulation {
             activity: self.side.activity(),
             estimate: self.side.estimate(),
             faults,
+            bus: None,
+            bus_histogram: None,
+            warnings: Vec::new(),
         }
     }
 }

@@ -11,7 +11,7 @@
 //! Every method is called on the 1 kHz path but [`Slot::report`]: none may allocate, lock,
 //! log or block.
 
-use crate::report::{FaultReport, TrackingJson};
+use crate::report::{BusReport, FaultReport, TrackingJson};
 use cdpr_ipc::samples::DisturbanceSample;
 use cdpr_model::activity::Activity;
 use cdpr_model::estimation::EstimateError;
@@ -54,12 +54,16 @@ pub struct Actuated {
 pub enum SlotFailure {
     /// The simulated plant could not be integrated.
     Plant(cdpr_model::dynamics::PlantError),
+    /// The drives were stopped and the drive file says to end the run (the slot's warnings
+    /// say which drive and why).
+    Drives(&'static str),
 }
 
 impl std::fmt::Display for SlotFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             SlotFailure::Plant(e) => write!(f, "{e}"),
+            SlotFailure::Drives(why) => write!(f, "the drives were stopped: {why}"),
         }
     }
 }
@@ -73,6 +77,12 @@ pub struct SlotReport {
     pub activity: Activity,
     pub estimate: EstimateError,
     pub faults: FaultReport,
+    /// A bridge's bus books (none for a simulation).
+    pub bus: Option<BusReport>,
+    /// The bus exchange's latency, nanoseconds (a bridge's: `bus_exchange.hgrm`).
+    pub bus_histogram: Option<hdrhistogram::Histogram<u64>>,
+    /// What the slot has to say (a drive's fault, by name and code).
+    pub warnings: Vec<String>,
 }
 
 /// What sits in the plant loop's slot.
@@ -97,6 +107,10 @@ pub trait Slot {
 
     /// Where the end-effector is at the run's end (the end-of-run sample).
     fn final_state(&self) -> ([f64; 3], [f64; 3]);
+
+    /// After the last tick, before the end-of-run sample: what the slot does to end (a bridge
+    /// applies the brakes). Not on the 1 kHz path.
+    fn end(&mut self) {}
 
     /// The slot's part of the report of a run of `ticks`, of which `received` had their
     /// tension applied or booked late and `lost` never came (the loop's books).

@@ -380,6 +380,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
     /// misses are attributed), and writes the books into the report.
     fn finish(mut self, stopped_early: bool) -> Result<(PlantRun, Option<Tap>), RigError> {
         let dt = self.opts.period_s;
+        self.slot.end();
         let (position_m, velocity_m_s) = self.slot.final_state();
         // Tell the controller (and disturbance-proc) that the run is over.
         let _ = self.ports.send(StateSample {
@@ -423,9 +424,10 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         if let Some(log) = self.histograms.interval.take() {
             log.finish(monotonic_ns(), self.n)?;
         }
-        let report = self.report(stopped_early);
+        let (report, bus_histogram) = self.report(stopped_early);
         let run = PlantRun {
             report,
+            bus_histogram,
             histograms: self.histograms.all,
             trace: self.trace,
             misses: self.book.log().to_vec(),
@@ -439,7 +441,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         self.on_time + self.n.late + self.n.rejected + self.slot.dropped() + answered_without < self.n.ticks
     }
 
-    fn report(&mut self, stopped_early: bool) -> RunReport {
+    fn report(&mut self, stopped_early: bool) -> (RunReport, Option<hdrhistogram::Histogram<u64>>) {
         let n = self.n;
         // A state the controller never saw is a tick whose tension never came: counted once.
         let received = self.on_time + n.late;
@@ -448,9 +450,14 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         if let Some(w) = self.ports.receive_errors.warning() {
             self.warnings.push(w);
         }
+        self.warnings.append(&mut own.warnings);
         own.faults.malformed_definitions = self.malformed_definitions;
+        let mut latency_us = RunReport::latency(&self.histograms.all);
+        if let Some(h) = &own.bus_histogram {
+            latency_us.insert(crate::report::BUS_EXCHANGE.to_string(), cdpr_latency::percentiles(h));
+        }
         own.faults.stale_definitions = self.stale_definitions;
-        RunReport {
+        let report = RunReport {
             mode: self.opts.mode.name().to_string(),
             period_us: self.opts.period_s * 1e6,
             budget_us: self.opts.rig.budget_us,
@@ -467,7 +474,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             late_applied: self.late_applied,
             rejected_tensions: n.rejected,
             stopped_early,
-            latency_us: RunReport::latency(&self.histograms.all),
+            latency_us,
             tracking: own.tracking,
             tracking_after_start: own.tracking_after_start,
             negative_tension_steps: own.tension.negative_applied,
@@ -478,6 +485,8 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             warnings: std::mem::take(&mut self.warnings),
             recording: None,
             launch: None,
-        }
+            bus: own.bus,
+        };
+        (report, own.bus_histogram)
     }
 }

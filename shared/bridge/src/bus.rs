@@ -1,0 +1,70 @@
+//! ethercrab's MainDevice over the bridge's own send and receive loop ([`crate::txrx`]).
+//!
+//! Timeouts: a frame of the start-up may take [`STARTUP_PDU`] and is sent again twice; the
+//! cyclic exchange has its own deadline (a fraction of the period, [`crate::slot`]), after
+//! which its frame is given up and counted lost (a reply after that is counted stray).
+
+use crate::txrx::{TxRx, TxRxError};
+use cdpr_ethercat::pcap::Capture;
+use cdpr_ethercat::socket::{RawSocket, SocketError};
+use ethercrab::{MainDevice, MainDeviceConfig, PduStorage, RetryBehaviour, Timeouts};
+use std::time::Duration;
+
+/// Frames in flight at most, and the largest frame's data.
+pub const MAX_FRAMES: usize = 16;
+pub const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
+/// Drives on the bus at most (a power of two, as ethercrab wants), and the process image's
+/// bytes (inputs and outputs of all drives).
+pub const MAX_DRIVES: usize = 4;
+pub const MAX_PDI: usize = 128;
+/// How long one start-up frame may take.
+pub const STARTUP_PDU: Duration = Duration::from_millis(30);
+
+/// The bus: a MainDevice and its send and receive loop.
+pub struct Bus {
+    pub main: &'static MainDevice<'static>,
+    pub txrx: TxRx,
+}
+
+/// Why the bus could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    #[error("{0}")]
+    Socket(#[from] SocketError),
+    #[error("{0}")]
+    TxRx(#[from] TxRxError),
+    #[error("cannot create the capture {path}: {source}")]
+    Capture { path: String, source: std::io::Error },
+}
+
+impl Bus {
+    /// Opens the bus on `interface`; `capture`: a pcap file for every frame; the loop thread
+    /// pinned to `cpu` at SCHED_FIFO `priority` (see [`TxRx::start`]).
+    pub fn open(interface: &str, capture: Option<&std::path::Path>, cpu: i32, priority: i32) -> Result<Self, BusError> {
+        let socket = RawSocket::open(interface)?;
+        let capture = match capture {
+            Some(p) => Some(Capture::create(p).map_err(|source| BusError::Capture {
+                path: p.display().to_string(),
+                source,
+            })?),
+            None => None,
+        };
+        // One storage per bus, for the process's life (ethercrab splits a storage once).
+        let storage: &'static PduStorage<MAX_FRAMES, MAX_PDU_DATA> = Box::leak(Box::new(PduStorage::new()));
+        let (tx, rx, pdu_loop) = storage
+            .try_split()
+            .map_err(|_| TxRxError::new("the frame storage was split twice"))?;
+        let timeouts = Timeouts {
+            pdu: STARTUP_PDU,
+            ..Timeouts::default()
+        };
+        let config = MainDeviceConfig {
+            retry_behaviour: RetryBehaviour::Count(2),
+            // No distributed clocks: no static drift compensation at start.
+            dc_static_sync_iterations: 0,
+        };
+        let main: &'static MainDevice<'static> = Box::leak(Box::new(MainDevice::new(pdu_loop, timeouts, config)));
+        let txrx = TxRx::start(socket, tx, rx, capture, cpu, priority)?;
+        Ok(Bus { main, txrx })
+    }
+}

@@ -1,0 +1,325 @@
+//! Four emulated drives in a line in front of the model's plant: a frame comes in, passes
+//! each ESC in bus order (the first one marks the source MAC's U/L bit, as a real first
+//! device does), goes back out; mailbox requests are served after it; a process-data frame
+//! (one whose logical write reached the drives) steps the drives and the plant once.
+//!
+//! The winches: a drive's torque becomes its cable's tension (torque x gear / drum radius,
+//! slack below zero); a closed brake locks the drum, and its cable then holds like a stiff
+//! rope at the length it was locked at ([`ROPE_STIFFNESS_N_M`], critically damped), so a
+//! platform on closed brakes sags by the rope's stretch and no more.
+
+use crate::coe;
+use crate::drive::{Brake, Drive};
+use crate::esc::{Esc, Place};
+use crate::faults::{Injection, Injections};
+use crate::sii;
+use cdpr_ethercat::drives::DriveFile;
+use cdpr_ethercat::frame::{Datagrams, FrameError};
+use cdpr_model::Vec4;
+use cdpr_model::dynamics::{Plant, PlantError};
+use cdpr_model::scenario::Scenario;
+use cdpr_model::{Vec3, kinematics::Frame};
+
+/// The locked rope's stiffness, N/m (a 2 mm steel rope of a few metres).
+pub const ROPE_STIFFNESS_N_M: f64 = 2.0e5;
+
+/// One SubDevice: its ESC and the drive behind it.
+pub struct Unit {
+    pub esc: Esc,
+    pub drive: Drive,
+    /// Where the rope was locked (length, tension) while the brake is closed.
+    locked: Option<(f64, f64)>,
+}
+
+/// Counts of what the segment did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct SegmentBooks {
+    pub frames: u64,
+    pub malformed: u64,
+    /// Frames that carried process data, and plant steps (more when frames stop: the
+    /// drives run on).
+    pub process_frames: u64,
+    pub steps: u64,
+    pub emergencies: u64,
+}
+
+/// What the segment tells the socket to do with a frame it answered.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Answer {
+    /// Send the reply twice.
+    pub duplicate: bool,
+    /// Hold the reply back this long, seconds.
+    pub late_s: f64,
+    /// Do not send it.
+    pub drop: bool,
+}
+
+/// The emulated segment and its plant.
+pub struct Segment {
+    pub units: Vec<Unit>,
+    plant: Plant,
+    frame: Frame,
+    dt_s: f64,
+    damping: f64,
+    injections: Injections,
+    pub books: SegmentBooks,
+    /// The tensions the cables carried in the last step, by cable.
+    applied_n: Vec4,
+}
+
+/// Why a segment cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SegmentError {
+    #[error("the start position holds no weight with these cables")]
+    Start,
+    #[error("the plant failed: {0}")]
+    Plant(#[from] PlantError),
+}
+
+impl Segment {
+    /// The drives of `file` (in bus order) in front of the plant of `scenario`, its brakes
+    /// closed at the start with the ropes carrying the weight.
+    pub fn new(file: &DriveFile, scenario: &Scenario, injections: Injections) -> Result<Self, SegmentError> {
+        let plant = scenario.plant();
+        let start = plant.state.position_m;
+        let hold = scenario
+            .frame
+            .jacobian(&start)
+            .and_then(|j| cdpr_model::tension::pseudo_inverse(&j, &scenario.weight_n()))
+            .ok_or(SegmentError::Start)?
+            .tensions_n;
+        let lengths = scenario.frame.cable_lengths(&start);
+        let mut by_position: Vec<_> = file.drives.iter().collect();
+        by_position.sort_by_key(|d| d.position);
+        let n = by_position.len();
+        let units = by_position
+            .into_iter()
+            .enumerate()
+            .map(|(i, spec)| {
+                let drive = Drive::new(spec.clone());
+                let id = sii::Identity {
+                    vendor_id: spec.vendor_id,
+                    product_code: spec.product_code,
+                    revision: 1,
+                    serial: i as u32 + 1,
+                };
+                let image = sii::image(
+                    &id,
+                    &cdpr_ethercat::drives::default_rx_pdo(),
+                    &cdpr_ethercat::drives::default_tx_pdo(),
+                );
+                let place = if i + 1 == n { Place::Last } else { Place::Middle };
+                let esc = Esc::new(image, place, drive.process_data());
+                let mut unit = Unit {
+                    esc,
+                    drive,
+                    locked: Some((lengths[spec.cable], hold[spec.cable])),
+                };
+                unit.drive.sense(lengths[spec.cable], 0.0);
+                unit
+            })
+            .collect();
+        let mass = plant.params.mass_kg;
+        let mut seg = Segment {
+            units,
+            frame: scenario.frame,
+            dt_s: scenario.dt_s,
+            damping: 2.0 * (ROPE_STIFFNESS_N_M * mass / 4.0).sqrt(),
+            plant,
+            injections,
+            books: SegmentBooks::default(),
+            applied_n: hold,
+        };
+        seg.refresh_inputs();
+        Ok(seg)
+    }
+
+    /// Simulated time: steps x period.
+    pub fn t_s(&self) -> f64 {
+        self.books.steps as f64 * self.dt_s
+    }
+
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    pub fn applied_n(&self) -> &Vec4 {
+        &self.applied_n
+    }
+
+    /// Answers `frame` in place at `now_ns` (see the module's text).
+    pub fn answer(&mut self, frame: &mut [u8], now_ns: u64) -> Result<Answer, FrameError> {
+        let walk = match Datagrams::new(frame) {
+            Ok(w) => w,
+            Err(e) => {
+                self.books.malformed += 1;
+                return Err(e);
+            }
+        };
+        self.books.frames += 1;
+        for u in &mut self.units {
+            u.esc.check_watchdog(now_ns);
+            let mut each = walk;
+            while let Some(mut d) = each.next(frame) {
+                u.esc.process(frame, &mut d, now_ns);
+            }
+        }
+        // The first device sets the U/L bit of the source address.
+        frame[6] |= 0x02;
+        while let Some(injection) = self.injections.due(self.books.frames, self.t_s()) {
+            self.inject(injection);
+        }
+        let process = self.take_outputs();
+        self.serve_mailboxes();
+        if process {
+            self.books.process_frames += 1;
+            self.step();
+        } else {
+            self.refresh_inputs();
+        }
+        Ok(self.due_answer())
+    }
+
+    fn inject(&mut self, injection: Injection) {
+        match injection {
+            Injection::DriveFault { position, code } => {
+                if let Some(u) = self.units.iter_mut().find(|u| u.drive.spec.position == position) {
+                    u.drive.fault(code);
+                }
+            }
+            Injection::Emergency { position, code } => {
+                if let Some(u) = self.units.iter_mut().find(|u| u.drive.spec.position == position) {
+                    u.drive.emergency = Some(code);
+                }
+            }
+            bus => {
+                let t_s = self.t_s();
+                self.injections.bus(bus, t_s)
+            }
+        }
+    }
+
+    /// Hands each drive the outputs its ESC was just written (in OP); whether any were.
+    fn take_outputs(&mut self) -> bool {
+        let mut any = false;
+        for u in &mut self.units {
+            let written = u.esc.take_outputs_written();
+            if written
+                && u.esc.state() == coe::AlState::Op
+                && let Some(o) = u.esc.outputs()
+            {
+                let mut buf = [0u8; 32];
+                let n = o.len().min(32);
+                buf[..n].copy_from_slice(&o[..n]);
+                u.drive.take_outputs(&buf[..n]);
+            }
+            any |= written;
+        }
+        any
+    }
+
+    /// The drives and the plant run one period without a frame (the bus is quiet: the
+    /// drives' own cycle goes on).
+    pub fn idle(&mut self, now_ns: u64) {
+        for u in &mut self.units {
+            u.esc.check_watchdog(now_ns);
+        }
+        while let Some(injection) = self.injections.due(self.books.frames, self.t_s()) {
+            self.inject(injection);
+        }
+        self.step();
+    }
+
+    fn serve_mailboxes(&mut self) {
+        for u in &mut self.units {
+            if let Some(request) = u.esc.take_request() {
+                let n = u.esc.reply_len().min(256);
+                let mut reply = [0u8; 256];
+                let state = u.esc.state();
+                if coe::serve(&request[..n], &mut u.drive, state, &mut reply[..n]).is_some() {
+                    u.esc.put_reply(&reply[..n]);
+                }
+                u.esc.set_process(u.drive.process_data());
+            }
+            if let Some(code) = u.drive.emergency
+                && !u.esc.reply_waiting()
+                && u.esc.state() >= coe::AlState::PreOp
+            {
+                let n = u.esc.reply_len().min(256);
+                let mut reply = [0u8; 256];
+                coe::emergency(&mut reply[..n], code, 0x01, 0);
+                u.esc.put_reply(&reply[..n]);
+                u.drive.emergency = None;
+                self.books.emergencies += 1;
+            }
+        }
+    }
+
+    /// One period of the drives and the plant.
+    fn step(&mut self) {
+        let dt = self.dt_s;
+        let p = self.plant.state.position_m;
+        let v = self.plant.state.velocity_m_s;
+        let lengths = self.frame.cable_lengths(&p);
+        let rates = self.frame.cable_rates(&p, &v).unwrap_or_else(Vec4::zeros);
+        let mut tensions = Vec4::zeros();
+        for u in &mut self.units {
+            let valid = u.esc.state() == coe::AlState::Op;
+            u.drive.cycle(valid, dt);
+            let c = u.drive.spec.cable;
+            tensions[c] = match (u.drive.brake(), u.locked) {
+                (Brake::Closed, Some((l0, t0))) => {
+                    (t0 + ROPE_STIFFNESS_N_M * (lengths[c] - l0) + self.damping * rates[c]).max(0.0)
+                }
+                (Brake::Closed, None) => {
+                    // Locked now, at this length and the tension it carried.
+                    let t0 = self.applied_n[c];
+                    u.locked = Some((lengths[c], t0));
+                    t0
+                }
+                (Brake::Opening(_), Some((l0, t0))) => {
+                    // Still held: the motor's torque takes the load over as the brake lifts.
+                    (t0 + ROPE_STIFFNESS_N_M * (lengths[c] - l0) + self.damping * rates[c]).max(0.0)
+                }
+                _ => {
+                    u.locked = None;
+                    u.drive.tension_n().max(0.0)
+                }
+            };
+            if u.drive.brake() == Brake::Open {
+                u.locked = None;
+            }
+        }
+        self.applied_n = tensions;
+        // A plant that cannot be integrated (on an anchor) stands still; the bridge sees it
+        // in the encoders.
+        let _ = self.plant.step(&tensions, &Vec3::zeros(), dt);
+        self.books.steps += 1;
+        self.refresh_inputs();
+    }
+
+    fn refresh_inputs(&mut self) {
+        let p = self.plant.state.position_m;
+        let v = self.plant.state.velocity_m_s;
+        let lengths = self.frame.cable_lengths(&p);
+        let rates = self.frame.cable_rates(&p, &v).unwrap_or_else(Vec4::zeros);
+        for u in &mut self.units {
+            let c = u.drive.spec.cable;
+            u.drive.sense(lengths[c], rates[c]);
+            let drive = &u.drive;
+            if let Some(inputs) = u.esc.inputs_mut() {
+                drive.write_inputs(inputs);
+            }
+        }
+    }
+
+    fn due_answer(&mut self) -> Answer {
+        let t_s = self.t_s();
+        self.injections.take_answer(t_s)
+    }
+
+    /// What was injected so far.
+    pub fn injected(&self) -> &[(crate::faults::When, Injection)] {
+        &self.injections.fired
+    }
+}
