@@ -100,7 +100,7 @@ fn run(args: BridgeArgs, loaded: Loaded) -> Result<(), Failure> {
                     interface: &interface,
                     capture,
                 };
-                Ok(BusSlot::new(bus, started, &setup))
+                BusSlot::new(bus, started, &setup).map_err(|e| RigError::SlotFailed(e.to_string()))
             },
         },
     )?;

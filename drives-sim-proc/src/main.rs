@@ -44,7 +44,9 @@ fn main() -> std::process::ExitCode {
     cli::rig_main("drives-sim-proc", about, run)
 }
 
-fn run(args: SimArgs, Loaded { scenario, .. }: Loaded) -> Result<(), Failure> {
+fn run(args: SimArgs, Loaded { scenario, rig, .. }: Loaded) -> Result<(), Failure> {
+    // The drives are the hardware on the plant's side of the bus: the plant's CPU and policy.
+    cli::realtime("drives-sim-proc", rig.plant_cpu, &rig);
     let file = match &args.drives {
         Some(p) => DriveFile::read(p),
         None => DriveFile::parse(EXAMPLE),

@@ -98,14 +98,20 @@ fn failed(failed: &[String], dir: &Path) -> Result<(), Failure> {
 }
 
 fn run(args: &JobArgs, bin: &Path, interrupt: &AtomicBool) -> Result<(), Failure> {
-    let end = job::run(args, bin, interrupt).map_err(runtime)?;
+    let end = job::run(args, bin, interrupt).map_err(|e| {
+        if e.is_usage() {
+            Failure::usage(e.to_string())
+        } else {
+            runtime(e)
+        }
+    })?;
     print!("{}", end.summary);
     match cdpr_report::run_figure::draw(&end.dir, &format!("rig run {}", end.dir.display())) {
         Ok(file) => println!("picture: {}", file.display()),
         Err(e) => eprintln!("rig-proc: no picture of the run: {e}"),
     }
     if !end.failed.is_empty() {
-        for log in ["plant", "controller", "disturbance"] {
+        for log in ["plant", "controller", "disturbance", "drives-sim"] {
             if let Ok(text) = std::fs::read_to_string(end.dir.join(format!("{log}.log"))) {
                 for line in text.lines() {
                     eprintln!("{log}: {line}");

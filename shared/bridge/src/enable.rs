@@ -106,8 +106,9 @@ pub struct Event {
 /// How many phase changes a run keeps (the rest are counted).
 pub const EVENTS: usize = 512;
 
-/// Consecutive failed exchanges before the drives are stopped (a single lost frame leaves the
-/// drives on their last torque, which their own watchdog bounds).
+/// Consecutive failed exchanges before the drives are stopped, at least (a lost frame leaves
+/// the drives on their last torque, which their own watchdog bounds): the bridge stops them
+/// after half their watchdog's time of failures ([`Enabler::new`]), before it trips.
 pub const BUS_FAILURES: u32 = 3;
 /// Consecutive good exchanges before a rejoin after a bus failure.
 pub const BUS_GOOD: u32 = 50;
@@ -123,6 +124,8 @@ pub struct Enabler {
     reset_high: bool,
     bad_exchanges: u32,
     good_exchanges: u32,
+    /// Consecutive failed exchanges that stop the drives.
+    bus_failures: u32,
     pub events: Vec<Event>,
     pub events_lost: u64,
     /// Drive faults seen (position, code), once per fault.
@@ -132,8 +135,8 @@ pub struct Enabler {
 
 impl Enabler {
     /// `n` drives; `preload_ticks` of pre-load with all enabled before the controller's
-    /// tensions take over.
-    pub fn new(n: usize, preload_ticks: u64, on_fault: OnFault) -> Self {
+    /// tensions take over; `watchdog_ticks`: the drives' own watchdog in exchanges.
+    pub fn new(n: usize, preload_ticks: u64, watchdog_ticks: u32, on_fault: OnFault) -> Self {
         Enabler {
             phase: Phase::Starting,
             n: n.min(4),
@@ -142,6 +145,7 @@ impl Enabler {
             reset_high: false,
             bad_exchanges: 0,
             good_exchanges: 0,
+            bus_failures: (watchdog_ticks / 2).max(BUS_FAILURES),
             events: Vec::with_capacity(EVENTS),
             events_lost: 0,
             faults: Vec::with_capacity(EVENTS),
@@ -208,7 +212,7 @@ impl Enabler {
             }
         }
         let hold_cause = fault
-            .or((self.bad_exchanges >= BUS_FAILURES).then_some(Cause::Bus))
+            .or((self.bad_exchanges >= self.bus_failures).then_some(Cause::Bus))
             .or(watchdog_braked.then_some(Cause::Watchdog));
         match self.phase {
             Phase::Starting | Phase::Preloading { .. } | Phase::Running => {
@@ -324,7 +328,7 @@ mod tests {
 
     #[test]
     fn the_group_is_enabled_together_with_its_preload_before_the_commands() {
-        let mut e = Enabler::new(4, 5, OnFault::Rejoin);
+        let mut e = Enabler::new(4, 5, 20, OnFault::Rejoin);
         let off = [seen(DriveState::SwitchOnDisabled); 4];
         let d = e.step(0, &off, true, false);
         assert_eq!(
@@ -349,7 +353,7 @@ mod tests {
     }
 
     fn running() -> Enabler {
-        let mut e = Enabler::new(4, 1, OnFault::Rejoin);
+        let mut e = Enabler::new(4, 1, 20, OnFault::Rejoin);
         e.step(0, &[seen(DriveState::SwitchedOn); 4], true, false);
         for k in 1..4 {
             e.step(k, &[seen(DriveState::OperationEnabled); 4], true, false);
@@ -385,11 +389,11 @@ mod tests {
 
     #[test]
     fn with_on_fault_end_the_run_ends_once_the_brakes_hold() {
-        let mut e = Enabler::new(4, 1, OnFault::End);
+        let mut e = Enabler::new(4, 1, 20, OnFault::End);
         e.step(0, &[seen(DriveState::SwitchedOn); 4], true, false);
         e.step(1, &[seen(DriveState::OperationEnabled); 4], true, false);
         e.step(2, &[seen(DriveState::OperationEnabled); 4], true, false);
-        for k in 3..3 + u64::from(BUS_FAILURES) {
+        for k in 3..13 {
             e.step(k, &[seen(DriveState::OperationEnabled); 4], false, false);
         }
         assert!(matches!(e.phase(), Phase::Holding { cause: Cause::Bus, .. }));

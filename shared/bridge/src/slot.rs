@@ -40,6 +40,17 @@ pub const DEADLINE_SHARE: f64 = 0.8;
 pub const LOCKSTEP_DEADLINE: Duration = Duration::from_millis(50);
 /// Exchanges between two AL recovery requests for a drive out of OP.
 pub const AL_RECOVERY_EVERY: u64 = 100;
+/// How long the drives may take to be enabled before the run.
+pub const ENABLE_WITHIN: Duration = Duration::from_secs(5);
+
+/// The drives could not be enabled before the run.
+#[derive(Debug, thiserror::Error)]
+#[error("the drives could not be enabled: {why}; the drives: {states}")]
+pub struct EnableError {
+    pub why: String,
+    pub states: String,
+}
+
 /// How long the end of a run waits for the brakes.
 pub const END_WITHIN: Duration = Duration::from_secs(2);
 
@@ -166,11 +177,13 @@ pub struct BusSlot {
     last_recovery: u64,
     /// The bus thread's counters and the capture's frames, kept when the bus is closed.
     closed: Option<(crate::txrx::TxRxCounts, Option<u64>)>,
+    /// The phase changes before the run's first tick (numbered by exchange, not by tick).
+    events_before_run: usize,
 }
 
 impl BusSlot {
     /// The slot over the drives `started` on `bus`, as `setup` says.
-    pub fn new(bus: Bus, started: Started, setup: &Setup) -> Self {
+    pub fn new(bus: Bus, started: Started, setup: &Setup) -> Result<Self, EnableError> {
         let Setup {
             file,
             scenario,
@@ -203,7 +216,12 @@ impl BusSlot {
                 LOCKSTEP_DEADLINE
             },
             expected_wkc: 3 * n as u16,
-            enabler: Enabler::new(n, preload_ticks, file.bus.on_fault),
+            enabler: Enabler::new(
+                n,
+                preload_ticks,
+                (file.bus.watchdog_ms * 1e-3 / dt).round() as u32,
+                file.bus.on_fault,
+            ),
             decision: Decision {
                 controlwords: [0; 4],
                 torque: Torque::Preload,
@@ -244,10 +262,78 @@ impl BusSlot {
             tick: 0,
             last_recovery: 0,
             closed: None,
+            events_before_run: 0,
         };
-        // The first exchange reads where the drives are before anything is decided.
-        slot.exchange();
-        slot
+        slot.enable()?;
+        Ok(slot)
+    }
+
+    /// Before the run's first tick: the drives enabled on their pre-load, their brakes open,
+    /// one exchange per period, so that tick 0 starts where a simulation starts (the cables
+    /// holding the weight). Within [`ENABLE_WITHIN`], else the drive that did not follow.
+    fn enable(&mut self) -> Result<(), EnableError> {
+        let period = Duration::from_secs_f64(self.dt_s);
+        let began = Instant::now();
+        let mut next = began;
+        let mut k = 0;
+        loop {
+            let ok = self.exchange();
+            self.update_position();
+            self.decision = self.enabler.step(k, &self.seen, ok, false);
+            k += 1;
+            match self.enabler.phase() {
+                Phase::Running => {
+                    self.events_before_run = self.enabler.events.len();
+                    return Ok(());
+                }
+                Phase::Holding { cause, .. } | Phase::Ended { cause } => {
+                    return Err(EnableError {
+                        why: cause.to_string(),
+                        states: self.states_text(),
+                    });
+                }
+                _ => {}
+            }
+            if began.elapsed() > ENABLE_WITHIN {
+                return Err(EnableError {
+                    why: format!("not every drive reached \"operation enabled\" within {ENABLE_WITHIN:?}"),
+                    states: self.states_text(),
+                });
+            }
+            next += period;
+            std::thread::sleep(next.saturating_duration_since(Instant::now()));
+        }
+    }
+
+    fn states_text(&self) -> String {
+        self.drives
+            .iter()
+            .zip(&self.seen)
+            .map(|(d, s)| {
+                let state = DriveState::from_statusword(s.statusword).map_or("no state", DriveState::name);
+                format!(
+                    "{}: {state} (statusword {:#06x}, error {:#06x})",
+                    d.name, s.statusword, s.error_code
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    }
+
+    /// The encoders' position (forward kinematics from the last one) and rates.
+    fn update_position(&mut self) {
+        if let Some(p) = self.frame.forward_kinematics(&self.lengths_m, &self.position_m) {
+            self.velocity_m_s = (p - self.position_m) / self.dt_s;
+            self.position_m = p;
+        }
+        self.rates_m_s = match self.last_lengths_m {
+            Some(last) => (self.lengths_m - last) / self.dt_s,
+            None => Vec4::zeros(),
+        };
+        self.last_lengths_m = Some(self.lengths_m);
+        if let Some(p) = hold_tensions(&self.frame, &self.position_m, &self.weight_n) {
+            self.preload_n = p;
+        }
     }
 
     /// One process-data exchange with the outputs of the last decision; updates what the
@@ -413,7 +499,15 @@ impl BusSlot {
                 .enabler
                 .events
                 .iter()
-                .map(|e| format!("tick {}: {}", e.tick, phase_text(&e.phase)))
+                .enumerate()
+                .map(|(i, e)| {
+                    let when = if i < self.events_before_run {
+                        "before the run, exchange"
+                    } else {
+                        "tick"
+                    };
+                    format!("{when} {}: {}", e.tick, phase_text(&e.phase))
+                })
                 .collect(),
             faults: self.fault_lines(),
             capture: self.capture.clone(),
@@ -469,19 +563,7 @@ impl Slot for BusSlot {
         if !ok && self.books.not_op > 0 {
             self.recover_al();
         }
-        // The encoders' position (forward kinematics from the last one) and rates.
-        if let Some(p) = self.frame.forward_kinematics(&self.lengths_m, &self.position_m) {
-            self.velocity_m_s = (p - self.position_m) / self.dt_s;
-            self.position_m = p;
-        }
-        self.rates_m_s = match self.last_lengths_m {
-            Some(last) => (self.lengths_m - last) / self.dt_s,
-            None => Vec4::zeros(),
-        };
-        self.last_lengths_m = Some(self.lengths_m);
-        if let Some(p) = hold_tensions(&self.frame, &self.position_m, &self.weight_n) {
-            self.preload_n = p;
-        }
+        self.update_position();
         self.decision = self.enabler.step(k, &self.seen, ok, self.watchdog.braked());
         Measured {
             state: StateInput {
@@ -528,9 +610,16 @@ impl Slot for BusSlot {
         if t_s >= self.after_start_s {
             self.after_start.push(t_s, &error);
         }
+        // The torques sent in this tick's exchange, which an enabled drive applies during the
+        // tick (its 0x6077 confirms them an exchange later: the bus books' torques read back).
         let mut applied = [0.0; 4];
         for (i, d) in self.drives.iter().enumerate() {
-            applied[d.cable] = d.tension_n(self.actual[i]);
+            let enabled = DriveState::from_statusword(self.seen[i].statusword) == Some(DriveState::OperationEnabled);
+            applied[d.cable] = if enabled {
+                d.tension_n(self.sent[i]).max(0.0)
+            } else {
+                0.0
+            };
         }
         let failed = match self.enabler.phase() {
             Phase::Ended { cause } if cause != Cause::Stop => Some(SlotFailure::Drives(match cause {

@@ -56,6 +56,10 @@ pub struct RealismSection {
     /// Ticks from a state to the application of the tension computed from it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub delay_ticks: Option<u32>,
+    /// The winches' tension step, newtons (0: none; a CiA 402 drive's per mille of its rated
+    /// torque, through gear and drum).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tension_quantum_n: Option<f64>,
     /// The plant's mass over `plant.mass-kg` (a payload the controller's model does not know).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub payload_factor: Option<f64>,
@@ -129,6 +133,9 @@ impl RealismSection {
         }
         if let Some(v) = self.payload_factor {
             r.payload_factor = positive("realism.payload-factor", v)?;
+        }
+        if let Some(v) = self.tension_quantum_n {
+            r.tension_quantum_n = non_negative("realism.tension-quantum-n", v)?;
         }
         if let Some(v) = self.seed {
             r.seed = v;

@@ -1,13 +1,18 @@
 //! The segment on a raw socket: `drives-sim-proc`'s loop. Each frame that arrives is answered
 //! in place and sent back (twice, late or not at all when an injection says so); in real
-//! time, a bus quiet for more than two periods after the run began lets the drives and the
-//! plant run on by themselves, one step per period, as real drives and a real platform do.
+//! time, a bus quiet for more than [`QUIET_PERIODS`] periods after the run began (a link
+//! lost, a bridge stopped) lets the drives and the plant run on by themselves, one step per
+//! period, as real drives and a real platform do. (A shorter gap is the bridge's own lateness,
+//! which plant-proc's simulation does not step through either.)
 
 use crate::segment::Segment;
 use cdpr_ethercat::pcap::{self, Capture};
 use cdpr_ethercat::socket::{RawSocket, SocketError};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// Periods without a frame after which the drives run on by themselves.
+pub const QUIET_PERIODS: u32 = 10;
 
 /// How the plant keeps time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,6 +53,7 @@ pub fn serve(
     let start = Instant::now();
     let mut last_step = start;
     let mut steps_seen = 0u64;
+    let mut alone = false;
     let io = |what, source| SocketError::Io {
         interface: socket.interface().to_string(),
         what,
@@ -91,11 +97,16 @@ pub fn serve(
             send(socket, &f[..len], &mut books, capture.as_mut());
         }
         if segment.books.steps != steps_seen {
+            // A frame stepped the plant: the bus leads again.
             steps_seen = segment.books.steps;
             last_step = now;
+            alone = false;
         }
         if pace == Pace::RealTime && segment.books.process_frames > 0 {
-            while now.duration_since(last_step) > 2 * period {
+            // Quiet too long: every period since the last step is run, and on from there
+            // until a frame comes.
+            alone |= now.duration_since(last_step) > QUIET_PERIODS * period;
+            while alone && now.duration_since(last_step) >= period {
                 last_step += period;
                 segment.idle(now.duration_since(start).as_nanos() as u64);
                 books.idle_steps += 1;

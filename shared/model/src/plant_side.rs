@@ -110,6 +110,8 @@ impl PlantBooks {
 struct Actuation {
     delay: DelayLine,
     winches: Winches,
+    /// The tension step commands are rounded to (0: none).
+    quantum_n: f64,
 }
 
 /// The plant side of the loop (see the module's text).
@@ -165,8 +167,11 @@ impl PlantSide {
             .and_then(|j| tension::pseudo_inverse(&j, &weight_n))
             .map_or(Vec4::zeros(), |t| t.tensions_n);
         let r = &scenario.realism;
-        let ideal_actuation =
-            !r.pull_only && r.actuator_lag_s == 0.0 && r.tension_rate_n_s == f64::INFINITY && r.delay_ticks == 0;
+        let ideal_actuation = !r.pull_only
+            && r.actuator_lag_s == 0.0
+            && r.tension_rate_n_s == f64::INFINITY
+            && r.delay_ticks == 0
+            && r.tension_quantum_n == 0.0;
         Ok(Self {
             frame: scenario.frame,
             dt_s: scenario.dt_s,
@@ -178,9 +183,19 @@ impl PlantSide {
             lengths_m: Vec4::zeros(),
             rates_m_s: Vec4::zeros(),
             last_lengths: None,
-            actuation: (!ideal_actuation).then(|| Actuation {
-                delay: DelayLine::new(r.delay_ticks, hold_n),
-                winches: Winches::new(r, scenario.dt_s, hold_n),
+            actuation: (!ideal_actuation).then(|| {
+                // Winches that take their tension in steps hold the weight in steps too.
+                let q = r.tension_quantum_n;
+                let held_n = if q > 0.0 {
+                    hold_n.map(|t| (t / q).round() * q)
+                } else {
+                    hold_n
+                };
+                Actuation {
+                    delay: DelayLine::new(r.delay_ticks, held_n),
+                    winches: Winches::new(r, scenario.dt_s, held_n),
+                    quantum_n: r.tension_quantum_n,
+                }
             }),
             injector: Injector::new(schedule),
             faulty: false,
@@ -339,6 +354,10 @@ impl PlantSide {
 
         let (modelled, slack) = match &mut self.actuation {
             None => (commanded, false),
+            Some(a) if a.quantum_n > 0.0 => {
+                let q = a.quantum_n;
+                a.winches.step(&a.delay.push(commanded.map(|t| (t / q).round() * q)))
+            }
             Some(a) => a.winches.step(&a.delay.push(commanded)),
         };
         let mut applied_n = if self.faulty {

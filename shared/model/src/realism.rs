@@ -54,6 +54,9 @@ pub struct Realism {
     pub tension_rate_n_s: f64,
     /// Ticks from the state a tension was computed from to its application (0: the paper's).
     pub delay_ticks: u32,
+    /// The winches' tension step, newtons (0: none): a drive takes its torque in steps (per
+    /// mille of its rated torque over CiA 402), so each commanded tension is rounded to it.
+    pub tension_quantum_n: f64,
     /// The plant's mass over the configured (the controller's model) mass.
     pub payload_factor: f64,
     /// Seed of the sensor noise.
@@ -68,6 +71,7 @@ impl Realism {
         actuator_lag_s: 0.0,
         tension_rate_n_s: f64::INFINITY,
         delay_ticks: 0,
+        tension_quantum_n: 0.0,
         payload_factor: 1.0,
         seed: 0,
     };
@@ -89,6 +93,7 @@ impl Realism {
             actuator_lag_s: 5e-3,
             tension_rate_n_s: 20_000.0,
             delay_ticks: 1,
+            tension_quantum_n: 0.0,
             payload_factor: 1.0,
             seed: 0,
         }

@@ -201,7 +201,7 @@ fn scenario(
         write(&out.join("actions.log"), &actions)?;
     }
     let outputs = running.wait(Some(interrupt))?;
-    Ok(super::job::failed(&outputs))
+    Ok(super::job::failed(&outputs, "plant-proc"))
 }
 
 /// Runs the scenarios with the binaries of `bin_dir`, then the report.

@@ -2,6 +2,7 @@
 //! (Ctrl-C, a failed process), its summary printed. `scripts/rig.sh` builds, then runs
 //! `rig-proc run`, which runs this.
 
+use super::ethercat::{Segment, SegmentOptions};
 use super::{LaunchError, RigRun};
 use crate::Mode;
 use std::path::{Path, PathBuf};
@@ -41,6 +42,31 @@ pub struct JobArgs {
     /// (default: --duration and two minutes; without --duration, a day).
     #[arg(long)]
     pub limit_s: Option<f64>,
+    /// What is in the plant loop's slot: `sim`, the simulated robot (plant-proc); or
+    /// `ethercat-sim`, bridge-proc over EtherCAT to emulated CiA 402 drives on a veth pair in
+    /// a network namespace of its own (needs root: docs/ethercat.md).
+    #[arg(long, value_enum, default_value = "sim")]
+    pub plant: PlantKind,
+    /// The drive file (--plant ethercat-sim; default: the built-in one).
+    #[arg(long, value_name = "FILE.toml")]
+    pub drives: Option<PathBuf>,
+    /// Write every bus frame as pcap, as the bridge sees them (--plant ethercat-sim).
+    #[arg(long, value_name = "FILE.pcap")]
+    pub bus_capture: Option<PathBuf>,
+    /// An injection into the emulated drives, WHEN:WHAT (repeatable; --plant ethercat-sim):
+    /// WHEN is frame=N or t=S, WHAT is duplicate, late=MS, drop=MS, fault=POSITION[:CODE] or
+    /// emergency=POSITION[:CODE].
+    #[arg(long = "inject", value_name = "WHEN:WHAT")]
+    pub inject: Vec<String>,
+}
+
+/// What is in the plant loop's slot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlantKind {
+    /// The simulated robot (plant-proc).
+    Sim,
+    /// bridge-proc over EtherCAT to emulated drives (drives-sim-proc) on a veth pair.
+    EthercatSim,
 }
 
 /// The longest run that gets a trace and a picture, seconds (a trace row per tick, about
@@ -68,6 +94,23 @@ pub enum JobError {
     Duration(f64),
     #[error("--limit-s = {0}: must be a positive number of seconds")]
     Limit(f64),
+    #[error("{0}")]
+    Segment(#[from] super::ethercat::SegmentError),
+    #[error("{0} is only for --plant ethercat-sim")]
+    NotABus(&'static str),
+}
+
+impl JobError {
+    /// Bad input (the command line, missing privileges): exit code 2.
+    pub fn is_usage(&self) -> bool {
+        matches!(
+            self,
+            JobError::Duration(_)
+                | JobError::Limit(_)
+                | JobError::NotABus(_)
+                | JobError::Segment(super::ethercat::SegmentError::Capabilities(_))
+        )
+    }
 }
 
 impl JobArgs {
@@ -129,17 +172,57 @@ pub fn run(args: &JobArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<Job
         path: dir.clone(),
         source,
     })?;
-    let run = args.rig_run(&dir)?;
-    let outputs = run.start(bin_dir)?.wait(Some(interrupt))?;
-    let failed = failed(&outputs);
+    let mut run = args.rig_run(&dir)?;
+    let segment = match args.plant {
+        PlantKind::Sim => {
+            if args.drives.is_some() || args.bus_capture.is_some() || !args.inject.is_empty() {
+                return Err(JobError::NotABus("--drives, --bus-capture and --inject are"));
+            }
+            None
+        }
+        PlantKind::EthercatSim => {
+            let opts = SegmentOptions {
+                drives: args.drives.clone(),
+                frames_pace: args.mode == Mode::Lockstep,
+                inject: args.inject.clone(),
+                capture: None,
+            };
+            let segment = Segment::create(&run.rig, bin_dir, &run.common(), &opts, &dir)?;
+            run.plant_program = "bridge-proc".into();
+            run.plant_args.extend(["--interface".into(), segment.interface.clone()]);
+            if let Some(d) = &args.drives {
+                run.plant_args
+                    .extend(["--drives".into(), d.to_string_lossy().into_owned()]);
+            }
+            if let Some(c) = &args.bus_capture {
+                run.plant_args
+                    .extend(["--bus-capture".into(), c.to_string_lossy().into_owned()]);
+            }
+            Some(segment)
+        }
+    };
+    let outputs = run.start(bin_dir)?.wait(Some(interrupt));
+    let mut failed = match &outputs {
+        Ok(o) => failed(o, &run.plant_program),
+        Err(_) => Vec::new(),
+    };
+    if let Some(segment) = segment {
+        match segment.finish(Duration::from_secs(5)) {
+            Ok(ended) if ended == "exit 0" => {}
+            Ok(ended) => failed.push(format!("drives-sim-proc {ended}")),
+            Err(e) => failed.push(format!("drives-sim-proc: {e}")),
+        }
+    }
+    outputs?;
     let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap_or_default();
     Ok(JobEnd { dir, summary, failed })
 }
 
-/// The processes of a run that did not exit 0, with how they ended.
-pub fn failed(outputs: &super::Outputs) -> Vec<String> {
+/// The processes of a run that did not exit 0, with how they ended (`plant`: the plant
+/// loop's binary).
+pub fn failed(outputs: &super::Outputs, plant: &str) -> Vec<String> {
     [
-        ("plant-proc", &outputs.plant),
+        (plant, &outputs.plant),
         ("controller-proc", &outputs.controller),
         ("disturbance-proc", &outputs.disturbance),
     ]

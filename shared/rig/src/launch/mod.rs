@@ -16,6 +16,7 @@
 //! [`RunReport::read`]: crate::report::RunReport::read
 
 pub mod chaos;
+pub mod ethercat;
 pub mod faults;
 pub mod job;
 pub mod process;
@@ -66,6 +67,8 @@ pub struct RigRun {
     pub config: Option<PathBuf>,
     /// Given to controller-proc and plant-proc.
     pub gains: Option<PathBuf>,
+    /// The plant loop's binary: plant-proc, or bridge-proc for a run through a bus.
+    pub plant_program: String,
     pub plant_args: Vec<String>,
     pub controller_args: Vec<String>,
     pub disturbance_args: Vec<String>,
@@ -113,6 +116,7 @@ impl RigRun {
             out: out.into(),
             config: None,
             gains: None,
+            plant_program: "plant-proc".into(),
             plant_args: Vec::new(),
             controller_args: Vec::new(),
             disturbance_args: Vec::new(),
@@ -123,7 +127,8 @@ impl RigRun {
         }
     }
 
-    fn common(&self) -> Vec<String> {
+    /// The arguments every process of the run gets (the rig's name, the configuration).
+    pub fn common(&self) -> Vec<String> {
         let mut common = vec!["--rig".to_string(), self.rig.clone()];
         if let Some(c) = &self.config {
             common.extend(["--config".into(), c.to_string_lossy().into_owned()]);
@@ -189,15 +194,16 @@ impl RigRun {
         plant.extend(self.plant_args.iter().cloned());
         let plant = self.start_one(
             bin_dir,
-            "plant-proc",
+            &self.plant_program,
             plant,
             &self.sink("plant", Some("summary.txt"), self.echo_plant),
         )?;
         if let Some(dir) = &self.logs {
             let pids = format!(
-                "disturbance-proc {}\ncontroller-proc {}\nplant-proc {}\n",
+                "disturbance-proc {}\ncontroller-proc {}\n{} {}\n",
                 disturbance.pid(),
                 controller.pid(),
+                self.plant_program,
                 plant.pid()
             );
             let path = dir.join("pids.txt");
@@ -360,7 +366,7 @@ impl Running {
             Err(e) => e.to_string(),
         };
         let mut processes: Vec<ProcessEnd> = [
-            ("plant-proc", &plant),
+            (run.plant_program.as_str(), &plant),
             ("controller-proc", &controller),
             ("disturbance-proc", &disturbance),
         ]

@@ -158,6 +158,10 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
         record_every: 1,
         live: None,
         limit_s: None,
+        plant: job::PlantKind::Sim,
+        drives: None,
+        bus_capture: None,
+        inject: Vec::new(),
     };
     let end = job::run(&rig, bin_dir, interrupt)?;
     write(&dir.join("rig.txt"), &end.summary)?;

@@ -259,7 +259,7 @@ pub fn run(args: &SoakArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<So
         }
     })?;
     drop(stress);
-    let mut failed = super::job::failed(&outputs);
+    let mut failed = super::job::failed(&outputs, "plant-proc");
     let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap_or_default();
     let plants_report = std::fs::read_to_string(dir.join("report.json")).is_ok_and(|t| t.contains("\"ticks\""));
     let report = if plants_report {

@@ -1,0 +1,175 @@
+//! The EtherCAT bridge against the emulated drives, over real frames on a veth pair in a
+//! network namespace of its own (`rig-proc run --plant ethercat-sim`, through the launcher).
+//!
+//! These need root (a namespace, a veth pair, raw sockets), as `scripts/test.sh` runs them.
+
+use cdpr_rig::Mode;
+use cdpr_rig::launch::job::{self, JobArgs, PlantKind};
+use cdpr_tests::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+fn require_root() {
+    // SAFETY: a plain getter.
+    let uid = unsafe { libc::geteuid() };
+    assert_eq!(
+        uid, 0,
+        "the EtherCAT tests need root (network namespaces, veth pairs, raw sockets): run them as scripts/test.sh does"
+    );
+}
+
+fn bin_dir() -> PathBuf {
+    binary("bridge-proc").parent().expect("target/<profile>").to_path_buf()
+}
+
+/// A run through the bus: `rig-proc run --plant ethercat-sim` with these settings.
+fn bus_run(
+    test: &str,
+    dir: &Path,
+    mode: Mode,
+    seconds: f64,
+    config: &Path,
+    drives: &Path,
+    inject: &[&str],
+) -> job::JobEnd {
+    let args = JobArgs {
+        duration: Some(seconds),
+        mode,
+        out: Some(dir.to_path_buf()),
+        config: Some(config.to_path_buf()),
+        gains: None,
+        rig: Some(unique_rig(test)),
+        no_record: true,
+        record_every: 1,
+        live: None,
+        limit_s: Some(seconds + 90.0),
+        plant: PlantKind::EthercatSim,
+        drives: Some(drives.to_path_buf()),
+        bus_capture: None,
+        inject: inject.iter().map(|s| s.to_string()).collect(),
+    };
+    job::run(&args, &bin_dir(), &AtomicBool::new(false)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The example drive file with its homing on the encoders' own grid: the reference count's
+/// length is a whole number of counts, so the bridge's lengths fall on the grid a simulated
+/// encoder of one count's resolution has.
+fn drives_on_the_grid(dir: &Path) -> (PathBuf, f64, f64) {
+    let file = cdpr_ethercat_example();
+    let d = &file.drives[0];
+    let q = d.length_per_count_m();
+    let reference = (2.0 / q).round() as i64;
+    let text = std::fs::read_to_string(example_path())
+        .expect("example drive file")
+        .replace(
+            "homing = { kind = \"absolute\", reference_count = 0, length_m = 2.0 }",
+            &format!(
+                "homing = {{ kind = \"absolute\", reference_count = {reference}, length_m = {:?} }}",
+                reference as f64 * q
+            ),
+        );
+    // The brakes open 20 ms after the enable (the emulated drives'): the controller takes over
+    // 1 ms after, so the platform has not moved off its start on the quantised pre-load.
+    let text = text.replace("preload_ms = 50", "preload_ms = 21");
+    let path = dir.join("drives.toml");
+    std::fs::write(&path, text).expect("write drives");
+    (path, q, d.tension_per_permille_n())
+}
+
+fn example_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/ethercat/drives.toml")
+}
+
+fn cdpr_ethercat_example() -> cdpr_ethercat::drives::DriveFile {
+    cdpr_ethercat::drives::DriveFile::parse(&std::fs::read_to_string(example_path()).expect("example")).expect("parses")
+}
+
+/// What the processes of a run said (for a failure's message).
+fn logs(dir: &Path) -> String {
+    ["plant", "controller", "disturbance", "drives-sim"]
+        .iter()
+        .map(|n| {
+            format!(
+                "{n}.log: {}",
+                std::fs::read_to_string(dir.join(format!("{n}.log"))).unwrap_or_default()
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The applied tensions of a trace, by tick.
+fn tensions(dir: &Path) -> Vec<[f64; 4]> {
+    read_trace(dir).iter().map(|r| [r[7], r[8], r[9], r[10]]).collect()
+}
+
+#[test]
+fn in_lockstep_two_bus_runs_are_identical_and_follow_the_simulation_with_its_delay_and_quantisation() {
+    require_root();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let (drives, length_q, tension_q) = drives_on_the_grid(tmp.path());
+    // The simulation with what the bus adds: one tick of delay, encoder counts, per-mille
+    // torques; otherwise ideal winches, no noise, no disturbance (the emulated drives have none).
+    let config = tmp.path().join("cmp.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[disturbance]\nkind = \"none\"\n\n[realism]\nsetting = \"realistic\"\nencoder-resolution-m = {length_q:?}\nlength-noise-m = 0.0\nactuator-lag-s = 0.0\ntension-rate-n-s = inf\ndelay-ticks = 1\ntension-quantum-n = {tension_q:?}\n"
+        ),
+    )
+    .expect("write config");
+    let seconds = 4.0;
+    let a = tmp.path().join("bus-a");
+    let b = tmp.path().join("bus-b");
+    for dir in [&a, &b] {
+        let end = bus_run("lockstep-eq", dir, Mode::Lockstep, seconds, &config, &drives, &[]);
+        assert!(
+            end.failed.is_empty(),
+            "{:?}: {}\n{}",
+            end.failed,
+            end.summary,
+            logs(dir)
+        );
+    }
+    let (ta, tb) = (tensions(&a), tensions(&b));
+    assert_eq!(ta.len(), 4000);
+    assert_eq!(ta, tb, "two lockstep runs through the bus give the same tensions");
+    let books = report(&a);
+    let bus = books.bus.as_ref().expect("bus books");
+    assert_eq!(
+        (books.lost_samples, bus.lost_exchanges, bus.wkc_mismatches, bus.not_op),
+        (0, 0, 0, 0)
+    );
+
+    let sim = tmp.path().join("sim");
+    let mut r = rig_run(&unique_rig("lockstep-eq-sim"), &sim);
+    r.config = Some(config.clone());
+    r.plant_args = ["--mode", "lockstep", "--duration", "4", "--trace"]
+        .map(String::from)
+        .to_vec();
+    let o = launch(&r);
+    assert!(o.plant.status.success(), "{}", stderr(&o.plant));
+    let ts = tensions(&sim);
+    assert_eq!(ts.len(), ta.len());
+    // Per tick, the largest difference of a cable's tension, in quanta.
+    let mut quanta: Vec<f64> = ta
+        .iter()
+        .zip(&ts)
+        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0.0f64, f64::max) / tension_q)
+        .collect();
+    quanta.sort_by(f64::total_cmp);
+    let at = |share: f64| quanta[((quanta.len() - 1) as f64 * share) as usize];
+    let (median, p99, worst) = (at(0.5), at(0.99), at(1.0));
+    let rmse = |d: &Path| report(d).tracking.rmse_m;
+    let (bus_rmse, sim_rmse) = (rmse(&a), rmse(&sim));
+    eprintln!(
+        "bus against simulation, tension difference per tick in quanta of {tension_q:.4} N: median {median:.2}, p99 {p99:.2}, max {worst:.2}; RMSE {bus_rmse:.4e} m (from the encoders) against {sim_rmse:.4e} m"
+    );
+    // The same loop up to the quantised feedback's own flips: a tick's count changes a tick
+    // earlier or later from a start a pre-load's millisecond apart (docs/ethercat.md).
+    let close = median <= 1.0 + 1e-9 && p99 <= 4.0 && (bus_rmse - sim_rmse).abs() <= 0.02 * sim_rmse;
+    if !close {
+        let kept = tmp.keep();
+        panic!("the bus run is not the simulation's (runs kept in {})", kept.display());
+    }
+}
