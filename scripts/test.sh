@@ -6,7 +6,7 @@
 # that scripts/node-env.sh installs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
+scripts/setup.sh iproute2 tshark
 scripts/python-env.sh >/dev/null
 scripts/node-env.sh >/dev/null
 cargo build --workspace --bins --locked

@@ -173,3 +173,108 @@ fn in_lockstep_two_bus_runs_are_identical_and_follow_the_simulation_with_its_del
         panic!("the bus run is not the simulation's (runs kept in {})", kept.display());
     }
 }
+
+/// The repository's root.
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The Python venv of scripts/python-env.sh (with pysoem).
+fn python() -> PathBuf {
+    let o = std::process::Command::new(repo().join("scripts/python-env.sh"))
+        .output()
+        .expect("python-env.sh starts");
+    assert!(o.status.success(), "python-env.sh: {}", stderr(&o));
+    PathBuf::from(stdout(&o).trim())
+}
+
+/// The emulated drives alone on a segment of their own (no bridge), real-time pace.
+fn segment(
+    test: &str,
+    dir: &Path,
+    opts: &cdpr_rig::launch::ethercat::SegmentOptions,
+) -> cdpr_rig::launch::ethercat::Segment {
+    let rig = unique_rig(test);
+    let common = vec!["--rig".to_string(), rig.clone()];
+    cdpr_rig::launch::ethercat::Segment::create(&rig, &bin_dir(), &common, opts, dir).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn soem_scans_the_emulated_drives_brings_them_to_op_and_sees_their_refusals() {
+    require_root();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let seg = segment("soem", tmp.path(), &Default::default());
+    let o = std::process::Command::new(python())
+        .arg(repo().join("python/tools/soem_check.py"))
+        .arg(&seg.interface)
+        .output()
+        .expect("python starts");
+    let ended = seg.finish(std::time::Duration::from_secs(5)).expect("the segment ends");
+    assert!(o.status.success(), "soem_check.py: {}", stderr(&o));
+    assert_eq!(ended, "exit 0");
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).trim()).expect("one JSON object");
+    let file = cdpr_ethercat_example();
+    assert_eq!(v["found"], 4, "{v}");
+    for (i, s) in v["slaves"].as_array().expect("slaves").iter().enumerate() {
+        let d = file
+            .drives
+            .iter()
+            .find(|d| d.position == i)
+            .expect("a drive at the position");
+        assert_eq!(
+            (s["vendor"].as_u64(), s["product"].as_u64()),
+            (Some(u64::from(d.vendor_id)), Some(u64::from(d.product_code)))
+        );
+        assert_eq!(s["name"], "CDPR-WINCH-402");
+        assert_eq!(
+            v["sii_vendor"][i].as_u64(),
+            Some(u64::from(d.vendor_id)),
+            "the vendor id read from the SII"
+        );
+    }
+    assert_eq!(
+        v["sii_protocols"],
+        serde_json::json!([4, 4, 4, 4]),
+        "CoE in the SII's mailbox protocols"
+    );
+    assert_eq!(
+        v["output_bytes"],
+        serde_json::json!([7, 7, 7, 7]),
+        "the RxPDO's 7 bytes"
+    );
+    assert_eq!(
+        v["input_bytes"],
+        serde_json::json!([15, 15, 15, 15]),
+        "the TxPDO's 15 bytes"
+    );
+    assert_eq!((v["safe_op"].as_bool(), v["op"].as_bool()), (Some(true), Some(true)));
+    assert_eq!(
+        v["rated_torque_mnm"],
+        serde_json::json!([640, 640, 640, 640]),
+        "0x6076 by SDO"
+    );
+    assert_eq!(
+        v["mode"],
+        serde_json::json!([0, 0, 0, 0]),
+        "0x6060 by SDO: the drive's own default before a bridge sets it"
+    );
+    assert_eq!(v["unknown_object"], 0x0602_0000, "an unknown object's abort code");
+    assert_eq!(
+        (v["wkc_last"].as_u64(), v["expected_wkc"].as_u64()),
+        (Some(12), Some(12))
+    );
+    // Shutdown in the outputs: every drive "ready to switch on" (0x21 under 0x6F), remote.
+    for sw in v["statuswords"].as_array().expect("statuswords") {
+        assert_eq!(sw.as_u64().map(|w| w & 0x6F), Some(0x21), "{sw}");
+    }
+    // 300 ms without process data: every drive to SAFE-OP with its error bit and 0x001B.
+    for s in v["after_silence"].as_array().expect("after silence") {
+        assert_eq!(
+            (s["state"].as_u64(), s["al_status"].as_u64()),
+            (Some(0x14), Some(0x1B)),
+            "{s}"
+        );
+    }
+    // INIT straight to OP: refused, INIT with its error bit and 0x0011.
+    assert_eq!(v["init_to_op"], serde_json::json!({"state": 0x11, "al_status": 0x11}));
+}

@@ -109,18 +109,20 @@ pub fn serve(request: &[u8], dict: &mut impl Dictionary, state: AlState, reply: 
             _ => Err(Abort::Command),
         }
     };
-    let (cmd, extra) = match answer {
-        Ok(a) => a,
+    // An abort is an "Abort SDO Transfer" request (CoE service 2), not a response
+    // (ETG.1000.6 5.6.2.7: SOEM takes a response with command 0x80 for a sized upload).
+    let (cmd, extra, service) = match answer {
+        Ok((cmd, extra)) => (cmd, extra, SERVICE_SDO_RESPONSE),
         Err(abort) => {
             reply[HEADERS + 4..HEADERS + 8].copy_from_slice(&abort.code().to_le_bytes());
-            (0x80, 0)
+            (0x80, 0, SERVICE_SDO_REQUEST)
         }
     };
     reply[HEADERS] = cmd;
     reply[HEADERS + 1..HEADERS + 3].copy_from_slice(&index.to_le_bytes());
     reply[HEADERS + 3] = sub;
     let mailbox_len = 10 + extra;
-    header(reply, mailbox_len, counter, SERVICE_SDO_RESPONSE);
+    header(reply, mailbox_len, counter, service);
     Some(mailbox_len)
 }
 
@@ -265,6 +267,7 @@ mod tests {
         ] {
             serve(&req, &mut d, AlState::PreOp, &mut reply);
             assert_eq!(reply[8], 0x80);
+            assert_eq!(u16::from_le_bytes([reply[6], reply[7]]) >> 12, SERVICE_SDO_REQUEST);
             assert_eq!(u32::from_le_bytes([reply[12], reply[13], reply[14], reply[15]]), code);
         }
     }

@@ -345,6 +345,12 @@ impl Dictionary for Drive {
                     _ => Err(Abort::NoSubindex),
                 }
             }
+            // The sync managers' communication types: mailbox out, mailbox in, outputs, inputs.
+            0x1C00 => match sub {
+                0 => put(out, [4u8]),
+                1..=4 => put(out, [sub]),
+                _ => Err(Abort::NoSubindex),
+            },
             object::RX_PDO_ASSIGN | object::TX_PDO_ASSIGN => match sub {
                 0 => put(out, [1u8]),
                 1 => put(
@@ -379,7 +385,7 @@ impl Dictionary for Drive {
     fn download(&mut self, index: u16, sub: u8, data: &[u8], state: AlState) -> Result<(), Abort> {
         let pre_op = state == AlState::PreOp;
         match (index, sub) {
-            (object::DEVICE_TYPE | 0x1008 | object::IDENTITY, _) => Err(Abort::WriteReadOnly),
+            (object::DEVICE_TYPE | 0x1008 | object::IDENTITY | 0x1C00, _) => Err(Abort::WriteReadOnly),
             (
                 object::ERROR_CODE
                 | object::STATUSWORD

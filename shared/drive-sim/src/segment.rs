@@ -323,3 +323,72 @@ impl Segment {
         &self.injections.fired
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cdpr_ethercat::drives::EXAMPLE;
+    use cdpr_ethercat::frame::{Command, FrameBuilder, station};
+
+    fn segment() -> Segment {
+        let file = DriveFile::parse(EXAMPLE).expect("example");
+        Segment::new(&file, &Scenario::paper(), Injections::default()).expect("segment")
+    }
+
+    /// The working counters of a frame's datagrams after the segment answered it.
+    fn wkcs(seg: &mut Segment, frame: &mut [u8]) -> Vec<u16> {
+        seg.answer(frame, 0).expect("answered");
+        let mut walk = Datagrams::new(frame).expect("still a frame");
+        let mut out = Vec::new();
+        while let Some(d) = walk.next(frame) {
+            out.push(d.wkc(frame));
+        }
+        out
+    }
+
+    #[test]
+    fn datagrams_are_counted_by_the_devices_they_reach_and_nowhere_else() {
+        let mut seg = segment();
+        // Station addresses 0x1000.. by position, as a MainDevice gives them.
+        let mut f = FrameBuilder::new([0x10; 6]);
+        for i in 0..4u16 {
+            f = f.push(
+                Command::Apwr,
+                i as u8,
+                station(0u16.wrapping_sub(i), 0x0010),
+                &(0x1000 + i).to_le_bytes(),
+            );
+        }
+        let mut frame = f.build();
+        assert_eq!(wkcs(&mut seg, &mut frame), [1, 1, 1, 1]);
+        assert_eq!(frame[6], 0x12, "the first device set the U/L bit of the source address");
+        let mut frame = FrameBuilder::new([0x10; 6])
+            .push(Command::Brd, 0, station(0, 0x0000), &[0])
+            .push(Command::Fprd, 1, station(0x1002, 0x0130), &[0, 0])
+            .push(Command::Fprd, 2, station(0x2000, 0x0130), &[0, 0])
+            .push(Command::Lrd, 3, 0x0001_0000, &[0; 8])
+            .push(Command::Fpwr, 4, station(0x1001, 0x1080), &[0; 4])
+            .build();
+        // Broadcast: all four; one station; an unknown station and an unmapped logical address:
+        // none; a write into the mailbox-in window (SM1 not configured yet, plain memory): one.
+        assert_eq!(wkcs(&mut seg, &mut frame), [4, 1, 0, 0, 1]);
+    }
+
+    #[test]
+    fn an_invalid_state_request_is_refused_with_its_code_and_a_reset_acknowledges_it() {
+        let mut seg = segment();
+        let mut frame = FrameBuilder::new([0x10; 6])
+            .push(Command::Bwr, 0, station(0, 0x0120), &0x0008u16.to_le_bytes())
+            .build();
+        seg.answer(&mut frame, 0).expect("answered");
+        for u in &seg.units {
+            assert_eq!(u.esc.state(), coe::AlState::Init);
+            assert_eq!(u.esc.status(), (true, crate::esc::code::INVALID_STATE_CHANGE));
+        }
+        let mut frame = FrameBuilder::new([0x10; 6])
+            .push(Command::Bwr, 0, station(0, 0x0120), &0x0011u16.to_le_bytes())
+            .build();
+        seg.answer(&mut frame, 0).expect("answered");
+        assert!(seg.units.iter().all(|u| u.esc.status() == (false, 0)));
+    }
+}
