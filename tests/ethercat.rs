@@ -23,20 +23,23 @@ fn bin_dir() -> PathBuf {
 }
 
 /// A run through the bus: `rig-proc run --plant ethercat-sim` with these settings.
+/// `capture`: the bridge's pcap of every frame.
+#[allow(clippy::too_many_arguments)]
 fn bus_run(
     test: &str,
     dir: &Path,
     mode: Mode,
     seconds: f64,
-    config: &Path,
-    drives: &Path,
+    config: Option<&Path>,
+    drives: Option<&Path>,
     inject: &[&str],
+    capture: Option<&Path>,
 ) -> job::JobEnd {
     let args = JobArgs {
         duration: Some(seconds),
         mode,
         out: Some(dir.to_path_buf()),
-        config: Some(config.to_path_buf()),
+        config: config.map(Path::to_path_buf),
         gains: None,
         rig: Some(unique_rig(test)),
         no_record: true,
@@ -44,8 +47,8 @@ fn bus_run(
         live: None,
         limit_s: Some(seconds + 90.0),
         plant: PlantKind::EthercatSim,
-        drives: Some(drives.to_path_buf()),
-        bus_capture: None,
+        drives: drives.map(Path::to_path_buf),
+        bus_capture: capture.map(Path::to_path_buf),
         inject: inject.iter().map(|s| s.to_string()).collect(),
     };
     job::run(&args, &bin_dir(), &AtomicBool::new(false)).unwrap_or_else(|e| panic!("{e}"))
@@ -122,7 +125,16 @@ fn in_lockstep_two_bus_runs_are_identical_and_follow_the_simulation_with_its_del
     let a = tmp.path().join("bus-a");
     let b = tmp.path().join("bus-b");
     for dir in [&a, &b] {
-        let end = bus_run("lockstep-eq", dir, Mode::Lockstep, seconds, &config, &drives, &[]);
+        let end = bus_run(
+            "lockstep-eq",
+            dir,
+            Mode::Lockstep,
+            seconds,
+            Some(&config),
+            Some(&drives),
+            &[],
+            None,
+        );
         assert!(
             end.failed.is_empty(),
             "{:?}: {}\n{}",
@@ -277,4 +289,85 @@ fn soem_scans_the_emulated_drives_brings_them_to_op_and_sees_their_refusals() {
     }
     // INIT straight to OP: refused, INIT with its error bit and 0x0011.
     assert_eq!(v["init_to_op"], serde_json::json!({"state": 0x11, "al_status": 0x11}));
+}
+
+/// tshark's fields of the frames of `pcap` that `filter` keeps, one line each.
+fn tshark(pcap: &Path, filter: &str, fields: &[&str]) -> Vec<String> {
+    let mut cmd = std::process::Command::new("tshark");
+    cmd.arg("-r").arg(pcap).args(["-Y", filter, "-T", "fields"]);
+    for f in fields {
+        cmd.args(["-e", f]);
+    }
+    let o = cmd.output().expect("tshark starts (scripts/setup.sh installs it)");
+    assert!(o.status.success(), "tshark: {}", stderr(&o));
+    stdout(&o).lines().map(str::to_string).collect()
+}
+
+#[test]
+fn wiresharks_dissector_reads_the_capture_as_ethercat_one_exchange_per_tick_and_the_start_up() {
+    require_root();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let pcap = tmp.path().join("bus.pcap");
+    let dir = tmp.path().join("run");
+    let end = bus_run("tshark", &dir, Mode::Lockstep, 2.0, None, None, &[], Some(&pcap));
+    assert!(end.failed.is_empty(), "{:?}\n{}", end.failed, logs(&dir));
+    let books = report(&dir);
+    let bus = books.bus.as_ref().expect("bus books");
+    assert_eq!(
+        bus.captured_frames,
+        Some(bus.frames_sent + bus.frames_returned + bus.stray_replies + bus.frames_ignored)
+    );
+    // The cyclic exchange: one LRW per exchange (the run's 2000 ticks and those before and
+    // after it), each back from the drives (source 12:10:..) with working counter 12.
+    let replies = tshark(
+        &pcap,
+        "ecat.sub1.cmd == 0x0c && eth.src == 12:10:10:10:10:10",
+        &["ecat.sub1.cnt"],
+    );
+    assert_eq!(
+        replies.len() as u64,
+        bus.exchanges,
+        "one process-data frame per exchange"
+    );
+    assert!(bus.exchanges >= 2000);
+    assert!(replies.iter().all(|c| c == "12"), "every working counter 12");
+    // The start-up: EEPROM reads, each drive's state requests in order, the SDO writes.
+    let eeprom = tshark(
+        &pcap,
+        "ecat.cmd == 5 && ecat.ado == 0x0502 && eth.src == 10:10:10:10:10:10",
+        &["ecat.adp"],
+    );
+    assert!(eeprom.len() >= 4 * 10, "{} EEPROM reads", eeprom.len());
+    let states = tshark(
+        &pcap,
+        "ecat.cmd == 5 && ecat.ado == 0x0120 && eth.src == 10:10:10:10:10:10",
+        &["ecat.adp", "ecat.reg.alctrl"],
+    );
+    for station in ["0x1000", "0x1001", "0x1002", "0x1003"] {
+        let asked: Vec<&str> = states
+            .iter()
+            .filter(|l| l.starts_with(station))
+            .filter_map(|l| l.split('\t').nth(1))
+            .collect();
+        assert_eq!(
+            &asked[..3],
+            ["0x0002", "0x0004", "0x0008"],
+            "{station}: PRE-OP, SAFE-OP, OP"
+        );
+    }
+    let sdos = tshark(
+        &pcap,
+        "ecat_mailbox.coe.sdoidx && eth.src == 10:10:10:10:10:10",
+        &["ecat.adp", "ecat_mailbox.coe.sdoidx"],
+    );
+    for object in [
+        "0x6060", "0x6072", "0x6080", "0x605a", "0x605e", "0x1600", "0x1a00", "0x1c12", "0x1c13",
+    ] {
+        let drives = sdos
+            .iter()
+            .filter(|l| l.ends_with(object))
+            .map(|l| l.split('\t').next())
+            .collect::<std::collections::BTreeSet<_>>();
+        assert_eq!(drives.len(), 4, "an SDO to {object} for each drive");
+    }
 }

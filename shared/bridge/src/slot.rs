@@ -490,6 +490,7 @@ impl BusSlot {
             frames_sent: counts.sent,
             frames_returned: counts.received,
             stray_replies: counts.stray,
+            frames_ignored: counts.ignored,
             send_errors: counts.send_errors,
             al_recoveries: self.books.al_recoveries,
             torques_clamped: self.books.clamped,

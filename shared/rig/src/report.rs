@@ -212,6 +212,9 @@ pub struct BusReport {
     pub frames_sent: u64,
     pub frames_returned: u64,
     pub stray_replies: u64,
+    /// Frames on the interface that were not replies to the bridge (another sender's).
+    #[serde(default)]
+    pub frames_ignored: u64,
     pub send_errors: u64,
     /// AL recoveries requested (a drive back to OP after its watchdog or a link loss).
     pub al_recoveries: u64,
