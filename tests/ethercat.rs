@@ -26,7 +26,7 @@ fn bin_dir() -> PathBuf {
 /// `capture`: the bridge's pcap of every frame.
 #[allow(clippy::too_many_arguments)]
 fn bus_run(
-    test: &str,
+    rig: &str,
     dir: &Path,
     mode: Mode,
     seconds: f64,
@@ -41,7 +41,7 @@ fn bus_run(
         out: Some(dir.to_path_buf()),
         config: config.map(Path::to_path_buf),
         gains: None,
-        rig: Some(unique_rig(test)),
+        rig: Some(rig.to_string()),
         no_record: true,
         record_every: 1,
         live: None,
@@ -309,7 +309,16 @@ fn wiresharks_dissector_reads_the_capture_as_ethercat_one_exchange_per_tick_and_
     let tmp = tempfile::tempdir().expect("tempdir");
     let pcap = tmp.path().join("bus.pcap");
     let dir = tmp.path().join("run");
-    let end = bus_run("tshark", &dir, Mode::Lockstep, 2.0, None, None, &[], Some(&pcap));
+    let end = bus_run(
+        &unique_rig("tshark"),
+        &dir,
+        Mode::Lockstep,
+        2.0,
+        None,
+        None,
+        &[],
+        Some(&pcap),
+    );
     assert!(end.failed.is_empty(), "{:?}\n{}", end.failed, logs(&dir));
     let books = report(&dir);
     let bus = books.bus.as_ref().expect("bus books");
@@ -370,4 +379,164 @@ fn wiresharks_dissector_reads_the_capture_as_ethercat_one_exchange_per_tick_and_
             .collect::<std::collections::BTreeSet<_>>();
         assert_eq!(drives.len(), 4, "an SDO to {object} for each drive");
     }
+}
+
+/// The emulated drives' books of a run (`drives-sim.json`).
+fn sim_books(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("drives-sim.json")).expect("drives-sim.json")).expect("JSON")
+}
+
+/// What must hold of every bus run: the platform never dropped 1 mm (at an enable, a fault,
+/// a link loss, the stop), no tension was not finite, no torque over a drive's limit.
+fn assert_held_safely(dir: &Path) {
+    let sim = sim_books(dir);
+    let drop = sim["max_drop_m"].as_f64().expect("max_drop_m");
+    assert!(
+        drop < 1e-3,
+        "the platform dropped {:.3} mm: {}",
+        drop * 1e3,
+        sim["holds"]
+    );
+    assert_eq!(sim["nan_steps"], 0);
+    for d in sim["drives"].as_array().expect("drives") {
+        assert_eq!(d["torques_over_limit"], 0, "{d}");
+    }
+    let books = report(dir);
+    let bus = books.bus.as_ref().expect("bus books");
+    assert_eq!((bus.torques_not_finite, books.faults.nan_applied), (0, 0));
+}
+
+#[test]
+fn a_drive_fault_and_a_link_loss_hold_the_platform_on_its_brakes_and_the_bridge_rejoins() {
+    require_root();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = tmp.path().join("run");
+    let rig = unique_rig("faults");
+    let (host, _) = cdpr_rig::launch::ethercat::interfaces(&rig);
+    // The link: down for 100 ms, 4 s into the run (the bridge's end of the pair).
+    let cut = std::thread::spawn(move || {
+        let up = |state: &str| {
+            std::process::Command::new("ip")
+                .args(["link", "set", &host, state])
+                .status()
+                .is_ok_and(|s| s.success())
+        };
+        let began = std::time::Instant::now();
+        while !std::process::Command::new("ip")
+            .args(["link", "show", &host])
+            .output()
+            .is_ok_and(|o| o.status.success())
+        {
+            assert!(began.elapsed().as_secs() < 30, "the segment never came");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        std::thread::sleep(std::time::Duration::from_secs(5));
+        let down = up("down");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        down && up("up")
+    });
+    let end = bus_run(
+        &rig,
+        &dir,
+        Mode::Realtime,
+        9.0,
+        None,
+        None,
+        &["t=2:fault=1:0x2320"],
+        None,
+    );
+    assert!(cut.join().expect("the link's thread"), "the link went down and up");
+    assert!(end.failed.is_empty(), "{:?}\n{}", end.failed, logs(&dir));
+    assert_held_safely(&dir);
+    let books = report(&dir);
+    let bus = books.bus.as_ref().expect("bus books");
+    // The drive and its code, said; then the drives' own watchdog faults of the link loss.
+    assert!(
+        bus.faults
+            .iter()
+            .any(|f| f.contains("drive winch-2 (position 1) fault, error code 0x2320")),
+        "{:?}",
+        bus.faults
+    );
+    assert!(
+        bus.faults.iter().any(|f| f.contains("error code 0x8130")),
+        "{:?}",
+        bus.faults
+    );
+    assert!(
+        books
+            .warnings
+            .iter()
+            .any(|w| w.contains("winch-2") && w.contains("0x2320"))
+    );
+    // Held for each, then running again (the file says rejoin).
+    let phases = &bus.phases;
+    let held = |what: &str| {
+        phases
+            .iter()
+            .position(|p| p.contains("holding on the brakes") && p.contains(what))
+    };
+    let fault = held("faulted, error code 0x2320").expect("held for the drive fault");
+    let link = held("the bus failed").expect("held for the link loss");
+    for at in [fault, link] {
+        assert!(
+            phases[at..]
+                .iter()
+                .any(|p| p.contains("running the controller's tensions")),
+            "{phases:?}"
+        );
+    }
+    assert!(phases.last().is_some_and(|p| p.contains("the run ended")), "{phases:?}");
+    assert_eq!(books.ticks, 9000, "the run went on to its end");
+}
+
+#[test]
+fn with_on_fault_end_a_drive_fault_ends_the_run_on_the_brakes_and_says_which_drive() {
+    require_root();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let drives = tmp.path().join("drives.toml");
+    let text = std::fs::read_to_string(example_path())
+        .expect("example")
+        .replace("on_fault = \"rejoin\"", "on_fault = \"end\"");
+    std::fs::write(&drives, text).expect("write drives");
+    let dir = tmp.path().join("run");
+    let end = bus_run(
+        &unique_rig("fault-end"),
+        &dir,
+        Mode::Lockstep,
+        4.0,
+        None,
+        Some(&drives),
+        &["t=1:fault=3:0x7300"],
+        None,
+    );
+    assert_eq!(end.failed.len(), 1, "{:?}", end.failed);
+    assert!(end.failed[0].starts_with("bridge-proc exit 1"), "{:?}", end.failed);
+    let log = std::fs::read_to_string(dir.join("plant.log")).expect("plant.log");
+    assert!(
+        log.contains("the drives were stopped: a drive faulted and the drive file says on_fault = \"end\""),
+        "{log}"
+    );
+    assert_held_safely(&dir);
+    let books = report(&dir);
+    assert!(
+        books.stopped_early && books.ticks < 4000,
+        "ended early: {} ticks",
+        books.ticks
+    );
+    let bus = books.bus.as_ref().expect("bus books");
+    assert!(
+        bus.faults
+            .iter()
+            .any(|f| f.contains("drive winch-4 (position 3) fault, error code 0x7300")),
+        "{:?}",
+        bus.faults
+    );
+    assert!(
+        bus.phases
+            .last()
+            .is_some_and(|p| p.contains("held for good: drive at position 3 faulted")),
+        "{:?}",
+        bus.phases
+    );
 }

@@ -90,6 +90,7 @@ fn run(args: SimArgs, Loaded { scenario, rig, .. }: Loaded) -> Result<(), Failur
                 "max_speed_rpm": u.drive.settings().1,
                 "mode": u.drive.settings().2,
                 "watchdog_trips": u.esc.books.watchdog_trips,
+                "torques_over_limit": u.drive.over_limit,
                 "refused_transitions": u.esc.books.refused_transitions,
             })
         })
@@ -101,6 +102,10 @@ fn run(args: SimArgs, Loaded { scenario, rig, .. }: Loaded) -> Result<(), Failur
         "injected": segment.injected().iter().map(|(w, i)| format!("{w:?} {i:?}")).collect::<Vec<_>>(),
         "drives": drives,
         "final_position_m": [p.x, p.y, p.z],
+        "holds": segment.holds,
+        "holds_lost": segment.holds_lost,
+        "max_drop_m": segment.max_drop_m(),
+        "nan_steps": segment.nan_steps,
         "captured_frames": captured,
     });
     let text = serde_json::to_string_pretty(&report).unwrap_or_default();

@@ -189,10 +189,13 @@ fn run(
                 }
                 Ok(data.len())
             });
-            match sent {
-                Ok(_) => counters.sent.fetch_add(1, Ordering::Relaxed),
-                Err(_) => counters.send_errors.fetch_add(1, Ordering::Relaxed),
-            };
+            if sent.is_err() {
+                // The link is down (or the socket refused): the frame stays queued and goes at
+                // the next wake, rather than being tried again at once in a spin.
+                counters.send_errors.fetch_add(1, Ordering::Relaxed);
+                break;
+            }
+            counters.sent.fetch_add(1, Ordering::Relaxed);
         }
         for f in &mut fds {
             f.revents = 0;

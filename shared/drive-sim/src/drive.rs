@@ -70,6 +70,8 @@ pub struct Drive {
     velocity: i32,
     /// An emergency message to send (its error code), once.
     pub emergency: Option<u16>,
+    /// Target torques over 0x6072 (clamped by the drive; a bridge should never send one).
+    pub over_limit: u64,
 }
 
 impl Drive {
@@ -108,6 +110,7 @@ impl Drive {
             position: 0,
             velocity: 0,
             emergency: None,
+            over_limit: 0,
             spec,
         }
     }
@@ -159,7 +162,10 @@ impl Drive {
             let Some(b) = outputs.get(at..at + n) else { return };
             match e.index {
                 object::CONTROLWORD => self.set_controlword(u16::from_le_bytes([b[0], b[1]])),
-                object::TARGET_TORQUE => self.target_torque = i16::from_le_bytes([b[0], b[1]]),
+                object::TARGET_TORQUE => {
+                    self.target_torque = i16::from_le_bytes([b[0], b[1]]);
+                    self.over_limit += u64::from(self.target_torque.unsigned_abs() > self.max_torque);
+                }
                 object::MAX_TORQUE => self.max_torque = u16::from_le_bytes([b[0], b[1]]).min(4000),
                 object::MODES_OF_OPERATION => self.mode = b[0] as i8,
                 _ => {}

@@ -43,6 +43,28 @@ pub struct SegmentBooks {
     pub emergencies: u64,
 }
 
+/// A stay of the platform on (or between) its brakes: from the first brake not open to all
+/// open again, with how far the platform sank meanwhile.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Hold {
+    pub from_s: f64,
+    /// `None`: still held at the end.
+    pub to_s: Option<f64>,
+    /// The platform's height when the hold began, and the lowest it was during it, metres.
+    pub z_start_m: f64,
+    pub z_min_m: f64,
+}
+
+impl Hold {
+    /// How far the platform dropped during the hold, metres.
+    pub fn drop_m(&self) -> f64 {
+        (self.z_start_m - self.z_min_m).max(0.0)
+    }
+}
+
+/// How many holds a run keeps (the rest are counted).
+pub const HOLDS: usize = 256;
+
 /// What the segment tells the socket to do with a frame it answered.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Answer {
@@ -65,6 +87,11 @@ pub struct Segment {
     pub books: SegmentBooks,
     /// The tensions the cables carried in the last step, by cable.
     applied_n: Vec4,
+    /// The platform's holds, the one going on last.
+    pub holds: Vec<Hold>,
+    pub holds_lost: u64,
+    /// A step in which a tension was not finite (never: the drives clamp).
+    pub nan_steps: u64,
 }
 
 /// Why a segment cannot be built.
@@ -129,7 +156,17 @@ impl Segment {
             injections,
             books: SegmentBooks::default(),
             applied_n: hold,
+            holds: Vec::with_capacity(HOLDS),
+            holds_lost: 0,
+            nan_steps: 0,
         };
+        let z = seg.plant.state.position_m.z;
+        seg.holds.push(Hold {
+            from_s: 0.0,
+            to_s: None,
+            z_start_m: z,
+            z_min_m: z,
+        });
         seg.refresh_inputs();
         Ok(seg)
     }
@@ -291,11 +328,39 @@ impl Segment {
             }
         }
         self.applied_n = tensions;
+        self.nan_steps += u64::from((tensions * 0.0).sum().is_nan());
         // A plant that cannot be integrated (on an anchor) stands still; the bridge sees it
         // in the encoders.
         let _ = self.plant.step(&tensions, &Vec3::zeros(), dt);
         self.books.steps += 1;
+        self.book_hold();
         self.refresh_inputs();
+    }
+
+    /// The holds' books after a step.
+    fn book_hold(&mut self) {
+        let t = self.t_s();
+        let z = self.plant.state.position_m.z;
+        let all_open = self.units.iter().all(|u| u.drive.brake() == Brake::Open);
+        let room = self.holds.len() < HOLDS;
+        let open_hold = self.holds.last_mut().filter(|h| h.to_s.is_none());
+        match (open_hold, all_open) {
+            (Some(h), true) => h.to_s = Some(t),
+            (Some(h), false) => h.z_min_m = h.z_min_m.min(z),
+            (None, false) if room => self.holds.push(Hold {
+                from_s: t,
+                to_s: None,
+                z_start_m: z,
+                z_min_m: z,
+            }),
+            (None, false) => self.holds_lost += 1,
+            (None, true) => {}
+        }
+    }
+
+    /// The largest drop of any hold, metres.
+    pub fn max_drop_m(&self) -> f64 {
+        self.holds.iter().map(Hold::drop_m).fold(0.0, f64::max)
     }
 
     fn refresh_inputs(&mut self) {

@@ -144,7 +144,8 @@ pub struct Drive {
     #[serde(default = "default_tx_pdo")]
     pub tx_pdo: Vec<PdoEntry>,
     /// The quick-stop option code (0x605A) and the fault reaction code (0x605E) the drive is
-    /// given. Both must make the drive apply its brake: see `docs/ethercat.md`.
+    /// given: 1 or 2 each, so that the drive holds its torque while its brake closes
+    /// (`docs/ethercat.md`).
     #[serde(default = "default_quick_stop_option")]
     pub quick_stop_option: i16,
     #[serde(default = "default_fault_reaction")]
@@ -160,9 +161,10 @@ fn default_quick_stop_option() -> i16 {
     2
 }
 
-/// 0x605E = 0: disable the drive function at once (the brake closes).
+/// 0x605E = 2: stop on the quick-stop ramp, then disable: in torque mode the drive holds its
+/// torque while the brake closes (0 would drop the torque at once: a hanging load falls).
 fn default_fault_reaction() -> i16 {
-    0
+    2
 }
 
 /// Controlword, target torque, max torque, mode (7 bytes).
@@ -408,11 +410,11 @@ impl Drive {
                 "must be 1 or 2 (stop, then disable: the brake closes); others leave a suspended platform on zero torque",
             ));
         }
-        if self.fault_reaction != 0 {
+        if !(self.fault_reaction == 1 || self.fault_reaction == 2) {
             return Err(self.field(
                 "fault_reaction",
                 self.fault_reaction,
-                "must be 0 (disable at once: the brake closes); a ramp in torque mode is zero torque on a hanging load",
+                "must be 1 or 2 (stop, then disable: the torque is held while the brake closes); 0 drops the torque at once and a hanging load falls",
             ));
         }
         self.check_mapping("rx_pdo", &self.rx_pdo, true, &[0x6040, 0x6071])?;

@@ -64,6 +64,15 @@ fn ip(args: &[&str]) -> Result<(), SegmentError> {
     })
 }
 
+/// The bridge's and the drives' ends of the veth pair of `rig`'s segment. Interface names
+/// have 15 bytes: a short hash of the rig's name tells runs apart.
+pub fn interfaces(rig: &str) -> (String, String) {
+    let tag = rig.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    }) & 0xFF_FFFF;
+    (format!("ecm{tag:06x}"), format!("ecs{tag:06x}"))
+}
+
 impl Segment {
     /// Makes the namespace and the pair for `rig` and starts drives-sim-proc of `bin_dir` in
     /// it with `common` (the rig's arguments) and `opts`; its log and books go into `out`.
