@@ -540,3 +540,230 @@ fn with_on_fault_end_a_drive_fault_ends_the_run_on_the_brakes_and_says_which_dri
         bus.phases
     );
 }
+
+/// The example drive file with `from` replaced by `to` (the first time; every time with
+/// `all`).
+fn example_with(from: &str, to: &str, all: bool) -> String {
+    let text = std::fs::read_to_string(example_path()).expect("example");
+    assert!(text.contains(from), "the example has {from:?}");
+    if all {
+        text.replace(from, to)
+    } else {
+        text.replacen(from, to, 1)
+    }
+}
+
+#[test]
+fn every_bad_drive_file_is_refused_by_name_with_exit_2_before_the_bus_opens() {
+    require_root();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let three = {
+        let t = std::fs::read_to_string(example_path()).expect("example");
+        let last = t.rfind("[[drive]]").expect("a drive");
+        t[..last].to_string()
+    };
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("not TOML", "[[drive]\nname =".into(), "drive file:"),
+        (
+            "an unknown field",
+            example_with("gear_ratio = 10.0", "gear_ratio = 10.0\ngear = 3", false),
+            "unknown field",
+        ),
+        ("three drives", three, "3 drives, the rig's robot has 4 cables"),
+        (
+            "a cable twice",
+            example_with("cable = 1", "cable = 0", false),
+            "cable = 0: another drive has it too",
+        ),
+        (
+            "a position twice",
+            example_with("position = 3", "position = 2", false),
+            "position = 2: another drive has it too",
+        ),
+        (
+            "no gear",
+            example_with("gear_ratio = 10.0", "gear_ratio = 0.0", false),
+            "gear_ratio = 0",
+        ),
+        (
+            "a drum of 2 m",
+            example_with("drum_radius_m = 0.03", "drum_radius_m = 2.0", false),
+            "drum_radius_m = 2",
+        ),
+        (
+            "a torque sign of 0",
+            example_with("torque_sign = 1", "torque_sign = 0", false),
+            "torque_sign = 0",
+        ),
+        (
+            "no torque allowed",
+            example_with("max_torque_permille = 800", "max_torque_permille = 0", false),
+            "max_torque_permille = 0",
+        ),
+        (
+            "a rated torque of 0",
+            example_with("rated_torque_mnm = 640", "rated_torque_mnm = 0", false),
+            "rated_torque_mnm = 0",
+        ),
+        (
+            "a fault reaction that drops the torque",
+            example_with(
+                "max_speed_rpm = 3000",
+                "max_speed_rpm = 3000\nfault_reaction = 0",
+                false,
+            ),
+            "fault_reaction = 0",
+        ),
+        (
+            "a quick stop that drops the torque",
+            example_with(
+                "max_speed_rpm = 3000",
+                "max_speed_rpm = 3000\nquick_stop_option = 0",
+                false,
+            ),
+            "quick_stop_option = 0",
+        ),
+        (
+            "a homing move",
+            example_with("kind = \"absolute\"", "kind = \"after_move\"", false),
+            "homing.kind = after_move",
+        ),
+        (
+            "a 9 m cable",
+            example_with("length_m = 2.0", "length_m = 9.0", false),
+            "homing.length_m = 9",
+        ),
+        (
+            "an encoder int32 cannot hold",
+            example_with("counts_per_rev = 4096", "counts_per_rev = 4000000000", false),
+            "more counts than int32 holds",
+        ),
+        (
+            "a mapping without the target torque",
+            example_with(
+                "max_speed_rpm = 3000",
+                "max_speed_rpm = 3000\nrx_pdo = [{ index = 0x6040, bits = 16 }]",
+                false,
+            ),
+            "rx_pdo = 0x6071: is needed and not mapped",
+        ),
+        (
+            "a mapping with an object of the wrong size",
+            example_with(
+                "max_speed_rpm = 3000",
+                "max_speed_rpm = 3000\ntx_pdo = [{ index = 0x6041, bits = 16 }, { index = 0x6064, bits = 16 }]",
+                false,
+            ),
+            "wrong size",
+        ),
+        (
+            "a watchdog of 1 ms",
+            example_with("watchdog_ms = 20", "watchdog_ms = 1", false),
+            "bus.watchdog_ms = 1",
+        ),
+    ];
+    for (what, text, said) in &cases {
+        let path = tmp.path().join("bad.toml");
+        std::fs::write(&path, text).expect("write");
+        let o = run(
+            "bridge-proc",
+            &[
+                "--rig",
+                &unique_rig("bad-file"),
+                "--interface",
+                "lo",
+                "--drives",
+                path.to_str().expect("utf-8"),
+            ],
+        );
+        assert_eq!(o.status.code(), Some(2), "{what}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.contains(said), "{what}: expected {said:?} in {err:?}");
+        assert!(err.starts_with("bridge-proc: drive"), "{what}: {err}");
+    }
+    let o = run(
+        "bridge-proc",
+        &["--rig", &unique_rig("bad-if"), "--interface", "nosuch0"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("there is no network interface \"nosuch0\""),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// bridge-proc (with its peers, through the launcher) against emulated drives built from the
+/// example file, `only` of them on the bus, given the drive file `bridge_file`.
+fn refused_by_the_bus(test: &str, bridge_file: &str, only: Option<usize>) -> (String, serde_json::Value) {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = tmp.path().join("run");
+    std::fs::create_dir_all(&dir).expect("run dir");
+    let file = tmp.path().join("bridge.toml");
+    std::fs::write(&file, bridge_file).expect("write");
+    let rig = unique_rig(test);
+    let seg = {
+        let common = vec!["--rig".to_string(), rig.clone()];
+        let opts = cdpr_rig::launch::ethercat::SegmentOptions {
+            only,
+            ..Default::default()
+        };
+        cdpr_rig::launch::ethercat::Segment::create(&rig, &bin_dir(), &common, &opts, &dir)
+            .unwrap_or_else(|e| panic!("{e}"))
+    };
+    let mut r = rig_run(&rig, &dir);
+    r.plant_program = "bridge-proc".into();
+    r.plant_args = [
+        "--mode",
+        "lockstep",
+        "--duration",
+        "1",
+        "--interface",
+        &seg.interface,
+        "--drives",
+    ]
+    .map(String::from)
+    .to_vec();
+    r.plant_args.push(file.to_string_lossy().into_owned());
+    r.limit = std::time::Duration::from_secs(60);
+    let o = launch(&r);
+    let report_path = seg.report_path().to_path_buf();
+    seg.finish(std::time::Duration::from_secs(5)).expect("the segment ends");
+    assert_eq!(o.plant.status.code(), Some(2), "{}", stderr(&o.plant));
+    let sim = serde_json::from_str(&std::fs::read_to_string(report_path).expect("drives-sim.json")).expect("JSON");
+    (stderr(&o.plant), sim)
+}
+
+#[test]
+fn drives_that_do_not_match_the_file_are_refused_with_exit_2_and_never_enabled() {
+    require_root();
+    for (what, file, only, said) in [
+        (
+            "a wrong identity",
+            example_with("product_code = 0x00402001", "product_code = 0x00402099", false),
+            None,
+            "product 0x00402001, the file says vendor 0x00000cd9 product 0x00402099",
+        ),
+        (
+            "fewer drives than the file",
+            std::fs::read_to_string(example_path()).expect("example"),
+            Some(3),
+            "3 drives on the bus, the drive file has 4",
+        ),
+        (
+            "another rated torque",
+            example_with("rated_torque_mnm = 640", "rated_torque_mnm = 700", false),
+            None,
+            "its rated torque (0x6076) is 640 mN·m, the file says 700",
+        ),
+    ] {
+        let (err, sim) = refused_by_the_bus("refused", &file, only);
+        assert!(err.contains(said), "{what}: expected {said:?} in {err}");
+        // No drive was enabled: no brake ever opened (the start's hold never ended).
+        let holds = sim["holds"].as_array().expect("holds");
+        assert!(holds.len() == 1 && holds[0]["to_s"].is_null(), "{what}: {holds:?}");
+        for d in sim["drives"].as_array().expect("drives") {
+            assert_eq!(d["drive_state"], "switch on disabled", "{what}: {d}");
+        }
+    }
+}

@@ -36,6 +36,9 @@ struct SimArgs {
     /// Write the books (JSON) to this file at the end (else to stdout).
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Put only the first N drives of the file on the bus (a bus with a drive missing).
+    #[arg(long, value_name = "N")]
+    only: Option<usize>,
 }
 
 fn main() -> std::process::ExitCode {
@@ -52,6 +55,11 @@ fn run(args: SimArgs, Loaded { scenario, rig, .. }: Loaded) -> Result<(), Failur
         None => DriveFile::parse(EXAMPLE),
     }
     .map_err(|e| Failure::usage(e.to_string()))?;
+    let mut file = file;
+    if let Some(n) = args.only {
+        file.drives.sort_by_key(|d| d.position);
+        file.drives.truncate(n);
+    }
     let injections = Injections::parse(&args.inject).map_err(|e| Failure::usage(e.to_string()))?;
     let pace = if args.pace == "frames" {
         Pace::Frames

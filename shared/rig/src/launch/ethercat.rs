@@ -22,6 +22,8 @@ pub struct SegmentOptions {
     pub inject: Vec<String>,
     /// A capture on the drives' end (every frame in and out).
     pub capture: Option<PathBuf>,
+    /// Only the first N drives of the file on the bus.
+    pub only: Option<usize>,
 }
 
 /// The namespace, the veth pair and the emulated drives of one run.
@@ -134,6 +136,9 @@ impl Segment {
         }
         if let Some(c) = &opts.capture {
             args.extend(["--capture".into(), c.to_string_lossy().into_owned()]);
+        }
+        if let Some(n) = opts.only {
+            args.extend(["--only".into(), n.to_string()]);
         }
         for i in &opts.inject {
             args.extend(["--inject".into(), i.clone()]);

@@ -186,6 +186,7 @@ pub fn run(args: &JobArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<Job
                 frames_pace: args.mode == Mode::Lockstep,
                 inject: args.inject.clone(),
                 capture: None,
+                only: None,
             };
             let segment = Segment::create(&run.rig, bin_dir, &run.common(), &opts, &dir)?;
             run.plant_program = "bridge-proc".into();
