@@ -767,3 +767,59 @@ fn drives_that_do_not_match_the_file_are_refused_with_exit_2_and_never_enabled()
         }
     }
 }
+
+#[test]
+fn duplicate_and_late_replies_and_emergency_messages_in_the_start_up_and_the_run_are_survived_and_said() {
+    require_root();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = tmp.path().join("run");
+    let inject = [
+        // The start-up: a reply twice, one 40 ms late (after ethercrab's 30 ms: sent again),
+        // an emergency message in the middle of an SDO (ethercrab 0.7.1 asserts there is none).
+        "frame=30:duplicate",
+        "frame=60:late=40",
+        "frame=200:emergency=1:0x8130",
+        // The run: the same three.
+        "t=1:duplicate",
+        "t=1.5:late=3",
+        "t=2:emergency=0:0x8611",
+    ];
+    let end = bus_run(
+        &unique_rig("injections"),
+        &dir,
+        Mode::Realtime,
+        3.0,
+        None,
+        None,
+        &inject,
+        None,
+    );
+    assert!(end.failed.is_empty(), "{:?}\n{}", end.failed, logs(&dir));
+    let log = std::fs::read_to_string(dir.join("plant.log")).expect("plant.log");
+    assert!(!log.contains("panicked at"), "no panic reaches the user: {log}");
+    assert!(
+        log.contains("start-up attempt 1 of 3 failed: ethercrab panicked on a drive's reply"),
+        "{log}"
+    );
+    assert!(log.contains("starting again"), "{log}");
+    let books = report(&dir);
+    assert_eq!(books.ticks, 3000);
+    assert!(
+        books
+            .warnings
+            .iter()
+            .any(|w| w.contains("start-up attempt 1 of 3 failed")),
+        "{:?}",
+        books.warnings
+    );
+    let bus = books.bus.as_ref().expect("bus books");
+    assert!(
+        bus.stray_replies >= 2,
+        "the duplicate and late replies counted stray: {}",
+        bus.stray_replies
+    );
+    let sim = sim_books(&dir);
+    assert_eq!(sim["injected"].as_array().map(Vec::len), Some(6), "{}", sim["injected"]);
+    assert_eq!(sim["segment"]["emergencies"], 2);
+    assert_held_safely(&dir);
+}

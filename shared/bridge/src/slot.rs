@@ -179,6 +179,8 @@ pub struct BusSlot {
     closed: Option<(crate::txrx::TxRxCounts, Option<u64>)>,
     /// The phase changes before the run's first tick (numbered by exchange, not by tick).
     events_before_run: usize,
+    /// What the start-up had to say (attempts a drive's reply broke).
+    start_warnings: Vec<String>,
 }
 
 impl BusSlot {
@@ -263,6 +265,7 @@ impl BusSlot {
             last_recovery: 0,
             closed: None,
             events_before_run: 0,
+            start_warnings: started.warnings,
         };
         slot.enable()?;
         Ok(slot)
@@ -711,7 +714,7 @@ impl Slot for BusSlot {
             faults,
             bus: Some(self.bus_report()),
             bus_histogram: Some(self.histogram.clone()),
-            warnings: self.fault_lines(),
+            warnings: self.start_warnings.iter().cloned().chain(self.fault_lines()).collect(),
         }
     }
 }

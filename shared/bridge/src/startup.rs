@@ -67,6 +67,8 @@ pub struct Started {
     /// The file's drives in bus order.
     pub drives: Vec<Drive>,
     pub layouts: Vec<Layout>,
+    /// Start-up attempts that failed before this one, said.
+    pub warnings: Vec<String>,
 }
 
 /// Why the bridge refused to start (exit code 2 for the file's and the bus's mismatches).
@@ -97,6 +99,8 @@ pub enum StartError {
     Bus(String),
     #[error("stopped before the drives were started")]
     Stopped,
+    #[error("ethercrab panicked on a drive's reply ({0})")]
+    Panicked(String),
 }
 
 impl StartError {
@@ -112,15 +116,60 @@ impl StartError {
     }
 }
 
+/// How many times the start-up is tried when a drive's reply broke it (an emergency message
+/// in the middle of an SDO, a reply that does not decode).
+pub const ATTEMPTS: usize = 3;
+
 /// Brings the drives of `file` on `bus` to OP (see the module's text); `interface` names the
-/// bus in messages.
+/// bus in messages. A start-up that a drive's reply broke (an error of the bus, an SDO or a
+/// state change, or a panic inside ethercrab, which asserts that no emergency message comes
+/// during an SDO) is tried again from the scan, [`ATTEMPTS`] times in all; each such attempt
+/// is said in `Started::warnings`. A mismatch with the file is never tried again.
 pub fn start(
     bus: &Bus,
     file: &DriveFile,
     interface: &str,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<Started, StartError> {
-    async_io::block_on(start_async(bus, file, interface, stop))
+    let mut warnings = Vec::new();
+    for attempt in 1..=ATTEMPTS {
+        let result = without_panic_output(|| async_io::block_on(start_async(bus, file, interface, stop)));
+        let error = match result {
+            Ok(Ok(mut started)) => {
+                started.warnings = warnings;
+                return Ok(started);
+            }
+            Ok(Err(e)) if e.is_usage() || matches!(e, StartError::Stopped) => return Err(e),
+            Ok(Err(e)) => e,
+            Err(message) => StartError::Panicked(message),
+        };
+        let said = format!("start-up attempt {attempt} of {ATTEMPTS} failed: {error}");
+        eprintln!(
+            "bridge-proc: {said}{}",
+            if attempt < ATTEMPTS { "; starting again" } else { "" }
+        );
+        if attempt == ATTEMPTS {
+            return Err(error);
+        }
+        warnings.push(said);
+    }
+    Err(StartError::Stopped)
+}
+
+/// Runs `f`, catching a panic (its message) without the default hook's printing it.
+fn without_panic_output<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    std::panic::set_hook(hook);
+    result.map_err(|payload| {
+        payload
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "a panic without a message".into())
+            .replace('\n', " ")
+    })
 }
 
 async fn start_async(
@@ -199,6 +248,7 @@ async fn start_async(
         group,
         drives: in_order,
         layouts,
+        warnings: Vec::new(),
     })
 }
 

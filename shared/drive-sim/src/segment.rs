@@ -29,6 +29,8 @@ pub struct Unit {
     pub drive: Drive,
     /// Where the rope was locked (length, tension) while the brake is closed.
     locked: Option<(f64, f64)>,
+    /// A mailbox reply waiting for SM1 (behind an emergency).
+    reply: Option<[u8; 256]>,
 }
 
 /// Counts of what the segment did.
@@ -141,6 +143,7 @@ impl Segment {
                     esc,
                     drive,
                     locked: Some((lengths[spec.cable], hold[spec.cable])),
+                    reply: None,
                 };
                 unit.drive.sense(lengths[spec.cable], 0.0);
                 unit
@@ -267,6 +270,9 @@ impl Segment {
         self.step();
     }
 
+    /// Serves each mailbox request; an emergency the drive raised goes out first when SM1 is
+    /// free (so one raised while an SDO is answered comes before the SDO's reply, as a real
+    /// drive's may), the reply waiting until the emergency was read.
     fn serve_mailboxes(&mut self) {
         for u in &mut self.units {
             if let Some(request) = u.esc.take_request() {
@@ -274,20 +280,32 @@ impl Segment {
                 let mut reply = [0u8; 256];
                 let state = u.esc.state();
                 if coe::serve(&request[..n], &mut u.drive, state, &mut reply[..n]).is_some() {
-                    u.esc.put_reply(&reply[..n]);
+                    u.reply = Some(reply);
                 }
                 u.esc.set_process(u.drive.process_data());
             }
+            let n = u.esc.reply_len().min(256);
+            // In PRE-OP (the start-up's SDOs) an emergency waits for a request to answer, so
+            // that it comes in the middle of an SDO; from SAFE-OP on it goes out at once.
+            let now = match u.esc.state() {
+                coe::AlState::PreOp => u.reply.is_some(),
+                s => s >= coe::AlState::SafeOp,
+            };
             if let Some(code) = u.drive.emergency
                 && !u.esc.reply_waiting()
-                && u.esc.state() >= coe::AlState::PreOp
+                && now
             {
-                let n = u.esc.reply_len().min(256);
                 let mut reply = [0u8; 256];
                 coe::emergency(&mut reply[..n], code, 0x01, 0);
                 u.esc.put_reply(&reply[..n]);
                 u.drive.emergency = None;
                 self.books.emergencies += 1;
+            }
+            if let Some(reply) = u.reply
+                && !u.esc.reply_waiting()
+            {
+                u.esc.put_reply(&reply[..n]);
+                u.reply = None;
             }
         }
     }
