@@ -28,9 +28,6 @@ struct BridgeArgs {
     /// Write every bus frame as pcap (Wireshark, tshark).
     #[arg(long, value_name = "FILE.pcap")]
     bus_capture: Option<PathBuf>,
-    /// The CPU of the bus's send and receive thread (default: the plant's).
-    #[arg(long)]
-    bus_cpu: Option<i32>,
 }
 
 /// Counted, so that `--heap-log` can show the heap staying flat over hours.
@@ -53,19 +50,11 @@ fn run(args: BridgeArgs, loaded: Loaded) -> Result<(), Failure> {
             "the bus needs {missing} (run as root, or give the binary the capabilities: setcap cap_net_raw,cap_net_admin+ep)"
         )));
     }
-    let cpu = loaded.rig.plant_cpu;
-    let fifo = loaded.rig.fifo_priority;
-    cli::realtime("bridge-proc", cpu, &loaded.rig);
+    cli::realtime("bridge-proc", loaded.rig.plant_cpu, &loaded.rig);
     let stop = cli::ctrl_c()?;
     let safety = loaded.rig.safety();
     let (opts, scenario) = args.plant.options(loaded)?;
-    let bus = Bus::open(
-        &args.interface,
-        args.bus_capture.as_deref(),
-        args.bus_cpu.unwrap_or(cpu),
-        fifo,
-    )
-    .map_err(|e| Failure::usage(e.to_string()))?;
+    let mut bus = Bus::open(&args.interface, args.bus_capture.as_deref()).map_err(|e| Failure::usage(e.to_string()))?;
     let realtime = opts.mode == cdpr_rig::Mode::Realtime;
     let interface = args.interface.clone();
     let capture = args.bus_capture.as_ref().map(|p| p.display().to_string());
@@ -75,7 +64,7 @@ fn run(args: BridgeArgs, loaded: Loaded) -> Result<(), Failure> {
         SlotMaker {
             accepts: |_| true,
             make: |_| {
-                let started = startup::start(&bus, &file, &interface, &stop).map_err(|e| {
+                let started = startup::start(&mut bus, &file, &interface, &stop).map_err(|e| {
                     if e.is_usage() {
                         RigError::SlotRefused(e.to_string())
                     } else {

@@ -39,6 +39,9 @@ struct SimArgs {
     /// Put only the first N drives of the file on the bus (a bus with a drive missing).
     #[arg(long, value_name = "N")]
     only: Option<usize>,
+    /// No drives: echo every frame straight back (the benchmark's bare ping-pong).
+    #[arg(long)]
+    echo: bool,
 }
 
 fn main() -> std::process::ExitCode {
@@ -67,6 +70,12 @@ fn run(args: SimArgs, Loaded { scenario, rig, .. }: Loaded) -> Result<(), Failur
         Pace::RealTime
     };
     let socket = RawSocket::open(&args.interface).map_err(|e| Failure::usage(e.to_string()))?;
+    if args.echo {
+        let stop = cli::ctrl_c()?;
+        let n = serve::echo(&socket, &stop).map_err(|e| Failure::runtime(e.to_string()))?;
+        eprintln!("drives-sim-proc: echoed {n} frames");
+        return Ok(());
+    }
     let capture = match &args.capture {
         Some(p) => Some(
             Capture::create(p)

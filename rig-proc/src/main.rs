@@ -5,6 +5,7 @@
 //! against the machine's own limit.
 
 use cdpr_rig::cli::{self, Failure};
+use cdpr_rig::launch::bus_bench::{self, BusBenchArgs};
 use cdpr_rig::launch::faults::{self, FaultsArgs};
 use cdpr_rig::launch::job::{self, JobArgs};
 use cdpr_rig::launch::profile::{self, ProfileArgs};
@@ -25,6 +26,9 @@ enum Command {
     Faults(FaultsArgs),
     /// cyclictest, the rig beside a second cyclictest, the bare iceoryx2 round trip.
     Profile(ProfileArgs),
+    /// The bus benchmark: a bare raw-socket ping-pong over veth beside the bridge's bus
+    /// exchange, and the bridge's sensor-to-actuator beside plant-proc's (needs root).
+    BusBench(BusBenchArgs),
     /// Closes a recording whose writer was killed after its last complete record, so that any
     /// MCAP reader opens it (the launcher does this itself when plant-proc is killed).
     Recover {
@@ -56,6 +60,16 @@ fn main() -> std::process::ExitCode {
                 let end = profile::run(&a, &bin, &interrupt).map_err(runtime)?;
                 print!("{}", end.report);
                 failed(&end.failed, &end.dir)
+            }
+            Command::BusBench(a) => {
+                let bench = bus_bench::run(&a, &bin, &interrupt).map_err(|e| match e {
+                    bus_bench::BenchError::Segment(cdpr_rig::launch::ethercat::SegmentError::Capabilities(_)) => {
+                        Failure::usage(e.to_string())
+                    }
+                    _ => runtime(e),
+                })?;
+                print!("{}", bench.table());
+                Ok(())
             }
             Command::Recover { file } => {
                 use cdpr_record::recover::{Recovery, recover};

@@ -1,10 +1,10 @@
-//! ethercrab's MainDevice over the bridge's own send and receive loop ([`crate::txrx`]).
+//! ethercrab's MainDevice over the bridge's own send and receive pump ([`crate::txrx`]).
 //!
 //! Timeouts: a frame of the start-up may take [`STARTUP_PDU`] and is sent again twice; the
 //! cyclic exchange has its own deadline (a fraction of the period, [`crate::slot`]), after
 //! which its frame is given up and counted lost (a reply after that is counted stray).
 
-use crate::txrx::{TxRx, TxRxError};
+use crate::txrx::TxRx;
 use cdpr_ethercat::pcap::Capture;
 use cdpr_ethercat::socket::{RawSocket, SocketError};
 use ethercrab::{MainDevice, MainDeviceConfig, PduStorage, RetryBehaviour, Timeouts};
@@ -31,16 +31,17 @@ pub struct Bus {
 pub enum BusError {
     #[error("{0}")]
     Socket(#[from] SocketError),
-    #[error("{0}")]
-    TxRx(#[from] TxRxError),
+    #[error("the raw socket: {0}")]
+    TxRx(std::io::Error),
+    #[error("the frame storage was split twice")]
+    Storage,
     #[error("cannot create the capture {path}: {source}")]
     Capture { path: String, source: std::io::Error },
 }
 
 impl Bus {
-    /// Opens the bus on `interface`; `capture`: a pcap file for every frame; the loop thread
-    /// pinned to `cpu` at SCHED_FIFO `priority` (see [`TxRx::start`]).
-    pub fn open(interface: &str, capture: Option<&std::path::Path>, cpu: i32, priority: i32) -> Result<Self, BusError> {
+    /// Opens the bus on `interface`; `capture`: a pcap file for every frame.
+    pub fn open(interface: &str, capture: Option<&std::path::Path>) -> Result<Self, BusError> {
         let socket = RawSocket::open(interface)?;
         let capture = match capture {
             Some(p) => Some(Capture::create(p).map_err(|source| BusError::Capture {
@@ -51,9 +52,7 @@ impl Bus {
         };
         // One storage per bus, for the process's life (ethercrab splits a storage once).
         let storage: &'static PduStorage<MAX_FRAMES, MAX_PDU_DATA> = Box::leak(Box::new(PduStorage::new()));
-        let (tx, rx, pdu_loop) = storage
-            .try_split()
-            .map_err(|_| TxRxError::new("the frame storage was split twice"))?;
+        let (tx, rx, pdu_loop) = storage.try_split().map_err(|_| BusError::Storage)?;
         let timeouts = Timeouts {
             pdu: STARTUP_PDU,
             ..Timeouts::default()
@@ -64,7 +63,7 @@ impl Bus {
             dc_static_sync_iterations: 0,
         };
         let main: &'static MainDevice<'static> = Box::leak(Box::new(MainDevice::new(pdu_loop, timeouts, config)));
-        let txrx = TxRx::start(socket, tx, rx, capture, cpu, priority)?;
+        let txrx = TxRx::new(socket, tx, rx, capture).map_err(BusError::TxRx)?;
         Ok(Bus { main, txrx })
     }
 }

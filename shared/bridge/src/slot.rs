@@ -12,8 +12,8 @@
 //!   the accepted tensions become the next exchange's target torques, rounded to per mille of
 //!   the rated torque and clamped to the file's limit (a non-finite one is sent as 0).
 //!
-//! The exchange's own time (queued to returned, the hand-off to the bus thread included) is
-//! the `bus_exchange` stage of the latency books.
+//! The exchange's own time (queued to returned: ethercrab, the pump's send and receive, the
+//! wire and the drives) is the `bus_exchange` stage of the latency books.
 
 use crate::bus::Bus;
 use crate::enable::{Cause, Decision, Enabler, Phase, Seen, Torque};
@@ -342,7 +342,7 @@ impl BusSlot {
     /// One process-data exchange with the outputs of the last decision; updates what the
     /// drives show. `true` when it came back whole with every drive in OP.
     fn exchange(&mut self) -> bool {
-        let (Some(bus), Some(group)) = (self.bus.as_ref(), self.group.as_ref()) else {
+        let (Some(bus), Some(group)) = (self.bus.as_mut(), self.group.as_ref()) else {
             return false;
         };
         let main = bus.main;
@@ -380,13 +380,7 @@ impl BusSlot {
         self.books.exchanges += 1;
         let began = Instant::now();
         let deadline = began + self.deadline;
-        let result = async_io::block_on(futures_lite::future::or(
-            async { Some(group.tx_rx(main).await) },
-            async {
-                async_io::Timer::at(deadline).await;
-                None
-            },
-        ));
+        let result = bus.txrx.run_until(group.tx_rx(main), deadline);
         self.histogram
             .saturating_record((began.elapsed().as_nanos() as u64).clamp(1, cdpr_latency::MAX_TRACKABLE_NS));
         let response = match result {
@@ -441,25 +435,19 @@ impl BusSlot {
             return;
         }
         self.last_recovery = self.tick;
-        let (Some(bus), Some(group)) = (self.bus.as_ref(), self.group.as_ref()) else {
+        let (Some(bus), Some(group)) = (self.bus.as_mut(), self.group.as_ref()) else {
             return;
         };
         let deadline = Instant::now() + Duration::from_millis(20);
         for sd in group.iter(bus.main) {
-            let _ = async_io::block_on(futures_lite::future::or(
-                async { Some(sd.register_write(0x0120u16, 0x0018u16).await) },
-                async {
-                    async_io::Timer::at(deadline).await;
-                    None
-                },
-            ));
+            let _ = bus.txrx.run_until(sd.register_write(0x0120u16, 0x0018u16), deadline);
         }
         self.books.al_recoveries += 1;
     }
 
     fn bus_report(&self) -> BusReport {
         let (counts, captured) = match (&self.bus, self.closed) {
-            (Some(b), _) => (b.txrx.counters.snapshot(), None),
+            (Some(b), _) => (b.txrx.counts(), None),
             (None, Some(c)) => c,
             (None, None) => Default::default(),
         };
@@ -680,17 +668,20 @@ impl Slot for BusSlot {
                 "bridge-proc: warning: not every drive showed its brake holding within {END_WITHIN:?} of the end"
             );
         }
-        if let (Some(bus), Some(group)) = (self.bus.as_ref(), self.group.take()) {
+        if let (Some(bus), Some(group)) = (self.bus.as_mut(), self.group.take()) {
             let main = bus.main;
-            let _ = async_io::block_on(async move {
-                let g = group.into_safe_op(main).await?;
-                let g = g.into_pre_op(main).await?;
-                g.into_init(main).await.map(|_| ())
-            });
+            let _ = bus.txrx.run_until(
+                async move {
+                    let g = group.into_safe_op(main).await?;
+                    let g = g.into_pre_op(main).await?;
+                    g.into_init(main).await.map(|_| ())
+                },
+                Instant::now() + END_WITHIN,
+            );
         }
         if let Some(bus) = self.bus.take() {
-            let counts = bus.txrx.counters.snapshot();
-            let captured = match bus.txrx.stop() {
+            let counts = bus.txrx.counts();
+            let captured = match bus.txrx.finish() {
                 Some(Ok(n)) => Some(n),
                 Some(Err(e)) => {
                     eprintln!("bridge-proc: warning: the bus capture is incomplete: {e}");

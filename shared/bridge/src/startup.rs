@@ -126,14 +126,16 @@ pub const ATTEMPTS: usize = 3;
 /// during an SDO) is tried again from the scan, [`ATTEMPTS`] times in all; each such attempt
 /// is said in `Started::warnings`. A mismatch with the file is never tried again.
 pub fn start(
-    bus: &Bus,
+    bus: &mut Bus,
     file: &DriveFile,
     interface: &str,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<Started, StartError> {
     let mut warnings = Vec::new();
     for attempt in 1..=ATTEMPTS {
-        let result = without_panic_output(|| async_io::block_on(start_async(bus, file, interface, stop)));
+        let main = bus.main;
+        let txrx = &mut bus.txrx;
+        let result = without_panic_output(|| txrx.run(start_async(main, file, interface, stop)));
         let error = match result {
             Ok(Ok(mut started)) => {
                 started.warnings = warnings;
@@ -173,12 +175,11 @@ fn without_panic_output<T>(f: impl FnOnce() -> T) -> Result<T, String> {
 }
 
 async fn start_async(
-    bus: &Bus,
+    main: &'static ethercrab::MainDevice<'static>,
     file: &DriveFile,
     interface: &str,
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<Started, StartError> {
-    let main = bus.main;
     let began = Instant::now();
     let group: SubDeviceGroup<MAX_DRIVES, MAX_PDI, ethercrab::DefaultLock, PreOp> = loop {
         if stop.load(std::sync::atomic::Ordering::Relaxed) {

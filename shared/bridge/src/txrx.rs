@@ -1,236 +1,151 @@
-//! The bus's send and receive loop, on a thread of its own: frames ethercrab queues go out on
-//! the raw socket, frames that come back are handed to ethercrab.
+//! The bus's send and receive, pumped in the thread that waits for the bus.
 //!
-//! ethercrab's own `tx_rx_task` ends for good on the first reply it cannot place (a duplicate,
-//! or one that comes after its frame timed out: upstream issue #293), and every later exchange
-//! then times out. This loop counts such a reply as stray and goes on. It sleeps in `ppoll` on
-//! the socket and on an eventfd that ethercrab's waker writes when a frame is queued.
+//! ethercrab hands frames over through its `PduTx` and `PduRx`; its own `tx_rx_task` runs them
+//! on a task of their own and ends for good on the first reply it cannot place (a duplicate,
+//! or one that comes after its frame timed out: upstream issue #293), after which every
+//! exchange times out. Here each wait for the bus ([`TxRx::run`], [`TxRx::run_until`]) drives
+//! the exchange and the pump together in one thread: queued frames go out on the raw socket,
+//! replies are handed back, and a reply that cannot be placed is counted stray and ignored.
+//!
+//! One thread, not two: a frame whose wait is given up at a deadline is released by
+//! ethercrab, and a sender on another thread that claimed it a moment before marks it sent
+//! afterwards (`SendableFrame::mark_sent` sets the state unconditionally), which takes the
+//! frame's slot out of use for good. After 16 such races every exchange failed (seen on this
+//! machine under `stress-ng --cpu 2`). In one thread a wait is only given up between polls,
+//! never in the middle of a send.
 
 use cdpr_ethercat::pcap::{self, Capture};
 use cdpr_ethercat::socket::RawSocket;
 use ethercrab::{PduRx, PduTx, ReceiveAction};
-use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
-use std::task::{Wake, Waker};
-use std::time::Duration;
+use std::future::Future;
+use std::pin::pin;
+use std::task::{Context, Poll};
+use std::time::Instant;
 
-/// What the loop counted (read by the bridge at any time).
-#[derive(Debug, Default)]
-pub struct TxRxCounters {
-    pub sent: AtomicU64,
-    pub received: AtomicU64,
-    /// Replies ethercrab could not place (duplicates, late replies): counted, ignored.
-    pub stray: AtomicU64,
-    /// Frames on the interface that are not replies (others' traffic).
-    pub ignored: AtomicU64,
-    pub send_errors: AtomicU64,
-    pub receive_errors: AtomicU64,
-}
-
-/// A snapshot of the counters.
+/// What the pump counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct TxRxCounts {
     pub sent: u64,
     pub received: u64,
+    /// Replies ethercrab could not place (duplicates, late replies): counted, ignored.
     pub stray: u64,
+    /// Frames on the interface that are not replies (others' traffic).
     pub ignored: u64,
     pub send_errors: u64,
     pub receive_errors: u64,
 }
 
-impl TxRxCounters {
-    pub fn snapshot(&self) -> TxRxCounts {
-        let g = |a: &AtomicU64| a.load(Ordering::Relaxed);
-        TxRxCounts {
-            sent: g(&self.sent),
-            received: g(&self.received),
-            stray: g(&self.stray),
-            ignored: g(&self.ignored),
-            send_errors: g(&self.send_errors),
-            receive_errors: g(&self.receive_errors),
-        }
-    }
-}
-
-/// The waker ethercrab calls when it queues a frame: a write to an eventfd.
-struct EventWaker {
-    fd: OwnedFd,
-}
-
-impl Wake for EventWaker {
-    fn wake(self: Arc<Self>) {
-        self.wake_by_ref();
-    }
-
-    fn wake_by_ref(self: &Arc<Self>) {
-        let one = 1u64.to_ne_bytes();
-        // SAFETY: an 8-byte write to an eventfd this waker owns.
-        unsafe { libc::write(self.fd.as_raw_fd(), one.as_ptr().cast(), 8) };
-    }
-}
-
-/// The loop's handle: stop it and get its capture back.
+/// The socket, ethercrab's halves, the capture and the counts.
 pub struct TxRx {
-    stop: Arc<AtomicBool>,
-    waker: Arc<EventWaker>,
-    thread: Option<std::thread::JoinHandle<Option<Capture>>>,
-    pub counters: Arc<TxRxCounters>,
-}
-
-/// Why the loop could not start.
-#[derive(Debug, thiserror::Error)]
-#[error("the bus's send and receive thread: {0}")]
-pub struct TxRxError(String);
-
-impl TxRxError {
-    pub fn new(what: &str) -> Self {
-        TxRxError(what.to_string())
-    }
+    socket: async_io::Async<RawSocket>,
+    tx: PduTx<'static>,
+    rx: PduRx<'static>,
+    capture: Option<Capture>,
+    buf: Box<[u8; 1600]>,
+    counts: TxRxCounts,
 }
 
 impl TxRx {
-    /// Starts the loop on `socket` with ethercrab's halves, pinned to `cpu` (if not negative)
-    /// and at SCHED_FIFO `priority` (if > 0, where permitted); every frame goes to `capture`.
-    pub fn start(
+    /// The pump over `socket` (made non-blocking) with ethercrab's halves; every frame goes to
+    /// `capture`.
+    pub fn new(
         socket: RawSocket,
-        mut tx: PduTx<'static>,
-        mut rx: PduRx<'static>,
+        tx: PduTx<'static>,
+        rx: PduRx<'static>,
         capture: Option<Capture>,
-        cpu: i32,
-        priority: i32,
-    ) -> Result<Self, TxRxError> {
-        // SAFETY: a plain eventfd(2) call; the descriptor is owned at once.
-        let fd = unsafe { libc::eventfd(0, libc::EFD_NONBLOCK | libc::EFD_CLOEXEC) };
-        if fd < 0 {
-            return Err(TxRxError(format!("eventfd: {}", std::io::Error::last_os_error())));
-        }
-        // SAFETY: `fd` was just returned and is owned by nothing else.
-        let waker = Arc::new(EventWaker {
-            fd: unsafe { OwnedFd::from_raw_fd(fd) },
-        });
-        let stop = Arc::new(AtomicBool::new(false));
-        let counters = Arc::new(TxRxCounters::default());
-        let capture = Mutex::new(capture);
-        let (w, s, c) = (waker.clone(), stop.clone(), counters.clone());
-        let thread = std::thread::Builder::new()
-            .name("bus-txrx".into())
-            .spawn(move || {
-                for w in cdpr_rig::realtime::apply(cpu, priority, false) {
-                    eprintln!("bridge-proc: bus thread: warning: {w}; going on without it");
-                }
-                let mut capture = capture.into_inner().unwrap_or_else(|p| p.into_inner());
-                run(&socket, &mut tx, &mut rx, &w, &s, &c, &mut capture);
-                capture
-            })
-            .map_err(|e| TxRxError(e.to_string()))?;
+    ) -> std::io::Result<Self> {
         Ok(TxRx {
-            stop,
-            waker,
-            thread: Some(thread),
-            counters,
+            socket: async_io::Async::new(socket)?,
+            tx,
+            rx,
+            capture,
+            buf: Box::new([0; 1600]),
+            counts: TxRxCounts::default(),
         })
     }
 
-    /// Stops the loop; the capture, flushed.
-    pub fn stop(mut self) -> Option<std::io::Result<u64>> {
-        self.stop.store(true, Ordering::Relaxed);
-        Waker::from(self.waker.clone()).wake_by_ref();
-        let capture = self.thread.take().and_then(|t| t.join().ok()).flatten();
-        capture.map(Capture::finish)
+    pub fn counts(&self) -> TxRxCounts {
+        self.counts
     }
-}
 
-impl Drop for TxRx {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        Waker::from(self.waker.clone()).wake_by_ref();
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-fn run(
-    socket: &RawSocket,
-    tx: &mut PduTx<'static>,
-    rx: &mut PduRx<'static>,
-    waker: &Arc<EventWaker>,
-    stop: &AtomicBool,
-    counters: &TxRxCounters,
-    capture: &mut Option<Capture>,
-) {
-    let waker_handle = Waker::from(waker.clone());
-    let mut buf = [0u8; 1600];
-    let mut fds = [
-        libc::pollfd {
-            fd: socket.as_raw_fd(),
-            events: libc::POLLIN,
-            revents: 0,
-        },
-        libc::pollfd {
-            fd: waker.fd.as_raw_fd(),
-            events: libc::POLLIN,
-            revents: 0,
-        },
-    ];
-    let timeout = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 10_000_000,
-    };
-    while !stop.load(Ordering::Relaxed) {
-        // Registered again each round: the waker is used up when it wakes.
-        tx.replace_waker(&waker_handle);
-        while let Some(frame) = tx.next_sendable_frame() {
-            let sent = frame.send_blocking(|data| {
-                socket.send(data).map_err(|_| ethercrab::error::Error::SendFrame)?;
-                if let Some(c) = capture.as_mut() {
-                    let _ = c.frame(pcap::unix_ns(), data);
-                }
-                Ok(data.len())
-            });
-            if sent.is_err() {
-                // The link is down (or the socket refused): the frame stays queued and goes at
-                // the next wake, rather than being tried again at once in a spin.
-                counters.send_errors.fetch_add(1, Ordering::Relaxed);
-                break;
+    /// Drives `work` (ethercrab's) to its end, pumping frames meanwhile.
+    pub fn run<F: Future>(&mut self, work: F) -> F::Output {
+        let mut work = pin!(work);
+        async_io::block_on(std::future::poll_fn(|cx| {
+            if let Poll::Ready(v) = work.as_mut().poll(cx) {
+                return Poll::Ready(v);
             }
-            counters.sent.fetch_add(1, Ordering::Relaxed);
-        }
-        for f in &mut fds {
-            f.revents = 0;
-        }
-        // SAFETY: two valid pollfds; no signal mask change.
-        let r = unsafe { libc::ppoll(fds.as_mut_ptr(), 2, &raw const timeout, std::ptr::null()) };
-        if r <= 0 {
-            continue;
-        }
-        if fds[1].revents & libc::POLLIN != 0 {
-            let mut v = [0u8; 8];
-            // SAFETY: an 8-byte read from the eventfd (non-blocking).
-            unsafe { libc::read(waker.fd.as_raw_fd(), v.as_mut_ptr().cast(), 8) };
-        }
-        if fds[0].revents & libc::POLLIN != 0 {
-            // Every frame waiting, without blocking.
+            self.pump(cx);
+            // What the pump handed back may have finished the work.
+            work.as_mut().poll(cx)
+        }))
+    }
+
+    /// [`TxRx::run`] until `deadline` at the latest (`None`: the work was given up, between
+    /// two polls).
+    pub fn run_until<F: Future>(&mut self, work: F, deadline: Instant) -> Option<F::Output> {
+        let timer = async_io::Timer::at(deadline);
+        self.run(futures_lite::future::or(async { Some(work.await) }, async {
+            timer.await;
+            None
+        }))
+    }
+
+    /// Sends what ethercrab queued, hands back every reply waiting, and asks to be woken when
+    /// more comes (a queued frame wakes through ethercrab's waker, a reply through the socket).
+    fn pump(&mut self, cx: &mut Context<'_>) {
+        self.tx.replace_waker(cx.waker());
+        loop {
+            while let Some(frame) = self.tx.next_sendable_frame() {
+                let socket = self.socket.get_ref();
+                let capture = &mut self.capture;
+                let sent = frame.send_blocking(|data| {
+                    socket.send(data).map_err(|_| ethercrab::error::Error::SendFrame)?;
+                    if let Some(c) = capture.as_mut() {
+                        let _ = c.frame(pcap::unix_ns(), data);
+                    }
+                    Ok(data.len())
+                });
+                if sent.is_err() {
+                    // The link is down (or the socket refused): the frame stays queued and
+                    // goes at the next wake, not again at once in a spin.
+                    self.counts.send_errors += 1;
+                    break;
+                }
+                self.counts.sent += 1;
+            }
+            let mut got = false;
             loop {
-                match socket.recv(&mut buf, Duration::ZERO) {
+                match self.socket.get_ref().try_recv(&mut self.buf[..]) {
                     Ok(Some(n)) => {
-                        if let Some(c) = capture.as_mut() {
-                            let _ = c.frame(pcap::unix_ns(), &buf[..n]);
+                        got = true;
+                        if let Some(c) = self.capture.as_mut() {
+                            let _ = c.frame(pcap::unix_ns(), &self.buf[..n]);
                         }
-                        match rx.receive_frame(&buf[..n]) {
-                            Ok(ReceiveAction::Processed) => counters.received.fetch_add(1, Ordering::Relaxed),
-                            Ok(_) => counters.ignored.fetch_add(1, Ordering::Relaxed),
-                            Err(_) => counters.stray.fetch_add(1, Ordering::Relaxed),
-                        };
+                        match self.rx.receive_frame(&self.buf[..n]) {
+                            Ok(ReceiveAction::Processed) => self.counts.received += 1,
+                            Ok(_) => self.counts.ignored += 1,
+                            Err(_) => self.counts.stray += 1,
+                        }
                     }
                     Ok(None) => break,
                     Err(_) => {
-                        counters.receive_errors.fetch_add(1, Ordering::Relaxed);
+                        self.counts.receive_errors += 1;
                         break;
                     }
                 }
             }
+            if !got {
+                break;
+            }
         }
+        if self.socket.poll_readable(cx).is_ready() {
+            cx.waker().wake_by_ref();
+        }
+    }
+
+    /// Ends the pump: the capture, flushed, and its frames.
+    pub fn finish(self) -> Option<std::io::Result<u64>> {
+        self.capture.map(Capture::finish)
     }
 }

@@ -128,3 +128,27 @@ fn send(socket: &RawSocket, frame: &[u8], books: &mut ServeBooks, capture: Optio
         Err(_) => books.send_errors += 1,
     }
 }
+
+/// A bare echo on `socket` until `stop`: every EtherCAT frame straight back with the source
+/// address's U/L bit set and nothing else done (the benchmark's raw-socket ping-pong, against
+/// which the emulated drives' and ethercrab's own costs show).
+pub fn echo(socket: &RawSocket, stop: &AtomicBool) -> Result<u64, SocketError> {
+    let mut buf = [0u8; 1600];
+    let mut n_frames = 0;
+    while !stop.load(Ordering::Relaxed) {
+        let got = socket
+            .recv(&mut buf, Duration::from_millis(10))
+            .map_err(|source| SocketError::Io {
+                interface: socket.interface().to_string(),
+                what: "recv",
+                source,
+            })?;
+        if let Some(n) = got.filter(|&n| n > 6) {
+            buf[6] |= 0x02;
+            if socket.send(&buf[..n]).is_ok() {
+                n_frames += 1;
+            }
+        }
+    }
+    Ok(n_frames)
+}

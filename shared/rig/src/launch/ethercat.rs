@@ -24,6 +24,8 @@ pub struct SegmentOptions {
     pub capture: Option<PathBuf>,
     /// Only the first N drives of the file on the bus.
     pub only: Option<usize>,
+    /// No drives: a bare echo of every frame (the benchmark's ping-pong).
+    pub echo: bool,
 }
 
 /// The namespace, the veth pair and the emulated drives of one run.
@@ -136,6 +138,9 @@ impl Segment {
         }
         if let Some(c) = &opts.capture {
             args.extend(["--capture".into(), c.to_string_lossy().into_owned()]);
+        }
+        if opts.echo {
+            args.push("--echo".into());
         }
         if let Some(n) = opts.only {
             args.extend(["--only".into(), n.to_string()]);

@@ -187,6 +187,7 @@ pub fn run(args: &JobArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result<Job
                 inject: args.inject.clone(),
                 capture: None,
                 only: None,
+                echo: false,
             };
             let segment = Segment::create(&run.rig, bin_dir, &run.common(), &opts, &dir)?;
             run.plant_program = "bridge-proc".into();

@@ -15,6 +15,7 @@
 //!
 //! [`RunReport::read`]: crate::report::RunReport::read
 
+pub mod bus_bench;
 pub mod chaos;
 pub mod ethercat;
 pub mod faults;
