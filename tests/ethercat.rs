@@ -200,27 +200,27 @@ fn python() -> PathBuf {
     PathBuf::from(stdout(&o).trim())
 }
 
-/// The emulated drives alone on a segment of their own (no bridge), real-time pace.
-fn segment(
-    test: &str,
-    dir: &Path,
-    opts: &cdpr_rig::launch::ethercat::SegmentOptions,
-) -> cdpr_rig::launch::ethercat::Segment {
-    let rig = unique_rig(test);
-    let common = vec!["--rig".to_string(), rig.clone()];
-    cdpr_rig::launch::ethercat::Segment::create(&rig, &bin_dir(), &common, opts, dir).unwrap_or_else(|e| panic!("{e}"))
-}
-
 #[test]
 fn soem_scans_the_emulated_drives_brings_them_to_op_and_sees_their_refusals() {
     require_root();
     let tmp = tempfile::tempdir().expect("tempdir");
-    let seg = segment("soem", tmp.path(), &Default::default());
-    let o = std::process::Command::new(python())
+    // A master and its devices run at real-time priority: SOEM gives a frame 2 ms, and a mailbox
+    // reply read too late is lost (the device emptied its mailbox), on a loaded machine too.
+    let config = tmp.path().join("fifo.toml");
+    std::fs::write(&config, "[rig]\nfifo-priority = 20\n").expect("write config");
+    let rig = unique_rig("soem");
+    let common = ["--rig", &rig, "--config", config.to_str().expect("utf-8")]
+        .map(String::from)
+        .to_vec();
+    let seg = cdpr_rig::launch::ethercat::Segment::create(&rig, &bin_dir(), &common, &Default::default(), tmp.path())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let o = std::process::Command::new("chrt")
+        .args(["-f", "20"])
+        .arg(python())
         .arg(repo().join("python/tools/soem_check.py"))
         .arg(&seg.interface)
         .output()
-        .expect("python starts");
+        .expect("chrt and python start");
     let ended = seg.finish(std::time::Duration::from_secs(5)).expect("the segment ends");
     assert!(o.status.success(), "soem_check.py: {}", stderr(&o));
     assert_eq!(ended, "exit 0");
