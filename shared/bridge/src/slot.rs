@@ -35,9 +35,11 @@ use cdpr_rig::report::{BusReport, DriveReport, FaultReport, RunReport};
 use std::time::{Duration, Instant};
 
 /// The exchange's deadline: this share of the period in real time (a frame not back by then
-/// is lost for the tick), [`LOCKSTEP_DEADLINE`] in lockstep.
+/// is lost for the tick), [`LOCKSTEP_DEADLINE`] in lockstep: shorter than ethercrab's own
+/// frame timeout ([`crate::bus::STARTUP_PDU`]), after which it would send the frame again (the
+/// start-up's retries): a cyclic exchange is never repeated late.
 pub const DEADLINE_SHARE: f64 = 0.8;
-pub const LOCKSTEP_DEADLINE: Duration = Duration::from_millis(50);
+pub const LOCKSTEP_DEADLINE: Duration = Duration::from_millis(25);
 /// Exchanges between two AL recovery requests for a drive out of OP.
 pub const AL_RECOVERY_EVERY: u64 = 100;
 /// How long the drives may take to be enabled before the run.
