@@ -333,11 +333,15 @@ fn wiresharks_dissector_reads_the_capture_as_ethercat_one_exchange_per_tick_and_
         "ecat.sub1.cmd == 0x0c && eth.src == 12:10:10:10:10:10",
         &["ecat.sub1.cnt"],
     );
-    assert_eq!(
-        replies.len() as u64,
-        bus.exchanges,
-        "one process-data frame per exchange"
-    );
+    if replies.len() as u64 != bus.exchanges {
+        let kept = tmp.keep();
+        panic!(
+            "{} LRW replies for {} exchanges (kept in {})",
+            replies.len(),
+            bus.exchanges,
+            kept.display()
+        );
+    }
     assert!(bus.exchanges >= 2000);
     assert!(replies.iter().all(|c| c == "12"), "every working counter 12");
     // The start-up: EEPROM reads, each drive's state requests in order, the SDO writes.

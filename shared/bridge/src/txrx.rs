@@ -132,6 +132,11 @@ impl TxRx {
         let handle = self.handle.clone();
         let mut cx = Context::from_waker(&handle);
         loop {
+            // The deadline first: a work polled after ethercrab's own frame timeout (a thread
+            // stalled past it) would send its frame again.
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                return None;
+            }
             self.waker.woken.store(false, Ordering::Release);
             if let Poll::Ready(v) = work.as_mut().poll(&mut cx) {
                 return Some(v);
