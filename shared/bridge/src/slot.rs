@@ -25,7 +25,7 @@ use cdpr_model::fault::Schedule;
 use cdpr_model::kinematics::Frame;
 use cdpr_model::metrics::MetricsAccumulator;
 use cdpr_model::plant_side::Receipt;
-use cdpr_model::safety::{Refusal, Watchdog};
+use cdpr_model::safety::Watchdog;
 use cdpr_model::scenario::Scenario;
 use cdpr_model::tick::{StateInput, TensionCommand};
 use cdpr_model::trajectory::Path;
@@ -576,18 +576,12 @@ impl Slot for BusSlot {
     }
 
     fn receive(&mut self, k: u64, command: &TensionCommand) -> Receipt {
-        if command.tick > k {
-            Receipt::Early
-        } else if let Err(r) = self.watchdog.check(command) {
-            Receipt::Refused(r)
-        } else if command.tick < k {
-            Receipt::Late
-        } else if self.answered == Some(k) {
-            self.watchdog.count(Refusal::Repeated);
-            Receipt::Refused(Refusal::Repeated)
-        } else {
-            self.answered = Some(k);
-            Receipt::Accepted
+        match cdpr_model::plant_side::sort(k, command, &mut self.watchdog, self.answered) {
+            Err(r) => r,
+            Ok(()) => {
+                self.answered = Some(k);
+                Receipt::Accepted
+            }
         }
     }
 

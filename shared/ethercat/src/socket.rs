@@ -123,23 +123,7 @@ impl RawSocket {
         if !self.wait_readable(timeout)? {
             return Ok(None);
         }
-        // SAFETY: the buffer is valid for its length.
-        let n = unsafe {
-            libc::recv(
-                self.fd.as_raw_fd(),
-                buf.as_mut_ptr().cast(),
-                buf.len(),
-                libc::MSG_DONTWAIT,
-            )
-        };
-        if n < 0 {
-            let e = io::Error::last_os_error();
-            return match e.kind() {
-                io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted => Ok(None),
-                _ => Err(e),
-            };
-        }
-        Ok(Some(n as usize))
+        self.try_recv(buf)
     }
 
     /// Receives one frame if one is waiting, without waiting (`None`: none).

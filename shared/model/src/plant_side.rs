@@ -63,6 +63,28 @@ pub enum Receipt {
     Late,
 }
 
+/// Where a command that arrived during tick k belongs, before anything is applied: `Ok` for
+/// tick k's own valid first answer (accepted, or dropped by a fault: the caller's to say),
+/// else its receipt (early, refused by the watchdog, late, or a second answer: counted).
+/// `answered`: the last tick whose answer was taken. Every plant side sorts them so (the
+/// simulation's, a bridge's).
+#[inline(always)]
+pub fn sort(k: u64, command: &TensionCommand, watchdog: &mut Watchdog, answered: Option<u64>) -> Result<(), Receipt> {
+    if command.tick > k {
+        Err(Receipt::Early)
+    } else if let Err(r) = watchdog.check(command) {
+        Err(Receipt::Refused(r))
+    } else if command.tick < k {
+        Err(Receipt::Late)
+    } else if answered == Some(k) {
+        // The first answer to a tick counts; another cannot replace it.
+        watchdog.count(Refusal::Repeated);
+        Err(Receipt::Refused(Refusal::Repeated))
+    } else {
+        Ok(())
+    }
+}
+
 /// What tick k did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickOutcome {
@@ -285,16 +307,8 @@ impl PlantSide {
     /// Step 2 of tick k, for each command that arrives: where it belongs.
     #[inline(always)]
     pub fn receive(&mut self, k: u64, command: &TensionCommand) -> Receipt {
-        if command.tick > k {
-            Receipt::Early
-        } else if let Err(r) = self.watchdog.check(command) {
-            Receipt::Refused(r)
-        } else if command.tick < k {
-            Receipt::Late
-        } else if self.answered == Some(k) {
-            // The first answer to a tick counts; another cannot replace it.
-            self.watchdog.count(Refusal::Repeated);
-            Receipt::Refused(Refusal::Repeated)
+        if let Err(r) = sort(k, command, &mut self.watchdog, self.answered) {
+            r
         } else if self.faulty && self.injector.drops_tension(self.t_s) {
             self.answered = Some(k);
             self.books.dropped += 1;
