@@ -827,3 +827,76 @@ fn duplicate_and_late_replies_and_emergency_messages_in_the_start_up_and_the_run
     assert!(sim["segment"]["emergencies"].as_u64() >= Some(2), "{}", sim["segment"]);
     assert_held_safely(&dir);
 }
+
+#[test]
+fn without_the_capabilities_the_bus_run_says_which_and_exits_2_and_ctrl_c_removes_the_segment() {
+    require_root();
+    // Root without CAP_NET_ADMIN and CAP_NET_RAW (dropped from the bounding set).
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let out = tmp.path().join("nocap");
+    let o = std::process::Command::new("setpriv")
+        .args(["--bounding-set", "-net_raw,-net_admin"])
+        .arg(binary("rig-proc"))
+        .args([
+            "run",
+            "--plant",
+            "ethercat-sim",
+            "--duration",
+            "1",
+            "--no-record",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .expect("setpriv starts");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("needs CAP_NET_ADMIN and CAP_NET_RAW"),
+        "{}",
+        stderr(&o)
+    );
+    // Ctrl-C in the middle of a run: the namespace and the pair are gone after it.
+    let rig = unique_rig("ctrl-c");
+    let (host, _) = cdpr_rig::launch::ethercat::interfaces(&rig);
+    let dir = tmp.path().join("run");
+    let dir_arg = dir.to_string_lossy().into_owned();
+    let mut p = Proc::start(
+        "rig-proc",
+        &[
+            "run",
+            "--plant",
+            "ethercat-sim",
+            "--duration",
+            "60",
+            "--no-record",
+            "--rig",
+            &rig,
+            "--out",
+            &dir_arg,
+        ],
+    );
+    let began = std::time::Instant::now();
+    let exists = |what: &[&str]| {
+        std::process::Command::new("ip")
+            .args(what)
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    while !(exists(&["link", "show", &host]) && dir.join("plant.log").exists()) {
+        assert!(began.elapsed().as_secs() < 30, "the run never started");
+        assert!(!p.has_ended(), "the launcher ended early");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    p.signal(libc::SIGINT);
+    let o = p.finish(std::time::Duration::from_secs(30));
+    assert!(!exists(&["link", "show", &host]), "the veth pair is gone");
+    assert!(
+        !exists(&["netns", "pids", &format!("cdpr-{rig}")]),
+        "the namespace is gone"
+    );
+    let books = report(&dir);
+    assert!(books.stopped_early, "stopped by Ctrl-C: {}", stderr(&o));
+    let sim = sim_books(&dir);
+    assert!(sim["max_drop_m"].as_f64().is_some_and(|d| d < 1e-3), "{}", sim["holds"]);
+}
