@@ -417,7 +417,10 @@ fn a_drive_fault_and_a_link_loss_hold_the_platform_on_its_brakes_and_the_bridge_
     let dir = tmp.path().join("run");
     let rig = unique_rig("faults");
     let (host, _) = cdpr_rig::launch::ethercat::interfaces(&rig);
-    // The link: down for 100 ms, 4 s into the run (the bridge's end of the pair).
+    // The link: down for 100 ms, about 1.5 s into the run (after the bridge said its drives
+    // are in OP), well before the drive fault at 5 s: on a loaded machine the rejoin from one
+    // takes longer, and they must not overlap.
+    let log = dir.join("plant.log");
     let cut = std::thread::spawn(move || {
         let up = |state: &str| {
             std::process::Command::new("ip")
@@ -426,31 +429,38 @@ fn a_drive_fault_and_a_link_loss_hold_the_platform_on_its_brakes_and_the_bridge_
                 .is_ok_and(|s| s.success())
         };
         let began = std::time::Instant::now();
-        while !std::process::Command::new("ip")
-            .args(["link", "show", &host])
-            .output()
-            .is_ok_and(|o| o.status.success())
-        {
-            assert!(began.elapsed().as_secs() < 30, "the segment never came");
+        while !std::fs::read_to_string(&log).is_ok_and(|l| l.contains("drives in OP")) {
+            assert!(began.elapsed().as_secs() < 60, "the drives never came to OP");
             std::thread::sleep(std::time::Duration::from_millis(20));
         }
-        std::thread::sleep(std::time::Duration::from_secs(5));
+        std::thread::sleep(std::time::Duration::from_millis(1500));
         let down = up("down");
         std::thread::sleep(std::time::Duration::from_millis(100));
         down && up("up")
     });
+    // The processes on SCHED_FIFO, as on a rig: a loaded machine's other work does not keep
+    // the bridge off the CPU for the ten exchanges after which the bus counts as failed (and
+    // the brakes would close on a platform in motion, a hold of its own this test does not
+    // make).
+    let config = tmp.path().join("fifo.toml");
+    std::fs::write(&config, "[rig]\nfifo-priority = 20\n").expect("write config");
     let end = bus_run(
         &rig,
         &dir,
         Mode::Realtime,
         9.0,
+        Some(&config),
         None,
-        None,
-        &["t=2:fault=1:0x2320"],
+        &["t=5:fault=1:0x2320"],
         None,
     );
-    assert!(cut.join().expect("the link's thread"), "the link went down and up");
+    let cut = cut.join();
     assert!(end.failed.is_empty(), "{:?}\n{}", end.failed, logs(&dir));
+    assert!(
+        cut.expect("the link's thread"),
+        "the link went down and up\n{}",
+        logs(&dir)
+    );
     assert_held_safely(&dir);
     let books = report(&dir);
     let bus = books.bus.as_ref().expect("bus books");
@@ -480,8 +490,8 @@ fn a_drive_fault_and_a_link_loss_hold_the_platform_on_its_brakes_and_the_bridge_
             .iter()
             .position(|p| p.contains("holding on the brakes") && p.contains(what))
     };
-    let fault = held("faulted, error code 0x2320").expect("held for the drive fault");
-    let link = held("the bus failed").expect("held for the link loss");
+    let fault = held("faulted, error code 0x2320").unwrap_or_else(|| panic!("held for the drive fault: {phases:?}"));
+    let link = held("the bus failed").unwrap_or_else(|| panic!("held for the link loss: {phases:?}"));
     for at in [fault, link] {
         assert!(
             phases[at..]

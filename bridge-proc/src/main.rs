@@ -5,7 +5,7 @@
 //! torques, brakes on every fault, link loss and stop, and writes the run's report with the
 //! bus books (docs/ethercat.md).
 
-use cdpr_bridge::bus::Bus;
+use cdpr_bridge::bus::{self, Bus};
 use cdpr_bridge::slot::{BusSlot, Setup};
 use cdpr_bridge::startup;
 use cdpr_ethercat::drives::{DriveFile, EXAMPLE};
@@ -54,8 +54,10 @@ fn run(args: BridgeArgs, loaded: Loaded) -> Result<(), Failure> {
     let stop = cli::ctrl_c()?;
     let safety = loaded.rig.safety();
     let (opts, scenario) = args.plant.options(loaded)?;
-    let mut bus = Bus::open(&args.interface, args.bus_capture.as_deref()).map_err(|e| Failure::usage(e.to_string()))?;
     let realtime = opts.mode == cdpr_rig::Mode::Realtime;
+    let pdu = if realtime { bus::STARTUP_PDU } else { bus::LOCKSTEP_PDU };
+    let mut bus =
+        Bus::open(&args.interface, args.bus_capture.as_deref(), pdu).map_err(|e| Failure::usage(e.to_string()))?;
     let interface = args.interface.clone();
     let capture = args.bus_capture.as_ref().map(|p| p.display().to_string());
     let run = plant::run(

@@ -17,8 +17,13 @@ pub const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
 /// bytes (inputs and outputs of all drives).
 pub const MAX_DRIVES: usize = 4;
 pub const MAX_PDI: usize = 128;
-/// How long one start-up frame may take.
+/// How long one frame may take in a real-time run (the start-up's; the cyclic exchange has a
+/// shorter deadline of its own).
 pub const STARTUP_PDU: Duration = Duration::from_millis(30);
+/// How long one frame may take in a lockstep run: a bridge kept off the CPU (a loaded
+/// machine) waits for its frame instead of sending it again or losing the tick, so that a
+/// lockstep run is the same whatever the machine's load.
+pub const LOCKSTEP_PDU: Duration = Duration::from_secs(1);
 
 /// The bus: a MainDevice and its send and receive loop.
 pub struct Bus {
@@ -40,8 +45,9 @@ pub enum BusError {
 }
 
 impl Bus {
-    /// Opens the bus on `interface`; `capture`: a pcap file for every frame.
-    pub fn open(interface: &str, capture: Option<&std::path::Path>) -> Result<Self, BusError> {
+    /// Opens the bus on `interface`; `capture`: a pcap file for every frame; `pdu`: how long a
+    /// frame may take before ethercrab sends it again ([`STARTUP_PDU`], [`LOCKSTEP_PDU`]).
+    pub fn open(interface: &str, capture: Option<&std::path::Path>, pdu: Duration) -> Result<Self, BusError> {
         let socket = RawSocket::open(interface)?;
         let capture = match capture {
             Some(p) => Some(Capture::create(p).map_err(|source| BusError::Capture {
@@ -54,7 +60,7 @@ impl Bus {
         let storage: &'static PduStorage<MAX_FRAMES, MAX_PDU_DATA> = Box::leak(Box::new(PduStorage::new()));
         let (tx, rx, pdu_loop) = storage.try_split().map_err(|_| BusError::Storage)?;
         let timeouts = Timeouts {
-            pdu: STARTUP_PDU,
+            pdu,
             ..Timeouts::default()
         };
         let config = MainDeviceConfig {

@@ -35,11 +35,13 @@ use cdpr_rig::report::{BusReport, DriveReport, FaultReport, RunReport};
 use std::time::{Duration, Instant};
 
 /// The exchange's deadline: this share of the period in real time (a frame not back by then
-/// is lost for the tick), [`LOCKSTEP_DEADLINE`] in lockstep: shorter than ethercrab's own
-/// frame timeout ([`crate::bus::STARTUP_PDU`]), after which it would send the frame again (the
-/// start-up's retries): a cyclic exchange is never repeated late.
+/// is lost for the tick), [`LOCKSTEP_DEADLINE`] in lockstep. Each is shorter than ethercrab's
+/// own frame timeout ([`crate::bus::STARTUP_PDU`], [`crate::bus::LOCKSTEP_PDU`]), after which
+/// it would send the frame again (the start-up's retries): a cyclic exchange is never
+/// repeated late. In lockstep the deadline is long: only a bus that does not answer loses a
+/// tick, never a bridge kept waiting for the CPU.
 pub const DEADLINE_SHARE: f64 = 0.8;
-pub const LOCKSTEP_DEADLINE: Duration = Duration::from_millis(25);
+pub const LOCKSTEP_DEADLINE: Duration = Duration::from_millis(900);
 /// Exchanges between two AL recovery requests for a drive out of OP.
 pub const AL_RECOVERY_EVERY: u64 = 100;
 /// How long the drives may take to be enabled before the run.
@@ -336,7 +338,11 @@ impl BusSlot {
             None => Vec4::zeros(),
         };
         self.last_lengths_m = Some(self.lengths_m);
-        if let Some(p) = hold_tensions(&self.frame, &self.position_m, &self.weight_n) {
+        // The pre-load follows the platform while the drives are not on the controller's
+        // tensions (held, starting, pre-loading): a running tick needs no pseudo-inverse.
+        if self.decision.torque != Torque::Command
+            && let Some(p) = hold_tensions(&self.frame, &self.position_m, &self.weight_n)
+        {
             self.preload_n = p;
         }
     }
@@ -440,8 +446,8 @@ impl BusSlot {
         let (Some(bus), Some(group)) = (self.bus.as_mut(), self.group.as_ref()) else {
             return;
         };
-        let deadline = Instant::now() + Duration::from_millis(20);
         for sd in group.iter(bus.main) {
+            let deadline = Instant::now() + Duration::from_millis(20);
             let _ = bus.txrx.run_until(sd.register_write(0x0120u16, 0x0018u16), deadline);
         }
         self.books.al_recoveries += 1;

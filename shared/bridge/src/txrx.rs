@@ -131,12 +131,16 @@ impl TxRx {
         let mut work = pin!(work);
         let handle = self.handle.clone();
         let mut cx = Context::from_waker(&handle);
+        let mut first = true;
         loop {
-            // The deadline first: a work polled after ethercrab's own frame timeout (a thread
-            // stalled past it) would send its frame again.
-            if deadline.is_some_and(|d| Instant::now() >= d) {
+            // The deadline before every poll but the first: a work polled after ethercrab's
+            // own frame timeout (a thread stalled past it) would send its frame again, and a
+            // work never polled would never be sent (a deadline passed while the thread was
+            // off the CPU between making the work and its first poll).
+            if !first && deadline.is_some_and(|d| Instant::now() >= d) {
                 return None;
             }
+            first = false;
             self.waker.woken.store(false, Ordering::Release);
             if let Poll::Ready(v) = work.as_mut().poll(&mut cx) {
                 return Some(v);

@@ -19,7 +19,8 @@ pub const QUIET_PERIODS: u32 = 10;
 pub enum Pace {
     /// One step per process-data frame, and on by itself when frames stop.
     RealTime,
-    /// One step per process-data frame only (lockstep runs).
+    /// One step per process-data frame only (lockstep runs); the drives' clock is the
+    /// plant's (steps times the period), so their watchdog never trips on a late frame.
     Frames,
 }
 
@@ -67,7 +68,13 @@ pub fn serve(
         if let Some(n) = socket.recv(&mut buf, wait).map_err(|e| io("recv", e))? {
             books.frames_in += 1;
             let now = Instant::now();
-            let now_ns = now.duration_since(start).as_nanos() as u64;
+            // The drives' clock (their sync-manager watchdog): the wall clock in real time,
+            // the plant's own in lockstep, where the bus's pace is the only time there is (a
+            // bridge kept waiting by a loaded machine is not a lost link).
+            let now_ns = match pace {
+                Pace::RealTime => now.duration_since(start).as_nanos() as u64,
+                Pace::Frames => (segment.t_s() * 1e9) as u64,
+            };
             if let Some(c) = capture.as_mut() {
                 let _ = c.frame(pcap::unix_ns(), &buf[..n]);
             }

@@ -49,14 +49,11 @@ impl RawSocket {
             }
         };
         let protocol = (ETHERTYPE).to_be();
+        // Protocol 0: the socket receives nothing until it is bound to the interface with the
+        // EtherCAT type. (Opened with the type, it would take every interface's EtherCAT
+        // frames until the bind: another bus's replies, seen here as stray ones.)
         // SAFETY: a plain socket(2) call; the descriptor is owned at once.
-        let fd = unsafe {
-            libc::socket(
-                libc::AF_PACKET,
-                libc::SOCK_RAW | libc::SOCK_CLOEXEC,
-                i32::from(protocol),
-            )
-        };
+        let fd = unsafe { libc::socket(libc::AF_PACKET, libc::SOCK_RAW | libc::SOCK_CLOEXEC, 0) };
         if fd < 0 {
             let e = io::Error::last_os_error();
             return Err(match e.raw_os_error() {
