@@ -42,7 +42,7 @@ fn bus_run(
         config: config.map(Path::to_path_buf),
         gains: None,
         rig: Some(rig.to_string()),
-        no_record: true,
+        no_record: false,
         record_every: 1,
         live: None,
         limit_s: Some(seconds + 90.0),
@@ -152,6 +152,43 @@ fn in_lockstep_two_bus_runs_are_identical_and_follow_the_simulation_with_its_del
         (books.lost_samples, bus.lost_exchanges, bus.wkc_mismatches, bus.not_op),
         (0, 0, 0, 0)
     );
+    // The bus books in the recording: every tick's exchange, whole, its round trip, the
+    // drives enabled on the torques sent, and the books so far as the report has them.
+    let reading = cdpr_record::reader::read(&a.join("run.mcap")).unwrap_or_else(|e| panic!("{e}"));
+    let recorded = &reading.bus;
+    assert_eq!(
+        recorded.iter().map(|b| b.tick).collect::<Vec<_>>(),
+        (0..4000).collect::<Vec<_>>()
+    );
+    for b in recorded {
+        assert!(b.exchanged && b.returned, "{b:?}");
+        assert_eq!((b.working_counter, b.expected_working_counter), (12, 12));
+        assert!(b.round_trip_us.is_some_and(|us| us > 0.0), "{b:?}");
+        assert_eq!(b.phase, "running");
+        assert_eq!(b.drive_states, ["operation enabled"; 4]);
+        assert_eq!(b.error_code, [0; 4]);
+    }
+    let pairs = |w: &[cdpr_record::channels::BusMessage]| w[0].exchanges + 1 == w[1].exchanges;
+    assert!(recorded.windows(2).all(pairs), "one exchange per tick");
+    let last = recorded.last().expect("a last tick");
+    assert!(
+        last.exchanges < bus.exchanges,
+        "the report's count goes on past the last tick (the stop)"
+    );
+    assert_eq!(last.stray_replies, bus.stray_replies);
+    // The torques sent are the tensions applied: each drive's target, in its rated torque's
+    // per mille, is its cable's applied tension through the drive file's units.
+    let file = cdpr_ethercat::drives::DriveFile::read(&drives).expect("drive file");
+    for (b, t) in recorded.iter().zip(&ta).skip(1) {
+        for d in &file.drives {
+            assert_eq!(
+                i64::from(d.torque_permille(t[d.cable])),
+                b.target_permille[d.position],
+                "tick {}",
+                b.tick
+            );
+        }
+    }
 
     let sim = tmp.path().join("sim");
     let mut r = rig_run(&unique_rig("lockstep-eq-sim"), &sim);
@@ -553,6 +590,40 @@ fn with_on_fault_end_a_drive_fault_ends_the_run_on_the_brakes_and_says_which_dri
         "{:?}",
         bus.phases
     );
+    // The recording (lossless in lockstep) shows it tick by tick: the drive at position 3 in
+    // "fault" with its code from the fault on, the group held for good after it, the others
+    // taken out of "operation enabled" on the brakes.
+    let reading = cdpr_record::reader::read(&dir.join("run.mcap")).unwrap_or_else(|e| panic!("{e}"));
+    let faulted = reading
+        .bus
+        .iter()
+        .position(|b| b.error_code[3] == 0x7300)
+        .unwrap_or_else(|| panic!("no tick shows 0x7300: {:?}", reading.bus.last()));
+    // (The emulated drives' second 1 began with their first exchange, before the run's tick 0.)
+    let at = &reading.bus[faulted];
+    assert!(at.tick > 900, "{at:?}");
+    assert!(
+        reading.bus[..faulted]
+            .iter()
+            .all(|b| b.phase == "running" && b.error_code == [0; 4])
+    );
+    assert!(
+        reading.bus[faulted..].iter().all(|b| b.error_code[3] == 0x7300
+            && ["fault reaction active", "fault"].contains(&b.drive_states[3].as_str())
+            && b.phase != "running"),
+        "{:?}",
+        reading.bus[faulted..]
+            .iter()
+            .map(|b| (&b.drive_states[3], &b.phase))
+            .collect::<Vec<_>>()
+    );
+    let last = reading.bus.last().expect("a last tick");
+    assert_eq!(
+        (last.phase.as_str(), last.drive_states[3].as_str()),
+        ("held for good", "fault"),
+        "{last:?}"
+    );
+    assert!(last.drive_states.iter().all(|s| s != "operation enabled"), "{last:?}");
 }
 
 /// The example drive file with `from` replaced by `to` (the first time; every time with

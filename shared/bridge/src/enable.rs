@@ -69,6 +69,25 @@ impl std::fmt::Display for Cause {
     }
 }
 
+impl Phase {
+    /// The phase in a few words, for the recording (a fault's drive and code are in the
+    /// drives' own fields there).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Phase::Starting => "starting",
+            Phase::Preloading { .. } => "pre-loading",
+            Phase::Running => "running",
+            Phase::Holding { cause, .. } => match cause {
+                Cause::DriveFault { .. } => "holding: a drive fault",
+                Cause::Bus => "holding: the bus failed",
+                Cause::Watchdog => "holding: the rig's watchdog",
+                Cause::Stop => "holding: the run ended",
+            },
+            Phase::Ended { .. } => "held for good",
+        }
+    }
+}
+
 /// Which torque each drive is given this exchange.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Torque {

@@ -30,6 +30,7 @@ use cdpr_model::scenario::Scenario;
 use cdpr_model::tick::{StateInput, TensionCommand};
 use cdpr_model::trajectory::Path;
 use cdpr_model::{Vec3, Vec4};
+use cdpr_record::frame::BusRecord;
 use cdpr_rig::plant::slot::{Actuated, Measured, Slot, SlotFailure, SlotReport};
 use cdpr_rig::report::{BusReport, DriveReport, FaultReport, RunReport};
 use std::time::{Duration, Instant};
@@ -172,6 +173,11 @@ pub struct BusSlot {
     position_m: Vec3,
     velocity_m_s: Vec3,
     books: Counts,
+    /// The last exchange: back at all, its working counter, its round trip (for the
+    /// recording).
+    last_exchange: (bool, u16, Option<u64>),
+    /// It came back whole (the working counter expected, every drive in OP).
+    last_ok: bool,
     drive_books: [DriveBooks; 4],
     histogram: hdrhistogram::Histogram<u64>,
     metrics: MetricsAccumulator,
@@ -254,6 +260,8 @@ impl BusSlot {
                 error_code: 0,
             }; 4],
             counts_unwrapped: [Unwrapped::default(); 4],
+            last_exchange: (false, 0, None),
+            last_ok: false,
             lengths_m: scenario.frame.cable_lengths(&start),
             last_lengths_m: None,
             rates_m_s: Vec4::zeros(),
@@ -389,15 +397,17 @@ impl BusSlot {
         let began = Instant::now();
         let deadline = began + self.deadline;
         let result = bus.txrx.run_until(group.tx_rx(main), deadline);
-        self.histogram
-            .saturating_record((began.elapsed().as_nanos() as u64).clamp(1, cdpr_latency::MAX_TRACKABLE_NS));
+        let round_trip_ns = (began.elapsed().as_nanos() as u64).clamp(1, cdpr_latency::MAX_TRACKABLE_NS);
+        self.histogram.saturating_record(round_trip_ns);
         let response = match result {
             Some(Ok(r)) => r,
             _ => {
                 self.books.lost += 1;
+                self.last_exchange = (false, 0, None);
                 return false;
             }
         };
+        self.last_exchange = (true, response.working_counter, Some(round_trip_ns));
         let mut ok = true;
         if response.working_counter != self.expected_wkc {
             self.books.wkc_mismatches += 1;
@@ -560,6 +570,7 @@ impl Slot for BusSlot {
     fn sense(&mut self, k: u64) -> Measured {
         self.tick = k;
         let ok = self.exchange();
+        self.last_ok = ok;
         if !ok && self.books.not_op > 0 {
             self.recover_al();
         }
@@ -693,6 +704,38 @@ impl Slot for BusSlot {
             };
             self.closed = Some((counts, captured));
         }
+    }
+
+    fn bus_record(&self, k: u64) -> Option<BusRecord> {
+        let (returned, working_counter, round_trip_ns) = self.last_exchange;
+        let n = self.drives.len().min(4);
+        let counts = self.bus.as_ref().map(|b| b.txrx.counts()).unwrap_or_default();
+        let mut states = [""; 4];
+        for (s, seen) in states.iter_mut().zip(&self.seen).take(n) {
+            *s = DriveState::from_statusword(seen.statusword).map_or(STATE_NAMES[8], DriveState::name);
+        }
+        Some(BusRecord {
+            tick: k,
+            t_s: k as f64 * self.dt_s,
+            exchanged: self.last_ok,
+            returned,
+            working_counter,
+            expected_working_counter: self.expected_wkc,
+            round_trip_ns,
+            exchanges: self.books.exchanges,
+            lost_exchanges: self.books.lost,
+            wkc_mismatches: self.books.wkc_mismatches,
+            not_op: self.books.not_op,
+            stray_replies: counts.stray,
+            phase: self.enabler.phase().name(),
+            drives: n as u8,
+            states,
+            statusword: self.seen.map(|s| s.statusword),
+            error_code: self.seen.map(|s| s.error_code),
+            target_permille: self.sent,
+            actual_permille: self.actual,
+            position_counts: self.counts_unwrapped.map(|u| u.value),
+        })
     }
 
     fn report(&self, ticks: u64, received: u64, lost: u64) -> SlotReport {

@@ -3,7 +3,7 @@
 //! has a JSON Schema built from the same field list that names its message's fields, so
 //! Foxglove knows every number's type (a test holds messages and schemas together).
 
-use crate::frame::{STAGES, TickRecord};
+use crate::frame::{BusRecord, STAGES, TickRecord};
 use cdpr_ipc::samples::{FAULT_KINDS, GainsSample, StateSample, TensionSample};
 use serde::{Deserialize, Serialize};
 
@@ -21,11 +21,23 @@ pub const CONTROLLER_INPUT: &str = "/controller_input";
 pub const LATE_TENSION: &str = "/late_tension";
 /// Gains pushes (events).
 pub const GAINS: &str = "/gains";
+/// A bridge's bus every recorded tick: the exchange, the books so far, each drive's state,
+/// error code, torques and encoder count (bridge-proc only: a simulation writes none).
+pub const BUS: &str = "/bus";
 
 /// The channels with a message every recorded tick.
 pub const PER_TICK: [&str; 5] = [STATE, TENSION, LATENCY, SAFETY, CONTROLLER_INPUT];
 /// Every channel.
-pub const ALL: [&str; 7] = [STATE, TENSION, LATENCY, SAFETY, CONTROLLER_INPUT, LATE_TENSION, GAINS];
+pub const ALL: [&str; 8] = [
+    STATE,
+    TENSION,
+    LATENCY,
+    SAFETY,
+    CONTROLLER_INPUT,
+    LATE_TENSION,
+    GAINS,
+    BUS,
+];
 
 /// The MCAP metadata record that describes the run (`config`: the scenario as TOML, `rig`,
 /// `mode`, `period_s`, `record_every`), and the one written at the end (`dropped`, `ticks`).
@@ -146,6 +158,57 @@ pub struct GainsMessage {
     pub ks: [f64; 3],
 }
 
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BusMessage {
+    pub tick: u64,
+    pub t_s: f64,
+    pub exchanged: bool,
+    pub returned: bool,
+    pub working_counter: u64,
+    pub expected_working_counter: u64,
+    pub round_trip_us: Option<f64>,
+    pub exchanges: u64,
+    pub lost_exchanges: u64,
+    pub wkc_mismatches: u64,
+    pub not_op: u64,
+    pub stray_replies: u64,
+    pub phase: String,
+    /// Per drive, in bus order.
+    pub drive_states: Vec<String>,
+    pub statusword: Vec<u64>,
+    pub error_code: Vec<u64>,
+    pub target_permille: Vec<i64>,
+    pub actual_permille: Vec<i64>,
+    pub position_counts: Vec<i64>,
+}
+
+impl BusMessage {
+    pub fn of(b: &BusRecord) -> Self {
+        let n = usize::from(b.drives).min(4);
+        BusMessage {
+            tick: b.tick,
+            t_s: b.t_s,
+            exchanged: b.exchanged,
+            returned: b.returned,
+            working_counter: u64::from(b.working_counter),
+            expected_working_counter: u64::from(b.expected_working_counter),
+            round_trip_us: b.round_trip_ns.map(|ns| ns as f64 * 1e-3),
+            exchanges: b.exchanges,
+            lost_exchanges: b.lost_exchanges,
+            wkc_mismatches: b.wkc_mismatches,
+            not_op: b.not_op,
+            stray_replies: b.stray_replies,
+            phase: b.phase.to_string(),
+            drive_states: b.states[..n].iter().map(|s| s.to_string()).collect(),
+            statusword: b.statusword[..n].iter().map(|&v| u64::from(v)).collect(),
+            error_code: b.error_code[..n].iter().map(|&v| u64::from(v)).collect(),
+            target_permille: b.target_permille[..n].iter().map(|&v| i64::from(v)).collect(),
+            actual_permille: b.actual_permille[..n].iter().map(|&v| i64::from(v)).collect(),
+            position_counts: b.position_counts[..n].to_vec(),
+        }
+    }
+}
+
 /// A field's JSON type, for the schemas.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Field {
@@ -153,7 +216,10 @@ pub enum Field {
     Number,
     Bool,
     Numbers(usize),
+    /// An array of integers, one per drive.
+    Ints,
     Strings,
+    Text,
     /// Null when there is nothing to say that tick.
     Maybe(&'static Field),
 }
@@ -250,6 +316,30 @@ pub fn fields(topic: &str) -> Option<(&'static str, Vec<(&'static str, Field)>)>
                 ("ks", V3),
             ],
         ),
+        BUS => (
+            "cdpr.Bus",
+            vec![
+                ("tick", INT),
+                ("t_s", NUM),
+                ("exchanged", Field::Bool),
+                ("returned", Field::Bool),
+                ("working_counter", INT),
+                ("expected_working_counter", INT),
+                ("round_trip_us", Maybe(&NUM)),
+                ("exchanges", INT),
+                ("lost_exchanges", INT),
+                ("wkc_mismatches", INT),
+                ("not_op", INT),
+                ("stray_replies", INT),
+                ("phase", Field::Text),
+                ("drive_states", Field::Strings),
+                ("statusword", Field::Ints),
+                ("error_code", Field::Ints),
+                ("target_permille", Field::Ints),
+                ("actual_permille", Field::Ints),
+                ("position_counts", Field::Ints),
+            ],
+        ),
         _ => return None,
     };
     Some(f)
@@ -279,6 +369,8 @@ fn field_schema(f: &Field) -> serde_json::Value {
             json!({"type": "array", "items": {"type": ["number", "null"]}, "minItems": n, "maxItems": n})
         }
         Field::Strings => json!({"type": "array", "items": {"type": "string"}}),
+        Field::Ints => json!({"type": "array", "items": {"type": "integer"}}),
+        Field::Text => json!({"type": "string"}),
         Field::Maybe(inner) => {
             let mut s = field_schema(inner);
             let t = s["type"].clone();
@@ -531,6 +623,43 @@ mod tests {
         }
     }
 
+    fn bus() -> BusRecord {
+        BusRecord {
+            tick: 7,
+            t_s: 0.007,
+            exchanged: false,
+            returned: true,
+            working_counter: 9,
+            expected_working_counter: 9,
+            round_trip_ns: Some(80_500),
+            exchanges: 60,
+            lost_exchanges: 0,
+            wkc_mismatches: 0,
+            not_op: 0,
+            stray_replies: 1,
+            phase: "running the controller's tensions",
+            drives: 3,
+            states: ["operation enabled", "fault", "operation enabled", ""],
+            statusword: [0x0237, 0x0218, 0x0237, 0],
+            error_code: [0, 0x2320, 0, 0],
+            target_permille: [310, 0, -305, 0],
+            actual_permille: [309, 0, -305, 0],
+            position_counts: [-4_000_000, 2_147_483_648, 12, 0],
+        }
+    }
+
+    #[test]
+    fn a_bus_message_has_one_entry_per_drive_on_the_bus() {
+        let m = BusMessage::of(&bus());
+        assert_eq!(m.drive_states, ["operation enabled", "fault", "operation enabled"]);
+        assert_eq!(m.error_code, [0, 0x2320, 0]);
+        assert_eq!(m.target_permille, [310, 0, -305]);
+        assert_eq!(m.position_counts, [-4_000_000, 2_147_483_648, 12]);
+        assert_eq!(m.round_trip_us, Some(80.5));
+        let back: BusMessage = serde_json::from_value(serde_json::to_value(&m).expect("JSON")).expect("reads back");
+        assert_eq!(back, m);
+    }
+
     fn keys(v: &serde_json::Value) -> Vec<String> {
         let mut k: Vec<String> = v.as_object().expect("object").keys().cloned().collect();
         k.sort();
@@ -558,6 +687,7 @@ mod tests {
             (CONTROLLER_INPUT, serde_json::to_value(&m.input)),
             (LATE_TENSION, serde_json::to_value(AnswerMessage::of(&t))),
             (GAINS, serde_json::to_value(GainsMessage::of(&g))),
+            (BUS, serde_json::to_value(BusMessage::of(&bus()))),
         ];
         assert_eq!(messages.len(), ALL.len());
         for (topic, message) in messages {

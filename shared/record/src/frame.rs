@@ -43,6 +43,42 @@ pub struct TickRecord {
     pub faults: u16,
 }
 
+/// One tick of a bridge's bus (bridge-proc's slot; a simulation has none): the tick's
+/// process-data exchange, the bus books so far, and what each drive showed and was sent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BusRecord {
+    pub tick: u64,
+    pub t_s: f64,
+    /// The exchange came back whole (working counter as expected, every drive in OP).
+    pub exchanged: bool,
+    /// The frame came back at all (else the working counter is 0 and the drives' fields are
+    /// the last ones seen).
+    pub returned: bool,
+    pub working_counter: u16,
+    pub expected_working_counter: u16,
+    /// From queued to back, ns (None: the frame was given up at the deadline).
+    pub round_trip_ns: Option<u64>,
+    /// The books so far.
+    pub exchanges: u64,
+    pub lost_exchanges: u64,
+    pub wkc_mismatches: u64,
+    pub not_op: u64,
+    pub stray_replies: u64,
+    /// The group's phase (the bridge's words: "running the controller's tensions", ...).
+    pub phase: &'static str,
+    /// Drives on the bus (the arrays' first `drives` entries count).
+    pub drives: u8,
+    /// Per drive, in bus order: its CiA 402 state's name, statusword, error code (0x603F),
+    /// the target torque sent in this exchange and the actual torque read (per mille of the
+    /// rated torque), the encoder count (unwrapped).
+    pub states: [&'static str; 4],
+    pub statusword: [u16; 4],
+    pub error_code: [u16; 4],
+    pub target_permille: [i16; 4],
+    pub actual_permille: [i16; 4],
+    pub position_counts: [i64; 4],
+}
+
 /// One entry of the recorder's queue. Unboxed on purpose: the queue's slots are allocated once,
 /// and a push is a copy into one (a box would allocate on the loop, every tick).
 #[allow(clippy::large_enum_variant)]
@@ -53,6 +89,8 @@ pub enum Entry {
     Late(TensionSample),
     /// A gains push, as the controller received it.
     Gains(GainsSample),
+    /// A bridge's bus in the tick (after the tick's own record).
+    Bus(BusRecord),
 }
 
 #[cfg(test)]

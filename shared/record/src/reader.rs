@@ -2,7 +2,7 @@
 //! tick, what it answered (on time or late), and the gains pushes.
 
 use crate::RecordError;
-use crate::channels::{self, AnswerMessage, ControllerInputMessage, GainsMessage, TensionMessage};
+use crate::channels::{self, AnswerMessage, BusMessage, ControllerInputMessage, GainsMessage, TensionMessage};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -35,6 +35,8 @@ pub struct Reading {
     pub gains: Vec<GainsMessage>,
     /// The true error's norm at each recorded tick: `(t_s, metres)`, in tick order.
     pub errors: Vec<(f64, f64)>,
+    /// A bridge's bus at each recorded tick, in tick order (none for a simulation).
+    pub bus: Vec<BusMessage>,
     /// Messages per channel.
     pub counts: BTreeMap<String, u64>,
 }
@@ -105,6 +107,7 @@ pub fn read(path: &Path) -> Result<Reading, RecordError> {
                 });
             }
             channels::GAINS => reading.gains.push(parse(topic, &message.data).map_err(fail)?),
+            channels::BUS => reading.bus.push(parse(topic, &message.data).map_err(fail)?),
             channels::STATE => {
                 let st: crate::channels::StateMessage = parse(topic, &message.data).map_err(fail)?;
                 reading.errors.push((st.t_s, st.error_norm_m));
@@ -113,6 +116,7 @@ pub fn read(path: &Path) -> Result<Reading, RecordError> {
         }
     }
     reading.inputs.sort_by_key(|i| i.tick);
+    reading.bus.sort_by_key(|b| b.tick);
     reading.errors.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(reading)
 }

@@ -4,7 +4,7 @@
 //! for the 1 kHz loop.
 
 use crate::RecordError;
-use crate::channels::{self, AnswerMessage, GainsMessage, TickMessages};
+use crate::channels::{self, AnswerMessage, BusMessage, GainsMessage, TickMessages};
 use crate::frame::Entry;
 use crate::live::FrontDoor;
 use foxglove::{Context, McapWriteOptions, McapWriterHandle, PartialMetadata, RawChannel, WebSocketServerHandle};
@@ -183,6 +183,13 @@ impl Writer {
                 if let Some((live, _)) = &self.live {
                     live.broadcast_time(at);
                 }
+            }
+            Entry::Bus(b) => {
+                if b.tick % self.every != 0 {
+                    return;
+                }
+                let at = self.time_of(b.tick);
+                self.log(channels::BUS, &BusMessage::of(b), at);
             }
             Entry::Late(t) => {
                 let at = self.time_of(t.tick);

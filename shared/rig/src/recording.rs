@@ -49,9 +49,12 @@ impl Tap {
     /// counted as dropped; in lockstep the loop sleeps until the writer made room.
     #[inline]
     pub fn push(&mut self, entry: Entry) {
-        if let Entry::Tick(r) = &entry
-            && r.shown.tick % self.every != 0
-        {
+        let tick = match &entry {
+            Entry::Tick(r) => Some(r.shown.tick),
+            Entry::Bus(b) => Some(b.tick),
+            Entry::Late(_) | Entry::Gains(_) => None,
+        };
+        if tick.is_some_and(|t| t % self.every != 0) {
             return;
         }
         let mut entry = entry;

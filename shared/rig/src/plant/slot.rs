@@ -108,6 +108,12 @@ pub trait Slot {
     /// Where the end-effector is at the run's end (the end-of-run sample).
     fn final_state(&self) -> ([f64; 3], [f64; 3]);
 
+    /// After [`Slot::actuate`] of a recorded tick k: the slot's bus in the tick, for the
+    /// recording (a bridge's; none for a simulation). A copy, on the 1 kHz path.
+    fn bus_record(&self, _k: u64) -> Option<cdpr_record::frame::BusRecord> {
+        None
+    }
+
     /// After the last tick, before the end-of-run sample: what the slot does to end (a bridge
     /// applies the brakes). Not on the 1 kHz path.
     fn end(&mut self) {}

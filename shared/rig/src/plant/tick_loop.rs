@@ -196,6 +196,9 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
                 braked: measured.state.braked,
                 faults: out.faults,
             }));
+            if let Some(b) = self.slot.bus_record(k) {
+                tap.push(Entry::Bus(b));
+            }
         }
         if self.opts.trace {
             self.trace.push(TraceRow {
