@@ -258,6 +258,7 @@ fn soem_scans_the_emulated_drives_brings_them_to_op_and_sees_their_refusals() {
         .arg(&seg.interface)
         .output()
         .expect("chrt and python start");
+    let sim_report = seg.report_path().to_path_buf();
     let ended = seg.finish(std::time::Duration::from_secs(5)).expect("the segment ends");
     assert!(o.status.success(), "soem_check.py: {}", stderr(&o));
     assert_eq!(ended, "exit 0");
@@ -285,6 +286,47 @@ fn soem_scans_the_emulated_drives_brings_them_to_op_and_sees_their_refusals() {
         v["sii_protocols"],
         serde_json::json!([4, 4, 4, 4]),
         "CoE in the SII's mailbox protocols"
+    );
+    // Each drive's PDOs as its EEPROM has them (SOEM's EEPROM reads): RxPDO 0x1600 on SM2 and
+    // TxPDO 0x1A00 on SM3, entry for entry the drive file's mapping.
+    let entries = |list: &[cdpr_ethercat::drives::PdoEntry]| {
+        list.iter()
+            .map(|e| serde_json::json!({"index": e.index, "sub": e.sub, "bits": e.bits}))
+            .collect::<Vec<_>>()
+    };
+    for (i, pdos) in v["sii_pdos"].as_array().expect("sii_pdos").iter().enumerate() {
+        let d = file
+            .drives
+            .iter()
+            .find(|d| d.position == i)
+            .expect("a drive at the position");
+        assert_eq!(
+            pdos["rx"],
+            serde_json::json!([{"index": 0x1600, "sm": 2, "entries": entries(&d.rx_pdo)}]),
+            "drive {i}'s RxPDO in its EEPROM"
+        );
+        assert_eq!(
+            pdos["tx"],
+            serde_json::json!([{"index": 0x1A00, "sm": 3, "entries": entries(&d.tx_pdo)}]),
+            "drive {i}'s TxPDO in its EEPROM"
+        );
+    }
+    // A register read (2 bytes back), and a read past the ESC's memory: the working counter
+    // unchanged (SOEM's WkcError), and the device counted it (not a lost frame).
+    assert_eq!(v["al_status_read"], 2);
+    assert_eq!(v["unmapped_read"], "working counter unchanged");
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sim_report).expect("drives-sim.json")).expect("JSON");
+    let unmapped: Vec<u64> = sim["drives"]
+        .as_array()
+        .expect("drives")
+        .iter()
+        .map(|d| d["unmapped_datagrams"].as_u64().expect("a count"))
+        .collect();
+    assert_eq!(
+        unmapped,
+        [1, 0, 0, 0],
+        "the one read past the memory, at the first drive"
     );
     assert_eq!(
         v["output_bytes"],
@@ -393,16 +435,24 @@ fn wiresharks_dissector_reads_the_capture_as_ethercat_one_exchange_per_tick_and_
         "ecat.cmd == 5 && ecat.ado == 0x0120 && eth.src == 10:10:10:10:10:10",
         &["ecat.adp", "ecat.reg.alctrl"],
     );
+    // A start-up attempt that failed (said in the warnings) begins again from the scan: each
+    // attempt asks for PRE-OP at most once (one that failed in the scan, before it, not at
+    // all), and the last goes on to SAFE-OP and OP.
+    let attempts = 1 + books.warnings.iter().filter(|w| w.contains("start-up attempt")).count();
     for station in ["0x1000", "0x1001", "0x1002", "0x1003"] {
         let asked: Vec<&str> = states
             .iter()
             .filter(|l| l.starts_with(station))
             .filter_map(|l| l.split('\t').nth(1))
             .collect();
-        assert_eq!(
-            &asked[..3],
-            ["0x0002", "0x0004", "0x0008"],
-            "{station}: PRE-OP, SAFE-OP, OP"
+        // The start-up's last attempt: PRE-OP, SAFE-OP, OP (the stop's own requests follow).
+        let up = ["0x0002", "0x0004", "0x0008"];
+        let last = asked.windows(3).rposition(|w| w == up);
+        let pre_op = last.map(|at| asked[..=at].iter().filter(|s| **s == "0x0002").count());
+        assert!(
+            pre_op.is_some_and(|n| (1..=attempts).contains(&n)),
+            "{station}: PRE-OP at most once per start-up attempt ({:?}), the last then SAFE-OP and OP: {asked:?}",
+            books.warnings
         );
     }
     let sdos = tshark(
@@ -963,12 +1013,15 @@ fn without_the_capabilities_the_bus_run_says_which_and_exits_2_and_ctrl_c_remove
             .output()
             .is_ok_and(|o| o.status.success())
     };
-    while !(exists(&["link", "show", &host]) && dir.join("plant.log").exists()) {
-        assert!(began.elapsed().as_secs() < 30, "the run never started");
+    // In the middle of the run: the drives in OP (on a loaded machine the start-up can take
+    // seconds), then a second of running.
+    let in_op = || std::fs::read_to_string(dir.join("plant.log")).is_ok_and(|l| l.contains("drives in OP"));
+    while !(exists(&["link", "show", &host]) && in_op()) {
+        assert!(began.elapsed().as_secs() < 60, "the run never started");
         assert!(!p.has_ended(), "the launcher ended early");
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    std::thread::sleep(std::time::Duration::from_secs(2));
+    std::thread::sleep(std::time::Duration::from_secs(1));
     p.signal(libc::SIGINT);
     let o = p.finish(std::time::Duration::from_secs(30));
     assert!(!exists(&["link", "show", &host]), "the veth pair is gone");

@@ -109,6 +109,7 @@ fn run(args: SimArgs, Loaded { scenario, rig, .. }: Loaded) -> Result<(), Failur
                 "watchdog_trips": u.esc.books.watchdog_trips,
                 "torques_over_limit": u.drive.over_limit,
                 "refused_transitions": u.esc.books.refused_transitions,
+                "unmapped_datagrams": u.esc.books.unmapped,
             })
         })
         .collect();

@@ -1,7 +1,9 @@
 """Checks the rig's emulated EtherCAT drives with SOEM (PyPI `pysoem`), a master nobody here
-wrote: scan, identity, PDO sizes, SII words, SDO reads, SAFE-OP and OP, a process-data
-exchange, and three refusals (an invalid AL transition, the sync-manager watchdog, an unknown
-object). Prints one JSON object of what it saw; the Rust test `tests/ethercat.rs` judges it.
+wrote: scan, identity, PDO sizes, SII words, each drive's PDOs read from its EEPROM (the SII's
+TxPDO and RxPDO categories, through SOEM's EEPROM access), SDO reads, SAFE-OP and OP, a
+process-data exchange, and four refusals (an invalid AL transition, the sync-manager watchdog,
+an unknown object, a read of an address the ESC does not have). Prints one JSON object of what
+it saw; the Rust test `tests/ethercat.rs` judges it.
 
     python soem_check.py IFACE
 """
@@ -12,6 +14,46 @@ import sys
 import time
 
 import pysoem
+
+
+# SII categories (ETG.1000.6 / ETG.2010): where they begin (word address), and the PDO kinds.
+SII_CATEGORIES = 0x40
+SII_END = 0xFFFF
+SII_TXPDO = 50
+SII_RXPDO = 51
+
+
+def sii_words(slave, word: int, count: int) -> bytes:
+    """`count` words of the EEPROM from `word` on, read through SOEM (4 bytes a read)."""
+    data = b""
+    while len(data) < 2 * count:
+        data += slave.eeprom_read(word + len(data) // 2)
+    return data[: 2 * count]
+
+
+def sii_pdos(slave) -> dict:
+    """The TxPDO and RxPDO categories of the slave's EEPROM: per PDO its index, sync manager
+    and entries (index, subindex, bit length)."""
+    pdos = {"tx": [], "rx": []}
+    word = SII_CATEGORIES
+    for _ in range(64):
+        kind, size = struct.unpack("<HH", sii_words(slave, word, 2))
+        if kind == SII_END:
+            break
+        if kind in (SII_TXPDO, SII_RXPDO):
+            data = sii_words(slave, word + 2, size)
+            at = 0
+            while at + 8 <= len(data):
+                index, n, sm, _sync, _name, _flags = struct.unpack_from("<HBBBBH", data, at)
+                at += 8
+                entries = []
+                for _ in range(n):
+                    e_index, e_sub, _e_name, _e_type, e_bits, _e_flags = struct.unpack_from("<HBBBBH", data, at)
+                    at += 8
+                    entries.append({"index": e_index, "sub": e_sub, "bits": e_bits})
+                pdos["tx" if kind == SII_TXPDO else "rx"].append({"index": index, "sm": sm, "entries": entries})
+        word += 2 + size
+    return pdos
 
 
 def main(ifname: str) -> None:
@@ -27,6 +69,15 @@ def main(ifname: str) -> None:
         # protocols (0x1C).
         out["sii_vendor"] = [struct.unpack("<I", s.eeprom_read(0x08))[0] for s in m.slaves]
         out["sii_protocols"] = [struct.unpack("<H", s.eeprom_read(0x1C)[:2])[0] for s in m.slaves]
+        out["sii_pdos"] = [sii_pdos(s) for s in m.slaves]
+        # A register the ESC has (AL status) and an address it does not (its 8 KiB end at
+        # 0x2000): the second read comes back with the working counter unchanged.
+        out["al_status_read"] = len(m.slaves[0]._fprd(0x0130, 2))
+        try:
+            m.slaves[0]._fprd(0x7FF0, 4)
+            out["unmapped_read"] = "read"
+        except pysoem.WkcError:
+            out["unmapped_read"] = "working counter unchanged"
         m.config_map()
         out["output_bytes"] = [len(s.output) for s in m.slaves]
         out["input_bytes"] = [len(s.input) for s in m.slaves]

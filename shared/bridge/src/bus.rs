@@ -25,6 +25,11 @@ pub const STARTUP_PDU: Duration = Duration::from_millis(30);
 /// lockstep run is the same whatever the machine's load.
 pub const LOCKSTEP_PDU: Duration = Duration::from_secs(1);
 
+/// How long a device's EEPROM may stay busy on one read (ethercrab's default is 10 ms, a
+/// real EEPROM's read takes well under one; emulated drives on a loaded machine can be kept
+/// from the CPU longer, and a start-up attempt would fail on it).
+pub const EEPROM_BUSY: Duration = Duration::from_millis(500);
+
 /// The bus: a MainDevice and its send and receive loop.
 pub struct Bus {
     pub main: &'static MainDevice<'static>,
@@ -61,6 +66,7 @@ impl Bus {
         let (tx, rx, pdu_loop) = storage.try_split().map_err(|_| BusError::Storage)?;
         let timeouts = Timeouts {
             pdu,
+            eeprom: EEPROM_BUSY,
             ..Timeouts::default()
         };
         let config = MainDeviceConfig {

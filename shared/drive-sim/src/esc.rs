@@ -99,6 +99,9 @@ pub struct EscBooks {
     pub refused_transitions: u64,
     pub watchdog_trips: u64,
     pub mailbox_requests: u64,
+    /// Datagrams addressed to this ESC at an address it does not have (past its memory):
+    /// answered with the working counter unchanged.
+    pub unmapped: u64,
 }
 
 /// One emulated ESC.
@@ -234,6 +237,7 @@ impl Esc {
         let ado = usize::from(d.ado());
         let data = d.data_mut(frame);
         if ado + data.len() > MEMORY {
+            self.books.unmapped += u64::from(here);
             return (false, 0);
         }
         let (read, write, or) = match d.command {
