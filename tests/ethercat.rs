@@ -83,6 +83,14 @@ fn example_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/ethercat/drives.toml")
 }
 
+/// The file's drive at bus position `i`.
+fn drive_at(file: &cdpr_ethercat::drives::DriveFile, i: usize) -> &cdpr_ethercat::drives::Drive {
+    file.drives
+        .iter()
+        .find(|d| d.position == i)
+        .expect("a drive at the position")
+}
+
 fn cdpr_ethercat_example() -> cdpr_ethercat::drives::DriveFile {
     cdpr_ethercat::drives::DriveFile::parse(&std::fs::read_to_string(example_path()).expect("example")).expect("parses")
 }
@@ -266,11 +274,7 @@ fn soem_scans_the_emulated_drives_brings_them_to_op_and_sees_their_refusals() {
     let file = cdpr_ethercat_example();
     assert_eq!(v["found"], 4, "{v}");
     for (i, s) in v["slaves"].as_array().expect("slaves").iter().enumerate() {
-        let d = file
-            .drives
-            .iter()
-            .find(|d| d.position == i)
-            .expect("a drive at the position");
+        let d = drive_at(&file, i);
         assert_eq!(
             (s["vendor"].as_u64(), s["product"].as_u64()),
             (Some(u64::from(d.vendor_id)), Some(u64::from(d.product_code)))
@@ -295,11 +299,7 @@ fn soem_scans_the_emulated_drives_brings_them_to_op_and_sees_their_refusals() {
             .collect::<Vec<_>>()
     };
     for (i, pdos) in v["sii_pdos"].as_array().expect("sii_pdos").iter().enumerate() {
-        let d = file
-            .drives
-            .iter()
-            .find(|d| d.position == i)
-            .expect("a drive at the position");
+        let d = drive_at(&file, i);
         assert_eq!(
             pdos["rx"],
             serde_json::json!([{"index": 0x1600, "sm": 2, "entries": entries(&d.rx_pdo)}]),
