@@ -71,9 +71,12 @@ fn drives_on_the_grid(dir: &Path) -> (PathBuf, f64, f64) {
                 reference as f64 * q
             ),
         );
-    // The brakes open 20 ms after the enable (the emulated drives'): the controller takes over
-    // 1 ms after, so the platform has not moved off its start on the quantised pre-load.
-    let text = text.replace("preload_ms = 50", "preload_ms = 21");
+    // The brakes open 20 ms after the enable (the emulated drives'), and the bridge's hand-over
+    // takes 3 exchanges more than its pre-load (the enable reaches the drives, their
+    // statusword comes back, the loop's first tick): with 17 ms, tick 0 is the first step on
+    // open brakes, as plant-proc's tick 0 is the first on its winches. (Longer, and the
+    // platform moves off its start on the quantised pre-load before tick 0.)
+    let text = text.replace("preload_ms = 50", "preload_ms = 17");
     let path = dir.join("drives.toml");
     std::fs::write(&path, text).expect("write drives");
     (path, q, d.tension_per_permille_n())
@@ -222,9 +225,9 @@ fn in_lockstep_two_bus_runs_are_identical_and_follow_the_simulation_with_its_del
     eprintln!(
         "bus against simulation, tension difference per tick in quanta of {tension_q:.4} N: median {median:.2}, p99 {p99:.2}, max {worst:.2}; RMSE {bus_rmse:.4e} m (from the encoders) against {sim_rmse:.4e} m"
     );
-    // The same loop up to the quantised feedback's own flips: a tick's count changes a tick
-    // earlier or later from a start a pre-load's millisecond apart (docs/ethercat.md).
-    let close = median <= 1.0 + 1e-9 && p99 <= 4.0 && (bus_rmse - sim_rmse).abs() <= 0.02 * sim_rmse;
+    // The same loop: within one quantum at every tick (on this machine, 0 at every tick and
+    // the same RMSE to the last digit), and the same tracking.
+    let close = worst <= 1.0 + 1e-9 && (bus_rmse - sim_rmse).abs() <= 1e-3 * sim_rmse;
     if !close {
         let kept = tmp.keep();
         panic!("the bus run is not the simulation's (runs kept in {})", kept.display());
