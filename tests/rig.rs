@@ -61,6 +61,73 @@ fn lockstep_reproduces_the_offline_evaluation() {
     assert_eq!(r.faults.negative_tension_applied, 0);
 }
 
+/// The polling wait (`rig.wait = "spin"`) changes how the processes wait, nothing else: in
+/// lockstep the run is still the offline evaluation's; in real time every tick opens one
+/// window at the plant and one at the controller, each caught or fallen back, their cost and
+/// the host's steal time in the report.
+#[test]
+fn the_polling_wait_changes_nothing_in_lockstep_and_accounts_for_every_window_in_real_time() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let cfg = dir.path().join("spin.toml");
+    std::fs::write(&cfg, "[simulation]\nduration-s = 2.0\n[rig]\nwait = \"spin\"\n").expect("config");
+    let cfg = cfg.to_str().expect("utf-8");
+    let lock = dir.path().join("lockstep");
+    let (p, c, d) = run_rig(&unique_rig("spinlock"), Some(cfg), &lock, &["--mode", "lockstep"]);
+    for (name, o) in [("plant", &p), ("controller", &c), ("disturbance", &d)] {
+        assert!(o.status.success(), "{name} failed: {}", stderr(o));
+    }
+    let r = report(&lock);
+    assert_eq!((r.ticks, r.lost_samples), (2000, 0));
+    let offline = run("tuner-proc", &["evaluate", "--json", "--config", cfg]);
+    let e: Value = serde_json::from_str(&stdout(&offline)).expect("json");
+    assert_eq!(
+        r.tracking.itae,
+        f(&e, "itae"),
+        "lockstep with polling is the offline run"
+    );
+    assert_eq!(r.tension, books(&e));
+
+    let rt = dir.path().join("realtime");
+    let (p, c, d) = run_rig(&unique_rig("spinrt"), Some(cfg), &rt, &[]);
+    for (name, o) in [("plant", &p), ("controller", &c), ("disturbance", &d)] {
+        assert!(o.status.success(), "{name} failed: {}", stderr(o));
+    }
+    let r = report(&rt);
+    let polling = r.polling.as_ref().expect("the plant's polling books");
+    assert_eq!(polling.windows, r.ticks, "one window a tick");
+    assert_eq!(polling.caught + polling.fell_back, polling.windows);
+    assert!(polling.polling_ms > 0.0 && polling.share_percent < 100.0, "{polling:?}");
+    assert!(r.steal.is_some(), "the host's steal time");
+    assert!(
+        r.table().contains("tension polling (rig.wait = \"spin\")"),
+        "{}",
+        r.table()
+    );
+    // The controller's books: at most a window per state (none for the first, one for two
+    // that came together), each caught or fallen back.
+    let line = stderr(&c)
+        .lines()
+        .find(|l| l.contains("state polling"))
+        .unwrap_or_else(|| panic!("no polling line: {}", stderr(&c)))
+        .to_string();
+    let count = |what: &str| -> u64 {
+        let at = line.find(what).unwrap_or_else(|| panic!("{what} in {line}"));
+        line[..at]
+            .split_whitespace()
+            .last()
+            .and_then(|n| n.parse().ok())
+            .expect("a count")
+    };
+    let (windows, caught, early, fell) = (
+        count(" windows"),
+        count(" caught"),
+        count(" came before"),
+        count(" fell back"),
+    );
+    assert_eq!(caught + fell, windows, "{line}");
+    assert!(windows > 0 && windows + early < r.ticks, "{line}");
+}
+
 /// The realistic setting (encoders, winch lag and rate limit, the loop delay, pull-only
 /// cables), with the defaults' stack (the Kalman estimator, a boundary layer, the ease-in,
 /// rate-limited tensions) but no length noise, runs the same library code in the rig's

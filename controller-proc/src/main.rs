@@ -12,9 +12,6 @@ static HEAP: cdpr_rig::heap::Counting = cdpr_rig::heap::Counting;
 /// controller-proc's own arguments.
 #[derive(clap::Args)]
 struct Args {
-    /// Busy-poll for state instead of sleeping on the event (needs a core of its own).
-    #[arg(long)]
-    busy_poll: bool,
     /// Exit with an error when no state arrives for this many ms, counted from the start until
     /// the first state comes (default: wait).
     #[arg(long)]
@@ -26,8 +23,7 @@ fn main() -> std::process::ExitCode {
     cli::rig_main("controller-proc", about, run)
 }
 
-fn run(args: Args, Loaded { scenario, mut rig, .. }: Loaded) -> Result<(), Failure> {
-    rig.busy_poll |= args.busy_poll;
+fn run(args: Args, Loaded { scenario, rig, .. }: Loaded) -> Result<(), Failure> {
     cli::realtime("controller-proc", rig.controller_cpu, &rig);
     let stop = cli::ctrl_c()?;
     let opts = ControllerOptions {

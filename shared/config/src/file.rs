@@ -551,6 +551,25 @@ mod tests {
     }
 
     #[test]
+    fn a_polling_wait_that_cannot_work_is_refused_by_name() {
+        let e = validate("[rig]\nwait = \"spin\"\nplant-cpu = 1\ncontroller-cpu = 1\n").expect_err("one CPU");
+        assert!(e.to_string().starts_with("rig.wait = \"spin\""), "{e}");
+        assert!(e.to_string().contains("the same CPU"), "{e}");
+        let e = validate("[rig]\nwait = \"spin\"\npoll-us = 500.0\n").expect_err("window = period");
+        assert!(e.to_string().starts_with("rig.poll-us = 500"), "{e}");
+        // Pinned apart, or not pinned, or the event wait whatever the pinning: fine.
+        for ok in [
+            "[rig]\nwait = \"spin\"\nplant-cpu = 1\ncontroller-cpu = 0\n",
+            "[rig]\nwait = \"spin\"\npoll-us = 400.0\n[simulation]\ndt-s = 0.002\n",
+            "[rig]\nwait = \"event\"\nplant-cpu = 1\ncontroller-cpu = 1\n",
+        ] {
+            validate(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+        }
+        let e = validate("[rig]\nwait = \"sleep\"\n").expect_err("unknown strategy");
+        assert!(e.to_string().contains("expected `event` or `spin`"), "{e}");
+    }
+
+    #[test]
     fn a_misspelt_key_is_refused_by_name() {
         let e = validate("[plant]\nmas-kg = 5.0\n").expect_err("typo");
         assert!(e.to_string().contains("mas-kg"), "{e}");

@@ -24,7 +24,7 @@ pub use check::ConfigError;
 pub use file::ConfigFile;
 pub use gains::GainsTable;
 pub use realism::{RealismSection, RealismSetting, SensingName};
-pub use rig::{LatePlant, NegativeTensions, RigSection};
+pub use rig::{LatePlant, NegativeTensions, RigSection, Wait};
 pub use sections::*;
 
 use cdpr_model::scenario::Scenario;

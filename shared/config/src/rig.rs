@@ -20,6 +20,20 @@ pub enum LatePlant {
     Hold,
 }
 
+/// `rig.wait`: how the plant and the controller wait for each other's samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Wait {
+    /// Sleep on the sender's notification (an iceoryx2 event): no CPU while waiting, the
+    /// kernel's wake-up in every hand-over.
+    Event,
+    /// Poll the subscriber for `rig.poll-us` where the sample is due (the controller: around
+    /// the next tick's schedule, asleep on the event until then; the plant: from its state's
+    /// sending on), then fall back to the event. Never unbounded: the recorder, disturbance-proc
+    /// and the kernel keep their time on two CPUs.
+    Spin,
+}
+
 /// The `[rig]` section: how the processes run (the period is `simulation.dt-s`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -32,8 +46,11 @@ pub struct RigSection {
     pub startup_timeout_s: f64,
     /// In lockstep mode, how long the plant waits for a tension before giving up, seconds.
     pub lockstep_timeout_s: f64,
-    /// The controller busy-polls for state instead of sleeping on an event.
-    pub busy_poll: bool,
+    /// How the plant and the controller wait for each other's samples.
+    pub wait: Wait,
+    /// With `wait = "spin"`: how long a side polls for a sample before it falls back to the
+    /// event, microseconds (the controller polls this long either side of the state's due time).
+    pub poll_us: f64,
     /// The plant sleeps until this long before each tick and busy-waits the rest, so the
     /// kernel's timer lateness (hundreds of microseconds on a VM) does not delay the tick.
     /// 0: a plain absolute sleep.
@@ -65,7 +82,8 @@ impl Default for RigSection {
             budget_us: 500.0,
             startup_timeout_s: 10.0,
             lockstep_timeout_s: 5.0,
-            busy_poll: false,
+            wait: Wait::Event,
+            poll_us: 100.0,
             spin_us: 200.0,
             plant_cpu: -1,
             controller_cpu: -1,
@@ -109,6 +127,17 @@ impl RigSection {
         }
         positive("rig.budget-us", self.budget_us)?;
         non_negative("rig.spin-us", self.spin_us)?;
+        positive("rig.poll-us", self.poll_us)?;
+        if self.wait == Wait::Spin && self.plant_cpu >= 0 && self.plant_cpu == self.controller_cpu {
+            return Err(ConfigError::invalid(
+                "rig.wait",
+                "\"spin\"",
+                format!(
+                    "cannot poll with the plant and the controller pinned to the same CPU (rig.plant-cpu = rig.controller-cpu = {}): each would poll while the other needs the CPU; pin them apart, or use wait = \"event\"",
+                    self.plant_cpu
+                ),
+            ));
+        }
         positive("rig.watchdog-ms", self.watchdog_ms)?;
         positive("rig.max-tension-n", self.max_tension_n)?;
         if self.recovery_ticks == 0 {
@@ -142,6 +171,16 @@ impl RigSection {
     /// `dt_s` (`simulation.dt-s`).
     pub(crate) fn validate_within_period(&self, dt_s: f64) -> Result<(), ConfigError> {
         self.validate()?;
+        if self.wait == Wait::Spin && 2.0 * self.poll_us >= dt_s * 1e6 {
+            return Err(ConfigError::invalid(
+                "rig.poll-us",
+                self.poll_us,
+                format!(
+                    "with wait = \"spin\", twice it (the controller's window) must be shorter than the period (simulation.dt-s = {} us)",
+                    dt_s * 1e6
+                ),
+            ));
+        }
         if self.spin_us >= dt_s * 1e6 {
             return Err(ConfigError::invalid(
                 "rig.spin-us",

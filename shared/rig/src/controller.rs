@@ -1,13 +1,15 @@
 //! controller-proc's loop: the clock and the transport around the model's controller side
 //! (`cdpr_model::controller_side`, the same tick the offline episode runs). It wakes on each
-//! state sample (event, or busy-polling), hands it to the controller side, publishes the
-//! answer, and offers pushed gains to it (taken over at a tick boundary, bumplessly). Events
-//! are counted on the loop and said once the run is over ([`ControllerStats::lines`]).
+//! state sample (on the event, or polling for a bounded window with `rig.wait = "spin"`:
+//! [`crate::polling`]), hands it to the controller side, publishes the answer, and offers
+//! pushed gains to it (taken over at a tick boundary, bumplessly). Events are counted on the
+//! loop and said once the run is over ([`ControllerStats::lines`]).
 
 use crate::RigError;
 use crate::clock::{monotonic_ns, wait_readable_until_ns};
 use crate::convert;
-use cdpr_config::RigSection;
+use crate::polling::PollBooks;
+use cdpr_config::{RigSection, Wait};
 use cdpr_ipc::IpcError;
 use cdpr_ipc::samples::{
     GainsReplySample, GainsSample, STATE_END, StateSample, TENSION_NO_COMMAND, TENSION_OK, TensionSample,
@@ -58,6 +60,8 @@ pub struct ControllerStats {
     pub events: ControllerEvents,
     /// The plant ended the run (rather than a stop request or a signal).
     pub run_ended: bool,
+    /// The polling wait's books (`rig.wait = "spin"`), and the run's length for its share.
+    pub polling: Option<(PollBooks, u64)>,
 }
 
 impl ControllerStats {
@@ -123,6 +127,9 @@ impl ControllerStats {
             "{} commands, {} without a command, {} state samples missed, {} gains applied{end}",
             e.commands, e.no_command, e.states_missed, e.gains_applied
         ));
+        if let Some((books, run_ns)) = &self.polling {
+            lines.push(books.line("state", *run_ns));
+        }
         lines
     }
 }
@@ -191,10 +198,13 @@ pub fn run(
             return (ControllerStats::default(), Err(e));
         }
     };
-    let ended = serve(opts, stop, on_message, &mut side);
+    let mut polls = PollBooks::default();
+    let began = monotonic_ns();
+    let ended = serve(opts, stop, on_message, &mut side, &mut polls);
     let stats = ControllerStats {
         events: *side.events(),
         run_ended: ended.as_ref().is_ok_and(|e| *e),
+        polling: (opts.rig.wait == Wait::Spin).then(|| (polls, monotonic_ns() - began)),
     };
     (stats, ended.map(|_| ()))
 }
@@ -205,6 +215,7 @@ fn serve(
     stop: &AtomicBool,
     on_message: &mut dyn FnMut(&str),
     side: &mut ControllerSide,
+    polls: &mut PollBooks,
 ) -> Result<bool, RigError> {
     let rig = opts.rig.name.as_str();
     let node = services::node("controller")?;
@@ -227,6 +238,13 @@ fn serve(
     let mut stale_reported = false;
 
     let mut receive_errors = 0u64;
+    let spin = opts.rig.wait == Wait::Spin;
+    let poll_ns = (opts.rig.poll_us * 1e3) as u64;
+    // With `wait = "spin"`: when the next state is due (its tick's schedule, one period after
+    // the last state's), and whether the last one was caught by polling (its notification is
+    // then still in the listener, drained after the answer went out).
+    let mut due: Option<u64> = None;
+    let mut drain = false;
     'outer: loop {
         if stop.load(Ordering::Relaxed) {
             // Our own Ctrl-C stops the whole rig, not just this process.
@@ -236,7 +254,32 @@ fn serve(
         if stop_line.requested() {
             break;
         }
-        if !opts.rig.busy_poll {
+        if drain {
+            // Off the path: the tension of the polled state is out.
+            let _ = state_listener.try_wait(|_| {});
+            drain = false;
+        }
+        // With `wait = "spin"`: asleep on the event until the window opens (an early state
+        // wakes it), then polling the subscriber through the window.
+        let mut polled = false;
+        if let Some(d) = due.take().filter(|_| spin) {
+            let open = d.saturating_sub(poll_ns).min(monotonic_ns() + 50_000_000);
+            // A notification with no state behind it is the polled state's own, come after
+            // its drain: asleep again until the window.
+            while monotonic_ns() < open && wait_readable_until_ns(state_fd, open) {
+                let _ = state_listener.try_wait(|_| {});
+                if state_sub.has_samples().unwrap_or(true) {
+                    polls.early += 1;
+                    polled = true;
+                    break;
+                }
+            }
+            if !polled && polls.poll_until(d.saturating_add(poll_ns), || state_sub.has_samples().unwrap_or(true)) {
+                drain = true;
+                polled = true;
+            }
+        }
+        if !polled {
             // Wakes on the plant's notification (one ppoll: see `clock`); the timeout lets us
             // see stop requests.
             if wait_readable_until_ns(state_fd, monotonic_ns() + 50_000_000) {
@@ -287,6 +330,9 @@ fn serve(
                 source,
             })?;
             side.end_tick();
+            if refused.is_none() && st.scheduled_ns != 0 {
+                due = Some(st.scheduled_ns.saturating_add((st.period_s * 1e9) as u64));
+            }
             if let Some(r) = refused
                 && side.events().refused[r.rule()] == 1
             {

@@ -329,6 +329,35 @@ pub struct RunReport {
     /// A bridge's bus books (`bridge-proc`'s runs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bus: Option<BusReport>,
+    /// The plant's polling wait (`rig.wait = "spin"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polling: Option<PollReport>,
+    /// The host's steal time over the run (None where `/proc/stat` has none).
+    #[serde(default)]
+    pub steal: Option<crate::host::StealReport>,
+}
+
+/// The plant's polling wait over the run (`report.json`'s `polling`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PollReport {
+    pub windows: u64,
+    pub caught: u64,
+    pub fell_back: u64,
+    /// CPU time spent polling, ms, and its share of the run, per cent.
+    pub polling_ms: f64,
+    pub share_percent: f64,
+}
+
+impl PollReport {
+    pub fn of(b: &crate::polling::PollBooks, run_ns: u64) -> Self {
+        PollReport {
+            windows: b.windows,
+            caught: b.caught,
+            fell_back: b.fell_back,
+            polling_ms: b.polling_ns as f64 * 1e-6,
+            share_percent: 100.0 * b.polling_ns as f64 / run_ns.max(1) as f64,
+        }
+    }
 }
 
 /// How a launched run's processes ended (`report.json`'s `launch`).
@@ -523,6 +552,18 @@ impl RunReport {
                     l.count
                 );
             }
+        }
+        if let Some(p) = &self.polling {
+            s += &format!(
+                "tension polling (rig.wait = \"spin\"): {} windows, {} caught the sample, {} fell back to the event; {:.1} ms of CPU polling ({:.2} % of the run)\n",
+                p.windows, p.caught, p.fell_back, p.polling_ms, p.share_percent
+            );
+        }
+        if let Some(st) = &self.steal {
+            s += &format!(
+                "host steal time: {:.0} ms over the run ({:.2} % of the CPUs' time)\n",
+                st.steal_ms, st.share_percent
+            );
         }
         s += &format!(
             "tracking: ITAE {:.6}, RMSE {:.4e} m, MAE {:.5} m; steps with a negative tension {}\n",

@@ -11,10 +11,11 @@ use crate::clock::{monotonic_ns, wait_readable_until_ns, wait_until_ns};
 use crate::convert;
 use crate::intervals::{IntervalLog, Totals};
 use crate::misses::MissBook;
+use crate::polling::PollBooks;
 use crate::recording::Tap;
-use crate::report::{RunReport, TraceRow};
+use crate::report::{PollReport, RunReport, TraceRow};
 use crate::{Mode, RigError};
-use cdpr_config::LatePlant;
+use cdpr_config::{LatePlant, Wait};
 use cdpr_ipc::samples::{STATE_BRAKED, STATE_END, StateSample, TENSION_OK, TensionSample};
 use cdpr_latency::{Stage, StageHistograms};
 use cdpr_model::plant_side::Receipt;
@@ -91,6 +92,14 @@ pub(super) struct PlantLoop<'a, S: Slot> {
     budget_ns: u64,
     spin_ns: u64,
     lockstep_wait_ns: u64,
+    /// `rig.wait = "spin"`: how long the plant polls for its tension after sending the state,
+    /// ns (None: it waits on the event).
+    poll_ns: Option<u64>,
+    polls: PollBooks,
+    /// The last tension was caught by polling: its notification is drained after the tick.
+    drain: bool,
+    /// The machine's CPU times at the run's start (the steal time's first reading).
+    cpu_start: Option<crate::host::CpuTimes>,
 }
 
 impl<'a, S: Slot> PlantLoop<'a, S> {
@@ -139,6 +148,10 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             budget_ns: (opts.rig.budget_us * 1e3).round() as u64,
             spin_ns: (opts.rig.spin_us * 1e3).round() as u64,
             lockstep_wait_ns: (opts.rig.lockstep_timeout_s * 1e9) as u64,
+            poll_ns: (opts.rig.wait == Wait::Spin).then(|| (opts.rig.poll_us * 1e3).round() as u64),
+            polls: PollBooks::default(),
+            drain: false,
+            cpu_start: crate::host::CpuTimes::now(),
         })
     }
 
@@ -221,6 +234,10 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         if let Some(log) = &mut self.histograms.interval {
             log.tick(monotonic_ns(), self.n);
         }
+        if std::mem::take(&mut self.drain) {
+            // Off the path: the tick's tension is applied.
+            let _ = self.ports.tension_listener.try_wait(|_| {});
+        }
         Ok(true)
     }
 
@@ -284,6 +301,13 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
     fn await_tension(&mut self, k: u64, sent: u64, wait_until: u64) -> Result<(Option<Arrived>, bool), RigError> {
         let mut got = None;
         let mut answered = false;
+        // Polling first, for at most `rig.poll-us` (then the event, as without it).
+        if let Some(poll_ns) = self.poll_ns {
+            let ports = &self.ports;
+            self.drain = self.polls.poll_until((sent + poll_ns).min(wait_until), || {
+                ports.tension_sub.has_samples().unwrap_or(true)
+            });
+        }
         loop {
             while let Some(t) = self.ports.next_tension() {
                 let arrival_ns = monotonic_ns();
@@ -489,6 +513,13 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             recording: None,
             launch: None,
             bus: own.bus,
+            polling: self
+                .poll_ns
+                .map(|_| PollReport::of(&self.polls, self.n.ticks * self.period_ns)),
+            steal: self
+                .cpu_start
+                .zip(crate::host::CpuTimes::now())
+                .map(|(a, b)| crate::host::StealReport::between(a, b)),
         };
         (report, own.bus_histogram)
     }
