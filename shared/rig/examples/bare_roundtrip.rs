@@ -3,8 +3,11 @@
 //! wait), with no rig logic around them, at the rig's period. Run by
 //! `scripts/bare-roundtrip.sh`; prints percentiles in microseconds.
 //!
-//! `bare_roundtrip [seconds] [period_us] [hgrm_file]` starts an echo copy of itself and pings
-//! it; with a file, also writes the round trip there as an .hgrm percentile distribution.
+//! `bare_roundtrip [seconds] [period_us] [hgrm_file|-] [event|spin]` starts an echo copy of
+//! itself and pings it; with a file, also writes the round trip there as an .hgrm percentile
+//! distribution. `spin`: both ends poll their subscriber instead of waiting on the event (the
+//! echo for the whole run: a bench's lower bound, not what the rig does; the sender still
+//! notifies, as the rig's do).
 
 use cdpr_ipc::samples::{StateSample, TensionSample};
 use cdpr_ipc::services::{self, Topic};
@@ -27,14 +30,21 @@ fn zero_state(tick: u64, sent_ns: u64) -> StateSample {
     }
 }
 
-fn echo(rig: &str) -> Result<(), Box<dyn std::error::Error>> {
+fn echo(rig: &str, spin: bool) -> Result<(), Box<dyn std::error::Error>> {
     let node = services::node("bare-echo")?;
     let sub = services::subscriber::<StateSample>(&node, rig, Topic::State)?;
     let listener = services::listener(&node, rig, Topic::State)?;
     let publisher = services::publisher::<TensionSample>(&node, rig, Topic::Tension)?;
     let notifier = services::notifier(&node, rig, Topic::Tension)?;
     loop {
-        let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+        if spin {
+            while !sub.has_samples()? {
+                std::hint::spin_loop();
+            }
+            let _ = listener.try_wait(|_| {});
+        } else {
+            let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+        }
         while let Some(s) = sub.receive()? {
             let st = *s.payload();
             if st.flags != 0 {
@@ -62,12 +72,19 @@ fn echo(rig: &str) -> Result<(), Box<dyn std::error::Error>> {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     if args.get(1).map(String::as_str) == Some("--echo") {
-        return echo(&args[2]);
+        return echo(&args[2], args.get(3).map(String::as_str) == Some("spin"));
     }
     let seconds: f64 = args.get(1).map_or(Ok(10.0), |s| s.parse())?;
     let period_ns: u64 = args.get(2).map_or(Ok(1000), |s| s.parse::<u64>())? * 1000;
+    let wait = args.get(4).map_or("event", String::as_str);
+    if !["event", "spin"].contains(&wait) {
+        return Err(format!("the wait must be event or spin, not {wait:?}").into());
+    }
+    let spin = wait == "spin";
     let rig = format!("bare-{}", std::process::id());
-    let mut child = std::process::Command::new(&args[0]).args(["--echo", &rig]).spawn()?;
+    let mut child = std::process::Command::new(&args[0])
+        .args(["--echo", &rig, wait])
+        .spawn()?;
     let node = services::node("bare-ping")?;
     let publisher = services::publisher::<StateSample>(&node, &rig, Topic::State)?;
     let notifier = services::notifier(&node, &rig, Topic::State)?;
@@ -95,7 +112,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     break 'wait;
                 }
             }
-            let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+            if spin {
+                std::hint::spin_loop();
+            } else {
+                let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+            }
+        }
+        if spin {
+            let _ = listener.try_wait(|_| {});
         }
     }
     let mut end = zero_state(ticks, 0);
@@ -103,12 +127,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     publisher.send_copy(end)?;
     notifier.notify()?;
     child.wait()?;
-    if let Some(path) = args.get(3) {
+    if let Some(path) = args.get(3).filter(|p| *p != "-") {
         h.write_hgrm(Stage::RoundTrip, std::io::BufWriter::new(std::fs::File::create(path)?))?;
     }
     let p = h.percentiles(Stage::RoundTrip);
     println!(
-        "bare iceoryx2 round trip, {} samples at {} us: p50 {:.1} p90 {:.1} p99 {:.1} p99.9 {:.1} p99.99 {:.1} max {:.1} us",
+        "bare iceoryx2 round trip ({wait}), {} samples at {} us: p50 {:.1} p90 {:.1} p99 {:.1} p99.9 {:.1} p99.99 {:.1} max {:.1} us",
         p.count,
         period_ns / 1000,
         p.p50,
