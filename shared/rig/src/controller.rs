@@ -241,10 +241,10 @@ fn serve(
     let spin = opts.rig.wait == Wait::Spin;
     let poll_ns = (opts.rig.poll_us * 1e3) as u64;
     // With `wait = "spin"`: when the next state is due (its tick's schedule, one period after
-    // the last state's), and whether the last one was caught by polling (its notification is
-    // then still in the listener, drained after the answer went out).
+    // the last state's). A polling plant notifies only a state its own poll did not see
+    // answered; a notification that finds no state (one of a state taken by polling) is
+    // drained by the next wait.
     let mut due: Option<u64> = None;
-    let mut drain = false;
     'outer: loop {
         if stop.load(Ordering::Relaxed) {
             // Our own Ctrl-C stops the whole rig, not just this process.
@@ -253,11 +253,6 @@ fn serve(
         }
         if stop_line.requested() {
             break;
-        }
-        if drain {
-            // Off the path: the tension of the polled state is out.
-            let _ = state_listener.try_wait(|_| {});
-            drain = false;
         }
         // With `wait = "spin"`: asleep on the event until the window opens (an early state
         // wakes it), then polling the subscriber through the window.
@@ -274,10 +269,7 @@ fn serve(
                     break;
                 }
             }
-            if !polled && polls.poll_until(d.saturating_add(poll_ns), || state_sub.has_samples().unwrap_or(true)) {
-                drain = true;
-                polled = true;
-            }
+            polled = polled || polls.poll_until(d.saturating_add(poll_ns), || state_sub.has_samples().unwrap_or(true));
         }
         if !polled {
             // Wakes on the plant's notification (one ppoll: see `clock`); the timeout lets us

@@ -66,10 +66,21 @@ impl Ports {
     }
 
     pub fn send(&self, sample: StateSample) -> Result<(), RigError> {
+        self.send_quietly(sample)?;
+        self.notify_state()
+    }
+
+    /// The state sample without its notification (a polling controller takes it from the
+    /// subscriber; [`Ports::notify_state`] wakes one that is not polling).
+    pub fn send_quietly(&self, sample: StateSample) -> Result<(), RigError> {
         self.state_pub.send_copy(sample).map_err(|source| IpcError::Send {
             what: "sending state",
             source,
         })?;
+        Ok(())
+    }
+
+    pub fn notify_state(&self) -> Result<(), RigError> {
         self.state_notifier.notify().map_err(|source| IpcError::Notify {
             what: "notifying state",
             source,

@@ -292,7 +292,11 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             cable_lengths_m: m.cable_lengths_m,
             cable_rates_m_s: m.cable_rates_m_s,
         };
-        self.ports.send(sample)?;
+        match self.poll_ns {
+            // Polling: the notification waits for the poll's end (`await_tension`).
+            Some(_) => self.ports.send_quietly(sample)?,
+            None => self.ports.send(sample)?,
+        }
         Ok((sent, sample))
     }
 
@@ -301,12 +305,17 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
     fn await_tension(&mut self, k: u64, sent: u64, wait_until: u64) -> Result<(Option<Arrived>, bool), RigError> {
         let mut got = None;
         let mut answered = false;
-        // Polling first, for at most `rig.poll-us` (then the event, as without it).
+        // Polling first, for at most `rig.poll-us`; the state's notification only if the
+        // tension did not come in it (a polling controller had the state without it, one
+        // asleep on the event is woken now), then the event, as without polling.
         if let Some(poll_ns) = self.poll_ns {
             let ports = &self.ports;
             self.drain = self.polls.poll_until((sent + poll_ns).min(wait_until), || {
                 ports.tension_sub.has_samples().unwrap_or(true)
             });
+            if !self.drain {
+                self.ports.notify_state()?;
+            }
         }
         loop {
             while let Some(t) = self.ports.next_tension() {
