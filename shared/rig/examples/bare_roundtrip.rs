@@ -5,9 +5,8 @@
 //!
 //! `bare_roundtrip [seconds] [period_us] [hgrm_file|-] [event|spin]` starts an echo copy of
 //! itself and pings it; with a file, also writes the round trip there as an .hgrm percentile
-//! distribution. `spin`: both ends poll their subscriber instead of waiting on the event (the
-//! echo for the whole run: a bench's lower bound, not what the rig does; the sender still
-//! notifies, as the rig's do).
+//! distribution. `spin`: both ends poll their subscriber and nobody notifies (the echo polls
+//! for the whole run): the transport's lower bound, not what the rig does.
 
 use cdpr_ipc::samples::{StateSample, TensionSample};
 use cdpr_ipc::services::{self, Topic};
@@ -41,7 +40,6 @@ fn echo(rig: &str, spin: bool) -> Result<(), Box<dyn std::error::Error>> {
             while !sub.has_samples()? {
                 std::hint::spin_loop();
             }
-            let _ = listener.try_wait(|_| {});
         } else {
             let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
         }
@@ -64,7 +62,9 @@ fn echo(rig: &str, spin: bool) -> Result<(), Box<dyn std::error::Error>> {
                 estimated_position_m: [0.0; 3],
                 estimated_velocity_m_s: [0.0; 3],
             })?;
-            notifier.notify()?;
+            if !spin {
+                notifier.notify()?;
+            }
         }
     }
 }
@@ -104,7 +104,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         sleep_until_ns(t0 + k * period_ns);
         let sent = monotonic_ns();
         publisher.send_copy(zero_state(k, sent))?;
-        notifier.notify()?;
+        if !spin {
+            notifier.notify()?;
+        }
         'wait: loop {
             while let Some(t) = sub.receive()? {
                 if t.payload().tick == k {
@@ -117,9 +119,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             } else {
                 let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
             }
-        }
-        if spin {
-            let _ = listener.try_wait(|_| {});
         }
     }
     let mut end = zero_state(ticks, 0);
