@@ -551,6 +551,14 @@ mod tests {
     }
 
     #[test]
+    fn a_budget_as_long_as_the_period_is_refused_and_2_khz_needs_its_own() {
+        let e = validate("[simulation]\ndt-s = 0.0005\n").expect_err("the 500 us default at 2 kHz");
+        assert!(e.to_string().starts_with("rig.budget-us = 500"), "{e}");
+        assert!(e.to_string().contains("250 us"), "{e}");
+        validate("[simulation]\ndt-s = 0.0005\n[rig]\nbudget-us = 250.0\nspin-us = 100.0\n").expect("2 kHz");
+    }
+
+    #[test]
     fn a_polling_wait_that_cannot_work_is_refused_by_name() {
         let e = validate("[rig]\nwait = \"spin\"\nplant-cpu = 1\ncontroller-cpu = 1\n").expect_err("one CPU");
         assert!(e.to_string().starts_with("rig.wait = \"spin\""), "{e}");

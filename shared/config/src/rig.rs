@@ -167,8 +167,8 @@ impl RigSection {
         Ok(())
     }
 
-    /// [`RigSection::validate`], and the spin before each tick shorter than the control period
-    /// `dt_s` (`simulation.dt-s`).
+    /// [`RigSection::validate`], and the budget, the spin before each tick and a polling
+    /// window shorter than the control period `dt_s` (`simulation.dt-s`).
     pub(crate) fn validate_within_period(&self, dt_s: f64) -> Result<(), ConfigError> {
         self.validate()?;
         if self.wait == Wait::Spin && 2.0 * self.poll_us >= dt_s * 1e6 {
@@ -178,6 +178,17 @@ impl RigSection {
                 format!(
                     "with wait = \"spin\", twice it (the controller's window) must be shorter than the period (simulation.dt-s = {} us)",
                     dt_s * 1e6
+                ),
+            ));
+        }
+        if self.budget_us >= dt_s * 1e6 {
+            return Err(ConfigError::invalid(
+                "rig.budget-us",
+                self.budget_us,
+                format!(
+                    "must be shorter than the period (simulation.dt-s = {} us): a tension is due before the next tick (half the period is the usual budget: {} us)",
+                    dt_s * 1e6,
+                    dt_s * 0.5e6
                 ),
             ));
         }
