@@ -5,8 +5,12 @@
 //! (`cargo bench -p cdpr-ipc --bench copies`); docs/ipc.md quotes them.
 
 use cdpr_ipc::samples::{StateSample, TensionSample};
-use cdpr_ipc::services::{self, Topic};
-use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use cdpr_ipc::services::{self, Service, Topic};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, black_box, criterion_group, criterion_main};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ZeroCopySend;
 
 fn state(tick: u64) -> StateSample {
     StateSample {
@@ -52,45 +56,38 @@ fn benches(c: &mut Criterion) {
     tension_pub.update_connections().expect("connections");
 
     let mut group = c.benchmark_group("publish_and_take");
-    let mut k = 0u64;
-    group.bench_function("state_send_copy", |b| {
-        b.iter(|| {
-            k += 1;
-            state_pub.send_copy(black_box(state(k))).expect("send");
-            black_box(state_sub.receive().expect("receive").map(|s| s.payload().tick))
-        })
-    });
-    group.bench_function("state_loan_in_place", |b| {
-        b.iter(|| {
-            k += 1;
-            let mut sample = state_pub.loan_uninit().expect("loan");
-            let p = sample.payload_mut();
-            p.write(black_box(state(k)));
-            // SAFETY: the payload was written whole just above.
-            let sample = unsafe { sample.assume_init() };
-            sample.send().expect("send");
-            black_box(state_sub.receive().expect("receive").map(|s| s.payload().tick))
-        })
-    });
-    group.bench_function("tension_send_copy", |b| {
-        b.iter(|| {
-            k += 1;
-            tension_pub.send_copy(black_box(tension(k))).expect("send");
-            black_box(tension_sub.receive().expect("receive").map(|s| s.payload().tick))
-        })
-    });
-    group.bench_function("tension_loan_in_place", |b| {
-        b.iter(|| {
-            k += 1;
-            let mut sample = tension_pub.loan_uninit().expect("loan");
-            sample.payload_mut().write(black_box(tension(k)));
-            // SAFETY: the payload was written whole just above.
-            let sample = unsafe { sample.assume_init() };
-            sample.send().expect("send");
-            black_box(tension_sub.receive().expect("receive").map(|s| s.payload().tick))
-        })
-    });
+    pair(&mut group, "state", &state_pub, &state_sub, state);
+    pair(&mut group, "tension", &tension_pub, &tension_sub, tension);
     group.finish();
+}
+
+/// `send_copy` and a loan written in place for one sample type, each published and taken.
+fn pair<T: Copy + std::fmt::Debug + ZeroCopySend>(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    name: &str,
+    publisher: &Publisher<Service, T, ()>,
+    subscriber: &Subscriber<Service, T, ()>,
+    make: fn(u64) -> T,
+) {
+    let mut k = 0u64;
+    group.bench_function(format!("{name}_send_copy"), |b| {
+        b.iter(|| {
+            k += 1;
+            publisher.send_copy(black_box(make(k))).expect("send");
+            black_box(subscriber.receive().expect("receive").is_some())
+        })
+    });
+    group.bench_function(format!("{name}_loan_in_place"), |b| {
+        b.iter(|| {
+            k += 1;
+            let mut sample = publisher.loan_uninit().expect("loan");
+            sample.payload_mut().write(black_box(make(k)));
+            // SAFETY: the payload was written whole just above.
+            let sample = unsafe { sample.assume_init() };
+            sample.send().expect("send");
+            black_box(subscriber.receive().expect("receive").is_some())
+        })
+    });
 }
 
 criterion_group!(copies, benches);
