@@ -107,6 +107,35 @@ fn ctrl_c_or_sigterm_to_the_launcher_stops_all_three_and_the_report_says_so() {
     }
 }
 
+/// A run that ends well: report.json says how much CPU time each process used, and has no
+/// `launch` (nothing was cut).
+#[test]
+fn a_complete_run_reports_each_process_s_cpu_time() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().to_str().expect("utf-8");
+    let rig = unique_rig("launch-cpu");
+    let began = Instant::now();
+    let o = cdpr_tests::run(
+        "rig-proc",
+        &["run", "--rig", &rig, "--duration", "2", "--no-record", "--out", out],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(dir.path().join("report.json")).expect("report.json");
+    let report: serde_json::Value = serde_json::from_str(&text).expect("json");
+    assert!(report.get("launch").is_none(), "nothing cut: {report}");
+    assert_eq!(report["ticks"], 2000, "{report}");
+    let cpu = report["cpu_s"].as_object().expect("cpu_s");
+    let names: Vec<&str> = cpu.keys().map(String::as_str).collect();
+    assert_eq!(names, ["controller-proc", "disturbance-proc", "plant-proc"], "{report}");
+    // The plant busy-waits the last rig.spin-us (200 us) before each of its 2,000 ticks: 0.4 s
+    // of CPU when it has the CPU all along, and some of it however busy the machine is; never
+    // more than the machine's two CPUs over the run.
+    let plant = cpu["plant-proc"].as_f64().expect("a number");
+    let wall = began.elapsed().as_secs_f64();
+    assert!(plant > 0.05 && plant < 2.0 * wall, "{plant} s of CPU in {wall} s");
+    assert!(cpu.values().all(|v| v.as_f64().is_some_and(|s| s >= 0.0)), "{report}");
+}
+
 #[test]
 fn the_launcher_refuses_an_unknown_fault_scenario_by_name() {
     let dir = tempfile::tempdir().expect("temp dir");

@@ -368,9 +368,49 @@ fn the_latency_report_holds_the_rig_against_cyclictest_taken_during_its_run() {
     }
     let bare = std::fs::File::create(d.join("bare.hgrm")).expect("bare");
     h.write_hgrm(Stage::RoundTrip, bare).expect("write bare");
+    // A profile of before the polling steps: the event runs alone.
     let o = run("tuner-proc", &["latency-report", d.to_str().expect("utf-8")]);
     assert!(o.status.success(), "{}", stderr(&o));
     let p: Value = serde_json::from_str(&std::fs::read_to_string(d.join("profile.json")).expect("json")).expect("json");
+    assert!(p.get("rig_polling_us").is_none() && p.get("bare_polling_round_trip_us").is_none());
+    // With them: the polling rig's stages at 8 us, the bare polling round trip at 4 us, beside.
+    std::fs::create_dir_all(d.join("rig-spin")).expect("rig-spin dir");
+    let (mut fast, mut floor) = (StageHistograms::new(), StageHistograms::new());
+    for _ in 0..500 {
+        for s in Stage::ALL {
+            fast.record(s, 8_000);
+        }
+        floor.record(Stage::RoundTrip, 4_000);
+    }
+    for s in Stage::ALL {
+        let file = std::fs::File::create(d.join("rig-spin").join(format!("{}.hgrm", s.name()))).expect("hgrm");
+        fast.write_hgrm(s, file).expect("write hgrm");
+    }
+    std::fs::write(
+        d.join("rig-spin/report.json"),
+        r#"{"ticks": 500, "lost_samples": 0, "deadline_misses": 2, "cpu_s": {"plant-proc": 1.5, "controller-proc": 0.25}, "steal": {"steal_ms": 12.0}}"#,
+    )
+    .expect("report");
+    let bare_spin = std::fs::File::create(d.join("bare-spin.hgrm")).expect("bare spin");
+    floor.write_hgrm(Stage::RoundTrip, bare_spin).expect("write bare spin");
+    let o = run("tuner-proc", &["latency-report", d.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("rig polling: 500 ticks, 0 lost, 2 misses; CPU time controller-proc 0.25 s, plant-proc 1.50 s; host steal 12 ms"),
+        "{out}"
+    );
+    let p: Value = serde_json::from_str(&std::fs::read_to_string(d.join("profile.json")).expect("json")).expect("json");
+    assert!(
+        (f(&p["rig_polling_us"]["sensor_to_actuator"], "p50") - 8.0).abs() < 0.1,
+        "{p}"
+    );
+    assert!((f(&p["bare_polling_round_trip_us"], "p50") - 4.0).abs() < 0.1, "{p}");
+    assert_eq!(p["rig_polling_books"]["cpu_s"]["plant-proc"], 1.5);
+    assert!(
+        (f(&p["rig_us"]["sensor_to_actuator"], "p50") - 100.0).abs() < 1.0,
+        "the event run's own"
+    );
     assert_eq!(f(&p["cyclictest_us"], "p99"), 1000.0);
     assert_eq!(f(&p["cyclictest_during_rig_us"], "p99"), 40.0);
     let added = f(&p["rig_minus_cyclictest_us"], "p99");

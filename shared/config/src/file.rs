@@ -551,11 +551,42 @@ mod tests {
     }
 
     #[test]
-    fn a_budget_as_long_as_the_period_is_refused_and_2_khz_needs_its_own() {
-        let e = validate("[simulation]\ndt-s = 0.0005\n").expect_err("the 500 us default at 2 kHz");
+    fn a_budget_as_long_as_the_period_is_refused_and_an_unset_one_follows_the_period() {
+        let e = validate("[simulation]\ndt-s = 0.0005\n[rig]\nbudget-us = 500.0\n").expect_err("500 us at 2 kHz");
         assert!(e.to_string().starts_with("rig.budget-us = 500"), "{e}");
         assert!(e.to_string().contains("250 us"), "{e}");
-        validate("[simulation]\ndt-s = 0.0005\n[rig]\nbudget-us = 250.0\nspin-us = 100.0\n").expect("2 kHz");
+        // Unset, the budget, the spin and the polling window are shares of the period.
+        for (dt_s, budget, spin, poll) in [
+            (0.001, 500.0, 200.0, 100.0),
+            (0.0005, 250.0, 100.0, 50.0),
+            (0.00025, 125.0, 50.0, 25.0),
+        ] {
+            let text = format!("[simulation]\ndt-s = {dt_s}\n[rig]\nwait = \"spin\"\n");
+            validate(&text).expect("unset: fits the period");
+            let f = ConfigFile::from_toml_str(&text, Path::new("t.toml")).expect("parses");
+            let r = &f.rig;
+            assert_eq!(
+                (r.budget_us(dt_s), r.spin_us(dt_s), r.poll_us(dt_s)),
+                (budget, spin, poll),
+                "dt {dt_s}"
+            );
+        }
+        // Set, they are what was set, at any period.
+        let f = ConfigFile::from_toml_str(
+            "[rig]\nbudget-us = 300.0\nspin-us = 0.0\npoll-us = 40.0\n",
+            Path::new("t.toml"),
+        )
+        .expect("parses");
+        assert_eq!(
+            (f.rig.budget_us(0.0005), f.rig.spin_us(0.0005), f.rig.poll_us(0.0005)),
+            (300.0, 0.0, 40.0)
+        );
+        // And through --set, whatever the period.
+        let f = ConfigFile::default()
+            .with_setting("simulation.dt-s", "0.0005")
+            .expect("set");
+        assert_eq!(f.rig.budget_us(0.0005), 250.0);
+        f.validate().expect("2 kHz with the budget unset");
     }
 
     #[test]

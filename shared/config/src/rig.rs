@@ -40,8 +40,10 @@ pub enum Wait {
 pub struct RigSection {
     /// Instance name: every iceoryx2 service of this rig is named `cdpr/<name>/...`.
     pub name: String,
-    /// Sensor-to-actuator budget: a tension arriving later than this after its tick is a miss.
-    pub budget_us: f64,
+    /// Sensor-to-actuator budget: a tension arriving later than this after its tick is a miss,
+    /// microseconds. Not set: half the period (500 us at 1 kHz, 250 us at 2 kHz).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub budget_us: Option<f64>,
     /// Time the plant waits for its peers before the first tick, seconds.
     pub startup_timeout_s: f64,
     /// In lockstep mode, how long the plant waits for a tension before giving up, seconds.
@@ -50,11 +52,14 @@ pub struct RigSection {
     pub wait: Wait,
     /// With `wait = "spin"`: how long a side polls for a sample before it falls back to the
     /// event, microseconds (the controller polls this long either side of the state's due time).
-    pub poll_us: f64,
+    /// Not set: a tenth of the period (100 us at 1 kHz).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub poll_us: Option<f64>,
     /// The plant sleeps until this long before each tick and busy-waits the rest, so the
-    /// kernel's timer lateness (hundreds of microseconds on a VM) does not delay the tick.
-    /// 0: a plain absolute sleep.
-    pub spin_us: f64,
+    /// kernel's timer lateness (hundreds of microseconds on a VM) does not delay the tick,
+    /// microseconds. 0: a plain absolute sleep. Not set: a fifth of the period (200 us at 1 kHz).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spin_us: Option<f64>,
     /// CPUs to pin the plant and the controller to (-1: not pinned).
     pub plant_cpu: i32,
     pub controller_cpu: i32,
@@ -79,12 +84,12 @@ impl Default for RigSection {
     fn default() -> Self {
         Self {
             name: "default".into(),
-            budget_us: 500.0,
+            budget_us: None,
             startup_timeout_s: 10.0,
             lockstep_timeout_s: 5.0,
             wait: Wait::Event,
-            poll_us: 100.0,
-            spin_us: 200.0,
+            poll_us: None,
+            spin_us: None,
             plant_cpu: -1,
             controller_cpu: -1,
             fifo_priority: 0,
@@ -99,6 +104,21 @@ impl Default for RigSection {
 }
 
 impl RigSection {
+    /// `rig.budget-us` at the control period `dt_s`: as set, or half the period.
+    pub fn budget_us(&self, dt_s: f64) -> f64 {
+        self.budget_us.unwrap_or(dt_s * 0.5e6)
+    }
+
+    /// `rig.spin-us` at the control period `dt_s`: as set, or a fifth of the period.
+    pub fn spin_us(&self, dt_s: f64) -> f64 {
+        self.spin_us.unwrap_or(dt_s * 0.2e6)
+    }
+
+    /// `rig.poll-us` at the control period `dt_s`: as set, or a tenth of the period.
+    pub fn poll_us(&self, dt_s: f64) -> f64 {
+        self.poll_us.unwrap_or(dt_s * 0.1e6)
+    }
+
     /// The plant's protection settings of this section.
     pub fn safety(&self) -> SafetySettings {
         SafetySettings {
@@ -125,9 +145,15 @@ impl RigSection {
                 "must be 1-64 characters of a-z, A-Z, 0-9, - and _",
             ));
         }
-        positive("rig.budget-us", self.budget_us)?;
-        non_negative("rig.spin-us", self.spin_us)?;
-        positive("rig.poll-us", self.poll_us)?;
+        if let Some(b) = self.budget_us {
+            positive("rig.budget-us", b)?;
+        }
+        if let Some(s) = self.spin_us {
+            non_negative("rig.spin-us", s)?;
+        }
+        if let Some(p) = self.poll_us {
+            positive("rig.poll-us", p)?;
+        }
         if self.wait == Wait::Spin && self.plant_cpu >= 0 && self.plant_cpu == self.controller_cpu {
             return Err(ConfigError::invalid(
                 "rig.wait",
@@ -168,23 +194,25 @@ impl RigSection {
     }
 
     /// [`RigSection::validate`], and the budget, the spin before each tick and a polling
-    /// window shorter than the control period `dt_s` (`simulation.dt-s`).
+    /// window shorter than the control period `dt_s` (`simulation.dt-s`). Those left unset
+    /// are shares of the period, and fit whatever it is.
     pub(crate) fn validate_within_period(&self, dt_s: f64) -> Result<(), ConfigError> {
         self.validate()?;
-        if self.wait == Wait::Spin && 2.0 * self.poll_us >= dt_s * 1e6 {
+        let (poll_us, budget_us, spin_us) = (self.poll_us(dt_s), self.budget_us(dt_s), self.spin_us(dt_s));
+        if self.wait == Wait::Spin && 2.0 * poll_us >= dt_s * 1e6 {
             return Err(ConfigError::invalid(
                 "rig.poll-us",
-                self.poll_us,
+                poll_us,
                 format!(
                     "with wait = \"spin\", twice it (the controller's window) must be shorter than the period (simulation.dt-s = {} us)",
                     dt_s * 1e6
                 ),
             ));
         }
-        if self.budget_us >= dt_s * 1e6 {
+        if budget_us >= dt_s * 1e6 {
             return Err(ConfigError::invalid(
                 "rig.budget-us",
-                self.budget_us,
+                budget_us,
                 format!(
                     "must be shorter than the period (simulation.dt-s = {} us): a tension is due before the next tick (half the period is the usual budget: {} us)",
                     dt_s * 1e6,
@@ -192,10 +220,10 @@ impl RigSection {
                 ),
             ));
         }
-        if self.spin_us >= dt_s * 1e6 {
+        if spin_us >= dt_s * 1e6 {
             return Err(ConfigError::invalid(
                 "rig.spin-us",
-                self.spin_us,
+                spin_us,
                 format!("must be shorter than the period (simulation.dt-s = {} us)", dt_s * 1e6),
             ));
         }

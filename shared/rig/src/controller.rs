@@ -239,7 +239,7 @@ fn serve(
 
     let mut receive_errors = 0u64;
     let spin = opts.rig.wait == Wait::Spin;
-    let poll_ns = (opts.rig.poll_us * 1e3) as u64;
+    let poll_ns = (opts.rig.poll_us(opts.scenario.dt_s) * 1e3) as u64;
     // With `wait = "spin"`: when the next state is due (its tick's schedule, one period after
     // the last state's). A polling plant notifies only a state its own poll did not see
     // answered; a notification that finds no state (one of a state taken by polling) is
@@ -278,23 +278,30 @@ fn serve(
                 let _ = state_listener.try_wait(|_| {});
             }
         }
-        while let Some(g) = said_once(
-            gains_sub.receive(),
-            "receiving a gains push",
-            &mut receive_errors,
-            on_message,
-        ) {
-            // The pusher hears the answer; a refusal is also counted (and said after the run).
-            let version = g.payload().version;
-            let offered = side.offer_gains(version, convert::gains(g.payload()));
-            let reply = match &offered {
-                Ok(()) => GainsReplySample::new(version, None),
-                Err(e) => GainsReplySample::new(version, Some(e)),
-            };
-            // The reply is advice to the pusher: a failed one (a pusher gone) costs the run nothing.
-            if let Err(e) = gains_reply_pub.send_copy(reply) {
-                on_message(&format!("could not answer gains push version {version}: {e:?}"));
+        // Pushed gains are taken at a tick boundary. A state caught by polling is answered
+        // first (the pushes wait for the answer, off its path); on the event, before it.
+        let take_gains = |side: &mut ControllerSide, receive_errors: &mut u64, on_message: &mut dyn FnMut(&str)| {
+            while let Some(g) = said_once(
+                gains_sub.receive(),
+                "receiving a gains push",
+                receive_errors,
+                on_message,
+            ) {
+                // The pusher hears the answer; a refusal is also counted (and said after the run).
+                let version = g.payload().version;
+                let offered = side.offer_gains(version, convert::gains(g.payload()));
+                let reply = match &offered {
+                    Ok(()) => GainsReplySample::new(version, None),
+                    Err(e) => GainsReplySample::new(version, Some(e)),
+                };
+                // The reply is advice to the pusher: a failed one (a pusher gone) costs the run nothing.
+                if let Err(e) = gains_reply_pub.send_copy(reply) {
+                    on_message(&format!("could not answer gains push version {version}: {e:?}"));
+                }
             }
+        };
+        if !polled {
+            take_gains(side, &mut receive_errors, on_message);
         }
         let mut any = false;
         while let Some(sample) = said_once(
@@ -334,6 +341,9 @@ fn serve(
                     st.tick
                 ));
             }
+        }
+        if polled {
+            take_gains(side, &mut receive_errors, on_message);
         }
         let now = monotonic_ns();
         if any {

@@ -335,6 +335,10 @@ pub struct RunReport {
     /// The host's steal time over the run (None where `/proc/stat` has none).
     #[serde(default)]
     pub steal: Option<crate::host::StealReport>,
+    /// The CPU time each of the run's processes used, user and system, seconds, by name
+    /// (written by the launcher: a plant-proc run alone has none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_s: Option<BTreeMap<String, f64>>,
 }
 
 /// The plant's polling wait over the run (`report.json`'s `polling`).
@@ -380,6 +384,10 @@ pub struct ProcessEnd {
     pub name: String,
     pub pid: i32,
     pub ended: String,
+    /// The CPU time it used, user and system, all its threads, seconds (from `wait4`; None
+    /// where it could not be read, and in reports written before it was kept).
+    #[serde(default)]
+    pub cpu_s: Option<f64>,
 }
 
 impl LaunchReport {

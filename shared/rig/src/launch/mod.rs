@@ -262,11 +262,12 @@ impl Running {
         let new = self.run.start_one(&self.bin_dir, "disturbance-proc", args, &sink)?;
         let old = std::mem::replace(&mut self.disturbance, new);
         let (pid, name) = (old.pid(), old.name.clone());
-        let out = old.finish(self.run.limit)?;
+        let (out, cpu_s) = old.finish_timed(self.run.limit);
         self.replaced.push(ProcessEnd {
             name,
             pid,
-            ended: process::ended(&out.status),
+            ended: process::ended(&out?.status),
+            cpu_s,
         });
         self.act(&format!("disturbance-proc restarted (pid {})", self.disturbance.pid()));
         Ok(())
@@ -279,11 +280,12 @@ impl Running {
         let old = std::mem::replace(&mut self.controller, new);
         let pid = old.pid();
         let name = old.name.clone();
-        let out = old.finish(self.run.limit)?;
+        let (out, cpu_s) = old.finish_timed(self.run.limit);
         self.replaced.push(ProcessEnd {
             name,
             pid,
-            ended: process::ended(&out.status),
+            ended: process::ended(&out?.status),
+            cpu_s,
         });
         self.actions.push(format!(
             "controller-proc restarted (pid {}) at {:.2} s",
@@ -296,7 +298,8 @@ impl Running {
     /// Waits for the run to end, watching it: a peer that fails stops the plant with Ctrl-C
     /// (it then writes its report, cut short), `interrupt` set (the launcher's Ctrl-C) stops
     /// all three, and a process past the run's limit is ended by its pid. Afterwards,
-    /// `report.json` says how each process ended when one did not end well.
+    /// `report.json` says how much CPU time each process used, and how each ended when one did
+    /// not end well.
     pub fn wait(self, interrupt: Option<&AtomicBool>) -> Result<Outputs, LaunchError> {
         self.wait_watching(interrupt, |_, _| {})
     }
@@ -352,7 +355,7 @@ impl Running {
             ..
         } = self;
         let pids = [plant.pid(), controller.pid(), disturbance.pid()];
-        let plant = plant.finish(Duration::from_millis(100));
+        let (plant, plant_cpu) = plant.finish_timed(Duration::from_millis(100));
         if !plant.as_ref().is_ok_and(|o| o.status.success()) {
             // A plant that failed may not have told its peers: Ctrl-C ends them cleanly.
             controller.signal(libc::SIGINT);
@@ -360,23 +363,24 @@ impl Running {
             // Nor closed its recording: closed here up to its last complete chunk.
             actions.extend(close_recordings(&run.out));
         }
-        let controller = end_peer(controller, limit);
-        let disturbance = end_peer(disturbance, limit);
+        let (controller, controller_cpu) = end_peer(controller, limit);
+        let (disturbance, disturbance_cpu) = end_peer(disturbance, limit);
         let how = |r: &Result<Output, LaunchError>| match r {
             Ok(o) => process::ended(&o.status),
             Err(e) => e.to_string(),
         };
         let mut processes: Vec<ProcessEnd> = [
-            (run.plant_program.as_str(), &plant),
-            ("controller-proc", &controller),
-            ("disturbance-proc", &disturbance),
+            (run.plant_program.as_str(), &plant, plant_cpu),
+            ("controller-proc", &controller, controller_cpu),
+            ("disturbance-proc", &disturbance, disturbance_cpu),
         ]
         .into_iter()
         .zip(pids)
-        .map(|((name, r), pid)| ProcessEnd {
+        .map(|((name, r, cpu_s), pid)| ProcessEnd {
             name: name.into(),
             pid,
             ended: how(r),
+            cpu_s,
         })
         .collect();
         processes.append(&mut replaced);
@@ -425,11 +429,11 @@ fn close_recordings(dir: &Path) -> Vec<String> {
     said
 }
 
-/// Puts `launch` into the plant's `report.json` when a process did not end well (or the
-/// launcher stepped in), or writes `report.json` itself when the plant left none: what ended
-/// how, and what was cut.
+/// Puts each process's CPU time into the plant's `report.json` (`cpu_s`), and `launch` when a
+/// process did not end well (or the launcher stepped in); writes `report.json` itself when the
+/// plant left none and the run was cut: what ended how, and what was cut.
 fn note(launch: &LaunchReport, path: &Path) -> Result<(), LaunchError> {
-    if launch.complete {
+    if launch.complete && !path.exists() {
         return Ok(());
     }
     let mut report = if path.exists() {
@@ -447,10 +451,20 @@ fn note(launch: &LaunchReport, path: &Path) -> Result<(), LaunchError> {
             "cut": "plant-proc wrote no report: this one is the launcher's, with how each process ended",
         })
     };
-    report["launch"] = serde_json::to_value(launch).map_err(|e| LaunchError::ReadReport {
-        path: path.to_path_buf(),
-        detail: e.to_string(),
-    })?;
+    // Each process's CPU time (a restarted one's summed over its runs).
+    let mut cpu_s = std::collections::BTreeMap::<String, f64>::new();
+    for p in &launch.processes {
+        if let Some(s) = p.cpu_s {
+            *cpu_s.entry(p.name.clone()).or_default() += s;
+        }
+    }
+    report["cpu_s"] = serde_json::json!(cpu_s);
+    if !launch.complete {
+        report["launch"] = serde_json::to_value(launch).map_err(|e| LaunchError::ReadReport {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        })?;
+    }
     let text = serde_json::to_string_pretty(&report).map_err(|e| LaunchError::ReadReport {
         path: path.to_path_buf(),
         detail: e.to_string(),
@@ -532,14 +546,14 @@ pub fn last_cpu() -> i32 {
 }
 
 /// A peer after the plant ended: given [`PEERS_END_WITHIN`] to end with the run, then asked
-/// with Ctrl-C, then ended by its pid past `limit`.
-fn end_peer(mut p: Process, limit: Duration) -> Result<Output, LaunchError> {
+/// with Ctrl-C, then ended by its pid past `limit`; with the CPU time it used.
+fn end_peer(mut p: Process, limit: Duration) -> (Result<Output, LaunchError>, Option<f64>) {
     let t0 = Instant::now();
     while !p.has_ended() && t0.elapsed() < PEERS_END_WITHIN {
         std::thread::sleep(POLL);
     }
     p.signal(libc::SIGINT);
-    p.finish(limit)
+    p.finish_timed(limit)
 }
 
 #[cfg(test)]
@@ -564,6 +578,33 @@ mod tests {
         let t0 = std::time::Instant::now();
         drop(running);
         assert!(t0.elapsed() < Duration::from_secs(4));
+    }
+
+    #[test]
+    fn a_process_s_cpu_time_is_what_it_used_not_how_long_it_ran() {
+        let t0 = std::time::Instant::now();
+        let busy = Process::start(
+            Path::new("/bin"),
+            "sh",
+            &["-c", "i=0; while [ $i -lt 400000 ]; do i=$((i+1)); done"],
+            false,
+        )
+        .expect("sh");
+        let (out, busy_cpu) = busy.finish_timed(Duration::from_secs(120));
+        let wall = t0.elapsed().as_secs_f64();
+        assert!(out.expect("ends").status.success());
+        let busy_cpu = busy_cpu.expect("the busy loop's CPU time");
+        // It computed all along; it may have waited for a CPU on a loaded machine.
+        assert!(
+            busy_cpu > 0.2 * wall && busy_cpu <= wall + 0.05,
+            "{busy_cpu} s of CPU in {wall} s"
+        );
+        let (out, idle_cpu) = Process::start(Path::new("/bin"), "sleep", &["0.5"], true)
+            .expect("sleep")
+            .finish_timed(Duration::from_secs(30));
+        assert!(out.expect("ends").status.success());
+        let idle_cpu = idle_cpu.expect("sleep's CPU time");
+        assert!(idle_cpu < 0.1, "sleep 0.5 used {idle_cpu} s of CPU");
     }
 
     #[test]

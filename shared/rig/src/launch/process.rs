@@ -1,11 +1,15 @@
-//! One started process: its output kept, discarded or written to log files as it comes, and
-//! how it ended.
+//! One started process: its output kept, discarded or written to log files as it comes, how
+//! it ended and the CPU time it used.
 
 use super::LaunchError;
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitStatus, Output, Stdio};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::time::Duration;
+
+/// The waiting thread's answer: the child's exit and output, and the CPU time it used
+/// (user and system, all its threads, seconds; None where it could not be read).
+type Ended = (std::io::Result<Output>, Option<f64>);
 
 /// Where a process's output goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -29,10 +33,12 @@ pub enum Sink {
 pub struct Process {
     pub name: String,
     pid: i32,
-    /// The waiting thread's answer: the child's exit and output (`None` once received).
-    ended: Option<std::sync::mpsc::Receiver<std::io::Result<Output>>>,
-    /// That answer, where `has_ended` received it before `finish`.
+    /// The waiting thread's answer (`None` once received).
+    ended: Option<std::sync::mpsc::Receiver<Ended>>,
+    /// Its exit and output, where `has_ended` received them before `finish`.
     output: Option<std::io::Result<Output>>,
+    /// Its CPU time, seconds, once it ended.
+    cpu_s: Option<f64>,
 }
 
 impl Process {
@@ -92,18 +98,18 @@ impl Process {
         let pid = child.id() as i32;
         let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
-            // Reads the pipes to their end and reaps the child.
-            let out = child.wait_with_output();
+            let ended = reap(child);
             if let Some(t) = tee {
                 let _ = t.join();
             }
-            let _ = tx.send(out);
+            let _ = tx.send(ended);
         });
         Ok(Process {
             name: name.to_string(),
             pid,
             ended: Some(rx),
             output: None,
+            cpu_s: None,
         })
     }
 
@@ -114,9 +120,9 @@ impl Process {
     /// Whether the process has ended (its output is kept for `finish`); does not wait.
     pub fn has_ended(&mut self) -> bool {
         if let Some(ended) = &self.ended
-            && let Ok(out) = ended.try_recv()
+            && let Ok((out, cpu_s)) = ended.try_recv()
         {
-            (self.output, self.ended) = (Some(out), None);
+            (self.output, self.cpu_s, self.ended) = (Some(out), cpu_s, None);
         }
         self.output.is_some()
     }
@@ -138,35 +144,45 @@ impl Process {
     }
 
     /// Waits up to `limit` for the process to end; ends it by its pid if it does not.
-    pub fn finish(mut self, limit: Duration) -> Result<Output, LaunchError> {
+    pub fn finish(self, limit: Duration) -> Result<Output, LaunchError> {
+        self.finish_timed(limit).0
+    }
+
+    /// As [`Process::finish`], with the CPU time the process used (user and system, all its
+    /// threads, seconds), where it could be read.
+    pub fn finish_timed(mut self, limit: Duration) -> (Result<Output, LaunchError>, Option<f64>) {
         let name = self.name.clone();
         let wait = |source| LaunchError::Wait {
             name: name.clone(),
             source,
         };
         if let Some(out) = self.output.take() {
-            return out.map_err(wait);
+            return (out.map_err(wait), self.cpu_s);
         }
         let Some(ended) = self.ended.take() else {
-            return Err(LaunchError::Wait {
+            let e = LaunchError::Wait {
                 name: self.name.clone(),
                 source: std::io::Error::other("already finished"),
-            });
+            };
+            return (Err(e), None);
         };
         match ended.recv_timeout(limit) {
-            Ok(out) => out.map_err(wait),
+            Ok((out, cpu_s)) => (out.map_err(wait), cpu_s),
             Err(_) => {
                 // SAFETY: as in `signal`: our child, not reaped before its thread answers.
                 unsafe { libc::kill(self.pid, libc::SIGKILL) };
-                let out = ended
-                    .recv()
-                    .map_err(|e| wait(std::io::Error::other(e)))?
-                    .map_err(wait)?;
-                Err(LaunchError::Hung {
-                    name,
-                    limit,
-                    stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-                })
+                let (out, cpu_s) = match ended.recv() {
+                    Ok(ended) => ended,
+                    Err(e) => return (Err(wait(std::io::Error::other(e))), None),
+                };
+                let hung = out.map_err(wait).and_then(|out| {
+                    Err(LaunchError::Hung {
+                        name: name.clone(),
+                        limit,
+                        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+                    })
+                });
+                (hung, cpu_s)
             }
         }
     }
@@ -179,6 +195,53 @@ impl Drop for Process {
             unsafe { libc::kill(self.pid, libc::SIGKILL) };
             let _ = ended.recv();
         }
+    }
+}
+
+/// Reads the child's pipes to their end and reaps it with `wait4`, which also gives the CPU
+/// time it and all its threads used.
+fn reap(mut child: Child) -> Ended {
+    fn drain(pipe: Option<impl Read + Send + 'static>) -> Option<std::thread::JoinHandle<Vec<u8>>> {
+        pipe.map(|mut p| {
+            std::thread::spawn(move || {
+                let mut bytes = Vec::new();
+                let _ = p.read_to_end(&mut bytes);
+                bytes
+            })
+        })
+    }
+    let (stdout, stderr) = (drain(child.stdout.take()), drain(child.stderr.take()));
+    let pid = child.id() as i32;
+    let mut status = 0;
+    // SAFETY: an all-zero rusage is a valid value of the plain C struct.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let reaped = loop {
+        // SAFETY: wait4 on the pid of our own child, which nothing else reaps (std's `Child`
+        // is only dropped after this, and dropping it neither waits nor kills).
+        if unsafe { libc::wait4(pid, &mut status, 0, &mut usage) } == pid {
+            break Ok(());
+        }
+        let e = std::io::Error::last_os_error();
+        if e.kind() != std::io::ErrorKind::Interrupted {
+            break Err(e);
+        }
+    };
+    drop(child);
+    let join =
+        |t: Option<std::thread::JoinHandle<Vec<u8>>>| t.map(|t| t.join().unwrap_or_default()).unwrap_or_default();
+    let (stdout, stderr) = (join(stdout), join(stderr));
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    match reaped {
+        Ok(()) => {
+            use std::os::unix::process::ExitStatusExt;
+            let output = Output {
+                status: ExitStatus::from_raw(status),
+                stdout,
+                stderr,
+            };
+            (Ok(output), Some(seconds(usage.ru_utime) + seconds(usage.ru_stime)))
+        }
+        Err(e) => (Err(e), None),
     }
 }
 

@@ -1,11 +1,17 @@
 //! The rig's latency against the machine's own limit (`scripts/profile-latency.sh`,
-//! `rig-proc profile`), in three steps at the rig's period (1000 us), priority (SCHED_FIFO 80)
-//! and CPU (the last one, where plant-proc and controller-proc run):
-//! 1. cyclictest alone;
-//! 2. the rig (the main job), with a second cyclictest on the same CPU one SCHED_FIFO step
-//!    above it (so it never queues behind the rig): the machine's wake-up latency in the same
-//!    minutes, which the comparison uses (a VM's host stalls come and go);
-//! 3. the bare iceoryx2 round trip (the `bare_roundtrip` example), pinned the same way.
+//! `rig-proc profile`), in five steps at the rig's period (1000 us) and priority (SCHED_FIFO
+//! 80), the rig waiting on events (`rig.wait = "event"`, the default) on the last CPU and
+//! polling (`"spin"`) on CPUs of its own:
+//! 1. cyclictest alone, on the last CPU;
+//! 2. the rig on events (the main job), plant-proc and controller-proc on the last CPU, with a
+//!    second cyclictest on the same CPU one SCHED_FIFO step above it (so it never queues behind
+//!    the rig): the machine's wake-up latency in the same minutes, which the comparison uses (a
+//!    VM's host stalls come and go);
+//! 3. the rig polling, plant-proc on the last CPU and controller-proc on the first (the config
+//!    refuses two polling sides on one CPU; skipped on a machine of one CPU), without a
+//!    cyclictest beside it (its wake-ups would preempt the poll);
+//! 4. the bare iceoryx2 round trip on events (the `bare_roundtrip` example), pinned as in 2;
+//! 5. the bare round trip with both ends polling (unpinned: its echo polls the whole run).
 //!
 //! Then `tuner-proc latency-report` puts the percentiles side by side (profile.json,
 //! profile.txt, profile.png). cyclictest (rt-tests) and stress-ng are the script's to install.
@@ -114,7 +120,7 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
     }
     write(&dir.join("rig.toml"), &placement_config(cpu, cpu, PRIORITY))?;
     let _stress = if args.load {
-        let timeout = format!("{}s", 3 * d + 120);
+        let timeout = format!("{}s", 5 * d + 120);
         let a = ["--cpu", "2", "--cpu-load", "50", "--timeout", &timeout, "--quiet"];
         let s = Process::start_program(Path::new("stress-ng"), "stress-ng", &a, &Sink::Discard)?;
         std::thread::sleep(Duration::from_secs(1));
@@ -124,7 +130,7 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
     };
     let limit = Duration::from_secs(d + 120);
     let loops = d * 1_000_000 / PERIOD_US;
-    eprintln!("rig-proc profile: 1/3 cyclictest, {d} s ({settings})");
+    eprintln!("rig-proc profile: 1/5 cyclictest, {d} s ({settings})");
     step(
         Path::new("cyclictest"),
         &cyclictest(PRIORITY, cpu, loops),
@@ -135,7 +141,7 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
     if interrupt.load(Ordering::Relaxed) {
         return Err(ProfileError::Interrupted);
     }
-    eprintln!("rig-proc profile: 2/3 the rig, {d} s");
+    eprintln!("rig-proc profile: 2/5 the rig on events, {d} s");
     let during_args = cyclictest(PRIORITY + 1, cpu, (d + 3) * 1_000_000 / PERIOD_US);
     let during_file = dir.join("cyclictest-during.txt");
     let during = std::thread::spawn(move || {
@@ -147,11 +153,11 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
             limit,
         )
     });
-    let rig = JobArgs {
+    let rig = |dir: PathBuf, config: PathBuf| JobArgs {
         duration: Some(d as f64),
         mode: Mode::Realtime,
-        out: Some(dir.join("rig")),
-        config: Some(dir.join("rig.toml")),
+        out: Some(dir),
+        config: Some(config),
         gains: None,
         rig: None,
         no_record: false,
@@ -163,7 +169,7 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
         bus_capture: None,
         inject: Vec::new(),
     };
-    let end = job::run(&rig, bin_dir, interrupt)?;
+    let end = job::run(&rig(dir.join("rig"), dir.join("rig.toml")), bin_dir, interrupt)?;
     write(&dir.join("rig.txt"), &end.summary)?;
     during.join().map_err(|_| ProfileError::Step {
         what: "cyclictest (during the rig)".into(),
@@ -173,7 +179,21 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
     if interrupt.load(Ordering::Relaxed) {
         return Err(ProfileError::Interrupted);
     }
-    eprintln!("rig-proc profile: 3/3 the bare iceoryx2 round trip, {d} s");
+    let mut failed = end.failed;
+    if cpu == 0 {
+        eprintln!("rig-proc profile: 3/5 skipped: one CPU, and the rig polls only on CPUs of its own");
+    } else {
+        eprintln!("rig-proc profile: 3/5 the rig polling, {d} s");
+        let config = dir.join("rig-spin.toml");
+        write(&config, &(placement_config(cpu, 0, PRIORITY) + "wait = \"spin\"\n"))?;
+        let end = job::run(&rig(dir.join("rig-spin"), config), bin_dir, interrupt)?;
+        write(&dir.join("rig-spin.txt"), &end.summary)?;
+        failed.extend(end.failed);
+        if interrupt.load(Ordering::Relaxed) {
+            return Err(ProfileError::Interrupted);
+        }
+    }
+    eprintln!("rig-proc profile: 4/5 the bare iceoryx2 round trip on events, {d} s");
     let bare = bin_dir.join("examples/bare_roundtrip").to_string_lossy().into_owned();
     let hgrm = dir.join("bare.hgrm").to_string_lossy().into_owned();
     let (c, p) = (cpu.to_string(), PRIORITY.to_string());
@@ -196,8 +216,17 @@ pub fn run(args: &ProfileArgs, bin_dir: &Path, interrupt: &AtomicBool) -> Result
         "the bare round trip",
         limit,
     )?;
+    eprintln!("rig-proc profile: 5/5 the bare iceoryx2 round trip polling, {d} s");
+    let hgrm = dir.join("bare-spin.hgrm").to_string_lossy().into_owned();
+    let a = [&d.to_string(), &PERIOD_US.to_string(), &hgrm, "spin"].map(String::from);
+    step(
+        Path::new(&bare),
+        &a,
+        &dir.join("bare-spin.txt"),
+        "the bare polling round trip",
+        limit,
+    )?;
     let dir_arg = dir.to_string_lossy().into_owned();
-    let mut failed = end.failed;
     let report = super::report(
         bin_dir,
         &["latency-report", &dir_arg, "--settings", &settings],

@@ -23,6 +23,8 @@ pub struct Simulation {
     disturbance: Disturbance,
     /// The schedule the run started with (the report lists it).
     schedule: Schedule,
+    /// Tick k's measurement, taken ahead of its schedule ([`Slot::prepare`]).
+    prepared: Option<(u64, Measured)>,
 }
 
 impl Simulation {
@@ -39,11 +41,23 @@ impl Simulation {
             dt_s: scenario.dt_s,
             disturbance,
             schedule,
+            prepared: None,
         })
     }
 }
 
 impl Simulation {
+    /// Tick k's measurement: the model's plant side reads its sensors.
+    #[inline]
+    fn measure(&mut self, k: u64) -> Measured {
+        let state = self.side.sense(k);
+        Measured {
+            state,
+            cable_lengths_m: (*self.side.lengths_m()).into(),
+            cable_rates_m_s: (*self.side.rates_m_s()).into(),
+        }
+    }
+
     /// Whether a definition is one the simulation takes.
     pub fn accepts(d: &DisturbanceSample) -> bool {
         convert::disturbance(d).is_some() && convert::schedule(d).is_some()
@@ -64,13 +78,20 @@ impl Simulation {
 }
 
 impl Slot for Simulation {
+    /// The simulated sensors read the state at tick k's start, which is known once tick k-1
+    /// is integrated: the measurement is taken here, before the tick's schedule, and the
+    /// simulation's own cost stays out of the sensor-to-actuator time (as a real drive's
+    /// encoders are latched at the bus's SYNC0, not read by the loop).
+    #[inline]
+    fn prepare(&mut self, k: u64) {
+        self.prepared = Some((k, self.measure(k)));
+    }
+
     #[inline]
     fn sense(&mut self, k: u64) -> Measured {
-        let state = self.side.sense(k);
-        Measured {
-            state,
-            cable_lengths_m: (*self.side.lengths_m()).into(),
-            cable_rates_m_s: (*self.side.rates_m_s()).into(),
+        match self.prepared.take() {
+            Some((tick, measured)) if tick == k => measured,
+            _ => self.measure(k),
         }
     }
 

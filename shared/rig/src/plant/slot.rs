@@ -87,6 +87,13 @@ pub struct SlotReport {
 
 /// What sits in the plant loop's slot.
 pub trait Slot {
+    /// Before tick k's schedule (after its definitions are taken): what the slot can do
+    /// ahead of the tick. A simulation takes its measurement here (the state at the tick's
+    /// start is known once the last tick is integrated); a bridge does nothing (its bus
+    /// exchange is the tick's own, at the schedule).
+    #[inline]
+    fn prepare(&mut self, _k: u64) {}
+
     /// Step 1 of tick k: the measurement the controller is shown.
     fn sense(&mut self, k: u64) -> Measured;
 

@@ -1,5 +1,6 @@
 //! The plant loop's ticks: the clock and the transport around what sits in the slot. Each
-//! tick it wakes at its schedule, has the slot measure, publishes the state, waits for that
+//! tick it lets the slot prepare (a simulation takes its measurement ahead of the schedule),
+//! wakes at its schedule, has the slot measure, publishes the state, waits for that
 //! tick's tension until the budget, hands what arrived to the slot (which sorts it, holds the
 //! last good tension on a miss, brakes and actuates), and keeps the transport's books (latency
 //! per stage, misses, losses). docs/ipc.md states the timing contract this implements.
@@ -145,10 +146,10 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
             warnings,
             t0,
             period_ns,
-            budget_ns: (opts.rig.budget_us * 1e3).round() as u64,
-            spin_ns: (opts.rig.spin_us * 1e3).round() as u64,
+            budget_ns: (opts.rig.budget_us(opts.period_s) * 1e3).round() as u64,
+            spin_ns: (opts.rig.spin_us(opts.period_s) * 1e3).round() as u64,
             lockstep_wait_ns: (opts.rig.lockstep_timeout_s * 1e9) as u64,
-            poll_ns: (opts.rig.wait == Wait::Spin).then(|| (opts.rig.poll_us * 1e3).round() as u64),
+            poll_ns: (opts.rig.wait == Wait::Spin).then(|| (opts.rig.poll_us(opts.period_s) * 1e3).round() as u64),
             polls: PollBooks::default(),
             drain: false,
             cpu_start: crate::host::CpuTimes::now(),
@@ -176,6 +177,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
     fn tick(&mut self, k: u64) -> Result<bool, RigError> {
         self.take_definitions()?;
         self.histograms.tick = [None; 7];
+        self.slot.prepare(k);
         let scheduled = self.wake(k);
         let measured = self.slot.sense(k);
         let (sent, shown) = self.publish(&measured, scheduled)?;
@@ -496,7 +498,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
         let report = RunReport {
             mode: self.opts.mode.name().to_string(),
             period_us: self.opts.period_s * 1e6,
-            budget_us: self.opts.rig.budget_us,
+            budget_us: self.opts.rig.budget_us(self.opts.period_s),
             ticks: n.ticks,
             lost_samples: lost,
             deadline_misses: n.misses,
@@ -529,6 +531,7 @@ impl<'a, S: Slot> PlantLoop<'a, S> {
                 .cpu_start
                 .zip(crate::host::CpuTimes::now())
                 .map(|(a, b)| crate::host::StealReport::between(a, b)),
+            cpu_s: None,
         };
         (report, own.bus_histogram)
     }
