@@ -425,3 +425,52 @@ fn the_latency_report_holds_the_rig_against_cyclictest_taken_during_its_run() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("cyclictest-during.txt"), "{}", stderr(&o));
 }
+
+/// Today's outputs, pinned byte for byte (issue 33: the tick written once must give them
+/// again): `tuner-proc reproduce --json`, and the gains file and convergence curves of
+/// `tuner-proc tune` on the paper's setup with seed 7 and the paper's full budget. A change of
+/// arithmetic that is meant re-pins them in a commit of its own (`CDPR_BLESS=1 cargo nextest
+/// run --test tuner_cli pinned` rewrites tests/golden/).
+#[test]
+fn reproduce_and_the_paper_s_tuning_of_seed_7_give_the_pinned_outputs_byte_for_byte() {
+    let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden");
+    let bless = std::env::var_os("CDPR_BLESS").is_some();
+    let check = |name: &str, now: &[u8]| {
+        let file = golden.join(name);
+        if bless {
+            std::fs::create_dir_all(&golden).expect("tests/golden");
+            std::fs::write(&file, now).expect("the golden file");
+            return;
+        }
+        let pinned =
+            std::fs::read(&file).unwrap_or_else(|e| panic!("{}: {e} (CDPR_BLESS=1 writes it)", file.display()));
+        assert!(
+            pinned == now,
+            "{name} differs from the pinned one:\nnow:\n{}\npinned:\n{}",
+            String::from_utf8_lossy(now),
+            String::from_utf8_lossy(&pinned)
+        );
+    };
+    let o = run("tuner-proc", &["reproduce", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    check("reproduce.json", &o.stdout);
+
+    let dir = tempfile::tempdir().expect("temp dir");
+    let paper = dir.path().join("paper.toml");
+    let printed = run("tuner-proc", &["print-config", "--paper"]);
+    assert!(printed.status.success(), "{}", stderr(&printed));
+    std::fs::write(&paper, &printed.stdout).expect("paper.toml");
+    let out = dir.path().join("gains.toml");
+    let (paper_arg, out_arg) = (paper.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
+    let o = run(
+        "tuner-proc",
+        &["tune", "--config", paper_arg, "--seed", "7", "--out", out_arg],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    check("tune-paper-seed-7.toml", &std::fs::read(&out).expect("the gains file"));
+    let curves = dir.path().join("gains.convergence.csv");
+    check(
+        "tune-paper-seed-7.convergence.csv",
+        &std::fs::read(curves).expect("the curves"),
+    );
+}

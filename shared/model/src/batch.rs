@@ -1595,22 +1595,8 @@ mod tests {
         }
     }
 
-    /// A summary's every bit (`==` on floats takes -0 for +0).
-    fn bits(s: &Summary) -> [u64; 8] {
-        [
-            s.itae.to_bits(),
-            s.rmse_m.to_bits(),
-            s.mae_m.to_bits(),
-            s.negative_tension_steps,
-            s.saturated_steps,
-            s.commanded_activity_n_s.to_bits(),
-            s.steps_run,
-            u64::from(s.diverged),
-        ]
-    }
-
     fn all_bits(v: &[Option<Summary>]) -> Vec<Option<[u64; 8]>> {
-        v.iter().map(|s| s.as_ref().map(bits)).collect()
+        v.iter().map(|s| s.as_ref().map(Summary::bits)).collect()
     }
 
     #[test]
@@ -1751,12 +1737,12 @@ mod tests {
                             ..scenarios[i]
                         };
                         let want = episode::run_from(&short, &Reference::new(&short)).summary();
-                        assert_eq!(bits(&p.summary), bits(&want), "lane {i}");
+                        assert_eq!(p.summary.bits(), want.bits(), "lane {i}");
                         assert!(p.sum_sq_m2 > 0.0 && (p.sum_sq_m2 / CUT_AT as f64).sqrt() == want.rmse_m);
                     }
                     Ending::Ran(summary) => {
                         assert!(!i.is_multiple_of(3) || full.diverged, "lane {i} not cut: {summary:?}");
-                        assert_eq!(bits(summary), bits(full), "lane {i}");
+                        assert_eq!(summary.bits(), full.bits(), "lane {i}");
                     }
                 }
             }
@@ -1802,7 +1788,7 @@ mod tests {
         assert!(got.iter().all(Option::is_some), "a lane was handed back: {got:?}");
         let expected = scalar(&scenarios, &reference);
         for (lane, want) in got.iter().zip(&expected) {
-            assert_eq!(bits(&lane.expect("lanes' own")), bits(want));
+            assert_eq!(lane.expect("lanes' own").bits(), want.bits());
         }
         eprintln!(
             "{} missed fits, {} of {LANES} diverged",
@@ -1870,7 +1856,7 @@ mod tests {
             // A lane handed back runs on the scalar path; the others are the lanes' own.
             for (lane, want) in lanes.iter().zip(&expected) {
                 if let Some(got) = lane {
-                    prop_assert_eq!(bits(got), bits(want));
+                    prop_assert_eq!(got.bits(), want.bits());
                 }
             }
             prop_assert!(lanes.iter().filter(|l| l.is_some()).count() >= 2, "{:?}", lanes);

@@ -97,6 +97,23 @@ pub struct Summary {
     pub diverged: bool,
 }
 
+impl Summary {
+    /// Every bit of every field, in the order of the struct (`==` on floats takes -0 for +0
+    /// and never a NaN for itself: two runs are the same run when these are equal).
+    pub fn bits(&self) -> [u64; 8] {
+        [
+            self.itae.to_bits(),
+            self.rmse_m.to_bits(),
+            self.mae_m.to_bits(),
+            self.negative_tension_steps,
+            self.saturated_steps,
+            self.commanded_activity_n_s.to_bits(),
+            self.steps_run,
+            u64::from(self.diverged),
+        ]
+    }
+}
+
 impl Outcome {
     /// What a tuner scores of this run.
     pub fn summary(&self) -> Summary {
