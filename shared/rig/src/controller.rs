@@ -240,10 +240,12 @@ fn serve(
     let mut receive_errors = 0u64;
     let spin = opts.rig.wait == Wait::Spin;
     let poll_ns = (opts.rig.poll_us(opts.scenario.dt_s) * 1e3) as u64;
-    // With `wait = "spin"`: when the next state is due (its tick's schedule, one period after
-    // the last state's). A polling plant notifies only a state its own poll did not see
-    // answered; a notification that finds no state (one of a state taken by polling) is
-    // drained by the next wait.
+    // With `wait = "spin"`: when the next state is due: its tick's schedule (one period after
+    // the last state's), plus how long after its schedule the last state was sent, at most
+    // `poll-us` (a bridge sends after its bus exchange; a stalled plant's late sending moves
+    // the next window by no more than its half, so an on-time state still falls in it). A
+    // polling plant notifies only a state its own poll did not see answered; a notification
+    // that finds no state (one of a state taken by polling) is drained by the next wait.
     let mut due: Option<u64> = None;
     'outer: loop {
         if stop.load(Ordering::Relaxed) {
@@ -330,7 +332,8 @@ fn serve(
             })?;
             side.end_tick();
             if refused.is_none() && st.scheduled_ns != 0 {
-                due = Some(st.scheduled_ns.saturating_add((st.period_s * 1e9) as u64));
+                let lead = st.sent_ns.saturating_sub(st.scheduled_ns).min(poll_ns);
+                due = Some(st.scheduled_ns.saturating_add((st.period_s * 1e9) as u64) + lead);
             }
             if let Some(r) = refused
                 && side.events().refused[r.rule()] == 1
