@@ -24,7 +24,7 @@ while [ $# -gt 0 ]; do
     --config) base="$2"; shift 2 ;;
     --baseline) baseline="$2"; shift 2 ;;
     --rate) rate="$2"; shift 2 ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     *) echo "wait-bench.sh: unknown argument: $1 (see --help)" >&2; exit 2 ;;
   esac
 done
