@@ -433,24 +433,7 @@ fn the_latency_report_holds_the_rig_against_cyclictest_taken_during_its_run() {
 /// run --test tuner_cli pinned` rewrites tests/golden/).
 #[test]
 fn reproduce_and_the_paper_s_tuning_of_seed_7_give_the_pinned_outputs_byte_for_byte() {
-    let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden");
-    let bless = std::env::var_os("CDPR_BLESS").is_some();
-    let check = |name: &str, now: &[u8]| {
-        let file = golden.join(name);
-        if bless {
-            std::fs::create_dir_all(&golden).expect("tests/golden");
-            std::fs::write(&file, now).expect("the golden file");
-            return;
-        }
-        let pinned =
-            std::fs::read(&file).unwrap_or_else(|e| panic!("{}: {e} (CDPR_BLESS=1 writes it)", file.display()));
-        assert!(
-            pinned == now,
-            "{name} differs from the pinned one:\nnow:\n{}\npinned:\n{}",
-            String::from_utf8_lossy(now),
-            String::from_utf8_lossy(&pinned)
-        );
-    };
+    let check = pinned;
     let o = run("tuner-proc", &["reproduce", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     check("reproduce.json", &o.stdout);
@@ -473,4 +456,43 @@ fn reproduce_and_the_paper_s_tuning_of_seed_7_give_the_pinned_outputs_byte_for_b
         "tune-paper-seed-7.convergence.csv",
         &std::fs::read(curves).expect("the curves"),
     );
+}
+
+/// `bytes` against the pinned tests/golden/`name` (`CDPR_BLESS=1`: written there instead).
+fn pinned(name: &str, now: &[u8]) {
+    let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("golden");
+    let file = golden.join(name);
+    if std::env::var_os("CDPR_BLESS").is_some() {
+        std::fs::create_dir_all(&golden).expect("tests/golden");
+        std::fs::write(&file, now).expect("the golden file");
+        return;
+    }
+    let pinned = std::fs::read(&file).unwrap_or_else(|e| panic!("{}: {e} (CDPR_BLESS=1 writes it)", file.display()));
+    assert!(
+        pinned == now,
+        "{name} differs from the pinned one:\nnow:\n{}\npinned:\n{}",
+        String::from_utf8_lossy(now),
+        String::from_utf8_lossy(&pinned)
+    );
+}
+
+/// `tuner-proc evaluate --json` on the paper's setting and on the defaults (the realistic
+/// plant), pinned byte for byte: the Python module's `cdpr.evaluate` is held to the same files
+/// (python/cdpr/tests/test_evaluate.py), so the two agree to the last bit.
+#[test]
+fn evaluate_s_json_on_the_paper_s_setting_and_the_defaults_is_pinned_byte_for_byte() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let paper = dir.path().join("paper.toml");
+    let printed = run("tuner-proc", &["print-config", "--paper"]);
+    assert!(printed.status.success(), "{}", stderr(&printed));
+    std::fs::write(&paper, &printed.stdout).expect("paper.toml");
+    let o = run(
+        "tuner-proc",
+        &["evaluate", "--json", "--config", paper.to_str().expect("utf-8")],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    pinned("evaluate-paper.json", &o.stdout);
+    let o = run("tuner-proc", &["evaluate", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    pinned("evaluate-defaults.json", &o.stdout);
 }

@@ -2,8 +2,9 @@
 //! the time series as CSV and the paper's figures 6-11 equivalents as PNG.
 
 use crate::Failure;
-use crate::report::{EpisodeJson, describe, print_json};
+use crate::report::print_json;
 use cdpr_model::episode::{self, StepRecord};
+use cdpr_model::episode_json::EpisodeJson;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -79,7 +80,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         }
     }
     match outcome.diverged {
-        Some(d) => Err(Failure::runtime(format!("the run diverged: {}", describe(&d)))),
+        Some(d) => Err(Failure::runtime(format!("the run diverged: {d}"))),
         None => Ok(()),
     }
 }

@@ -1,7 +1,7 @@
 //! `tuner-proc reproduce`: the paper's Table 3, our figures beside the paper's.
 
 use crate::Failure;
-use crate::report::{describe, print_json};
+use crate::report::print_json;
 use cdpr_model::episode::{self, Outcome};
 use cdpr_model::paper::Case;
 use serde::Serialize;
@@ -61,7 +61,7 @@ pub fn run(files: &cdpr_rig::cli::ScenarioArgs, json: bool) -> Result<(), Failur
         print_table(&outcomes);
     }
     match outcomes.iter().find_map(|(c, o)| o.diverged.map(|d| (c, d))) {
-        Some((c, d)) => Err(Failure::runtime(format!("{}: {}", c.name(), describe(&d)))),
+        Some((c, d)) => Err(Failure::runtime(format!("{}: {d}", c.name()))),
         None => Ok(()),
     }
 }

@@ -186,8 +186,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         let da = DaSettings {
             agents: args.agents.unwrap_or(paper_agents),
             iterations: args.iterations.unwrap_or(paper_iterations),
-            // Each phase its own stream, derived from the one seed.
-            seed: args.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i as u64),
+            seed: cdpr_tuner::tuning::phase_seed(args.seed, i),
             schedule: DaSchedule::default(),
             variant: match args.variant {
                 VariantArg::Faithful => DaVariant::Faithful,

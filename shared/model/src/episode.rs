@@ -60,6 +60,20 @@ pub enum Divergence {
     Unusable { error: EstimatorError },
 }
 
+impl std::fmt::Display for Divergence {
+    /// Why a run stopped early, in words.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Divergence::ErrorLimit { t_s, error_m } => {
+                write!(f, "error {error_m:.3} m passed the divergence limit at t = {t_s:.3} s")
+            }
+            Divergence::Law { t_s, error } => write!(f, "control law failed at t = {t_s:.3} s: {error}"),
+            Divergence::Plant { t_s } => write!(f, "the end-effector reached an anchor at t = {t_s:.3} s"),
+            Divergence::Unusable { error } => write!(f, "the scenario's sensor cannot be built: {error}"),
+        }
+    }
+}
+
 /// What a run produced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome {
@@ -151,6 +165,54 @@ pub fn run(scenario: &Scenario, sink: &mut impl StepSink) -> Outcome {
             runner.outcome()
         }
         Err(error) => Outcome::unusable(error),
+    }
+}
+
+/// An episode that the caller steps (the Python module's `cdpr.Episode`): [`run`], a step at a
+/// time, the scenario owned, its inputs computed at each step. Stepped to its end it has
+/// exactly [`run`]'s outcome.
+pub struct Episode {
+    runner: Result<Runner<'static>, EstimatorError>,
+}
+
+impl Episode {
+    /// `scenario` at its initial state, before its first step.
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            runner: Runner::new(scenario, &Inputs::Live),
+        }
+    }
+
+    /// Runs up to `steps` more steps, recording each into `sink`; the steps run (fewer once
+    /// the run is over: all its steps done, or diverged).
+    pub fn advance(&mut self, steps: u64, sink: &mut impl StepSink) -> u64 {
+        let Ok(runner) = self.runner.as_mut() else {
+            return 0;
+        };
+        // A step that ends the run (diverged) ran too: the steps are counted as the runner's.
+        let before = runner.k;
+        while runner.k - before < steps && runner.advance(sink) {}
+        runner.k - before
+    }
+
+    /// The steps run so far.
+    pub fn steps_run(&self) -> u64 {
+        self.runner.as_ref().map_or(0, |r| r.k)
+    }
+
+    /// Whether the run is over (every step run, diverged, or unusable).
+    pub fn is_over(&self) -> bool {
+        self.runner
+            .as_ref()
+            .map_or(true, |r| r.k >= r.scenario.steps || r.diverged.is_some())
+    }
+
+    /// The books of the steps run so far (the outcome, once [`Episode::is_over`]).
+    pub fn outcome(&self) -> Outcome {
+        match &self.runner {
+            Ok(runner) => runner.outcome(),
+            Err(error) => Outcome::unusable(*error),
+        }
     }
 }
 
@@ -276,7 +338,7 @@ pub fn run_from(scenario: &Scenario, reference: &Reference) -> Outcome {
 /// rig's processes also run (`plant_side`, `controller_side`), joined without transport, and
 /// the step to run next.
 struct Runner<'a> {
-    scenario: &'a Scenario,
+    scenario: Scenario,
     inputs: &'a Inputs<'a>,
     plant: PlantSide,
     controller: ControllerSide,
@@ -286,9 +348,9 @@ struct Runner<'a> {
 }
 
 impl<'a> Runner<'a> {
-    fn new(scenario: &'a Scenario, inputs: &'a Inputs<'a>) -> Result<Self, EstimatorError> {
+    fn new(scenario: &Scenario, inputs: &'a Inputs<'a>) -> Result<Self, EstimatorError> {
         Ok(Self {
-            scenario,
+            scenario: *scenario,
             inputs,
             // Nothing the law asks for is refused offline: the paper's plant applies it.
             plant: PlantSide::new(scenario, &SafetySettings::UNGUARDED, &Schedule::default())?,
@@ -408,6 +470,29 @@ mod tests {
             "the ease-in takes the step out: {:?}",
             e.metrics
         );
+    }
+
+    #[test]
+    fn an_episode_stepped_in_pieces_ends_as_the_whole_run() {
+        let mut realistic = Scenario::paper().realistic();
+        realistic.steps = 1500;
+        let mut diverging = base();
+        diverging.divergence_limit_m = 0.002;
+        for s in [base(), realistic, diverging] {
+            let mut whole = Vec::new();
+            let expected = run(&s, &mut whole);
+            let mut episode = Episode::new(&s);
+            let mut pieces = Vec::new();
+            let mut ran = 0;
+            for n in [1, 7, 500, u64::MAX] {
+                ran += episode.advance(n, &mut pieces);
+                assert_eq!(episode.steps_run(), ran);
+            }
+            assert!(episode.is_over());
+            assert_eq!(episode.advance(3, &mut pieces), 0);
+            assert_eq!(episode.outcome(), expected);
+            assert_eq!(pieces, whole);
+        }
     }
 
     #[test]

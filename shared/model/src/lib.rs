@@ -18,6 +18,7 @@ pub mod controller_side;
 pub mod disturbance;
 pub mod dynamics;
 pub mod episode;
+pub mod episode_json;
 pub mod estimation;
 pub mod fault;
 pub mod fuzzy;

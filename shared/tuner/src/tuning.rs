@@ -150,6 +150,12 @@ impl Phase {
     }
 }
 
+/// The optimiser's seed of the `i`-th phase a tuning runs (0 for the first) from the tuning's
+/// one seed: each phase its own stream (`tuner-proc tune --seed`, Python's `cdpr.tune`).
+pub fn phase_seed(seed: u64, i: usize) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i as u64)
+}
+
 /// A phase's objective: scenario, fixed gains and scoring.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Objective {

@@ -1,0 +1,182 @@
+//! Configurations from Python: a file, TOML text, the defaults or the paper's setup, with keys
+//! set one by one; and the error that names the bad key or value.
+
+use cdpr_config::ConfigFile;
+use cdpr_model::scenario::Scenario;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use std::path::{Path, PathBuf};
+
+pyo3::create_exception!(
+    _cdpr,
+    ConfigError,
+    PyValueError,
+    "A configuration, gains table or argument that cannot be used; the message names the key and the value."
+);
+
+/// `e` as the Python exception (the library's message names the field and the value).
+pub fn config_error(e: cdpr_config::ConfigError) -> PyErr {
+    ConfigError::new_err(e.to_string())
+}
+
+/// A configuration: the sections of a `cdpr` TOML file, not yet validated (`scenario`
+/// validates). Immutable: `with_setting` and `with_gains` return a new one.
+#[pyclass(module = "cdpr._cdpr", frozen)]
+#[derive(Clone)]
+pub struct Config {
+    pub file: ConfigFile,
+}
+
+#[pymethods]
+impl Config {
+    /// The built-in defaults: the paper's setup on the realistic plant.
+    #[staticmethod]
+    fn default() -> Self {
+        Self {
+            file: ConfigFile::default(),
+        }
+    }
+
+    /// The paper's own ideal setup (`tuner-proc print-config --paper`).
+    #[staticmethod]
+    fn paper() -> Self {
+        Self {
+            file: ConfigFile::paper(),
+        }
+    }
+
+    /// A configuration file.
+    #[staticmethod]
+    fn load(path: PathBuf) -> PyResult<Self> {
+        Ok(Self {
+            file: ConfigFile::load(&path).map_err(config_error)?,
+        })
+    }
+
+    /// Configuration TOML text (`origin` names it in messages).
+    #[staticmethod]
+    #[pyo3(signature = (text, origin = "<toml>"))]
+    fn from_toml(text: &str, origin: &str) -> PyResult<Self> {
+        Ok(Self {
+            file: ConfigFile::from_toml_str(text, Path::new(origin)).map_err(config_error)?,
+        })
+    }
+
+    /// This configuration with `key` (`section.key`, as in the file) set to `value`, a TOML
+    /// value's text (`"0.5"`, `"[1.0, 2.0, 3.0]"`, `"true"`, `"kalman"`).
+    fn with_setting(&self, key: &str, value: &str) -> PyResult<Self> {
+        Ok(Self {
+            file: self.file.with_setting(key, value).map_err(config_error)?,
+        })
+    }
+
+    /// This configuration with the gains of a gains file (TOML, the keys of a `[gains]` table)
+    /// put over its own.
+    fn with_gains_file(&self, path: PathBuf) -> PyResult<Self> {
+        Ok(Self {
+            file: self.file.clone().with_gains_file(&path).map_err(config_error)?,
+        })
+    }
+
+    /// This configuration with some gain vectors replaced: `gains` maps any of "kp", "ki", "kd",
+    /// "ko", "c", "ks" to three values (x, y, z); the others stay.
+    fn with_gains(&self, gains: &Bound<'_, pyo3::types::PyDict>) -> PyResult<Self> {
+        let mut table = self.file.gains.clone();
+        for (key, value) in gains.iter() {
+            let name: String = key.extract()?;
+            let v: [f64; 3] = value.extract().map_err(|_| {
+                ConfigError::new_err(format!("gains.{name} = {value}: must be three numbers (x, y, z)"))
+            })?;
+            let slot = match name.as_str() {
+                "kp" => &mut table.kp,
+                "ki" => &mut table.ki,
+                "kd" => &mut table.kd,
+                "ko" => &mut table.ko,
+                "c" => &mut table.c,
+                "ks" => &mut table.ks,
+                _ => {
+                    return Err(ConfigError::new_err(format!(
+                        "gains.{name}: unknown gain (kp, ki, kd, ko, c or ks)"
+                    )));
+                }
+            };
+            *slot = Some(v);
+        }
+        let file = ConfigFile {
+            gains: table,
+            ..self.file.clone()
+        };
+        file.validate().map_err(config_error)?;
+        Ok(Self { file })
+    }
+
+    /// The configuration as TOML: every key, as `tuner-proc print-config` writes it.
+    fn to_toml(&self) -> PyResult<String> {
+        self.file.to_toml().map_err(config_error)
+    }
+
+    /// Checks every key; raises `ConfigError` naming the first bad one.
+    fn validate(&self) -> PyResult<()> {
+        self.scenario().map(|_| ())
+    }
+
+    /// The control period, s.
+    #[getter]
+    fn dt_s(&self) -> PyResult<f64> {
+        Ok(self.scenario()?.dt_s)
+    }
+
+    /// The steps of an episode.
+    #[getter]
+    fn steps(&self) -> PyResult<u64> {
+        Ok(self.scenario()?.steps)
+    }
+
+    /// The controller's gains: `{"kp": [x, y, z], "ki": ..., "kd", "ko", "c", "ks"}` (the
+    /// paper's for the PID baseline, which has no fuzzy gains).
+    fn gains(&self) -> PyResult<Vec<(&'static str, [f64; 3])>> {
+        let g = self
+            .scenario()?
+            .controller
+            .fuzzy_gains()
+            .unwrap_or_else(cdpr_model::gains::Gains::paper);
+        Ok(g.named().map(|(name, v)| (name, [v.x, v.y, v.z])).to_vec())
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.scenario();
+        match s {
+            Ok(s) => format!("Config({}, {} steps of {} s)", s.controller.name(), s.steps, s.dt_s),
+            Err(_) => "Config(invalid)".to_string(),
+        }
+    }
+}
+
+impl Config {
+    /// The validated scenario.
+    pub fn scenario(&self) -> PyResult<Scenario> {
+        self.file.validate().map_err(config_error)
+    }
+}
+
+/// What a `config` argument may be: a `Config`, a path (`os.PathLike`, or a `str` without a
+/// newline or `=`), or TOML text (a `str` with either; `""` is the defaults).
+pub fn config_of(config: &Bound<'_, PyAny>) -> PyResult<Config> {
+    if let Ok(c) = config.cast::<Config>() {
+        return Ok(c.get().clone());
+    }
+    if let Ok(text) = config.extract::<String>() {
+        return if text.trim().is_empty() || text.contains('\n') || text.contains('=') {
+            Config::from_toml(&text, "<toml>")
+        } else {
+            Config::load(PathBuf::from(text))
+        };
+    }
+    match config.extract::<PathBuf>() {
+        Ok(path) => Config::load(path),
+        Err(_) => Err(ConfigError::new_err(format!(
+            "config = {}: must be a cdpr.Config, a path or TOML text",
+            config.repr().map_or_else(|_| "?".to_string(), |r| r.to_string())
+        ))),
+    }
+}
