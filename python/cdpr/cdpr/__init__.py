@@ -18,7 +18,6 @@ naming it.
 
 from __future__ import annotations
 
-import json
 import os
 from typing import Any, Callable
 
@@ -49,7 +48,7 @@ def evaluate(config: ConfigLike = None, gains: str | os.PathLike | None = None) 
     """One episode of ``config`` (a ``Config``, a path, or TOML text; ``None``: the defaults)
     with the gains file ``gains`` over it: the dict that ``tuner-proc evaluate --json`` prints,
     equal to it to the last bit."""
-    return json.loads(_cdpr.evaluate_json(_config(config), gains))
+    return _cdpr.evaluate(_config(config), gains)
 
 
 class Episode:
@@ -68,10 +67,10 @@ class Episode:
         return self._episode.step(n)
 
     def run(self) -> dict[str, Any]:
-        return json.loads(self._episode.run_json())
+        return self._episode.run()
 
     def outcome(self) -> dict[str, Any]:
-        return json.loads(self._episode.outcome_json())
+        return self._episode.outcome()
 
     def traces(self) -> dict[str, Any]:
         return self._episode.traces()

@@ -19,63 +19,53 @@ pub fn config_error(e: cdpr_config::ConfigError) -> PyErr {
     ConfigError::new_err(e.to_string())
 }
 
-/// A configuration: the sections of a `cdpr` TOML file, not yet validated (`scenario`
-/// validates). Immutable: `with_setting` and `with_gains` return a new one.
+/// A configuration: the sections of a `cdpr` TOML file, validated when it is made (a bad key
+/// or value raises `ConfigError` then), with the scenario it validates to. Immutable:
+/// `with_setting` and `with_gains` return a new one.
 #[pyclass(module = "cdpr._cdpr", frozen)]
 #[derive(Clone)]
 pub struct Config {
-    pub file: ConfigFile,
+    file: ConfigFile,
+    scenario: Scenario,
 }
 
 #[pymethods]
 impl Config {
     /// The built-in defaults: the paper's setup on the realistic plant.
     #[staticmethod]
-    fn default() -> Self {
-        Self {
-            file: ConfigFile::default(),
-        }
+    fn default() -> PyResult<Self> {
+        Self::new(ConfigFile::default())
     }
 
     /// The paper's own ideal setup (`tuner-proc print-config --paper`).
     #[staticmethod]
-    fn paper() -> Self {
-        Self {
-            file: ConfigFile::paper(),
-        }
+    fn paper() -> PyResult<Self> {
+        Self::new(ConfigFile::paper())
     }
 
     /// A configuration file.
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
-        Ok(Self {
-            file: ConfigFile::load(&path).map_err(config_error)?,
-        })
+        Self::new(ConfigFile::load(&path).map_err(config_error)?)
     }
 
     /// Configuration TOML text (`origin` names it in messages).
     #[staticmethod]
     #[pyo3(signature = (text, origin = "<toml>"))]
     fn from_toml(text: &str, origin: &str) -> PyResult<Self> {
-        Ok(Self {
-            file: ConfigFile::from_toml_str(text, Path::new(origin)).map_err(config_error)?,
-        })
+        Self::new(ConfigFile::from_toml_str(text, Path::new(origin)).map_err(config_error)?)
     }
 
     /// This configuration with `key` (`section.key`, as in the file) set to `value`, a TOML
     /// value's text (`"0.5"`, `"[1.0, 2.0, 3.0]"`, `"true"`, `"kalman"`).
     fn with_setting(&self, key: &str, value: &str) -> PyResult<Self> {
-        Ok(Self {
-            file: self.file.with_setting(key, value).map_err(config_error)?,
-        })
+        Self::new(self.file.with_setting(key, value).map_err(config_error)?)
     }
 
     /// This configuration with the gains of a gains file (TOML, the keys of a `[gains]` table)
     /// put over its own.
     fn with_gains_file(&self, path: PathBuf) -> PyResult<Self> {
-        Ok(Self {
-            file: self.file.clone().with_gains_file(&path).map_err(config_error)?,
-        })
+        Self::new(self.file.clone().with_gains_file(&path).map_err(config_error)?)
     }
 
     /// This configuration with some gain vectors replaced: `gains` maps any of "kp", "ki", "kd",
@@ -102,12 +92,10 @@ impl Config {
             };
             *slot = Some(v);
         }
-        let file = ConfigFile {
+        Self::new(ConfigFile {
             gains: table,
             ..self.file.clone()
-        };
-        file.validate().map_err(config_error)?;
-        Ok(Self { file })
+        })
     }
 
     /// The configuration as TOML: every key, as `tuner-proc print-config` writes it.
@@ -115,47 +103,50 @@ impl Config {
         self.file.to_toml().map_err(config_error)
     }
 
-    /// Checks every key; raises `ConfigError` naming the first bad one.
-    fn validate(&self) -> PyResult<()> {
-        self.scenario().map(|_| ())
-    }
-
     /// The control period, s.
     #[getter]
-    fn dt_s(&self) -> PyResult<f64> {
-        Ok(self.scenario()?.dt_s)
+    fn dt_s(&self) -> f64 {
+        self.scenario.dt_s
     }
 
     /// The steps of an episode.
     #[getter]
-    fn steps(&self) -> PyResult<u64> {
-        Ok(self.scenario()?.steps)
+    fn steps(&self) -> u64 {
+        self.scenario.steps
     }
 
     /// The controller's gains: `{"kp": [x, y, z], "ki": ..., "kd", "ko", "c", "ks"}` (the
     /// paper's for the PID baseline, which has no fuzzy gains).
-    fn gains(&self) -> PyResult<Vec<(&'static str, [f64; 3])>> {
+    fn gains(&self) -> Vec<(&'static str, [f64; 3])> {
         let g = self
-            .scenario()?
+            .scenario
             .controller
             .fuzzy_gains()
             .unwrap_or_else(cdpr_model::gains::Gains::paper);
-        Ok(g.named().map(|(name, v)| (name, [v.x, v.y, v.z])).to_vec())
+        g.named().map(|(name, v)| (name, [v.x, v.y, v.z])).to_vec()
     }
 
     fn __repr__(&self) -> String {
-        let s = self.scenario();
-        match s {
-            Ok(s) => format!("Config({}, {} steps of {} s)", s.controller.name(), s.steps, s.dt_s),
-            Err(_) => "Config(invalid)".to_string(),
-        }
+        let s = &self.scenario;
+        format!("Config({}, {} steps of {} s)", s.controller.name(), s.steps, s.dt_s)
     }
 }
 
 impl Config {
-    /// The validated scenario.
-    pub fn scenario(&self) -> PyResult<Scenario> {
-        self.file.validate().map_err(config_error)
+    /// `file`, validated.
+    pub fn new(file: ConfigFile) -> PyResult<Self> {
+        let scenario = file.validate().map_err(config_error)?;
+        Ok(Self { file, scenario })
+    }
+
+    /// The scenario the configuration validated to.
+    pub fn scenario(&self) -> Scenario {
+        self.scenario
+    }
+
+    /// The configuration file.
+    pub fn file(&self) -> &ConfigFile {
+        &self.file
     }
 }
 

@@ -9,32 +9,70 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// The outcome's JSON (`cdpr.evaluate` parses it): the bytes `tuner-proc evaluate --json`
-/// prints, without the indentation.
-pub fn outcome_json(outcome: &episode::Outcome) -> PyResult<String> {
-    serde_json::to_string(&EpisodeJson::from(outcome))
-        .map_err(|e| PyRuntimeError::new_err(format!("cannot write the outcome as JSON: {e}")))
+/// The outcome as a dict: `tuner-proc evaluate --json`'s JSON (the one struct, `EpisodeJson`)
+/// built as Python objects, the floats the same doubles.
+pub fn outcome_dict<'py>(py: Python<'py>, outcome: &episode::Outcome) -> PyResult<Bound<'py, PyAny>> {
+    let value = serde_json::to_value(EpisodeJson::from(outcome))
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot convert the outcome: {e}")))?;
+    to_py(py, &value)
+}
+
+/// A JSON value as the Python object `json.loads` makes of its text.
+fn to_py<'py>(py: Python<'py>, value: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use serde_json::Value;
+    Ok(match value {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        Value::Number(n) => match (n.as_u64(), n.as_i64(), n.as_f64()) {
+            (Some(u), _, _) => u.into_pyobject(py)?.into_any(),
+            (None, Some(i), _) => i.into_pyobject(py)?.into_any(),
+            (None, None, Some(f)) => f.into_pyobject(py)?.into_any(),
+            (None, None, None) => py.None().into_bound(py),
+        },
+        Value::String(s) => s.into_pyobject(py)?.into_any(),
+        Value::Array(items) => {
+            let list = pyo3::types::PyList::empty(py);
+            for item in items {
+                list.append(to_py(py, item)?)?;
+            }
+            list.into_any()
+        }
+        Value::Object(fields) => {
+            let dict = PyDict::new(py);
+            for (k, v) in fields {
+                dict.set_item(k, to_py(py, v)?)?;
+            }
+            dict.into_any()
+        }
+    })
 }
 
 /// `config` (a `Config`, a path or TOML text), with a gains file over it if one is given.
 fn configured(config: &Bound<'_, PyAny>, gains: Option<std::path::PathBuf>) -> PyResult<Config> {
     let c = config_of(config)?;
     match gains {
-        Some(path) => Ok(Config {
-            file: c.file.with_gains_file(&path).map_err(crate::config::config_error)?,
-        }),
+        Some(path) => Config::new(
+            c.file()
+                .clone()
+                .with_gains_file(&path)
+                .map_err(crate::config::config_error)?,
+        ),
         None => Ok(c),
     }
 }
 
-/// One episode of `config` to its end, the GIL released while it runs: the outcome as JSON
-/// text (`cdpr.evaluate` returns it parsed).
+/// One episode of `config` to its end, the GIL released while it runs: the outcome, the dict
+/// of `tuner-proc evaluate --json`.
 #[pyfunction]
 #[pyo3(signature = (config, gains = None))]
-pub fn evaluate_json(py: Python<'_>, config: &Bound<'_, PyAny>, gains: Option<std::path::PathBuf>) -> PyResult<String> {
-    let scenario = configured(config, gains)?.scenario()?;
+pub fn evaluate<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+    gains: Option<std::path::PathBuf>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let scenario = configured(config, gains)?.scenario();
     let outcome = py.detach(|| episode::run(&scenario, &mut ()));
-    outcome_json(&outcome)
+    outcome_dict(py, &outcome)
 }
 
 /// An episode stepped from Python: `step(n)` runs up to n steps (the GIL released), `outcome()`
@@ -53,7 +91,7 @@ impl Episode {
     #[new]
     #[pyo3(signature = (config, gains = None, record = true))]
     fn new(config: &Bound<'_, PyAny>, gains: Option<std::path::PathBuf>, record: bool) -> PyResult<Self> {
-        let scenario = configured(config, gains)?.scenario()?;
+        let scenario = configured(config, gains)?.scenario();
         Ok(Self {
             episode: episode::Episode::new(&scenario),
             steps: scenario.steps,
@@ -72,15 +110,15 @@ impl Episode {
         })
     }
 
-    /// Runs the remaining steps; returns the outcome as JSON text (`cdpr.Episode.run` parses it).
-    fn run_json(&mut self, py: Python<'_>) -> PyResult<String> {
+    /// Runs the remaining steps; returns the outcome (`evaluate`'s dict).
+    fn run<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         self.step(py, u64::MAX);
-        self.outcome_json()
+        self.outcome(py)
     }
 
-    /// The books of the steps run so far, as JSON text.
-    fn outcome_json(&self) -> PyResult<String> {
-        outcome_json(&self.episode.outcome())
+    /// The books of the steps run so far (`evaluate`'s dict).
+    fn outcome<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        outcome_dict(py, &self.episode.outcome())
     }
 
     /// The steps run so far.
@@ -140,4 +178,21 @@ fn array2<'py>(py: Python<'py>, rows: &[Vec<f64>], width: usize) -> PyResult<Bou
         return Ok(PyArray2::zeros(py, [0, width], false));
     }
     PyArray2::from_vec2(py, rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// For the benchmark (python/cdpr/benchmarks/module.py): the seconds each of `repeats` episodes of
+/// `config` takes in Rust alone (`episode::run`, no conversion, no JSON): what `evaluate`'s
+/// cost is compared with.
+#[pyfunction]
+pub fn bench_episode_s(py: Python<'_>, config: &Bound<'_, PyAny>, repeats: usize) -> PyResult<Vec<f64>> {
+    let scenario = config_of(config)?.scenario();
+    Ok(py.detach(|| {
+        (0..repeats)
+            .map(|_| {
+                let start = std::time::Instant::now();
+                std::hint::black_box(episode::run(std::hint::black_box(&scenario), &mut ()));
+                start.elapsed().as_secs_f64()
+            })
+            .collect()
+    }))
 }

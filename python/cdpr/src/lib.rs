@@ -19,7 +19,8 @@ fn _cdpr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<config::Config>()?;
     m.add_class::<episode::Episode>()?;
     m.add_class::<objective::Objective>()?;
-    m.add_function(wrap_pyfunction!(episode::evaluate_json, m)?)?;
+    m.add_function(wrap_pyfunction!(episode::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(episode::bench_episode_s, m)?)?;
     m.add_function(wrap_pyfunction!(objective::optimise, m)?)?;
     m.add_function(wrap_pyfunction!(objective::phase_seed, m)?)?;
     m.add("LANES", cdpr_model::batch::LANES)?;

@@ -48,7 +48,7 @@ impl Objective {
         threads: Option<usize>,
     ) -> PyResult<Self> {
         let config = config_of(config)?;
-        let base = config.scenario()?;
+        let base = config.scenario();
         let phase = match phase {
             1 => Phase::FuzzyGains,
             2 => Phase::SlidingSlope,
@@ -174,6 +174,19 @@ impl Objective {
         Ok(PyArray1::from_vec(py, out))
     }
 
+    /// For the benchmark (python/cdpr/benchmarks/module.py): the seconds the tuner's own call
+    /// (`Objective::score_all`, in Rust, on this objective's threads) takes for the rows of
+    /// `xs`, the candidates already converted: what `score_batch`'s rate is compared with.
+    fn bench_score_all_s(&self, py: Python<'_>, xs: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let xs = self.candidates(py, xs)?;
+        let mut out = vec![0.0; xs.len()];
+        Ok(py.detach(|| {
+            let start = std::time::Instant::now();
+            self.pool.install(|| self.objective.score_all(&xs, &mut out));
+            start.elapsed().as_secs_f64()
+        }))
+    }
+
     /// The gains candidate `x` stands for (the others fixed): `{"kp": [x, y, z], ...}`.
     fn gains<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let g = self.objective.phase.gains(&self.objective.fixed, &self.candidate(x)?);
@@ -188,9 +201,9 @@ impl Objective {
     /// `to_toml`). The case (disturbance on or off) is the configuration's, not the phase's.
     fn config_for(&self, x: &Bound<'_, PyAny>) -> PyResult<Config> {
         let g = self.objective.phase.gains(&self.objective.fixed, &self.candidate(x)?);
-        let mut file = self.config.file.clone();
+        let mut file = self.config.file().clone();
         file.gains = cdpr_config::GainsTable::from(&g);
-        Ok(Config { file })
+        Config::new(file)
     }
 }
 
