@@ -59,19 +59,12 @@ def _optuna(objective, optimiser, budget, batch, seed):
     )
     study = optuna.create_study(sampler=sampler)
     names, lower, upper = objective.names, objective.lower, objective.upper
-    curve, best, best_x, told = [], np.inf, None, 0
-    while told + batch <= budget:
-        trials = [study.ask() for _ in range(batch)]
-        xs = np.array([[t.suggest_float(n, lo, hi) for n, lo, hi in zip(names, lower, upper)] for t in trials])
-        scores = objective.score_batch(xs)
-        for trial, score in zip(trials, scores):
-            study.tell(trial, float(score))
-        told += batch
-        i = int(np.argmin(scores))
-        if scores[i] < best:
-            best, best_x = float(scores[i]), xs[i]
-        curve.append(best)
-    return best, best_x, told, curve
+
+    def ask(n):
+        trials = [study.ask() for _ in range(n)]
+        return trials, [[t.suggest_float(k, lo, hi) for k, lo, hi in zip(names, lower, upper)] for t in trials]
+
+    return _in_batches(objective, budget, batch, ask, study.tell)
 
 
 def _nevergrad(objective, optimiser, budget, batch, seed):
@@ -81,13 +74,25 @@ def _nevergrad(objective, optimiser, budget, batch, seed):
     param.random_state = np.random.RandomState(seed)
     family = ng.optimizers.NGOpt if optimiser == "ng-ngopt" else ng.optimizers.CMA
     opt = family(parametrization=param, budget=budget, num_workers=batch)
+
+    def ask(n):
+        asked = [opt.ask() for _ in range(n)]
+        return asked, [a.value for a in asked]
+
+    return _in_batches(objective, budget, batch, ask, opt.tell)
+
+
+def _in_batches(objective, budget, batch, ask, tell):
+    """Ask/tell for ``budget`` candidates, ``batch`` at a time, each batch scored in the lanes:
+    ``ask(n) -> (handles, candidates)``, ``tell(handle, score)``. The best seen, its candidate,
+    the candidates told and the best after each batch."""
     curve, best, best_x, told = [], np.inf, None, 0
     while told + batch <= budget:
-        asked = [opt.ask() for _ in range(batch)]
-        xs = np.array([a.value for a in asked], dtype=np.float64)
+        handles, candidates = ask(batch)
+        xs = np.array(candidates, dtype=np.float64)
         scores = objective.score_batch(xs)
-        for a, score in zip(asked, scores):
-            opt.tell(a, float(score))
+        for handle, score in zip(handles, scores):
+            tell(handle, float(score))
         told += batch
         i = int(np.argmin(scores))
         if scores[i] < best:

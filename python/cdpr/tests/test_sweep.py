@@ -2,6 +2,8 @@
 compared are seeded and hold their budget."""
 
 import multiprocessing
+import shutil
+import tempfile
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -52,7 +54,10 @@ def test_a_sweep_on_a_process_pool_gives_the_results_in_turn(in_turn):
 def test_a_sweep_on_a_local_ray_gives_the_results_in_turn(in_turn):
     import ray
 
+    # Its session (logs, sockets) in a directory of its own, removed after: nothing left behind.
+    temp = tempfile.mkdtemp(prefix="cdpr-ray-", dir="/tmp")
     ray.init(
+        _temp_dir=temp,
         num_cpus=2,
         include_dashboard=False,
         _node_ip_address="127.0.0.1",
@@ -64,3 +69,4 @@ def test_a_sweep_on_a_local_ray_gives_the_results_in_turn(in_turn):
         same(sweep.run(small_tasks(), executor=sweep.RayExecutor(), progress=False), in_turn)
     finally:
         ray.shutdown()
+        shutil.rmtree(temp, ignore_errors=True)
