@@ -11,12 +11,14 @@ seeds with bootstrap 95% confidence intervals, as a Markdown table, the raw resu
 the convergence as a PNG:
 
     PY=$(scripts/python-module.sh) && "$PY" python/cdpr/examples/compare_optimisers.py --out runs/optimisers
-    ... [--seeds-paper 20] [--seeds-realistic 5] [--budget-paper 1200] [--budget-realistic 600] [--workers 2] [--ray]
+    ... [--seeds-paper 20] [--seeds-realistic 5] [--budget-paper 1200] [--budget-realistic 1200]
+        [--realisations 5] [--held-out 10] [--workers 2] [--ray | --ray-address auto] [--from results.json]
 """
 
 import argparse
 import json
 import multiprocessing
+import os
 import pathlib
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -40,12 +42,13 @@ def main():
     ap.add_argument("--seeds-paper", type=int, default=20)
     ap.add_argument("--seeds-realistic", type=int, default=5)
     ap.add_argument("--budget-paper", type=int, default=1200, help="candidates per tuning (default 1200)")
-    ap.add_argument("--budget-realistic", type=int, default=600)
+    ap.add_argument("--budget-realistic", type=int, default=1200)
     ap.add_argument("--batch", type=int, default=30, help="candidates per ask (the project's: agents)")
-    ap.add_argument("--realisations", type=int, default=3)
+    ap.add_argument("--realisations", type=int, default=5)
     ap.add_argument("--held-out", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2, help="tunings at a time (each one thread)")
-    ap.add_argument("--ray", action="store_true", help="run the tunings on Ray (ray.init() must find a cluster, or starts one here)")
+    ap.add_argument("--ray", action="store_true", help="run the tunings on a Ray started here, bound to this machine (--workers CPUs)")
+    ap.add_argument("--ray-address", help="run the tunings on the Ray cluster at this address ('auto': the one this node is in)")
     ap.add_argument("--from", dest="from_json", type=pathlib.Path, help="no tunings: the table and plots of this results.json")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -73,11 +76,18 @@ def main():
         name="realistic",
     )
     started = time.perf_counter()
-    if args.ray:
+    if args.ray or args.ray_address:
         import ray
 
-        ray.init(include_dashboard=False)
-        results = sweep.run(tasks, executor=sweep.RayExecutor())
+        if args.ray_address:
+            ray.init(address=args.ray_address)
+        else:
+            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+            ray.init(num_cpus=args.workers, include_dashboard=False, _node_ip_address="127.0.0.1")
+        try:
+            results = sweep.run(tasks, executor=sweep.RayExecutor())
+        finally:
+            ray.shutdown()
     else:
         with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             results = sweep.run(tasks, executor=pool)
@@ -92,7 +102,7 @@ def main():
         r["check"] = float(
             paper_disturbed.score(x) if r["task"]["name"] == "paper" else held_out.score_batch(x[None, :])[0]
         )
-    saved_args = {k: v for k, v in vars(args).items() if k not in ("out", "from_json")}
+    saved_args = {k: v for k, v in vars(args).items() if k not in ("out", "from_json", "ray_address")}
     (args.out / "results.json").write_text(json.dumps({"seconds": seconds, "args": saved_args, "results": results}, indent=1))
     report(results, seconds, args, args.out)
 

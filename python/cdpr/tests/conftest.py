@@ -17,3 +17,9 @@ os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 @pytest.fixture
 def golden():
     return GOLDEN
+
+
+def pytest_configure(config):
+    # Nevergrad 1.0.12's metamodel takes float() of a one-element array (deprecated in numpy 1.25):
+    # hundreds of the same warning, none of them ours.
+    config.addinivalue_line("filterwarnings", "ignore::DeprecationWarning:nevergrad.*")
