@@ -39,7 +39,9 @@ rm -f "$wheels"/cdpr-*.whl
 if [ "${1:-}" = "--test" ]; then
   shift
   # From a directory of its own: `import cdpr` is the installed wheel, not python/cdpr/cdpr.
-  cd "$(mktemp -d)"
+  work=$(mktemp -d)
+  trap 'rm -rf "$work"' EXIT
+  cd "$work"
   "$py" -m pytest -q -p no:cacheprovider "$repo/python/cdpr/tests" "$@" >&2
 fi
 echo "$py"

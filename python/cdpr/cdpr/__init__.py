@@ -148,26 +148,30 @@ def tune(
     fixed, each phase's seed derived from ``seed`` (``phase_seed``) and the paper's budget
     unless ``agents``/``iterations`` say otherwise. ``objective_settings`` are ``Objective``'s
     (``disturbed``, ``metric``, ``realisations``, the penalties, ``threads``). Returns
-    ``{"gains", "config", "phases": [{"phase", "best", "evaluations", "cut_short", "curve"}]}``;
+    ``{"gains", "config", "phases": [{"phase", "best", "x", "evaluations", "cut_short", "curve"}]}``;
     ``config`` is the configuration with the tuned gains."""
     current = config if isinstance(config, Config) else _load(config)
+    fixed = None
     runs = []
     for i, phase in enumerate(phases):
-        objective = Objective(current, phase, **objective_settings)
+        # Each phase holds the gains the last one tuned (tuner-proc tune's `gains`), also where
+        # the configuration's controller has no fuzzy gains of its own (the PID baseline).
+        objective = Objective(current, phase, fixed=fixed, **objective_settings)
         a, t = PAPER_BUDGET[phase]
         run = optimise(
             objective,
             "da",
-            agents=agents or a,
-            iterations=iterations or t,
+            agents=a if agents is None else agents,
+            iterations=t if iterations is None else iterations,
             seed=phase_seed(seed, i),
             variant=variant,
             full_runs=full_runs,
             progress=progress,
         )
-        current = objective.config_for(run["x"])
-        runs.append({"phase": phase, **{k: run[k] for k in ("best", "evaluations", "cut_short", "curve")}})
-    return {"gains": dict(current.gains()), "config": current, "phases": runs}
+        fixed = objective.gains(run["x"])
+        runs.append({"phase": phase, **{k: run[k] for k in ("best", "x", "evaluations", "cut_short", "curve")}})
+    gains = fixed if fixed is not None else current.gains()
+    return {"gains": dict(gains), "config": current.with_gains(gains), "phases": runs}
 
 
 def _load(config: ConfigLike) -> Config:

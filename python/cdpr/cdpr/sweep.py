@@ -1,11 +1,11 @@
 """Sweeps: studies of tunings (seeds x realisations x settings x optimisers) run on any executor,
-each task one tuning scoring its batches in the SIMD lanes, the results merged in the tasks'
-order, so a sweep gives the same results on one machine and on a cluster.
+each task one tuning scoring its batches in the SIMD lanes, the results returned in the order
+the tasks were given, so a sweep gives the same results on one machine and on a cluster.
 
     from cdpr import sweep
     tasks = sweep.grid(config_toml, optimisers=["da", "optuna-cmaes"], seeds=range(8), budget=1200, batch=30)
     results = sweep.run(tasks)                                    # in turn, in this process
-    results = sweep.run(tasks, executor=ProcessPoolExecutor(2))   # concurrent.futures
+    results = sweep.run(tasks, executor=ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")))
     results = sweep.run(tasks, executor=sweep.RayExecutor())      # Ray (ray.init first)
 
 A task is plain data (the configuration as TOML text), so it travels to any worker that has the
@@ -40,10 +40,6 @@ class Task:
     settings: tuple[tuple[str, Any], ...] = ()
     name: str = "study"
     threads: int = 1
-
-    def key(self) -> tuple:
-        """What orders the merged results: the study, the settings, the optimiser, the seed."""
-        return (self.name, self.settings, self.optimiser, self.seed)
 
 
 def grid(
@@ -104,28 +100,23 @@ class RayExecutor:
 def run(tasks: list[Task], executor=None, progress: bool = True) -> list[dict[str, Any]]:
     """Runs ``tasks`` on ``executor`` (anything with ``submit(fn, *args) -> Future``: a
     ``concurrent.futures`` executor, ``RayExecutor``; ``None``: one after another here) and
-    returns their results in the order of ``Task.key``, whatever order they finished in.
+    returns their results in the order of ``tasks``, whatever order they finished in.
     ``progress``: a bar (tqdm where installed) or a line per task on standard error."""
     bar = _Bar(len(tasks), progress)
     started = time.perf_counter()
-    results = []
+    results: list[dict[str, Any] | None] = [None] * len(tasks)
     if executor is None:
-        for task in tasks:
-            results.append(run_task(task))
-            bar.step(results[-1], started)
+        for i, task in enumerate(tasks):
+            results[i] = run_task(task)
+            bar.step(results[i], started)
     else:
-        futures = [executor.submit(run_task, task) for task in tasks]
+        futures = {executor.submit(run_task, task): i for i, task in enumerate(tasks)}
         for future in concurrent.futures.as_completed(futures):
-            results.append(future.result())
-            bar.step(results[-1], started)
+            i = futures[future]
+            results[i] = future.result()
+            bar.step(results[i], started)
     bar.close()
-    order = {t.key(): i for i, t in enumerate(sorted(tasks, key=Task.key))}
-    return sorted(results, key=lambda r: order[Task(**_task_fields(r["task"])).key()])
-
-
-def _task_fields(d: dict[str, Any]) -> dict[str, Any]:
-    """A task's fields back from ``asdict`` (its settings as a tuple of pairs again)."""
-    return {**d, "settings": tuple(tuple(kv) for kv in d["settings"])}
+    return results
 
 
 class _Bar:

@@ -5,6 +5,7 @@ use cdpr_config::ConfigFile;
 use cdpr_model::scenario::Scenario;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use std::path::{Path, PathBuf};
 
 pyo3::create_exception!(
@@ -70,25 +71,16 @@ impl Config {
 
     /// This configuration with some gain vectors replaced: `gains` maps any of "kp", "ki", "kd",
     /// "ko", "c", "ks" to three values (x, y, z); the others stay.
-    fn with_gains(&self, gains: &Bound<'_, pyo3::types::PyDict>) -> PyResult<Self> {
+    fn with_gains(&self, gains: &Bound<'_, PyDict>) -> PyResult<Self> {
         let mut table = self.file.gains.clone();
-        for (key, value) in gains.iter() {
-            let name: String = key.extract()?;
-            let v: [f64; 3] = value.extract().map_err(|_| {
-                ConfigError::new_err(format!("gains.{name} = {value}: must be three numbers (x, y, z)"))
-            })?;
+        for (name, v) in gain_vectors(gains)? {
             let slot = match name.as_str() {
                 "kp" => &mut table.kp,
                 "ki" => &mut table.ki,
                 "kd" => &mut table.kd,
                 "ko" => &mut table.ko,
                 "c" => &mut table.c,
-                "ks" => &mut table.ks,
-                _ => {
-                    return Err(ConfigError::new_err(format!(
-                        "gains.{name}: unknown gain (kp, ki, kd, ko, c or ks)"
-                    )));
-                }
+                _ => &mut table.ks,
             };
             *slot = Some(v);
         }
@@ -117,13 +109,13 @@ impl Config {
 
     /// The controller's gains: `{"kp": [x, y, z], "ki": ..., "kd", "ko", "c", "ks"}` (the
     /// paper's for the PID baseline, which has no fuzzy gains).
-    fn gains(&self) -> Vec<(&'static str, [f64; 3])> {
+    fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let g = self
             .scenario
             .controller
             .fuzzy_gains()
             .unwrap_or_else(cdpr_model::gains::Gains::paper);
-        g.named().map(|(name, v)| (name, [v.x, v.y, v.z])).to_vec()
+        gains_dict(py, &g)
     }
 
     fn __repr__(&self) -> String {
@@ -148,6 +140,55 @@ impl Config {
     pub fn file(&self) -> &ConfigFile {
         &self.file
     }
+}
+
+/// `gains` as a dict of its six vectors, `{"kp": [x, y, z], ...}`.
+pub fn gains_dict<'py>(py: Python<'py>, gains: &cdpr_model::gains::Gains) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    for (name, v) in gains.named() {
+        out.set_item(name, [v.x, v.y, v.z])?;
+    }
+    Ok(out)
+}
+
+/// The gain vectors of a dict (`{"kp": [x, y, z], ...}`), each name one of the six, each value
+/// three numbers; a `ConfigError` names the first that is not.
+fn gain_vectors(gains: &Bound<'_, PyDict>) -> PyResult<Vec<(String, [f64; 3])>> {
+    let mut out = Vec::new();
+    for (key, value) in gains.iter() {
+        let name: String = key
+            .extract()
+            .map_err(|_| ConfigError::new_err(format!("gains key {key}: must be a name (kp, ki, kd, ko, c or ks)")))?;
+        if !cdpr_model::gains::Gains::NAMES.contains(&name.as_str()) {
+            return Err(ConfigError::new_err(format!(
+                "gains.{name}: unknown gain (kp, ki, kd, ko, c or ks)"
+            )));
+        }
+        let v: [f64; 3] = value
+            .extract()
+            .map_err(|_| ConfigError::new_err(format!("gains.{name} = {value}: must be three numbers (x, y, z)")))?;
+        out.push((name, v));
+    }
+    Ok(out)
+}
+
+/// `base` with the gain vectors of `gains` put over it, checked as a file's gains are.
+pub fn gains_over(base: cdpr_model::gains::Gains, gains: &Bound<'_, PyDict>) -> PyResult<cdpr_model::gains::Gains> {
+    let mut g = base;
+    for (name, v) in gain_vectors(gains)? {
+        let v = cdpr_model::Vec3::from(v);
+        match name.as_str() {
+            "kp" => g.kp = v,
+            "ki" => g.ki = v,
+            "kd" => g.kd = v,
+            "ko" => g.ko = v,
+            "c" => g.c = v,
+            _ => g.ks = v,
+        }
+    }
+    g.check()
+        .map_err(|e| ConfigError::new_err(format!("fixed gains: {e}")))?;
+    Ok(g)
 }
 
 /// What a `config` argument may be: a `Config`, a path (`os.PathLike`, or a `str` without a

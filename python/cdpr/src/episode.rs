@@ -96,7 +96,8 @@ impl Episode {
             episode: episode::Episode::new(&scenario),
             steps: scenario.steps,
             dt_s: scenario.dt_s,
-            records: record.then(|| Vec::with_capacity(scenario.steps as usize)),
+            // Room for a 20 s episode at 1 kHz; a longer one grows as it runs.
+            records: record.then(|| Vec::with_capacity(scenario.steps.min(1 << 15) as usize)),
         })
     }
 

@@ -33,27 +33,39 @@ impl Objective {
     /// PID, 2 the sliding slope c (x, y, z) of the robust fuzzy PID with the configuration's
     /// other gains fixed. `threads`: the workers a batch is spread over (default: one per core).
     #[new]
-    #[pyo3(signature = (config, phase = 1, *, disturbed = false, metric = "itae", realisations = 0,
-        negative_tension_penalty = 0.0, saturation_penalty = 0.0, activity_penalty = 0.0, threads = None))]
+    #[pyo3(signature = (config, phase = None, *, disturbed = false, metric = "itae", realisations = None,
+        negative_tension_penalty = 0.0, saturation_penalty = 0.0, activity_penalty = 0.0, threads = None, fixed = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         config: &Bound<'_, PyAny>,
-        phase: u8,
+        phase: Option<&Bound<'_, PyAny>>,
         disturbed: bool,
         metric: &str,
-        realisations: u32,
+        realisations: Option<&Bound<'_, PyAny>>,
         negative_tension_penalty: f64,
         saturation_penalty: f64,
         activity_penalty: f64,
-        threads: Option<usize>,
+        threads: Option<&Bound<'_, PyAny>>,
+        fixed: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let config = config_of(config)?;
         let base = config.scenario();
-        let phase = match phase {
-            1 => Phase::FuzzyGains,
-            2 => Phase::SlidingSlope,
-            other => return Err(ConfigError::new_err(format!("phase = {other}: must be 1 or 2"))),
+        let phase = match phase.map(|p| p.extract::<i64>()) {
+            None | Some(Ok(1)) => Phase::FuzzyGains,
+            Some(Ok(2)) => Phase::SlidingSlope,
+            _ => {
+                let shown = phase.map_or_else(
+                    || "?".to_string(),
+                    |p| p.repr().map_or_else(|_| "?".to_string(), |r| r.to_string()),
+                );
+                return Err(ConfigError::new_err(format!("phase = {shown}: must be 1 or 2")));
+            }
         };
+        let realisations = realisations
+            .map(|r| whole::<u32>("realisations", r))
+            .transpose()?
+            .unwrap_or(0);
+        let threads = threads.map(|t| whole::<usize>("threads", t)).transpose()?;
         let metric = match metric {
             "itae" => Metric::Itae,
             "rmse" => Metric::Rmse,
@@ -85,8 +97,12 @@ impl Objective {
             realisations,
         };
         // As `tuner-proc tune`: the PID baseline has no fuzzy gains, tuning then starts from
-        // the paper's.
-        let fixed = base.controller.fuzzy_gains().unwrap_or_else(Gains::paper);
+        // the paper's; `fixed` puts gain vectors over them (a later phase's: the earlier's).
+        let mut gains = base.controller.fuzzy_gains().unwrap_or_else(Gains::paper);
+        if let Some(fixed) = fixed {
+            gains = crate::config::gains_over(gains, fixed)?;
+        }
+        let fixed = gains;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads.unwrap_or(0))
             .build()
@@ -190,11 +206,7 @@ impl Objective {
     /// The gains candidate `x` stands for (the others fixed): `{"kp": [x, y, z], ...}`.
     fn gains<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         let g = self.objective.phase.gains(&self.objective.fixed, &self.candidate(x)?);
-        let out = PyDict::new(py);
-        for (name, v) in g.named() {
-            out.set_item(name, [v.x, v.y, v.z])?;
-        }
-        Ok(out)
+        crate::config::gains_dict(py, &g)
     }
 
     /// The configuration with candidate `x`'s gains put in (to run, or to save with
@@ -254,24 +266,36 @@ impl Objective {
 /// iterations, best, evaluations)` is called after every iteration; an exception it raises (a
 /// KeyboardInterrupt too) ends the run and is raised here.
 #[pyfunction]
-#[pyo3(signature = (objective, optimiser = "da", *, agents, iterations, seed = 1, variant = "faithful",
+#[pyo3(signature = (objective, optimiser = "da", *, agents, iterations, seed = None, variant = "faithful",
     full_runs = false, progress = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn optimise<'py>(
     py: Python<'py>,
     objective: &Objective,
     optimiser: &str,
-    agents: usize,
-    iterations: usize,
-    seed: u64,
+    agents: &Bound<'py, PyAny>,
+    iterations: &Bound<'py, PyAny>,
+    seed: Option<&Bound<'py, PyAny>>,
     variant: &str,
     full_runs: bool,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let agents = whole::<usize>("agents", agents)?;
+    let iterations = whole::<usize>("iterations", iterations)?;
+    let seed = seed.map(|s| whole::<u64>("seed", s)).transpose()?.unwrap_or(1);
     if agents == 0 || iterations == 0 {
         return Err(ConfigError::new_err(format!(
             "agents = {agents}, iterations = {iterations}: both must be at least 1"
         )));
+    }
+    if agents.checked_mul(iterations).is_none_or(|n| n > MAX_CANDIDATES) {
+        return Err(ConfigError::new_err(format!(
+            "agents x iterations = {agents} x {iterations}: at most {MAX_CANDIDATES} candidates a run"
+        )));
+    }
+    if optimiser == "de" && agents < 4 {
+        // DE/rand/1 draws three other agents for each.
+        return Err(ConfigError::new_err(format!("agents = {agents}: de needs at least 4")));
     }
     let variant = match variant {
         "faithful" => DaVariant::Faithful,
@@ -308,15 +332,19 @@ pub fn optimise<'py>(
                     .install(|| o.score_all_within(xs, needs, &mut order, out)) as u64;
             }
         };
+        // After every iteration: Ctrl-C (a signal handler runs only with the GIL), then the
+        // callback; either's exception ends the run.
         let mut on_iteration = |p: &Progress| {
-            let Some(callback) = &progress else { return };
             if stopped.load(Ordering::Relaxed) {
                 return;
             }
             Python::attach(|py| {
-                let called = py
-                    .check_signals()
-                    .and_then(|()| callback.call1(py, (p.iteration, p.iterations, p.best, p.evaluations)));
+                let called = py.check_signals().and_then(|()| match &progress {
+                    Some(callback) => callback
+                        .call1(py, (p.iteration, p.iterations, p.best, p.evaluations))
+                        .map(drop),
+                    None => Ok(()),
+                });
                 if let Err(e) = called {
                     failure = Some(e);
                     stopped.store(true, Ordering::Relaxed);
@@ -370,9 +398,24 @@ pub fn optimise<'py>(
     Ok(out)
 }
 
+/// The most candidates one run of an optimiser may take (its books hold a curve point per
+/// iteration and a population of `agents`: far past this, memory, not time, runs out).
+const MAX_CANDIDATES: usize = 1 << 32;
+
+/// A whole number argument `name` that fits `T`, or a `ConfigError` naming it.
+pub fn whole<'py, T: for<'a> FromPyObject<'a, 'py>>(name: &str, value: &Bound<'py, PyAny>) -> PyResult<T> {
+    value.extract::<T>().map_err(|_| {
+        ConfigError::new_err(format!(
+            "{name} = {}: must be a whole number, 0 or more (at most {})",
+            value.repr().map_or_else(|_| "?".to_string(), |r| r.to_string()),
+            std::any::type_name::<T>()
+        ))
+    })
+}
+
 /// The optimiser's seed of the `i`-th phase of a tuning of seed `seed` (0 for the first), as
 /// `tuner-proc tune --seed` derives it.
 #[pyfunction]
-pub fn phase_seed(seed: u64, i: usize) -> u64 {
-    tuning::phase_seed(seed, i)
+pub fn phase_seed(seed: &Bound<'_, PyAny>, i: &Bound<'_, PyAny>) -> PyResult<u64> {
+    Ok(tuning::phase_seed(whole("seed", seed)?, whole("i", i)?))
 }

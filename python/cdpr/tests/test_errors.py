@@ -52,6 +52,19 @@ def test_objective_settings_are_checked_by_name():
         cdpr.optimise(objective, "cma", agents=2, iterations=1)
     with pytest.raises(cdpr.ConfigError, match="agents = 0"):
         cdpr.optimise(objective, agents=0, iterations=1)
+    # DE/rand/1 needs three other agents for each.
+    with pytest.raises(cdpr.ConfigError, match="agents = 3: de needs at least 4"):
+        cdpr.optimise(objective, "de", agents=3, iterations=2)
+    with pytest.raises(cdpr.ConfigError, match="at most"):
+        cdpr.optimise(objective, "pso", agents=1, iterations=2**61)
+    with pytest.raises(cdpr.ConfigError, match="seed = -1"):
+        cdpr.optimise(objective, agents=2, iterations=1, seed=-1)
+    with pytest.raises(cdpr.ConfigError, match="phase = 256"):
+        cdpr.Objective(paper, 256)
+    with pytest.raises(cdpr.ConfigError, match="realisations = -1"):
+        cdpr.Objective(paper, 1, realisations=-1)
+    with pytest.raises(cdpr.ConfigError, match="gains.kq"):
+        cdpr.Objective(paper, 2, fixed={"kq": [1.0, 1.0, 1.0]})
 
 
 def test_candidates_of_the_wrong_shape_are_refused_with_the_shape_wanted():

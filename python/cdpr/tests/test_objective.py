@@ -92,7 +92,10 @@ def test_a_progress_callback_sees_every_iteration_and_can_end_the_run():
     class Stop(Exception):
         pass
 
+    calls = []
+
     def stop(iteration, *_):
+        calls.append(iteration)
         if iteration == 2:
             raise Stop
 
@@ -102,3 +105,21 @@ def test_a_progress_callback_sees_every_iteration_and_can_end_the_run():
         pass
     else:
         raise AssertionError("the callback's exception was not raised")
+    # The run ended there: the callback was not called again.
+    assert calls == [1, 2]
+
+
+def test_a_tuning_of_a_controller_without_fuzzy_gains_carries_phase_1_s_gains_into_phase_2():
+    # The PID baseline has no fuzzy gains: tuner-proc tune then starts from the paper's and
+    # holds phase 1's result through phase 2, and so does cdpr.tune.
+    pid = cdpr.Config.paper().with_setting("controller.kind", "pid")
+    result = cdpr.tune(pid, seed=5, agents=4, iterations=2)
+    one, two = result["phases"]
+    np.testing.assert_array_equal(result["gains"]["c"], two["x"])
+    tuned = cdpr.Objective(pid, 1).gains(one["x"])
+    for name in ("kp", "ki", "kd", "ko"):
+        assert result["gains"][name] == tuned[name]
+    # Phase 2's score is of phase 1's gains with its slope.
+    phase2 = cdpr.Objective(pid, 2, fixed=tuned)
+    assert phase2.score(two["x"]) == two["best"]
+    assert result["gains"]["kp"] != cdpr.Config.paper().gains()["kp"]

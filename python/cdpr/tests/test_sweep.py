@@ -2,8 +2,10 @@
 compared are seeded and hold their budget."""
 
 import multiprocessing
+import os
 import shutil
 import tempfile
+import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -42,19 +44,24 @@ def test_every_optimiser_is_seeded_holds_its_budget_and_keeps_its_best():
         assert a["evaluations"] == 30 and len(a["curve"]) == 3, name
         assert a["best"] == min(a["curve"]) == a["curve"][-1], name
         assert a["best"] == objective.score(np.array(a["x"])), name
+        other = compare.minimise(objective, name, budget=30, batch=10, seed=5)
+        assert other["x"] != a["x"], f"{name}: seeds 4 and 5 ran the same"
 
 
 def test_a_sweep_on_a_process_pool_gives_the_results_in_turn(in_turn):
     assert len(in_turn) == 8
     # Spawned, not forked: a fork copies the parent's worker threads' locks, not the threads.
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        same(sweep.run(small_tasks()[::-1], executor=pool, progress=False), in_turn)
+        # Given in the other order, they come back in that order.
+        same(sweep.run(small_tasks()[::-1], executor=pool, progress=False)[::-1], in_turn)
 
 
 def test_a_sweep_on_a_local_ray_gives_the_results_in_turn(in_turn):
     import ray
 
     # Its session (logs, sockets) in a directory of its own, removed after: nothing left behind.
+    # (Processes of this one's from before, such as multiprocessing's resource tracker, stay.)
+    before = set(children())
     temp = tempfile.mkdtemp(prefix="cdpr-ray-", dir="/tmp")
     ray.init(
         _temp_dir=temp,
@@ -69,4 +76,25 @@ def test_a_sweep_on_a_local_ray_gives_the_results_in_turn(in_turn):
         same(sweep.run(small_tasks(), executor=sweep.RayExecutor(), progress=False), in_turn)
     finally:
         ray.shutdown()
-        shutil.rmtree(temp, ignore_errors=True)
+        shutil.rmtree(temp)
+    # Nothing left behind: Ray's processes (its raylet, workers, GCS) end with the shutdown.
+    deadline = time.monotonic() + 30
+    while set(children()) - before and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert set(children()) - before == set()
+    assert not os.path.exists(temp)
+
+
+def children():
+    """The processes whose parent is this one (from /proc)."""
+    mine = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == os.getpid() and fields[0] != "Z":
+                mine.append(int(entry))
+    return mine
