@@ -150,7 +150,7 @@ def tune(
     (``disturbed``, ``metric``, ``realisations``, the penalties, ``threads``). Returns
     ``{"gains", "config", "phases": [{"phase", "best", "x", "evaluations", "cut_short", "curve"}]}``;
     ``config`` is the configuration with the tuned gains."""
-    current = config if isinstance(config, Config) else _load(config)
+    current = Config.of(_config(config))
     fixed = None
     runs = []
     for i, phase in enumerate(phases):
@@ -172,15 +172,6 @@ def tune(
         runs.append({"phase": phase, **{k: run[k] for k in ("best", "x", "evaluations", "cut_short", "curve")}})
     gains = fixed if fixed is not None else current.gains()
     return {"gains": dict(gains), "config": current.with_gains(gains), "phases": runs}
-
-
-def _load(config: ConfigLike) -> Config:
-    """``config`` as a ``Config`` (a path or TOML text read as the extension reads it)."""
-    if config is None:
-        return Config.default()
-    if isinstance(config, str) and (not config.strip() or "\n" in config or "=" in config):
-        return Config.from_toml(config)
-    return Config.load(config)
 
 
 class _progress_bar:

@@ -57,6 +57,13 @@ impl Config {
         Self::new(ConfigFile::from_toml_str(text, Path::new(origin)).map_err(config_error)?)
     }
 
+    /// Any `config` argument as a `Config`: a `Config`, a path, or TOML text (the rule every
+    /// function taking a configuration follows).
+    #[staticmethod]
+    fn of(config: &Bound<'_, PyAny>) -> PyResult<Self> {
+        config_of(config)
+    }
+
     /// This configuration with `key` (`section.key`, as in the file) set to `value`, a TOML
     /// value's text (`"0.5"`, `"[1.0, 2.0, 3.0]"`, `"true"`, `"kalman"`).
     fn with_setting(&self, key: &str, value: &str) -> PyResult<Self> {
