@@ -103,8 +103,9 @@ fn the_polling_wait_changes_nothing_in_lockstep_and_accounts_for_every_window_in
         "{}",
         r.table()
     );
-    // The controller's books: at most a window per state (none for the first, one for two
-    // that came together), each caught or fallen back.
+    // The controller's books: at most a window (or an early state) per state after the first,
+    // the end-of-run state included, so at most one a tick (fewer when two came together),
+    // each window caught or fallen back.
     let line = stderr(&c)
         .lines()
         .find(|l| l.contains("state polling"))
@@ -125,7 +126,7 @@ fn the_polling_wait_changes_nothing_in_lockstep_and_accounts_for_every_window_in
         count(" fell back"),
     );
     assert_eq!(caught + fell, windows, "{line}");
-    assert!(windows > 0 && windows + early < r.ticks, "{line}");
+    assert!(windows > 0 && windows + early <= r.ticks, "{line}");
 }
 
 /// The realistic setting (encoders, winch lag and rate limit, the loop delay, pull-only
