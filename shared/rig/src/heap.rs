@@ -17,6 +17,23 @@ use std::time::{Duration, Instant};
 
 static LIVE: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Bytes this thread allocated less those it freed (a test's own measure, whatever other
+    /// threads do meanwhile). Const-initialised and without a destructor: touching it never
+    /// allocates.
+    static THREAD_NET: std::cell::Cell<isize> = const { std::cell::Cell::new(0) };
+}
+
+fn count(added: usize, freed: usize) {
+    if added > 0 {
+        LIVE.fetch_add(added, Ordering::Relaxed);
+    }
+    if freed > 0 {
+        LIVE.fetch_sub(freed, Ordering::Relaxed);
+    }
+    let _ = THREAD_NET.try_with(|n| n.set(n.get() + added as isize - freed as isize));
+}
+
 /// The system's allocator, counting the bytes it holds for the process.
 pub struct Counting;
 
@@ -26,7 +43,7 @@ unsafe impl GlobalAlloc for Counting {
         // SAFETY: the caller's contract, passed on.
         let p = unsafe { System.alloc(layout) };
         if !p.is_null() {
-            LIVE.fetch_add(layout.size(), Ordering::Relaxed);
+            count(layout.size(), 0);
         }
         p
     }
@@ -35,7 +52,7 @@ unsafe impl GlobalAlloc for Counting {
         // SAFETY: the caller's contract, passed on.
         let p = unsafe { System.alloc_zeroed(layout) };
         if !p.is_null() {
-            LIVE.fetch_add(layout.size(), Ordering::Relaxed);
+            count(layout.size(), 0);
         }
         p
     }
@@ -43,15 +60,14 @@ unsafe impl GlobalAlloc for Counting {
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         // SAFETY: the caller's contract, passed on.
         unsafe { System.dealloc(ptr, layout) };
-        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+        count(0, layout.size());
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         // SAFETY: the caller's contract, passed on.
         let p = unsafe { System.realloc(ptr, layout, new_size) };
         if !p.is_null() {
-            LIVE.fetch_add(new_size, Ordering::Relaxed);
-            LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+            count(new_size, layout.size());
         }
         p
     }
@@ -61,6 +77,12 @@ unsafe impl GlobalAlloc for Counting {
 /// [`Counting`]).
 pub fn live_bytes() -> usize {
     LIVE.load(Ordering::Relaxed)
+}
+
+/// Bytes the calling thread allocated less those it freed, since it started (0 in a process
+/// whose allocator is not [`Counting`]): what a piece of code run on this thread keeps.
+pub fn thread_net_bytes() -> isize {
+    THREAD_NET.try_with(std::cell::Cell::get).unwrap_or(0)
 }
 
 /// Resident memory of this process, KiB (`VmRSS` of /proc/self/status).

@@ -9,8 +9,9 @@
 use super::RigError;
 use cdpr_latency::{CSV_STAGES, Stage, StageHistograms};
 use hdrhistogram::serialization::interval_log::IntervalLogWriterError;
-use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use hdrhistogram::serialization::interval_log::{IntervalLogWriter, IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::{V2DeflateSerializeError, V2DeflateSerializer};
+use std::cell::Cell;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -157,27 +158,85 @@ impl Drop for IntervalLog {
     }
 }
 
-/// Serializes, once, a histogram with a large count in every bucket with each serializer: its
-/// buffers (which keep the largest size they were asked for) are then at the size no real
-/// interval exceeds, so the heap stays the same for the whole run instead of stepping up
-/// whenever an interval's tail is longer than any before.
-fn warm(serializers: &mut [V2DeflateSerializer]) {
+/// A log file that discards what is written while `discard` is set: the warm-up's interval
+/// goes through the log writer like any other, but not into the file.
+struct Gate<'a, W> {
+    inner: W,
+    discard: &'a Cell<bool>,
+}
+
+impl<W: Write> Write for Gate<'_, W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.discard.get() {
+            Ok(buf.len())
+        } else {
+            self.inner.write(buf)
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// The histograms no real interval's encoding exceeds: every bucket counted (a real interval
+/// leaves most empty, and the format writes a run of empty buckets as one number), each count
+/// as long as an interval's ever is (2^39..2^40: 17 years of ticks at 1 kHz) and random, so
+/// that deflate finds nothing to shorten.
+fn worst_case() -> StageHistograms {
+    use rand::{Rng, SeedableRng};
     let mut full = StageHistograms::new();
     let buckets: Vec<u64> = full
         .histogram(Stage::SensorToActuator)
         .iter_all()
         .map(|v| v.value_iterated_to())
         .collect();
+    let mut random = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     for stage in Stage::ALL {
         for &v in &buckets {
-            // More than an interval's ticks in every bucket: the longest encoding a count takes.
-            full.record_n(stage, v, 1 << 40);
+            full.record_n(stage, v, random.random_range(1u64 << 39..1 << 40));
         }
     }
-    for (serializer, stage) in serializers.iter_mut().zip(Stage::ALL) {
-        let _ =
-            hdrhistogram::serialization::Serializer::serialize(serializer, full.histogram(stage), &mut std::io::sink());
+    full
+}
+
+type Log<'a, 'g, W> = IntervalLogWriter<'a, 'a, Gate<'g, W>, V2DeflateSerializer>;
+
+/// One interval log per stage over `files`, warmed: every buffer that keeps the largest size it
+/// was asked for (the serializer's two, the log writer's bytes and its base64 text) has written
+/// [`worst_case`] once, into nothing, so the heap stays the same for the whole run instead of
+/// stepping up whenever an interval's tail is longer than any before (the writer's buffers
+/// held 19 KiB more after an hour's soak, in five steps, when only the serializers were warmed).
+fn begin_logs<'a, 'g, W: Write>(
+    gates: &'a mut [Gate<'g, W>],
+    serializers: &'a mut [V2DeflateSerializer],
+    discard: &Cell<bool>,
+    now: SystemTime,
+) -> Result<Vec<Log<'a, 'g, W>>, (Stage, std::io::Error)> {
+    let mut logs = Vec::new();
+    for ((gate, serializer), stage) in gates.iter_mut().zip(serializers.iter_mut()).zip(Stage::ALL) {
+        let log = IntervalLogWriterBuilder::new()
+            .add_comment(&format!("cdpr-rig plant-proc: {}, nanoseconds", stage.name()))
+            .with_start_time(now)
+            .with_base_time(now)
+            .with_max_value_divisor(1e3)
+            .begin_log_with(gate, serializer)
+            .map_err(|e| (stage, e))?;
+        logs.push(log);
     }
+    let worst = worst_case();
+    discard.set(true);
+    for (log, stage) in logs.iter_mut().zip(Stage::ALL) {
+        // Into nothing: an error here is the serializer's, and the first real interval says it.
+        let _ = log.write_histogram(
+            worst.histogram(stage),
+            Duration::ZERO,
+            Duration::ZERO,
+            Tag::new(stage.name()),
+        );
+    }
+    discard.set(false);
+    Ok(logs)
 }
 
 fn write_intervals(
@@ -196,19 +255,17 @@ fn write_intervals(
         move |source| IntervalError::Write { path, source }
     };
     let now = SystemTime::now();
+    let discard = Cell::new(false);
+    let mut gates: Vec<Gate<&mut BufWriter<File>>> = files
+        .iter_mut()
+        .map(|inner| Gate {
+            inner,
+            discard: &discard,
+        })
+        .collect();
     let mut serializers: Vec<V2DeflateSerializer> = Stage::ALL.iter().map(|_| V2DeflateSerializer::new()).collect();
-    warm(&mut serializers);
-    let mut logs = Vec::new();
-    for ((file, serializer), stage) in files.iter_mut().zip(serializers.iter_mut()).zip(Stage::ALL) {
-        let log = IntervalLogWriterBuilder::new()
-            .add_comment(&format!("cdpr-rig plant-proc: {}, nanoseconds", stage.name()))
-            .with_start_time(now)
-            .with_base_time(now)
-            .with_max_value_divisor(1e3)
-            .begin_log_with(file, serializer)
-            .map_err(write(&hlog(stage)))?;
-        logs.push(log);
-    }
+    let mut logs =
+        begin_logs(&mut gates, &mut serializers, &discard, now).map_err(|(stage, e)| write(&hlog(stage))(e))?;
     let mut header = "start_s,end_s,ticks,misses,late,rejected,states_missed".to_string();
     for stage in CSV_STAGES {
         let n = stage.name();
@@ -267,6 +324,7 @@ fn write_intervals(
         let _ = to_loop.try_send(interval.histograms);
     }
     drop(logs);
+    drop(gates);
     for (f, stage) in files.iter_mut().zip(Stage::ALL) {
         f.flush().map_err(write(&hlog(stage)))?;
     }
@@ -317,5 +375,111 @@ mod tests {
         let csv = std::fs::read_to_string(dir.path().join("intervals.csv")).expect("csv");
         assert_eq!(csv.lines().count(), intervals + 1, "{csv}");
         assert!(csv.starts_with("start_s,end_s,ticks,misses"));
+    }
+
+    /// A sink that only counts the bytes it is given.
+    struct Count(usize);
+
+    impl Write for Count {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0 += buf.len();
+            Ok(buf.len())
+        }
+
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// Intervals each with a longer tail than the last, and one with every bucket counted:
+    /// written after a quiet first interval, none of them leaves the log writers holding more
+    /// heap (on this thread) than they held after it, and the warm-up itself reaches no file.
+    #[test]
+    fn warmed_logs_hold_the_same_heap_whatever_the_intervals_hold() {
+        use rand::{Rng, SeedableRng};
+        let mut random = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let quiet = {
+            let mut h = StageHistograms::new();
+            for stage in Stage::ALL {
+                h.record_n(stage, 150_000, 10_000);
+            }
+            h
+        };
+        let mut tails: Vec<StageHistograms> = (1..=6)
+            .map(|k| {
+                let mut h = StageHistograms::new();
+                for stage in Stage::ALL {
+                    for _ in 0..10_000 {
+                        // Up to 10^(3 + k) ns: the longest tail ends at 1000 s (kept at 60 s).
+                        let exponent = random.random_range(3.0..3.0 + k as f64);
+                        h.record(stage, 10f64.powf(exponent) as i64);
+                    }
+                }
+                h
+            })
+            .collect();
+        tails.push(worst_case());
+
+        let discard = Cell::new(false);
+        let mut gates: Vec<Gate<Count>> = Stage::ALL
+            .iter()
+            .map(|_| Gate {
+                inner: Count(0),
+                discard: &discard,
+            })
+            .collect();
+        let mut serializers: Vec<V2DeflateSerializer> = Stage::ALL.iter().map(|_| V2DeflateSerializer::new()).collect();
+        let mut logs = begin_logs(&mut gates, &mut serializers, &discard, SystemTime::now()).expect("logs");
+        let write = |logs: &mut Vec<Log<Count>>, h: &StageHistograms| {
+            for (log, stage) in logs.iter_mut().zip(Stage::ALL) {
+                log.write_histogram(
+                    h.histogram(stage),
+                    Duration::from_secs(1),
+                    Duration::from_secs(10),
+                    Tag::new(stage.name()),
+                )
+                .expect("written");
+            }
+        };
+        write(&mut logs, &quiet);
+        let kept = crate::heap::thread_net_bytes();
+        for h in &tails {
+            write(&mut logs, h);
+            assert_eq!(crate::heap::thread_net_bytes(), kept, "the log writers' buffers grew");
+        }
+        drop(logs);
+        // Header, the quiet interval and the seven others: far less than eight worst cases
+        // (what the warm-up would add).
+        let written: usize = gates.iter().map(|g| g.inner.0).sum();
+        let mut alone: Vec<Gate<Count>> = Stage::ALL
+            .iter()
+            .map(|_| Gate {
+                inner: Count(0),
+                discard: &discard,
+            })
+            .collect();
+        let mut fresh: Vec<V2DeflateSerializer> = Stage::ALL.iter().map(|_| V2DeflateSerializer::new()).collect();
+        let now = SystemTime::now();
+        let logs = begin_logs(&mut alone, &mut fresh, &discard, now).expect("logs");
+        drop(logs);
+        let header: usize = alone.iter().map(|g| g.inner.0).sum();
+        // What the same logs begin with, unwarmed.
+        let plain: usize = Stage::ALL
+            .iter()
+            .map(|stage| {
+                let (mut sink, mut serializer) = (Count(0), V2DeflateSerializer::new());
+                let log = IntervalLogWriterBuilder::new()
+                    .add_comment(&format!("cdpr-rig plant-proc: {}, nanoseconds", stage.name()))
+                    .with_start_time(now)
+                    .with_base_time(now)
+                    .with_max_value_divisor(1e3)
+                    .begin_log_with(&mut sink, &mut serializer)
+                    .expect("log");
+                drop(log);
+                sink.0
+            })
+            .sum();
+        assert_eq!(header, plain, "the warm-up reached the files");
+        assert!(written > header, "{written}");
     }
 }

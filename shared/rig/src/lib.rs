@@ -18,6 +18,11 @@ pub mod clock;
 pub mod controller;
 pub mod convert;
 pub mod heap;
+
+/// The unit tests count their own heap (`heap::thread_net_bytes`).
+#[cfg(test)]
+#[global_allocator]
+static HEAP: heap::Counting = heap::Counting;
 pub mod host;
 pub mod injector;
 pub mod intervals;
