@@ -28,7 +28,7 @@
 use crate::controller::{AnyController, ControllerSpec, Switching};
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
-use crate::kinematics::{FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
+use crate::kinematics::{self, FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
 use crate::realism::{MAX_DELAY_TICKS, Sensing};
 use crate::scenario::Scenario;
 use crate::sensing::{EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
@@ -340,12 +340,10 @@ fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L
         // Off the anchors: every cable at least the shortest length (false for a NaN length).
         let mut free = M4::all();
         for (i, a) in frame.anchors_m.iter().enumerate() {
-            let d = [p[0] - F4::splat(a[0]), p[1] - F4::splat(a[1]), p[2] - F4::splat(a[2])];
-            let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let (unit, length) = kinematics::cable(a, &p);
             length.store(&mut len[i], q);
-            let inv = F4::splat(1.0) / length;
             for c in 0..3 {
-                (d[c] * inv).store(&mut j[i][c], q);
+                unit[c].store(&mut j[i][c], q);
             }
             free = free & length.ge(F4::splat(MIN_CABLE_LENGTH_M));
         }
@@ -455,45 +453,35 @@ fn load_j<const W: usize>(j: &LJ<W>, q: usize) -> [[F4; 3]; 4] {
     std::array::from_fn(|i| std::array::from_fn(|c| F4::load(&j[i][c], q)))
 }
 
-/// `kinematics::solve_normal_equations`, per lane: `(J^T J)^-1 f` and whether `J^T J` was regular.
+/// `kinematics::solve_normal`, per lane: `(J^T J)^-1 f` and whether `J^T J` was regular.
 #[inline(always)]
 fn solve_normal_equations<const W: usize>(j: &LJ<W>, f: &L3<W>) -> (L3<W>, [bool; W]) {
     let mut out = [[0.0; W]; 3];
     let mut ok = [true; W];
     for q in quarters::<W>() {
-        let j = load_j(j, q);
-        // (J^T J)[r][c] = sum_i J[i][r] J[i][c], summed over the cables in order.
-        let m = |r: usize, c: usize| j[0][r] * j[0][c] + j[1][r] * j[1][c] + j[2][r] * j[2][c] + j[3][r] * j[3][c];
-        let (a, b, c, d, e, g) = (m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2));
-        let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);
-        let (cd, ce, cf) = (a * g - c * c, b * c - a * e, a * d - b * b);
-        let det = a * ca + b * cb + c * cc;
-        let scale = (a + d + g) / F4::splat(3.0);
-        let tiny = F4::splat(1e-12) * scale * scale * scale;
-        (!(det.is_nan() | det.abs().le(tiny))).store(&mut ok, q);
-        let inv = F4::splat(1.0) / det;
-        let (x, y, z) = (F4::load(&f[0], q), F4::load(&f[1], q), F4::load(&f[2], q));
-        ((ca * x + cb * y + cc * z) * inv).store(&mut out[0], q);
-        ((cb * x + cd * y + ce * z) * inv).store(&mut out[1], q);
-        ((cc * x + ce * y + cf * z) * inv).store(&mut out[2], q);
+        let f = [F4::load(&f[0], q), F4::load(&f[1], q), F4::load(&f[2], q)];
+        let (x, regular) = kinematics::solve_normal(&load_j(j, q), &f);
+        regular.store(&mut ok, q);
+        for c in 0..3 {
+            x[c].store(&mut out[c], q);
+        }
     }
     (out, ok)
 }
 
-/// `-J w` per lane, as nalgebra multiplies a 4x3 matrix by a vector (column by column), then
-/// negates: the pseudo-inverse tensions.
+/// `-J w` per lane (`kinematics::j_times`, negated): the pseudo-inverse tensions.
 #[inline(always)]
 fn minus_j_times<const W: usize>(j: &LJ<W>, w: &L3<W>, out: &mut L4<W>) {
     for q in quarters::<W>() {
         let w = [F4::load(&w[0], q), F4::load(&w[1], q), F4::load(&w[2], q)];
+        let t = kinematics::j_times(&load_j(j, q), &w);
         for i in 0..4 {
-            let ji = [F4::load(&j[i][0], q), F4::load(&j[i][1], q), F4::load(&j[i][2], q)];
-            (-(ji[0] * w[0] + ji[1] * w[1] + ji[2] * w[2])).store(&mut out[i], q);
+            (-t[i]).store(&mut out[i], q);
         }
     }
 }
 
-/// `J^T t` per lane, as nalgebra multiplies the transposed 3x4 matrix by a vector.
+/// `J^T t` per lane (`kinematics::jt_times`).
 #[inline(always)]
 fn jt_times<const W: usize>(j: &LJ<W>, t: &L4<W>) -> L3<W> {
     let mut out = [[0.0; W]; 3];
@@ -504,14 +492,9 @@ fn jt_times<const W: usize>(j: &LJ<W>, t: &L4<W>) -> L3<W> {
             F4::load(&t[2], q),
             F4::load(&t[3], q),
         ];
+        let f = kinematics::jt_times(&load_j(j, q), &t);
         for c in 0..3 {
-            let jc = [
-                F4::load(&j[0][c], q),
-                F4::load(&j[1][c], q),
-                F4::load(&j[2][c], q),
-                F4::load(&j[3][c], q),
-            ];
-            (jc[0] * t[0] + jc[1] * t[1] + jc[2] * t[2] + jc[3] * t[3]).store(&mut out[c], q);
+            f[c].store(&mut out[c], q);
         }
     }
     out
@@ -520,18 +503,12 @@ fn jt_times<const W: usize>(j: &LJ<W>, t: &L4<W>) -> L3<W> {
 /// `tension::null_vector` per lane.
 #[inline(always)]
 fn null_vector<const W: usize>(j: &LJ<W>) -> L4<W> {
-    // The determinant of the rows r0, r1, r2 (cofactor expansion along the first row).
-    #[inline(always)]
-    fn minor<const W: usize>(r0: &L3<W>, r1: &L3<W>, r2: &L3<W>, l: usize) -> f64 {
-        r0[0][l] * (r1[1][l] * r2[2][l] - r1[2][l] * r2[1][l]) - r0[1][l] * (r1[0][l] * r2[2][l] - r1[2][l] * r2[0][l])
-            + r0[2][l] * (r1[0][l] * r2[1][l] - r1[1][l] * r2[0][l])
-    }
     let mut n = [[0.0; W]; 4];
-    for l in 0..W {
-        n[0][l] = minor(&j[1], &j[2], &j[3], l);
-        n[1][l] = -minor(&j[0], &j[2], &j[3], l);
-        n[2][l] = minor(&j[0], &j[1], &j[3], l);
-        n[3][l] = -minor(&j[0], &j[1], &j[2], l);
+    for q in quarters::<W>() {
+        let v = crate::tension::null_of(&load_j(j, q));
+        for i in 0..4 {
+            v[i].store(&mut n[i], q);
+        }
     }
     n
 }

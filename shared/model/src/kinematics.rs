@@ -11,6 +11,7 @@
 //! Both it and the tension distribution solve the Jacobian's normal equations `J^T J x = f`,
 //! which live here beside `J`.
 
+use crate::real::Real;
 use crate::{Vec3, Vec4};
 use nalgebra::Matrix4x3;
 
@@ -50,7 +51,7 @@ impl Frame {
 
     /// Cable lengths `l_i = |P - A_i|` (paper eq 2), metres.
     pub fn cable_lengths(&self, p: &Vec3) -> Vec4 {
-        Vec4::from_fn(|i, _| (p - self.anchors_m[i]).norm())
+        Vec4::from_fn(|i, _| cable(&self.anchors_m[i], &[p.x, p.y, p.z]).1)
     }
 
     /// Unit vectors `u_i` from anchor to end-effector, or `None` when `P` sits on an anchor.
@@ -65,12 +66,11 @@ impl Frame {
         let mut u = [Vec3::zeros(); 4];
         let mut lengths = Vec4::zeros();
         for (i, (ui, a)) in u.iter_mut().zip(&self.anchors_m).enumerate() {
-            let d = p - a;
-            let l = d.norm();
+            let (unit, l) = cable(a, &[p.x, p.y, p.z]);
             if l < MIN_CABLE_LENGTH_M {
                 return None;
             }
-            *ui = d * (1.0 / l);
+            *ui = Vec3::from(unit);
             lengths[i] = l;
         }
         Some((u, lengths))
@@ -114,7 +114,8 @@ impl Frame {
             // Normal equations J^T J dp = -J^T r, solved by the adjugate as the tension
             // distribution solves its own (a general factorisation was a fifth of a realistic
             // episode); `None` where the four cable directions stop spanning space.
-            let dp = solve_normal_equations(&j, &(-(j.transpose() * residual_m)))?;
+            let jr = jt_times(&rows(&j), &residual_m.into());
+            let dp = solve_normal_equations(&j, &Vec3::new(-jr[0], -jr[1], -jr[2]))?;
             p += dp;
             let dp_m = dp.norm();
             if !dp_m.is_finite() {
@@ -134,39 +135,81 @@ impl Default for Frame {
     }
 }
 
+/// The Jacobian as rows `u_i` of any number type: what the equations below are written over,
+/// for one episode (`f64`) and for four lanes of a group (`batch`).
+pub(crate) type Rows<T> = [[T; 3]; 4];
+
+/// The rows of `j`.
+#[inline(always)]
+pub(crate) fn rows(j: &Jacobian) -> Rows<f64> {
+    std::array::from_fn(|i| std::array::from_fn(|c| j[(i, c)]))
+}
+
+/// Cable `i`'s unit vector `u_i = (P - A_i) / l_i` and its length `l_i = |P - A_i|` (eq 2),
+/// for the anchor `a` and the point `p`; on the anchor the unit vector is not finite (the
+/// callers test the length).
+#[inline(always)]
+pub(crate) fn cable<T: Real>(a: &Vec3, p: &[T; 3]) -> ([T; 3], T) {
+    let d = [p[0] - T::splat(a[0]), p[1] - T::splat(a[1]), p[2] - T::splat(a[2])];
+    let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let inv = T::splat(1.0) / length;
+    ([d[0] * inv, d[1] * inv, d[2] * inv], length)
+}
+
+/// `J w` (the cable rates of a velocity w, eq 6), each row's products summed in order, as
+/// nalgebra multiplies a 4x3 matrix by a vector (column by column).
+#[inline(always)]
+pub(crate) fn j_times<T: Real>(j: &Rows<T>, w: &[T; 3]) -> [T; 4] {
+    std::array::from_fn(|i| j[i][0] * w[0] + j[i][1] * w[1] + j[i][2] * w[2])
+}
+
+/// `J^T t` (minus the force of tensions t), the cables summed in order, as nalgebra multiplies
+/// the transposed 3x4 matrix by a vector.
+#[inline(always)]
+pub(crate) fn jt_times<T: Real>(j: &Rows<T>, t: &[T; 4]) -> [T; 3] {
+    std::array::from_fn(|c| j[0][c] * t[0] + j[1][c] * t[1] + j[2][c] * t[2] + j[3][c] * t[3])
+}
+
 /// The six entries of the symmetric `J^T J` the normal equations need, `[(0,0), (0,1), (0,2),
 /// (1,1), (1,2), (2,2)]`, each summed over the cables in order, as nalgebra's product sums them
 /// (the same bits). By hand: whether the compiler inlined the product into the control law
 /// changed with unrelated code elsewhere in the crate (+3% of an episode).
 #[inline(always)]
-fn normal_matrix(j: &Jacobian) -> [f64; 6] {
-    let m = |r: usize, c: usize| {
-        j[(0, r)] * j[(0, c)] + j[(1, r)] * j[(1, c)] + j[(2, r)] * j[(2, c)] + j[(3, r)] * j[(3, c)]
-    };
+fn normal_matrix<T: Real>(j: &Rows<T>) -> [T; 6] {
+    let m = |r: usize, c: usize| j[0][r] * j[0][c] + j[1][r] * j[1][c] + j[2][r] * j[2][c] + j[3][r] * j[3][c];
     [m(0, 0), m(0, 1), m(0, 2), m(1, 1), m(1, 2), m(2, 2)]
 }
 
 /// `(J^T J)^-1 f` by the adjugate of the symmetric 3x3 `J^T J` (a general factorisation was a
-/// tenth of an episode's time), or `None` when `J^T J` is singular relative to its size. The
-/// Jacobian's normal equations: forward kinematics steps by them, and the pseudo-inverse
-/// tension distribution (`tension::pseudo_inverse`) solves them for its force.
+/// tenth of an episode's time), and whether `J^T J` is regular relative to its size (false
+/// for a NaN determinant; where it is not, the solution is not to be used).
 #[inline(always)]
-pub(crate) fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
+pub(crate) fn solve_normal<T: Real>(j: &Rows<T>, f: &[T; 3]) -> ([T; 3], T::Mask) {
     let [a, b, c, d, e, g] = normal_matrix(j);
     let (ca, cb, cc) = (d * g - e * e, c * e - b * g, b * e - c * d);
     let (cd, ce, cf) = (a * g - c * c, b * c - a * e, a * d - b * b);
     let det = a * ca + b * cb + c * cc;
-    let scale = (a + d + g) / 3.0;
-    // A NaN determinant fails the test too.
-    if det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale {
-        return None;
-    }
-    let inv = 1.0 / det;
-    Some(Vec3::new(
-        (ca * f.x + cb * f.y + cc * f.z) * inv,
-        (cb * f.x + cd * f.y + ce * f.z) * inv,
-        (cc * f.x + ce * f.y + cf * f.z) * inv,
-    ))
+    let scale = (a + d + g) / T::splat(3.0);
+    let regular = !(det.is_nan() | det.abs().le(T::splat(1e-12) * scale * scale * scale));
+    let inv = T::splat(1.0) / det;
+    let [x, y, z] = *f;
+    (
+        [
+            (ca * x + cb * y + cc * z) * inv,
+            (cb * x + cd * y + ce * z) * inv,
+            (cc * x + ce * y + cf * z) * inv,
+        ],
+        regular,
+    )
+}
+
+/// [`solve_normal`] for one episode, or `None` when `J^T J` is singular. The Jacobian's
+/// normal equations: forward kinematics steps by them, and the pseudo-inverse tension
+/// distribution (`tension::pseudo_inverse`) solves them for its force.
+#[inline(always)]
+pub(crate) fn solve_normal_equations(j: &Jacobian, f: &Vec3) -> Option<Vec3> {
+    let (x, regular) = solve_normal(&rows(j), &[f.x, f.y, f.z]);
+    regular.then(|| Vec3::from(x))
 }
 
 #[cfg(test)]
@@ -201,7 +244,7 @@ mod tests {
             let j = Jacobian::from_row_slice(&entries);
             let m = j.transpose() * j;
             let want = [m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 1)], m[(1, 2)], m[(2, 2)]];
-            prop_assert_eq!(normal_matrix(&j).map(f64::to_bits), want.map(f64::to_bits));
+            prop_assert_eq!(normal_matrix(&rows(&j)).map(f64::to_bits), want.map(f64::to_bits));
         }
 
         #[test]

@@ -28,6 +28,7 @@ pub mod law;
 pub mod metrics;
 pub mod paper;
 pub mod plant_side;
+mod real;
 pub mod realism;
 pub mod recovery;
 pub mod rejoin;

@@ -5,7 +5,8 @@
 //! = -J (J^T J)^-1 f`, which reproduces `f` exactly but may ask a cable to push (a negative
 //! tension); such steps are counted, since no real winch can follow them. Newtons.
 
-use crate::kinematics::{Jacobian, solve_normal_equations};
+use crate::kinematics::{Jacobian, Rows, j_times, jt_times, rows, solve_normal_equations};
+use crate::real::Real;
 use crate::{Vec3, Vec4};
 
 /// How the controller turns a desired force into tensions.
@@ -77,7 +78,7 @@ impl TensionBooks {
 #[inline(always)]
 pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {
     let w = solve_normal_equations(j, force_n)?;
-    let tensions_n = -(j * w);
+    let tensions_n = minus_j_times(j, &w);
     let any_negative = tensions_n.iter().any(|&t| t < 0.0);
     Some(Tensions {
         tensions_n,
@@ -86,23 +87,34 @@ pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {
     })
 }
 
+/// `-J w`: the pseudo-inverse tensions of the normal equations' solution `w`.
+#[inline(always)]
+fn minus_j_times(j: &Jacobian, w: &Vec3) -> Vec4 {
+    -Vec4::from(j_times(&rows(j), &(*w).into()))
+}
+
 /// The null vector of `J^T` (4-cable, 3-DOF): `-J^T (T + lambda n) = -J^T T` for any lambda.
 /// Its entries are the signed 3x3 minors of `J` (Cramer), so `J^T n = 0` exactly in exact
 /// arithmetic.
 #[inline(always)]
 pub fn null_vector(j: &Jacobian) -> Vec4 {
-    let minor = |skip: usize| {
-        let r: [usize; 3] = match skip {
-            0 => [1, 2, 3],
-            1 => [0, 2, 3],
-            2 => [0, 1, 3],
-            _ => [0, 1, 2],
-        };
-        let m = |a: usize, b: usize| j[(r[a], b)];
-        m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1)) - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
-            + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0))
+    Vec4::from(null_of(&rows(j)))
+}
+
+/// [`null_vector`] in any number type.
+#[inline(always)]
+pub(crate) fn null_of<T: Real>(j: &Rows<T>) -> [T; 4] {
+    // The determinant of the rows r0, r1, r2 (cofactor expansion along the first row).
+    let minor = |r0: &[T; 3], r1: &[T; 3], r2: &[T; 3]| {
+        r0[0] * (r1[1] * r2[2] - r1[2] * r2[1]) - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0])
+            + r0[2] * (r1[0] * r2[1] - r1[1] * r2[0])
     };
-    Vec4::new(minor(0), -minor(1), minor(2), -minor(3))
+    [
+        minor(&j[1], &j[2], &j[3]),
+        -minor(&j[0], &j[2], &j[3]),
+        minor(&j[0], &j[1], &j[3]),
+        -minor(&j[0], &j[1], &j[2]),
+    ]
 }
 
 /// Tensions within `[min_n, max_n]` that produce `force_n`: `T = T_p + lambda n`, with `T_p`
@@ -213,7 +225,7 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
 /// gives tensions within the bounds.
 pub fn closest(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4) -> Vec4 {
     match solve_normal_equations(j, force_n) {
-        Some(w) => closest_from(j, force_n, lo_n, hi_n, &-(j * w), &null_vector(j)),
+        Some(w) => closest_from(j, force_n, lo_n, hi_n, &minus_j_times(j, &w), &null_vector(j)),
         None => closest_of_all_faces(&-j.transpose(), force_n, lo_n, hi_n),
     }
 }
@@ -520,7 +532,7 @@ impl FreeSystem {
 /// The force that tensions `T` apply to the end-effector: `-J^T T`, newtons.
 #[inline(always)]
 pub fn cable_force(j: &Jacobian, tensions_n: &Vec4) -> Vec3 {
-    -(j.transpose() * tensions_n)
+    -Vec3::from(jt_times(&rows(j), &(*tensions_n).into()))
 }
 
 #[cfg(test)]

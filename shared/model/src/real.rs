@@ -1,0 +1,73 @@
+//! The number the tick is written in: `f64` for one episode, [`F4`] for four lanes of a
+//! candidates' group (`batch`). An equation written once over [`Real`] is the scalar code's
+//! and the lanes' alike, with the same bits in every lane: each operation is the IEEE one of
+//! `f64` (`simd`'s promise), and a branch of the scalar code is a [`Real::Mask`] here, which a
+//! scalar caller turns back into its `if` and a lane caller keeps per lane.
+
+use crate::simd::{F4, M4};
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+
+/// A number type of the tick: `f64`, or four lanes of it.
+pub(crate) trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
+{
+    /// A truth value per lane: `bool` for `f64`.
+    type Mask: Copy + BitAnd<Output = Self::Mask> + BitOr<Output = Self::Mask> + Not<Output = Self::Mask>;
+
+    /// `x` in every lane.
+    fn splat(x: f64) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    fn is_nan(self) -> Self::Mask;
+    fn le(self, o: Self) -> Self::Mask;
+}
+
+impl Real for f64 {
+    type Mask = bool;
+
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn is_nan(self) -> bool {
+        f64::is_nan(self)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> bool {
+        self <= o
+    }
+}
+
+impl Real for F4 {
+    type Mask = M4;
+
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        F4::splat(x)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        F4::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        F4::abs(self)
+    }
+    #[inline(always)]
+    fn is_nan(self) -> M4 {
+        F4::is_nan(self)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> M4 {
+        F4::le(self, o)
+    }
+}
