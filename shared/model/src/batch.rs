@@ -25,7 +25,8 @@
 // Lanes are indexed: `x[c][l]` loops over lanes are what vectorises.
 #![allow(clippy::needless_range_loop)]
 
-use crate::controller::{AnyController, ControllerSpec, Switching};
+use crate::controller::{self, AnyController, ControllerSpec, Switching};
+use crate::dynamics;
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{self, FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
@@ -248,15 +249,13 @@ fn run_avx512<const W: usize>(lanes: &[Scenario; W], reference: &Reference, grou
     Group::<W>::new(lanes, reference).run(group)
 }
 
-/// Whether the lanes cover `scenario`: the fuzzy PID or the robust fuzzy PID with `sign` or a
-/// boundary layer and the paper's evenly spaced memberships, any of the tension distributions,
+/// Whether the lanes cover `scenario`: the fuzzy PID or the robust fuzzy PID with any switching
+/// law and the paper's evenly spaced memberships, any of the tension distributions,
 /// one semi-implicit Euler step per tick on a plant without friction, and any realism.
 pub fn supports(scenario: &Scenario) -> bool {
     let controller = match scenario.controller {
         ControllerSpec::FuzzyPid { fuzzy, .. } => fuzzy.has_lanes(),
-        ControllerSpec::RobustFuzzyPid { fuzzy, switching, .. } => {
-            fuzzy.has_lanes() && !matches!(switching, Switching::SuperTwisting { .. })
-        }
+        ControllerSpec::RobustFuzzyPid { fuzzy, .. } => fuzzy.has_lanes(),
         ControllerSpec::Pid { .. } => false,
     };
     controller
@@ -378,16 +377,10 @@ fn plant_step<const W: usize>(
     dt: f64,
 ) {
     for l in 0..W {
-        let m = mass_kg[l];
-        let a = [
-            (-cable[0][l] + disturbance_n[0]) / m - 0.0,
-            (-cable[1][l] + disturbance_n[1]) / m - 0.0,
-            (-cable[2][l] + disturbance_n[2]) / m - gravity_m_s2,
-        ];
         for c in 0..3 {
-            let v1 = v[c][l] + a[c] * dt;
-            v[c][l] = v1;
-            p[c][l] += v1 * dt;
+            let g = if c == 2 { gravity_m_s2 } else { 0.0 };
+            let a = dynamics::acceleration(-cable[c][l] + disturbance_n[c], mass_kg[l], g);
+            (p[c][l], v[c][l]) = dynamics::euler(p[c][l], v[c][l], a, dt);
         }
     }
 }
@@ -624,6 +617,8 @@ struct Controllers<const W: usize> {
     /// `Some((switching, model mass))` for the robust fuzzy PID.
     robust: Option<(Switching, f64)>,
     integral_s: L3<W>,
+    /// The super-twisting law's integral part.
+    twist: L3<W>,
 }
 
 impl<const W: usize> Controllers<W> {
@@ -661,6 +656,7 @@ impl<const W: usize> Controllers<W> {
             ks: vector(|g| g.ks),
             robust,
             integral_s: [0, 1, 2].map(|a| std::array::from_fn(|l| integrals[l][a])),
+            twist: [[0.0; W]; 3],
         }
     }
 
@@ -674,26 +670,27 @@ impl<const W: usize> Controllers<W> {
         let x2: [F4; 3] = std::array::from_fn(|a| kd[a] * edot[a]);
         // `supports` admits only systems with the lanes' form.
         let y = self.fuzzy.infer4(x1, x2);
-        let dt_s = F4::splat(dt_s);
+        let dt = F4::splat(dt_s);
         let mut f = y;
         for a in 0..3 {
-            let integral = F4::load(&self.integral_s[a], q) + y[a] * dt_s;
+            let mut integral = F4::load(&self.integral_s[a], q);
+            f[a] = controller::fuzzy_pid_output(y[a], &mut integral, ko[a], ki[a], dt);
             integral.store(&mut self.integral_s[a], q);
-            f[a] = ko[a] * (y[a] + ki[a] * integral);
         }
         if let Some((switching, mass)) = self.robust {
             let (c, ks) = (at(&self.c), at(&self.ks));
             for a in 0..3 {
-                let c_edot = c[a] * edot[a];
-                let sigma = edot[a] + c[a] * e[a];
-                let switched = match switching {
-                    Switching::BoundaryLayer { width_m_s } => {
-                        (sigma / F4::splat(width_m_s)).clamp(F4::splat(-1.0), F4::splat(1.0))
+                let twist = match switching {
+                    Switching::SuperTwisting { time_s, .. } => {
+                        let sigma = controller::sigma(c[a], e[a], edot[a]);
+                        let twist = controller::next_twist(F4::load(&self.twist[a], q), sigma, dt_s, time_s);
+                        twist.store(&mut self.twist[a], q);
+                        twist
                     }
-                    // `sign` with sign(0) = 0 (super-twisting runs on the scalar path).
-                    _ => sigma.sign_or_zero(),
+                    // Unused by the other laws.
+                    _ => F4::splat(0.0),
                 };
-                f[a] = f[a] + (ks[a] * switched + c_edot * F4::splat(mass));
+                f[a] = f[a] + controller::sliding_term(&switching, ks[a], c[a], e[a], edot[a], mass, twist);
             }
         }
         f
@@ -1527,6 +1524,13 @@ mod tests {
             },
             Scenario {
                 controller: base.controller.with_switching(Switching::Sign),
+                ..base
+            },
+            Scenario {
+                controller: base.controller.with_switching(Switching::SuperTwisting {
+                    width_m_s: 0.05,
+                    time_s: 0.2,
+                }),
                 ..base
             },
         ];

@@ -14,6 +14,7 @@
 use crate::Vec3;
 use crate::fuzzy::FuzzySystem;
 use crate::gains::{Gains, PidGains};
+use crate::real::Real;
 
 /// What a controller sees at one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,16 +39,43 @@ pub trait Controller {
     fn preload(&mut self, input: &ControlInput, hold_n: &Vec3, dt_s: f64) -> bool;
 }
 
-/// `sign(x)` with `sign(0) = 0` (Rust's `signum` gives 1 for +0).
-#[inline]
-fn sign(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
+/// Fig. 2 after the inference, per axis: the integral of the fuzzy output `y` takes this
+/// step's first (`I += y dt`), then `u = Ko (y + Ki I)`. In any number type: one axis of one
+/// episode, or of four lanes (`batch`).
+#[inline(always)]
+pub(crate) fn fuzzy_pid_output<T: Real>(y: T, integral_s: &mut T, ko: T, ki: T, dt_s: T) -> T {
+    *integral_s = *integral_s + y * dt_s;
+    ko * (y + ki * *integral_s)
+}
+
+/// The sliding variable of eq 27, `sigma = edot + c e`, per axis.
+#[inline(always)]
+pub(crate) fn sigma<T: Real>(c: T, e: T, edot: T) -> T {
+    edot + c * e
+}
+
+/// The super-twisting law's integral part after a step of `dt_s` at `sigma`:
+/// `w + sign(sigma) dt / time`, kept within +-1.
+#[inline(always)]
+pub(crate) fn next_twist<T: Real>(twist: T, sigma: T, dt_s: f64, time_s: f64) -> T {
+    let step = sigma.sign_or_zero() * T::splat(dt_s) / T::splat(time_s);
+    (twist + step).clamp(T::splat(-1.0), T::splat(1.0))
+}
+
+/// Eq 27's terms beyond the fuzzy PID, per axis: `Ks s(sigma) + m c edot`, with `s` the
+/// `switching` law (`twist`: the super-twisting law's integral part, unused by the others).
+#[inline(always)]
+pub(crate) fn sliding_term<T: Real>(switching: &Switching, ks: T, c: T, e: T, edot: T, mass_kg: f64, twist: T) -> T {
+    let c_edot = c * edot;
+    let sigma = sigma(c, e, edot);
+    let switched = match *switching {
+        Switching::Sign => sigma.sign_or_zero(),
+        Switching::BoundaryLayer { width_m_s } => (sigma / T::splat(width_m_s)).clamp(T::splat(-1.0), T::splat(1.0)),
+        Switching::SuperTwisting { width_m_s, .. } => {
+            sigma.sign_or_zero() * (sigma.abs() / T::splat(width_m_s)).sqrt() + twist
+        }
+    };
+    ks * switched + c_edot * T::splat(mass_kg)
 }
 
 /// The fuzzy PID of the paper's Fig. 2.
@@ -86,9 +114,12 @@ impl Controller for FuzzyPid {
     #[inline(always)]
     fn force(&mut self, input: &ControlInput, dt_s: f64) -> Vec3 {
         let y = self.fuzzy_output(input);
-        self.integral_s += y * dt_s;
         let g = &self.gains;
-        g.ko.component_mul(&(y + g.ki.component_mul(&self.integral_s)))
+        let mut u = Vec3::zeros();
+        for a in 0..3 {
+            u[a] = fuzzy_pid_output(y[a], &mut self.integral_s[a], g.ko[a], g.ki[a], dt_s);
+        }
+        u
     }
 
     fn reset(&mut self) {
@@ -161,11 +192,6 @@ impl RobustFuzzyPid {
     }
 
     #[inline(always)]
-    fn sigma(&self, input: &ControlInput) -> Vec3 {
-        input.error_rate_m_s + self.inner.gains.c.component_mul(&input.error_m)
-    }
-
-    #[inline(always)]
     fn sliding_terms(&self, input: &ControlInput) -> Vec3 {
         self.sliding_terms_with(input, &self.twist)
     }
@@ -175,8 +201,11 @@ impl RobustFuzzyPid {
     fn next_twist(&self, input: &ControlInput, dt_s: f64) -> Vec3 {
         match self.switching {
             Switching::SuperTwisting { time_s, .. } => {
-                let step = self.sigma(input).map(|s| sign(s) * dt_s / time_s);
-                (self.twist + step).map(|w| w.clamp(-1.0, 1.0))
+                let c = &self.inner.gains.c;
+                Vec3::from_fn(|a, _| {
+                    let s = sigma(c[a], input.error_m[a], input.error_rate_m_s[a]);
+                    next_twist(self.twist[a], s, dt_s, time_s)
+                })
             }
             _ => self.twist,
         }
@@ -185,14 +214,10 @@ impl RobustFuzzyPid {
     #[inline(always)]
     fn sliding_terms_with(&self, input: &ControlInput, twist: &Vec3) -> Vec3 {
         let g = &self.inner.gains;
-        let c_edot = g.c.component_mul(&input.error_rate_m_s);
-        let sigma = self.sigma(input);
-        let switched = match self.switching {
-            Switching::Sign => sigma.map(sign),
-            Switching::BoundaryLayer { width_m_s } => sigma.map(|s| (s / width_m_s).clamp(-1.0, 1.0)),
-            Switching::SuperTwisting { width_m_s, .. } => sigma.map(|s| sign(s) * (s.abs() / width_m_s).sqrt()) + twist,
-        };
-        g.ks.component_mul(&switched) + c_edot * self.model_mass_kg
+        Vec3::from_fn(|a, _| {
+            let (e, edot) = (input.error_m[a], input.error_rate_m_s[a]);
+            sliding_term(&self.switching, g.ks[a], g.c[a], e, edot, self.model_mass_kg, twist[a])
+        })
     }
 }
 

@@ -10,6 +10,7 @@
 //! RK4 is offered for finer integration. SI units.
 
 use crate::kinematics::{Frame, Jacobian};
+use crate::real::Real;
 use crate::tension::cable_force;
 use crate::{Vec3, Vec4};
 
@@ -138,11 +139,7 @@ impl Plant {
             velocity_m_s: v,
         } = self.state;
         let a = self.acceleration_from(jacobian_now, &v, tensions_n, disturbance_n);
-        let v1 = v + a * dt_s;
-        self.state = State {
-            position_m: p + v1 * dt_s,
-            velocity_m_s: v1,
-        };
+        self.state = State::after_euler(&p, &v, &a, dt_s);
         Ok(())
     }
 
@@ -154,7 +151,7 @@ impl Plant {
         if pp.viscous_n_s_m != Vec3::zeros() || pp.coulomb_n != Vec3::zeros() {
             force += -pp.viscous_n_s_m.component_mul(v) - pp.coulomb_n.component_mul(&v.map(f64::signum_or_zero));
         }
-        force / pp.mass_kg - Vec3::new(0.0, 0.0, pp.gravity_m_s2)
+        Vec3::from_fn(|c, _| acceleration(force[c], pp.mass_kg, if c == 2 { pp.gravity_m_s2 } else { 0.0 }))
     }
 
     /// Advances the state by `dt_s` with tensions and disturbance held (zero-order hold).
@@ -168,11 +165,7 @@ impl Plant {
             self.state = match self.integrator {
                 Integrator::SemiImplicitEuler => {
                     let a = self.acceleration(&p, &v, tensions_n, disturbance_n)?;
-                    let v1 = v + a * h;
-                    State {
-                        position_m: p + v1 * h,
-                        velocity_m_s: v1,
-                    }
+                    State::after_euler(&p, &v, &a, h)
                 }
                 Integrator::Rk4 => {
                     let acc = |p: &Vec3, v: &Vec3| self.acceleration(p, v, tensions_n, disturbance_n);
@@ -192,6 +185,37 @@ impl Plant {
         }
         Ok(())
     }
+}
+
+impl State {
+    /// [`euler`] on every axis.
+    #[inline(always)]
+    fn after_euler(p: &Vec3, v: &Vec3, a: &Vec3, dt_s: f64) -> State {
+        let (mut position_m, mut velocity_m_s) = (*p, *v);
+        for c in 0..3 {
+            (position_m[c], velocity_m_s[c]) = euler(p[c], v[c], a[c], dt_s);
+        }
+        State {
+            position_m,
+            velocity_m_s,
+        }
+    }
+}
+
+/// One axis of the acceleration: the `force` on the end-effector over its mass, less
+/// `gravity_m_s2` (the z axis'; 0 for the others). In any number type: one episode, or four
+/// lanes (`batch`).
+#[inline(always)]
+pub(crate) fn acceleration<T: Real>(force_n: T, mass_kg: T, gravity_m_s2: f64) -> T {
+    force_n / mass_kg - T::splat(gravity_m_s2)
+}
+
+/// One axis of the semi-implicit Euler step over `dt_s`: the velocity first, then the position
+/// with the new velocity; `(position, velocity)`.
+#[inline(always)]
+pub(crate) fn euler<T: Real>(p: T, v: T, a: T, dt_s: f64) -> (T, T) {
+    let v1 = v + a * T::splat(dt_s);
+    (p + v1 * T::splat(dt_s), v1)
 }
 
 /// `sign` with `sign(0) = 0`, for friction that must vanish at rest.

@@ -19,6 +19,10 @@ pub(crate) trait Real:
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     fn is_nan(self) -> Self::Mask;
+    /// `f64::clamp` (bounds not NaN, `lo <= hi`): NaN stays NaN.
+    fn clamp(self, lo: Self, hi: Self) -> Self;
+    /// 1 above zero, -1 below, 0 at zero and for NaN (`signum` gives 1 for +0).
+    fn sign_or_zero(self) -> Self;
     fn le(self, o: Self) -> Self::Mask;
 }
 
@@ -40,6 +44,20 @@ impl Real for f64 {
     #[inline(always)]
     fn is_nan(self) -> bool {
         f64::is_nan(self)
+    }
+    #[inline(always)]
+    fn clamp(self, lo: Self, hi: Self) -> Self {
+        f64::clamp(self, lo, hi)
+    }
+    #[inline(always)]
+    fn sign_or_zero(self) -> Self {
+        if self > 0.0 {
+            1.0
+        } else if self < 0.0 {
+            -1.0
+        } else {
+            0.0
+        }
     }
     #[inline(always)]
     fn le(self, o: Self) -> bool {
@@ -65,6 +83,14 @@ impl Real for F4 {
     #[inline(always)]
     fn is_nan(self) -> M4 {
         F4::is_nan(self)
+    }
+    #[inline(always)]
+    fn clamp(self, lo: Self, hi: Self) -> Self {
+        F4::clamp(self, lo, hi)
+    }
+    #[inline(always)]
+    fn sign_or_zero(self) -> Self {
+        F4::sign_or_zero(self)
     }
     #[inline(always)]
     fn le(self, o: Self) -> M4 {
