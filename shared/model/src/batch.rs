@@ -34,7 +34,7 @@ use crate::realism::{MAX_DELAY_TICKS, Sensing};
 use crate::scenario::Scenario;
 use crate::sensing::{EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
 use crate::simd::{self, F4, M4};
-use crate::tension::TensionMethod;
+use crate::tension::{self, TensionMethod};
 use crate::trajectory::Waypoint;
 use crate::{Vec3, Vec4};
 use rand_chacha::ChaCha8Rng;
@@ -540,8 +540,7 @@ fn distribute<const W: usize>(
                 let (mut lo, mut hi) = ([[0.0; W]; 4], [[0.0; W]; 4]);
                 for i in 0..4 {
                     for l in 0..W {
-                        lo[i][l] = (last[i][l] - max_step_n).clamp(min_n, max_n);
-                        hi[i][l] = (last[i][l] + max_step_n).clamp(min_n, max_n);
+                        (lo[i][l], hi[i][l]) = tension::step_bounds(last[i][l], max_step_n, min_n, max_n);
                     }
                 }
                 (lo, hi, false)
@@ -555,34 +554,19 @@ fn distribute<const W: usize>(
     let mut ok = ok;
     let mut infeasible = [false; W];
     for l in 0..W {
-        // nalgebra's four-vector dot product sums in pairs: (0 + 2) + (1 + 3).
-        let scale = ((n[0][l] * n[0][l] + n[2][l] * n[2][l]) + (n[1][l] * n[1][l] + n[3][l] * n[3][l])).sqrt();
+        let lane = |x: &L4<W>| [x[0][l], x[1][l], x[2][l], x[3][l]];
+        let scale = tension::norm4(&lane(&n));
         ok[l] &= !(scale.is_nan() || scale <= 0.0);
         let nl = [n[0][l] / scale, n[1][l] / scale, n[2][l] / scale, n[3][l] / scale];
-        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        let (tpl, lol, hil) = (lane(&tp), lane(&lo_n), lane(&hi_n));
+        let (lo, hi) = tension::lambda_interval(&tpl, &nl, &lol, &hil);
+        // A lane whose bounds are empty (or whose distribution failed) does not use lambda.
+        let lambda = tension::lambda_in(midpoint, lo, hi);
+        let t: [f64; 4] = std::array::from_fn(|i| tpl[i] + nl[i] * lambda);
         for i in 0..4 {
-            // A cable along which lambda barely moves the tension does not bound it.
-            let bounds = nl[i].abs() >= 1e-12;
-            let (a, b) = ((lo_n[i][l] - tp[i][l]) / nl[i], (hi_n[i][l] - tp[i][l]) / nl[i]);
-            let (a, b) = if nl[i] > 0.0 { (a, b) } else { (b, a) };
-            lo = if bounds { lo.max(a) } else { lo };
-            hi = if bounds { hi.min(b) } else { hi };
+            out[i][l] = t[i];
         }
-        let feasible = lo <= hi;
-        let lambda = if midpoint && lo.is_finite() && hi.is_finite() {
-            0.5 * (lo + hi)
-        } else {
-            // Without `f64::clamp`'s check that lo <= hi: every lane is computed, and a lane
-            // with such bounds (one whose distribution failed) has ended, so this is not used.
-            crate::tension::within(0.0, lo, hi)
-        };
-        let mut inside = feasible;
-        for i in 0..4 {
-            let t = tp[i][l] + nl[i] * lambda;
-            out[i][l] = t;
-            inside &= t >= lo_n[i][l] - 1e-9 && t <= hi_n[i][l] + 1e-9;
-        }
-        infeasible[l] = !inside;
+        infeasible[l] = !(lo <= hi && tension::inside(&t, &lol, &hil));
     }
     for l in 0..W {
         if infeasible[l] && ok[l] && alive[l] {

@@ -156,10 +156,9 @@ pub fn rate_limited(
     last_n: Option<&Vec4>,
 ) -> Option<Tensions> {
     let (lo, hi) = match last_n {
-        // Within [min_n, max_n] however far the last tensions were from them.
         Some(last) => (
-            last.map(|t| (t - max_step_n).clamp(min_n, max_n)),
-            last.map(|t| (t + max_step_n).clamp(min_n, max_n)),
+            last.map(|t| step_bounds(t, max_step_n, min_n, max_n).0),
+            last.map(|t| step_bounds(t, max_step_n, min_n, max_n).1),
         ),
         None => (Vec4::repeat(min_n), Vec4::repeat(max_n)),
     };
@@ -170,31 +169,17 @@ pub fn rate_limited(
 fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choice: Choice) -> Option<Tensions> {
     let tp = pseudo_inverse(j, force_n)?.tensions_n;
     let null = null_vector(j);
-    let scale = null.norm();
+    let scale = norm4(&null.into());
     if scale.is_nan() || scale <= 0.0 {
         return None;
     }
     let n = null / scale;
-    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-    for i in 0..4 {
-        if n[i].abs() < 1e-12 {
-            continue;
-        }
-        let (a, b) = ((lo_n[i] - tp[i]) / n[i], (hi_n[i] - tp[i]) / n[i]);
-        let (a, b) = if n[i] > 0.0 { (a, b) } else { (b, a) };
-        lo = lo.max(a);
-        hi = hi.min(b);
-    }
+    let (tp4, n4, lo4, hi4) = (tp.into(), n.into(), (*lo_n).into(), (*hi_n).into());
+    let (lo, hi) = lambda_interval(&tp4, &n4, &lo4, &hi4);
     if lo <= hi {
-        let lambda = match choice {
-            Choice::MinimumNorm => 0.0f64.clamp(lo, hi),
-            // An unbounded side (no cable limits lambda one way) has no middle.
-            Choice::Midpoint if lo.is_finite() && hi.is_finite() => 0.5 * (lo + hi),
-            Choice::Midpoint => 0.0f64.clamp(lo, hi),
-        };
+        let lambda = lambda_in(choice == Choice::Midpoint, lo, hi);
         let t = tp + n * lambda;
-        let inside = (0..4).all(|i| t[i] >= lo_n[i] - 1e-9 && t[i] <= hi_n[i] + 1e-9);
-        if inside {
+        if inside(&t.into(), &lo4, &hi4) {
             return Some(Tensions {
                 tensions_n: t,
                 any_negative: t.iter().any(|&v| v < 0.0),
@@ -208,6 +193,63 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
         any_negative: t.iter().any(|&v| v < 0.0),
         force_error_n: (cable_force(j, &t) - force_n).norm().max(f64::MIN_POSITIVE),
     })
+}
+
+/// `|n|` of a four-vector, summed as nalgebra's norm sums it: `(0 + 2) + (1 + 3)`.
+#[inline(always)]
+pub(crate) fn norm4(n: &[f64; 4]) -> f64 {
+    ((n[0] * n[0] + n[2] * n[2]) + (n[1] * n[1] + n[3] * n[3])).sqrt()
+}
+
+/// The interval of lambda over which `tp + lambda n` (`n` the normalised null vector) keeps
+/// every cable within `[lo_n, hi_n]`: each cable bounds lambda on both sides, except one along
+/// which lambda barely moves its tension. Empty (`lo > hi`) where no lambda is feasible.
+/// Branch-free, so that the lanes' loop over this vectorises.
+#[inline(always)]
+pub(crate) fn lambda_interval(tp: &[f64; 4], n: &[f64; 4], lo_n: &[f64; 4], hi_n: &[f64; 4]) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for i in 0..4 {
+        let bounds = n[i].abs() >= 1e-12;
+        let (a, b) = ((lo_n[i] - tp[i]) / n[i], (hi_n[i] - tp[i]) / n[i]);
+        let (a, b) = if n[i] > 0.0 { (a, b) } else { (b, a) };
+        lo = if bounds { lo.max(a) } else { lo };
+        hi = if bounds { hi.min(b) } else { hi };
+    }
+    (lo, hi)
+}
+
+/// The lambda taken from a feasible interval `[lo, hi]`: the point closest to 0 (the minimum
+/// norm), or with `midpoint` its middle where both ends are finite (an unbounded side, where
+/// no cable limits lambda one way, has no middle).
+#[inline(always)]
+pub(crate) fn lambda_in(midpoint: bool, lo: f64, hi: f64) -> f64 {
+    if midpoint && lo.is_finite() && hi.is_finite() {
+        0.5 * (lo + hi)
+    } else {
+        // `f64::clamp` without its check that lo <= hi: the lanes compute every lane, and a
+        // lane with such bounds does not use the result.
+        within(0.0, lo, hi)
+    }
+}
+
+/// Whether every tension of `t` lies within its bounds, to 1e-9 N.
+#[inline(always)]
+pub(crate) fn inside(t: &[f64; 4], lo_n: &[f64; 4], hi_n: &[f64; 4]) -> bool {
+    let mut inside = true;
+    for i in 0..4 {
+        inside &= t[i] >= lo_n[i] - 1e-9 && t[i] <= hi_n[i] + 1e-9;
+    }
+    inside
+}
+
+/// A rate-limited cable's bounds: what its winch reaches from the last command `last_n` in
+/// one tick (`max_step_n`), within `[min_n, max_n]` however far `last_n` was from them.
+#[inline(always)]
+pub(crate) fn step_bounds(last_n: f64, max_step_n: f64, min_n: f64, max_n: f64) -> (f64, f64) {
+    (
+        (last_n - max_step_n).clamp(min_n, max_n),
+        (last_n + max_step_n).clamp(min_n, max_n),
+    )
 }
 
 /// The tensions within the bounds `[lo_n, hi_n]` whose force `-J^T T` is closest to `force_n`:
