@@ -30,9 +30,9 @@ use crate::dynamics;
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{self, FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
-use crate::realism::{MAX_DELAY_TICKS, Sensing};
+use crate::realism::{self, MAX_DELAY_TICKS, Sensing};
 use crate::scenario::Scenario;
-use crate::sensing::{EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
+use crate::sensing::{self, EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
 use crate::simd::{self, F4, M4};
 use crate::tension::{self, TensionMethod};
 use crate::trajectory::Waypoint;
@@ -803,7 +803,7 @@ impl<const W: usize> Encoders<'_, W> {
         }
         if self.resolution_m != 0.0 {
             let res = self.resolution_m;
-            *lengths = each4(|i| lanes(|l| (lengths[i][l] / res).round() * res));
+            *lengths = each4(|i| lanes(|l| sensing::count(lengths[i][l], res)));
         }
     }
 
@@ -829,8 +829,9 @@ impl<const W: usize> Encoders<'_, W> {
                     let elapsed_s = (f64::from(0u32) + 1.0) * self.dt_s;
                     for c in 0..3 {
                         for l in 0..W {
-                            let raw = (fit[c][l] - last[c][l]) / elapsed_s;
-                            self.velocity_m_s[c][l] += (raw - self.velocity_m_s[c][l]) * self.alpha;
+                            let v = self.velocity_m_s[c][l];
+                            self.velocity_m_s[c][l] =
+                                sensing::filtered_velocity(v, fit[c][l], last[c][l], elapsed_s, self.alpha);
                         }
                     }
                 }
@@ -889,11 +890,13 @@ impl<const W: usize> KalmanLanes<W> {
             correct_apart(self, fit, &g, missed, seen_p, seen_v);
             return;
         }
+        let gain = [g[0], g[1], g[2]];
         for a in 0..3 {
             for l in 0..W {
-                let innovation = fit[a][l] - self.x[a][0][l];
+                let mut x = [self.x[a][0][l], self.x[a][1][l], self.x[a][2][l]];
+                sensing::correct_axis(&mut x, &gain, fit[a][l]);
                 for r in 0..3 {
-                    self.x[a][r][l] += g[r] * innovation;
+                    self.x[a][r][l] = x[r];
                 }
             }
         }
@@ -936,10 +939,12 @@ fn correct_apart<const W: usize>(
             }
             None => *g,
         };
+        let gain = [gain[0], gain[1], gain[2]];
         for a in 0..3 {
-            let innovation = fit[a][l] - kf.x[a][0][l];
+            let mut x = [kf.x[a][0][l], kf.x[a][1][l], kf.x[a][2][l]];
+            sensing::correct_axis(&mut x, &gain, fit[a][l]);
             for r in 0..3 {
-                kf.x[a][r][l] += gain[r] * innovation;
+                kf.x[a][r][l] = x[r];
             }
             seen_p[a][l] = kf.x[a][0][l];
             seen_v[a][l] = kf.x[a][1][l];
@@ -1005,22 +1010,9 @@ impl<const W: usize> Actuation<W> {
         };
         for i in 0..4 {
             for l in 0..W {
-                let target = if self.pull_only {
-                    reaching[i][l].max(0.0)
-                } else {
-                    reaching[i][l]
-                };
                 let now = self.tensions_n[i][l];
-                let wanted = if self.alpha == 1.0 {
-                    target
-                } else {
-                    now + self.alpha * (target - now)
-                };
-                self.tensions_n[i][l] = if (wanted - now).abs() <= self.max_step_n {
-                    wanted
-                } else {
-                    now + self.max_step_n.copysign(wanted - now)
-                };
+                self.tensions_n[i][l] =
+                    realism::winch_step(now, reaching[i][l], self.pull_only, self.alpha, self.max_step_n);
             }
         }
         &self.tensions_n

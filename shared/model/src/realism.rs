@@ -168,25 +168,33 @@ impl Winches {
     pub fn step(&mut self, commanded_n: &Vec4) -> (Vec4, bool) {
         let slack = self.pull_only && commanded_n.iter().any(|&v| v < 0.0);
         for i in 0..4 {
-            let target = if self.pull_only {
-                commanded_n[i].max(0.0)
-            } else {
-                commanded_n[i]
-            };
-            let now = self.tensions_n[i];
-            // Without a lag the target is taken exactly (not `now + (target - now)`).
-            let wanted = if self.alpha == 1.0 {
-                target
-            } else {
-                now + self.alpha * (target - now)
-            };
-            self.tensions_n[i] = if (wanted - now).abs() <= self.max_step_n {
-                wanted
-            } else {
-                now + self.max_step_n.copysign(wanted - now)
-            };
+            self.tensions_n[i] = winch_step(
+                self.tensions_n[i],
+                commanded_n[i],
+                self.pull_only,
+                self.alpha,
+                self.max_step_n,
+            );
         }
         (self.tensions_n, slack)
+    }
+}
+
+/// One winch over one tick: from the tension `now_n` towards `commanded_n` (at least 0 with
+/// `pull_only`) through the first-order lag of share `alpha`, by at most `max_step_n`.
+#[inline(always)]
+pub(crate) fn winch_step(now_n: f64, commanded_n: f64, pull_only: bool, alpha: f64, max_step_n: f64) -> f64 {
+    let target = if pull_only { commanded_n.max(0.0) } else { commanded_n };
+    // Without a lag the target is taken exactly (not `now + (target - now)`).
+    let wanted = if alpha == 1.0 {
+        target
+    } else {
+        now_n + alpha * (target - now_n)
+    };
+    if (wanted - now_n).abs() <= max_step_n {
+        wanted
+    } else {
+        now_n + max_step_n.copysign(wanted - now_n)
     }
 }
 

@@ -34,7 +34,31 @@ impl Encoders {
         if self.resolution_m == 0.0 {
             return *lengths_m;
         }
-        lengths_m.map(|l| (l / self.resolution_m).round() * self.resolution_m)
+        lengths_m.map(|l| count(l, self.resolution_m))
+    }
+}
+
+/// A length as an encoder of one count `resolution_m` (not zero) reads it: the nearest count.
+#[inline(always)]
+pub(crate) fn count(length_m: f64, resolution_m: f64) -> f64 {
+    (length_m / resolution_m).round() * resolution_m
+}
+
+/// The filtered difference's velocity after a fit `fit_m`, `elapsed_s` after the last fit
+/// `last_m`: the low-pass of share `alpha` moved towards the raw difference.
+#[inline(always)]
+pub(crate) fn filtered_velocity(velocity_m_s: f64, fit_m: f64, last_m: f64, elapsed_s: f64, alpha: f64) -> f64 {
+    let raw_m_s = (fit_m - last_m) / elapsed_s;
+    velocity_m_s + (raw_m_s - velocity_m_s) * alpha
+}
+
+/// The Kalman correction of one axis's state `x` (position, velocity, bias) by a position fit
+/// `z_m`, with the `gain` of [`Kalman::gain`].
+#[inline(always)]
+pub(crate) fn correct_axis(x: &mut [f64; 3], gain: &[f64; 3], z_m: f64) {
+    let innovation = z_m - x[0];
+    for r in 0..3 {
+        x[r] += gain[r] * innovation;
     }
 }
 
@@ -144,7 +168,9 @@ impl Kalman {
     pub fn correct(&mut self, z_m: &Vec3) {
         let gain = self.gain();
         for a in 0..3 {
-            self.x[a] += gain * (z_m[a] - self.x[a][0]);
+            let mut x = self.x[a].into();
+            correct_axis(&mut x, &gain.into(), z_m[a]);
+            self.x[a] = x.into();
         }
         self.correct_covariance(&gain);
     }
@@ -363,8 +389,10 @@ impl PositionEstimator {
         }
         if let Some(missed) = self.missed_since_fit {
             let elapsed_s = (f64::from(missed) + 1.0) * self.dt_s;
-            let raw_m_s = (p - self.position_m) / elapsed_s;
-            self.velocity_m_s += (raw_m_s - self.velocity_m_s) * self.alpha;
+            for c in 0..3 {
+                self.velocity_m_s[c] =
+                    filtered_velocity(self.velocity_m_s[c], p[c], self.position_m[c], elapsed_s, self.alpha);
+            }
         }
         self.position_m = p;
         self.missed_since_fit = Some(0);
