@@ -771,8 +771,9 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(3000))]
         /// Over random positions, forces (most of them out of reach) and per-cable bounds (the
-        /// rate-limited distribution's), the distribution's force is the reference solver's
-        /// closest force to 1e-6 N, and never farther from the request than the reference's.
+        /// rate-limited distribution's), the distribution's force is never farther from the
+        /// request than the reference solver's closest force, and is that force to 1e-6 N
+        /// unless it is nearer the request (then the reference is the less exact).
         #[test]
         fn the_closest_tensions_match_a_reference_solver_to_a_micronewton(
             x in 0.2..3.8f64, y in 0.2..3.8f64, z in 0.2..2.7f64,
@@ -789,8 +790,19 @@ mod tests {
             prop_assert!((0..4).all(|i| ours.tensions_n[i] >= lo[i] - 1e-9 && ours.tensions_n[i] <= hi[i] + 1e-9), "{ours:?} outside {lo:?}..{hi:?}");
             let reference = reference_closest(&j, &f, &lo, &hi);
             let (our_force, their_force) = (cable_force(&j, &ours.tensions_n), cable_force(&j, &reference));
-            prop_assert!((our_force - their_force).norm() < 1e-6, "ours {our_force:?}, the reference's {their_force:?} (f = {f:?})");
-            prop_assert!((our_force - f).norm() <= (their_force - f).norm() + 1e-9);
+            let (ours_off, theirs_off) = ((our_force - f).norm(), (their_force - f).norm());
+            // The closest force is unique, and for any force F of the set |F - F*|^2 <=
+            // |F - f|^2 - |F* - f|^2: a force no farther from the request than the reference's
+            // is within the reference's own error of the closest. Along the face the distance
+            // is flat to first order, so far from the request that error in the force is
+            // about 1e-5 N for an objective exact to 1e-14 (seen: ours 1.2e-6 N from clarabel's
+            // and 1.8e-12 N nearer the request). Where ours is farther (by rounding), it is
+            // the reference's force to 1e-6 N.
+            prop_assert!(
+                (our_force - their_force).norm() < 1e-6 || ours_off <= theirs_off,
+                "ours {our_force:?}, the reference's {their_force:?} (f = {f:?})"
+            );
+            prop_assert!(ours_off <= theirs_off + 1e-9);
             // The error reported is the force's: zero only where the force is the request.
             if ours.force_error_n == 0.0 {
                 prop_assert!((our_force - f).norm() < 1e-9, "{ours:?}");
