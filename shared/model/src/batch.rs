@@ -30,7 +30,7 @@ use crate::dynamics;
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{self, FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
-use crate::realism::{self, MAX_DELAY_TICKS, Sensing};
+use crate::realism::{self, DelayLine, Sensing};
 use crate::scenario::Scenario;
 use crate::sensing::{self, EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
 use crate::simd::{self, F4, M4};
@@ -734,9 +734,7 @@ struct KalmanLanes<const W: usize> {
     x: [L3<W>; 3],
     h: f64,
     /// The force model (`realism::ForceModel`): the commands through the delay and the lag.
-    ring: [L3<W>; MAX_DELAY_TICKS as usize + 1],
-    k: usize,
-    delay: usize,
+    delay: DelayLine<L3<W>>,
     lag_share: f64,
     force_n: L3<W>,
     inv_mass: f64,
@@ -868,9 +866,7 @@ impl<const W: usize> KalmanLanes<W> {
             any_own: false,
             x: [[[0.0; W]; 3]; 3],
             h: s.dt_s,
-            ring: [splat3(&weight_n); MAX_DELAY_TICKS as usize + 1],
-            k: 0,
-            delay: r.delay_ticks.min(MAX_DELAY_TICKS) as usize,
+            delay: DelayLine::new(r.delay_ticks, splat3(&weight_n)),
             lag_share: r.lag_share(s.dt_s),
             force_n: splat3(&weight_n),
             inv_mass: 1.0 / mass_kg,
@@ -955,9 +951,7 @@ fn correct_apart<const W: usize>(
 
 /// The loop's delay and the winches, per lane.
 struct Actuation<const W: usize> {
-    ring: [L4<W>; MAX_DELAY_TICKS as usize + 1],
-    delay: usize,
-    k: usize,
+    delay: DelayLine<L4<W>>,
     alpha: f64,
     max_step_n: f64,
     pull_only: bool,
@@ -985,9 +979,7 @@ impl<const W: usize> Actuation<W> {
                 hold_n
             };
             Actuation {
-                ring: [[0, 1, 2, 3].map(|i| [hold_n[i]; W]); MAX_DELAY_TICKS as usize + 1],
-                delay: r.delay_ticks.min(MAX_DELAY_TICKS) as usize,
-                k: 0,
+                delay: DelayLine::new(r.delay_ticks, [0, 1, 2, 3].map(|i| [hold_n[i]; W])),
                 alpha: r.lag_share(s.dt_s),
                 max_step_n: r.tension_rate_n_s * s.dt_s,
                 pull_only: r.pull_only,
@@ -999,15 +991,7 @@ impl<const W: usize> Actuation<W> {
     /// `DelayLine::push` then `Winches::step`: the tensions applied.
     #[inline(always)]
     fn step(&mut self, commanded: &L4<W>) -> &L4<W> {
-        let reaching = if self.delay == 0 {
-            commanded
-        } else {
-            let n = self.ring.len();
-            self.ring[self.k % n] = *commanded;
-            let out = &self.ring[(self.k + n - self.delay) % n];
-            self.k += 1;
-            out
-        };
+        let reaching = self.delay.push_ref(commanded);
         for i in 0..4 {
             for l in 0..W {
                 let now = self.tensions_n[i][l];
@@ -1283,22 +1267,19 @@ impl<'a, const W: usize> Group<'a, W> {
         let Some(kf) = self.encoders.as_mut().and_then(|e| e.kalman.as_mut()) else {
             return;
         };
-        let n = kf.ring.len();
-        kf.ring[kf.k % n] = *force_n;
-        let reaching = &kf.ring[(kf.k + n - kf.delay) % n];
-        kf.k += 1;
+        let reaching = kf.delay.push_ref(force_n);
         let f = *kf.shared.transition();
         let h = kf.h;
         for a in 0..3 {
-            for l in 0..W {
-                kf.force_n[a][l] += (reaching[a][l] - kf.force_n[a][l]) * kf.lag_share;
-                let u = kf.force_n[a][l] * kf.inv_mass + kf.gravity_m_s2[a];
-                let x = [kf.x[a][0][l], kf.x[a][1][l], kf.x[a][2][l]];
-                // `F x` as nalgebra multiplies, column by column, then the input's terms.
-                let fx = |r: usize| f[(r, 0)] * x[0] + f[(r, 1)] * x[1] + f[(r, 2)] * x[2];
-                kf.x[a][0][l] = fx(0) + 0.5 * h * h * u;
-                kf.x[a][1][l] = fx(1) + h * u;
-                kf.x[a][2][l] = fx(2) + 0.0;
+            for q in quarters::<W>() {
+                let force = realism::lag_step(F4::load(&kf.force_n[a], q), F4::load(&reaching[a], q), kf.lag_share);
+                force.store(&mut kf.force_n[a], q);
+                let u = realism::model_accel(force, kf.inv_mass, kf.gravity_m_s2[a]);
+                let x = std::array::from_fn(|r| F4::load(&kf.x[a][r], q));
+                let x = sensing::predict_axis(&f, x, h, u);
+                for r in 0..3 {
+                    x[r].store(&mut kf.x[a][r], q);
+                }
             }
         }
         kf.shared.predict_covariance();

@@ -19,6 +19,7 @@
 //! tuner. Newtons, metres, seconds.
 
 use crate::kinematics::Frame;
+use crate::real::Real;
 use crate::sensing::{Encoders, EstimatorError, PositionEstimator};
 use crate::{Vec3, Vec4};
 use rand::SeedableRng;
@@ -198,36 +199,55 @@ pub(crate) fn winch_step(now_n: f64, commanded_n: f64, pull_only: bool, alpha: f
     }
 }
 
-/// The loop's delay: commands go in each tick and come out `delay_ticks` later.
+/// The loop's delay: commands go in each tick and come out `delay_ticks` later. Of the
+/// tensions (the plant's, `Vec4`), of the forces (the Kalman filter's force model, `Vec3`),
+/// and of a group's lanes (`batch`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DelayLine {
-    ring: [Vec4; MAX_DELAY_TICKS as usize + 1],
+pub struct DelayLine<T = Vec4> {
+    ring: [T; MAX_DELAY_TICKS as usize + 1],
     delay: usize,
     k: usize,
 }
 
-impl DelayLine {
-    /// A delay of `delay_ticks` (at most [`MAX_DELAY_TICKS`]) whose first outputs are `hold_n`.
-    pub fn new(delay_ticks: u32, hold_n: Vec4) -> Self {
+impl<T: Copy> DelayLine<T> {
+    /// A delay of `delay_ticks` (at most [`MAX_DELAY_TICKS`]) whose first outputs are `hold`.
+    pub fn new(delay_ticks: u32, hold: T) -> Self {
         Self {
-            ring: [hold_n; MAX_DELAY_TICKS as usize + 1],
+            ring: [hold; MAX_DELAY_TICKS as usize + 1],
             delay: delay_ticks.min(MAX_DELAY_TICKS) as usize,
             k: 0,
         }
     }
 
+    /// Every command in flight replaced by `hold` (what comes out next, and after it).
+    pub(crate) fn fill(&mut self, hold: T) {
+        self.ring = [hold; MAX_DELAY_TICKS as usize + 1];
+    }
+
     /// Puts this tick's command in and takes out the one to apply now.
     #[inline]
-    pub fn push(&mut self, command_n: Vec4) -> Vec4 {
+    pub fn push(&mut self, command: T) -> T {
+        *self.push_ref(&command)
+    }
+
+    /// [`DelayLine::push`] by reference (a group's lanes are kilobytes).
+    #[inline(always)]
+    pub(crate) fn push_ref<'a>(&'a mut self, command: &'a T) -> &'a T {
         if self.delay == 0 {
-            return command_n;
+            return command;
         }
         let n = self.ring.len();
-        self.ring[self.k % n] = command_n;
-        let out = self.ring[(self.k + n - self.delay) % n];
+        self.ring[self.k % n] = *command;
+        let out = &self.ring[(self.k + n - self.delay) % n];
         self.k += 1;
         out
     }
+}
+
+/// One tick of a first-order lag of share `share` (1: none) from `now` towards `target`.
+#[inline(always)]
+pub(crate) fn lag_step<T: Real>(now: T, target: T, share: f64) -> T {
+    now + (target - now) * T::splat(share)
 }
 
 /// What the controller is shown, tick by tick.
@@ -249,9 +269,7 @@ pub struct Sensor {
 struct ForceModel {
     inv_mass: f64,
     gravity_m_s2: Vec3,
-    delay_ticks: usize,
-    ring: [Vec3; MAX_DELAY_TICKS as usize + 1],
-    k: usize,
+    delay: DelayLine<Vec3>,
     /// `1 - exp(-h / lag)`: the share of the step the lagged force takes per tick (1: no lag).
     lag_share: f64,
     force_n: Vec3,
@@ -261,13 +279,19 @@ impl ForceModel {
     /// The acceleration over the coming period after `commanded_n` was commanded.
     #[inline]
     fn accel(&mut self, commanded_n: &Vec3) -> Vec3 {
-        let n = self.ring.len();
-        self.ring[self.k % n] = *commanded_n;
-        let reaching = self.ring[(self.k + n - self.delay_ticks) % n];
-        self.k += 1;
-        self.force_n += (reaching - self.force_n) * self.lag_share;
-        self.force_n * self.inv_mass + self.gravity_m_s2
+        let reaching = self.delay.push(*commanded_n);
+        Vec3::from_fn(|a, _| {
+            self.force_n[a] = lag_step(self.force_n[a], reaching[a], self.lag_share);
+            model_accel(self.force_n[a], self.inv_mass, self.gravity_m_s2[a])
+        })
     }
+}
+
+/// One axis of the force model's acceleration: the lagged force over the model's mass
+/// (`inv_mass`), plus the model's gravity on that axis.
+#[inline(always)]
+pub(crate) fn model_accel<T: Real>(force_n: T, inv_mass: f64, gravity_m_s2: f64) -> T {
+    force_n * T::splat(inv_mass) + T::splat(gravity_m_s2)
 }
 
 impl Sensor {
@@ -327,9 +351,7 @@ impl Sensor {
         self.force_model = Some(ForceModel {
             inv_mass: 1.0 / mass_kg,
             gravity_m_s2: -weight_n / mass_kg,
-            delay_ticks: realism.delay_ticks.min(MAX_DELAY_TICKS) as usize,
-            ring: [weight_n; MAX_DELAY_TICKS as usize + 1],
-            k: 0,
+            delay: DelayLine::new(realism.delay_ticks, weight_n),
             lag_share,
             force_n: weight_n,
         });
@@ -397,7 +419,7 @@ impl Sensor {
     pub fn join_at(&mut self, force_n: &Vec3) {
         if let (Some(m), Some(e)) = (self.force_model.as_mut(), self.estimator.as_mut()) {
             let _ = e.take_bias_m_s2();
-            m.ring = [*force_n; MAX_DELAY_TICKS as usize + 1];
+            m.delay.fill(*force_n);
             m.force_n = *force_n;
         }
     }
@@ -421,7 +443,7 @@ impl Sensor {
             if let Some(m) = self.force_model.as_mut() {
                 // A joining controller's first command holds the weight.
                 let weight_n = -m.gravity_m_s2 / m.inv_mass;
-                m.ring = [weight_n; MAX_DELAY_TICKS as usize + 1];
+                m.delay.fill(weight_n);
                 m.force_n = weight_n;
             }
         }

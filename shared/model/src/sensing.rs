@@ -14,6 +14,7 @@
 //! The paper's circle (z = 1.5 m) is well inside.
 
 use crate::kinematics::Frame;
+use crate::real::Real;
 use crate::{Vec3, Vec4};
 use std::f64::consts::PI;
 
@@ -50,6 +51,19 @@ pub(crate) fn count(length_m: f64, resolution_m: f64) -> f64 {
 pub(crate) fn filtered_velocity(velocity_m_s: f64, fit_m: f64, last_m: f64, elapsed_s: f64, alpha: f64) -> f64 {
     let raw_m_s = (fit_m - last_m) / elapsed_s;
     velocity_m_s + (raw_m_s - velocity_m_s) * alpha
+}
+
+/// The Kalman prediction of one axis's state `x` (position, velocity, bias) over a period `h`
+/// with the acceleration `u`: `F x + (h^2 u / 2, h u, 0)`, `F x` summed column by column as
+/// nalgebra multiplies.
+#[inline(always)]
+pub(crate) fn predict_axis<T: Real>(f: &nalgebra::Matrix3<f64>, x: [T; 3], h: f64, u: T) -> [T; 3] {
+    let fx = |r: usize| T::splat(f[(r, 0)]) * x[0] + T::splat(f[(r, 1)]) * x[1] + T::splat(f[(r, 2)]) * x[2];
+    [
+        fx(0) + T::splat(0.5 * h * h) * u,
+        fx(1) + T::splat(h) * u,
+        fx(2) + T::splat(0.0),
+    ]
 }
 
 /// The Kalman correction of one axis's state `x` (position, velocity, bias) by a position fit
@@ -151,8 +165,7 @@ impl Kalman {
     pub fn predict(&mut self, accel_m_s2: &Vec3) {
         let h = self.h;
         for a in 0..3 {
-            let u = accel_m_s2[a];
-            self.x[a] = self.f * self.x[a] + nalgebra::Vector3::new(0.5 * h * h * u, h * u, 0.0);
+            self.x[a] = predict_axis(&self.f, self.x[a].into(), h, accel_m_s2[a]).into();
         }
         self.predict_covariance();
     }
