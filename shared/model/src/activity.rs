@@ -22,6 +22,13 @@ struct Moves {
     sq: Vec4,
 }
 
+/// A cable's total variation after a tick that took its tension from `last_n` to `now_n`.
+/// The episode's books and the lanes' (`batch`) both add so.
+#[inline(always)]
+pub(crate) fn moved(total_n: f64, now_n: f64, last_n: f64) -> f64 {
+    total_n + (now_n - last_n).abs()
+}
+
 impl Moves {
     fn new() -> Self {
         Moves {
@@ -35,7 +42,9 @@ impl Moves {
     fn push(&mut self, now: &Vec4, counted: bool) {
         let d = now - self.last;
         if counted {
-            self.abs += d.abs();
+            for i in 0..4 {
+                self.abs[i] = moved(self.abs[i], now[i], self.last[i]);
+            }
             self.sq += d.component_mul(&d);
         }
         self.last = *now;

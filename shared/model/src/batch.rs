@@ -30,6 +30,7 @@ use crate::dynamics;
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{self, FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
+use crate::metrics;
 use crate::realism::{self, DelayLine, Sensing};
 use crate::scenario::Scenario;
 use crate::sensing::{self, EstimatorKind, Kalman, KalmanSettings, PositionEstimator};
@@ -1030,11 +1031,10 @@ impl<const W: usize> Books<W> {
         let time_weight = t * dt;
         for c in 0..3 {
             for l in 0..W {
-                b.itae[c][l] += error[c][l].abs() * time_weight;
+                b.itae[c][l] = metrics::itae_step(b.itae[c][l], error[c][l], time_weight);
             }
         }
-        // `sq.sum()` and `norm_squared`: in order from the first axis.
-        let error2 = lanes::<W>(|l| error[0][l] * error[0][l] + error[1][l] * error[1][l] + error[2][l] * error[2][l]);
+        let error2 = lanes::<W>(|l| metrics::squared_norm(&[error[0][l], error[1][l], error[2][l]]));
         for l in 0..W {
             b.sum_sq[l] += error2[l];
             b.max_sq[l] = b.max_sq[l].max(error2[l]);
@@ -1043,24 +1043,14 @@ impl<const W: usize> Books<W> {
         if counted {
             for i in 0..4 {
                 for l in 0..W {
-                    b.moves_n[i][l] += (commanded[i][l] - last[i][l]).abs();
+                    b.moves_n[i][l] = crate::activity::moved(b.moves_n[i][l], commanded[i][l], last[i][l]);
                 }
             }
             b.moved_steps += 1;
         }
-        // Vec4::min and max fold from the first cable.
-        let lowest = lanes::<W>(|l| {
-            commanded[0][l]
-                .min(commanded[1][l])
-                .min(commanded[2][l])
-                .min(commanded[3][l])
-        });
-        let highest = lanes::<W>(|l| {
-            commanded[0][l]
-                .max(commanded[1][l])
-                .max(commanded[2][l])
-                .max(commanded[3][l])
-        });
+        let lane = |l: usize| [commanded[0][l], commanded[1][l], commanded[2][l], commanded[3][l]];
+        let lowest = lanes::<W>(|l| tension::lowest(&lane(l)));
+        let highest = lanes::<W>(|l| tension::highest(&lane(l)));
         for l in 0..W {
             b.negative_steps[l] += u64::from(lowest[l] < 0.0);
             b.saturated_steps[l] += u64::from(highest[l] >= tension_max_n - 1e-9);

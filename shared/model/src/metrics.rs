@@ -60,9 +60,12 @@ impl MetricsAccumulator {
     #[inline(always)]
     pub fn push(&mut self, t_s: f64, e_m: &Vec3) {
         let abs = e_m.abs();
-        self.itae += abs * (t_s * self.dt_s);
+        let weight = t_s * self.dt_s;
+        for c in 0..3 {
+            self.itae[c] = itae_step(self.itae[c], e_m[c], weight);
+        }
         let sq = e_m.component_mul(e_m);
-        let sq_norm = sq.sum();
+        let sq_norm = squared_norm(&(*e_m).into());
         self.sum_sq_norm += sq_norm;
         self.max_sq_norm = self.max_sq_norm.max(sq_norm);
         self.sum_sq_axis += sq;
@@ -95,6 +98,19 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
     let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
     let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
     sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// One axis of the ITAE's sum: the error's magnitude weighted by its time (`weight`: the
+/// sample's time times the period). The episode's books and the lanes' (`batch`) both add so.
+#[inline(always)]
+pub(crate) fn itae_step(itae: f64, e_m: f64, weight: f64) -> f64 {
+    itae + e_m.abs() * weight
+}
+
+/// The squared norm of an error, summed from the first axis (as `sum` of the squares does).
+#[inline(always)]
+pub(crate) fn squared_norm(e_m: &[f64; 3]) -> f64 {
+    e_m[0] * e_m[0] + e_m[1] * e_m[1] + e_m[2] * e_m[2]
 }
 
 #[cfg(test)]

@@ -393,7 +393,7 @@ impl PlantSide {
             if was_braked {
                 self.recovery.fault_ended(t_s, error2_m2);
             }
-            let any_negative = commanded.min() < 0.0;
+            let any_negative = crate::tension::lowest(&commanded.into()) < 0.0;
             self.books.commanded_negative_steps += u64::from(any_negative);
             let tensions = Tensions {
                 tensions_n: commanded,

@@ -68,7 +68,7 @@ impl TensionBooks {
         // min and max pass over a NaN as `any` does: the same counts, without branches.
         self.negative_applied += u64::from(applied.min() < 0.0);
         self.slack_steps += u64::from(slack);
-        self.saturated_steps += u64::from(commanded.tensions_n.max() >= max_n - 1e-9);
+        self.saturated_steps += u64::from(highest(&commanded.tensions_n.into()) >= max_n - 1e-9);
         self.infeasible_steps += u64::from(commanded.force_error_n > 0.0);
         self.max_force_error_n = self.max_force_error_n.max(commanded.force_error_n);
     }
@@ -85,6 +85,18 @@ pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {
         any_negative,
         force_error_n: 0.0,
     })
+}
+
+/// The lowest of four tensions, folded from the first cable (as `Vec4::min`).
+#[inline(always)]
+pub(crate) fn lowest(t: &[f64; 4]) -> f64 {
+    t[0].min(t[1]).min(t[2]).min(t[3])
+}
+
+/// The highest of four tensions, folded from the first cable (as `Vec4::max`).
+#[inline(always)]
+pub(crate) fn highest(t: &[f64; 4]) -> f64 {
+    t[0].max(t[1]).max(t[2]).max(t[3])
 }
 
 /// `-J w`: the pseudo-inverse tensions of the normal equations' solution `w`.
