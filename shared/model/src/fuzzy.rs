@@ -125,19 +125,10 @@ impl FuzzySystem {
         (self.min_out, self.max_out)
     }
 
-    /// Membership weights of `x`, up to a factor common to all five (it cancels in eq 17).
+    /// Membership weights of `x` by the direct form (one exponential per set), for a system
+    /// without the one-exponential form.
     #[inline(always)]
     fn memberships(&self, x: f64) -> [f64; SETS] {
-        if let Some((d_over_var, prefactor)) = &self.even {
-            let r = exp4([F4::splat(x * d_over_var)])[0].first();
-            let mut mu = *prefactor;
-            let mut p = 1.0;
-            for m in mu.iter_mut().skip(1) {
-                p *= r;
-                *m *= p;
-            }
-            return mu;
-        }
         let mut mu = [0.0; SETS];
         for (m, &c) in mu.iter_mut().zip(&self.means) {
             let d = x - c;
@@ -147,14 +138,19 @@ impl FuzzySystem {
     }
 
     /// The crisp output for inputs `x1` (scaled error) and `x2` (scaled error rate), each
-    /// clipped to [-1, 1]; a NaN input gives NaN.
+    /// clipped to [-1, 1]; a NaN input gives NaN. With the one-exponential form, the lanes'
+    /// [`FuzzySystem::infer4`] on one vector; otherwise the direct form's weights through the
+    /// same eq 17.
     #[inline]
     pub fn infer(&self, x1: f64, x2: f64) -> f64 {
+        if self.has_lanes() {
+            return self.infer4([F4::splat(x1)], [F4::splat(x2)])[0].first();
+        }
         let (m1, m2) = (
             self.memberships(x1.clamp(-1.0, 1.0)),
             self.memberships(x2.clamp(-1.0, 1.0)),
         );
-        self.defuzzify(&m1, &m2)
+        self.eq17(&m1.map(|m| [F4::splat(m)]), &m2.map(|m| [F4::splat(m)]))[0].first()
     }
 
     /// [`FuzzySystem::infer`] for three axes at once (what a controller step needs). The axes
@@ -208,12 +204,19 @@ impl FuzzySystem {
                 w2[k][m] = c * p2[m];
             }
         }
-        // `defuzzify` lane by lane; the paper's table as constants, so that its products by
-        // 0 and +-1 (exact) fold away (CHANGELOG.md's lab notebook, "The step without AVX-512", has the instruction counts).
+        self.eq17(&w1, &w2)
+    }
+
+    /// Eq 17 from the membership weights `w1`, `w2` of both inputs (each set's weights for `M`
+    /// vectors of four input pairs): `sum_ij w1_i w2_j g_ij / (sum w1 sum w2)`; the paper's
+    /// table as constants, so that its products by 0 and +-1 (exact) fold away (CHANGELOG.md's
+    /// lab notebook, "The step without AVX-512", has the instruction counts).
+    #[inline(always)]
+    fn eq17<const M: usize>(&self, w1: &[[F4; M]; SETS], w2: &[[F4; M]; SETS]) -> [F4; M] {
         let num = if self.paper_table {
-            rule_sums(&PAPER_TABLE, &w1, &w2)
+            rule_sums(&PAPER_TABLE, w1, w2)
         } else {
-            rule_sums(&self.table, &w1, &w2)
+            rule_sums(&self.table, w1, w2)
         };
         let (mut s1, mut s2) = ([F4::splat(0.0); M], [F4::splat(0.0); M]);
         for k in 0..SETS {
@@ -222,29 +225,14 @@ impl FuzzySystem {
                 s2[m] = s2[m] + w2[k][m];
             }
         }
+        // The inputs are clipped to [-1, 1], so for a valid sigma some weight is far from
+        // zero; the clamp only guards against rounding past the extreme singletons.
         let (min, max) = (F4::splat(self.min_out), F4::splat(self.max_out));
         let mut y = num;
         for m in 0..M {
             y[m] = (num[m] / (s1[m] * s2[m])).clamp(min, max);
         }
         y
-    }
-
-    /// Eq 17 from the membership weights of both inputs.
-    #[inline(always)]
-    fn defuzzify(&self, m1: &[f64; SETS], m2: &[f64; SETS]) -> f64 {
-        let mut num = 0.0;
-        for (row, &a) in self.table.iter().zip(m1) {
-            let mut r = 0.0;
-            for (&g, &b) in row.iter().zip(m2) {
-                r += g * b;
-            }
-            num += a * r;
-        }
-        let den: f64 = m1.iter().sum::<f64>() * m2.iter().sum::<f64>();
-        // The inputs are clipped to [-1, 1], so for a valid sigma some weight is far from
-        // zero; the clamp only guards against rounding past the extreme singletons.
-        (num / den).clamp(self.min_out, self.max_out)
     }
 }
 
@@ -263,8 +251,9 @@ const PAPER_TABLE: [[f64; SETS]; SETS] = {
     table
 };
 
-/// Eq 17's numerator for four lanes, `sum_i w1_i (sum_j g_ij w2_j)` in `defuzzify`'s order.
-/// The weights are finite and positive (`even` exists only where they cannot overflow), so a
+/// Eq 17's numerator for four lanes, `sum_i w1_i (sum_j g_ij w2_j)`, each sum from the first
+/// set. The weights are finite and not negative (the one-exponential form exists only where
+/// they cannot overflow; the direct form's are exponentials of non-positive numbers), so a
 /// zero rule output adds +-0 to a sum that is never -0 (it starts at +0, and a sum is -0 only
 /// when both terms are): skipping it changes no bit. Inlined with a constant table, the skip
 /// and the products by +-1 cost nothing.
