@@ -65,7 +65,8 @@ impl TensionBooks {
     /// what the winches `applied` (`slack`: a cable went slack instead of pushing).
     #[inline]
     pub fn count(&mut self, commanded: &Tensions, max_n: f64, applied: &Vec4, slack: bool) {
-        // min and max pass over a NaN as `any` does: the same counts, without branches.
+        // `min` and `max` are nalgebra's folds, without branches (a NaN cable can hide the others:
+        // `[-1, NaN, 1, 1]`'s `min` is 1).
         self.negative_applied += u64::from(applied.min() < 0.0);
         self.slack_steps += u64::from(slack);
         self.saturated_steps += u64::from(highest(&commanded.tensions_n.into()) >= max_n - 1e-9);
@@ -87,16 +88,21 @@ pub fn pseudo_inverse(j: &Jacobian, force_n: &Vec3) -> Option<Tensions> {
     })
 }
 
-/// The lowest of four tensions, folded from the first cable (as `Vec4::min`).
+/// The lowest of four tensions, folded from the first cable as `Vec4::min` folds (simba's
+/// `simd_min`, `if a <= b { a } else { b }`: unlike `f64::min`, a NaN cable after the first
+/// gives NaN, one before it is passed over).
 #[inline(always)]
 pub(crate) fn lowest(t: &[f64; 4]) -> f64 {
-    t[0].min(t[1]).min(t[2]).min(t[3])
+    let min = |a: f64, b: f64| if a <= b { a } else { b };
+    min(min(min(t[0], t[1]), t[2]), t[3])
 }
 
-/// The highest of four tensions, folded from the first cable (as `Vec4::max`).
+/// The highest of four tensions, folded as `Vec4::max` folds (simba's `simd_max`,
+/// `if a >= b { a } else { b }`).
 #[inline(always)]
 pub(crate) fn highest(t: &[f64; 4]) -> f64 {
-    t[0].max(t[1]).max(t[2]).max(t[3])
+    let max = |a: f64, b: f64| if a >= b { a } else { b };
+    max(max(max(t[0], t[1]), t[2]), t[3])
 }
 
 /// `-J w`: the pseudo-inverse tensions of the normal equations' solution `w`.
@@ -676,6 +682,23 @@ mod tests {
     fn active_set_of(j: &Jacobian, f: &Vec3, lo: &Vec4, hi: &Vec4) -> Option<Vec4> {
         let tp = -(j * solve_normal_equations(j, f)?);
         active_set(&-j.transpose(), f, lo, hi, &tp, &null_vector(j))
+    }
+
+    #[test]
+    fn lowest_and_highest_fold_as_nalgebra_does_nan_included() {
+        let nan = f64::NAN;
+        let cases = [
+            [-1.0, 2.0, 2.0, nan],
+            [nan, 2.0, -1.0, 3.0],
+            [150.0, 0.0, nan, 0.0],
+            [1.0, -0.0, 0.0, 2.0],
+            [0.0, -0.0, 5.0, -3.0],
+        ];
+        for t in cases {
+            let v = Vec4::from(t);
+            assert_eq!(lowest(&t).to_bits(), v.min().to_bits(), "{t:?}");
+            assert_eq!(highest(&t).to_bits(), v.max().to_bits(), "{t:?}");
+        }
     }
 
     proptest! {
