@@ -26,7 +26,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::controller::{self, AnyController, ControllerSpec, Switching};
-use crate::dynamics;
+use crate::dynamics::{self, Integrator, Plant, PlantParams, State};
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{self, FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
@@ -252,7 +252,7 @@ fn run_avx512<const W: usize>(lanes: &[Scenario; W], reference: &Reference, grou
 
 /// Whether the lanes cover `scenario`: the fuzzy PID or the robust fuzzy PID with any switching
 /// law and the paper's evenly spaced memberships, any of the tension distributions,
-/// one semi-implicit Euler step per tick on a plant without friction, and any realism.
+/// any plant (friction, RK4 and substeps included), and any realism.
 pub fn supports(scenario: &Scenario) -> bool {
     let controller = match scenario.controller {
         ControllerSpec::FuzzyPid { fuzzy, .. } => fuzzy.has_lanes(),
@@ -260,10 +260,6 @@ pub fn supports(scenario: &Scenario) -> bool {
         ControllerSpec::Pid { .. } => false,
     };
     controller
-        && scenario.integrator == crate::dynamics::Integrator::SemiImplicitEuler
-        && scenario.plant_substeps == 1
-        && scenario.plant.viscous_n_s_m == Vec3::zeros()
-        && scenario.plant.coulomb_n == Vec3::zeros()
         // What the scalar run refuses to start (an estimator's bad settings) it reports as
         // unusable: that is the scalar path's to say.
         && crate::controller_side::ControllerSide::new(scenario).is_ok()
@@ -364,9 +360,10 @@ fn finite_states<const W: usize>(p: &L3<W>, v: &L3<W>) -> [bool; W] {
     ok
 }
 
-/// The plant's semi-implicit Euler step of every lane (`Plant::step`, one substep, no
-/// friction): the cables' force `-cable`, the `disturbance_n` and `gravity_m_s2` on each lane's
-/// mass, over `dt`.
+/// The plant's semi-implicit Euler step of every lane (`Plant::step`, one substep): the cables'
+/// force `-cable`, the `disturbance_n`, the `friction` of a plant that has it and
+/// `gravity_m_s2` on each lane's mass, over `dt`.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn plant_step<const W: usize>(
     p: &mut L3<W>,
@@ -374,14 +371,60 @@ fn plant_step<const W: usize>(
     mass_kg: &L<W>,
     cable: &L3<W>,
     disturbance_n: &Vec3,
+    friction: Option<&PlantParams>,
     gravity_m_s2: f64,
     dt: f64,
 ) {
+    let mut force: L3<W> = each3(|c| lanes(|l| -cable[c][l] + disturbance_n[c]));
+    if let Some(plant) = friction {
+        for c in 0..3 {
+            for l in 0..W {
+                force[c][l] += dynamics::friction(v[c][l], plant.viscous_n_s_m[c], plant.coulomb_n[c]);
+            }
+        }
+    }
     for l in 0..W {
         for c in 0..3 {
             let g = if c == 2 { gravity_m_s2 } else { 0.0 };
-            let a = dynamics::acceleration(-cable[c][l] + disturbance_n[c], mass_kg[l], g);
+            let a = dynamics::acceleration(force[c][l], mass_kg[l], g);
             (p[c][l], v[c][l]) = dynamics::euler(p[c][l], v[c][l], a, dt);
+        }
+    }
+}
+
+/// The plant's step of every lane in turn through the scalar plant (`Plant::step`), for the
+/// integrators [`plant_step`] does not write in lanes (RK4, substeps: each needs the cables'
+/// geometry again within the tick); `ok` false where a lane's step failed (an anchor reached).
+#[inline(never)]
+fn plant_step_in_turn<const W: usize>(
+    scenario: &Scenario,
+    p: &mut L3<W>,
+    v: &mut L3<W>,
+    mass_kg: &L<W>,
+    applied: &L4<W>,
+    disturbance_n: &Vec3,
+    ok: &mut [bool; W],
+) {
+    for l in 0..W {
+        let params = PlantParams {
+            mass_kg: mass_kg[l],
+            ..scenario.plant
+        };
+        let state = State {
+            position_m: Vec3::from_fn(|c, _| p[c][l]),
+            velocity_m_s: Vec3::from_fn(|c, _| v[c][l]),
+        };
+        let mut plant = Plant::new(
+            scenario.frame,
+            params,
+            scenario.integrator,
+            scenario.plant_substeps,
+            state,
+        );
+        let tensions = Vec4::from_fn(|i, _| applied[i][l]);
+        ok[l] &= plant.step(&tensions, disturbance_n, scenario.dt_s).is_ok();
+        for c in 0..3 {
+            (p[c][l], v[c][l]) = (plant.state.position_m[c], plant.state.velocity_m_s[c]);
         }
     }
 }
@@ -1104,6 +1147,10 @@ struct Group<'a, const W: usize> {
     handed_back: [bool; W],
     /// Ticks on which a lane's fit failed and its estimate was kept (all lanes together).
     missed_fits: u64,
+    /// Whether the plant steps in lanes (one Euler step a tick), with `friction`; else each
+    /// lane in turn through the scalar plant.
+    euler_in_lanes: bool,
+    friction: bool,
 }
 
 impl<'a, const W: usize> Group<'a, W> {
@@ -1111,6 +1158,8 @@ impl<'a, const W: usize> Group<'a, W> {
         let s = lanes[0];
         let start = s.initial.position_m;
         Group {
+            euler_in_lanes: s.integrator == Integrator::SemiImplicitEuler && s.plant_substeps == 1,
+            friction: s.plant.has_friction(),
             scenario: s,
             table: reference.steps(),
             controllers: Controllers::new(lanes),
@@ -1307,17 +1356,31 @@ impl<'a, const W: usize> Group<'a, W> {
         } else {
             (&self.j_true, self.truth_free)
         };
-        let cable = jt_times(j_true, applied);
-        let gravity = self.scenario.plant.gravity_m_s2;
-        plant_step(
-            &mut self.p,
-            &mut self.v,
-            &self.mass_kg,
-            &cable,
-            &disturbance_n,
-            gravity,
-            dt,
-        );
+        let mut plant_ok = plant_ok;
+        if self.euler_in_lanes {
+            let cable = jt_times(j_true, applied);
+            let friction = self.friction.then_some(&self.scenario.plant);
+            plant_step(
+                &mut self.p,
+                &mut self.v,
+                &self.mass_kg,
+                &cable,
+                &disturbance_n,
+                friction,
+                self.scenario.plant.gravity_m_s2,
+                dt,
+            );
+        } else {
+            plant_step_in_turn(
+                &self.scenario,
+                &mut self.p,
+                &mut self.v,
+                &self.mass_kg,
+                applied,
+                &disturbance_n,
+                &mut plant_ok,
+            );
+        }
         self.end_diverged(k, &error2, &plant_ok);
     }
 
@@ -1489,6 +1552,25 @@ mod tests {
         exact_encoders.realism.sensing = encoders(1e-4, 0.0);
         exact_encoders.estimator = EstimatorKind::Difference;
         v.push(exact_encoders);
+        // The paper's section 5 friction, on the realistic plant and on the paper's (read
+        // without encoders: the narrow groups).
+        let mut friction = base;
+        friction.plant.viscous_n_s_m = Vec3::new(0.5, 0.8, 0.3);
+        friction.plant.coulomb_n = Vec3::new(0.2, 0.4, 0.6);
+        v.push(friction);
+        v.push(Scenario {
+            plant: friction.plant,
+            ..Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper())
+        });
+        // The integrators the lanes step in turn through the scalar plant.
+        v.push(Scenario {
+            integrator: crate::dynamics::Integrator::Rk4,
+            ..friction
+        });
+        v.push(Scenario {
+            plant_substeps: 3,
+            ..base
+        });
         // Other singletons: the rule table as data, not the paper's constants.
         let other_singletons = crate::fuzzy::FuzzySpec {
             singletons: [-1.0, -0.4, 0.0, 0.3, 0.9],

@@ -26,6 +26,11 @@ pub struct PlantParams {
 }
 
 impl PlantParams {
+    /// Whether any axis has friction (the paper's plant has none, and adds nothing for it).
+    pub fn has_friction(&self) -> bool {
+        self.viscous_n_s_m != Vec3::zeros() || self.coulomb_n != Vec3::zeros()
+    }
+
     /// The paper's end-effector: 5 kg, g = 9.81 m/s^2, no friction.
     pub fn paper() -> Self {
         Self {
@@ -147,9 +152,10 @@ impl Plant {
     fn acceleration_from(&self, j: &Jacobian, v: &Vec3, tensions_n: &Vec4, disturbance_n: &Vec3) -> Vec3 {
         let pp = &self.params;
         let mut force = cable_force(j, tensions_n) + disturbance_n;
-        // Without friction (the paper's plant) its terms are zeros: adding them changes nothing.
-        if pp.viscous_n_s_m != Vec3::zeros() || pp.coulomb_n != Vec3::zeros() {
-            force += -pp.viscous_n_s_m.component_mul(v) - pp.coulomb_n.component_mul(&v.map(f64::signum_or_zero));
+        if pp.has_friction() {
+            for c in 0..3 {
+                force[c] += friction(v[c], pp.viscous_n_s_m[c], pp.coulomb_n[c]);
+            }
         }
         Vec3::from_fn(|c, _| acceleration(force[c], pp.mass_kg, if c == 2 { pp.gravity_m_s2 } else { 0.0 }))
     }
@@ -218,16 +224,12 @@ pub(crate) fn euler<T: Real>(p: T, v: T, a: T, dt_s: f64) -> (T, T) {
     (p + v1 * T::splat(dt_s), v1)
 }
 
-/// `sign` with `sign(0) = 0`, for friction that must vanish at rest.
-trait SignumOrZero {
-    fn signum_or_zero(self) -> f64;
-}
-
-impl SignumOrZero for f64 {
-    #[inline]
-    fn signum_or_zero(self) -> f64 {
-        if self == 0.0 { 0.0 } else { self.signum() }
-    }
+/// One axis of the friction at velocity `v`: viscous `-b v` and Coulomb `-F_c sign(v)`, with
+/// `sign(0) = 0` so that it vanishes at rest (and NaN for a NaN velocity). In any number type:
+/// one episode, or four lanes (`batch`).
+#[inline(always)]
+pub(crate) fn friction<T: Real>(v: T, viscous_n_s_m: f64, coulomb_n: f64) -> T {
+    -(T::splat(viscous_n_s_m) * v) - T::splat(coulomb_n) * v.signum_or_zero()
 }
 
 #[cfg(test)]

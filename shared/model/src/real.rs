@@ -23,6 +23,8 @@ pub(crate) trait Real:
     fn clamp(self, lo: Self, hi: Self) -> Self;
     /// 1 above zero, -1 below, 0 at zero and for NaN (`signum` gives 1 for +0).
     fn sign_or_zero(self) -> Self;
+    /// `signum` but 0 at zero: 1 above zero, -1 below, 0 at zero, NaN for NaN (friction's sign).
+    fn signum_or_zero(self) -> Self;
     fn le(self, o: Self) -> Self::Mask;
 }
 
@@ -60,6 +62,10 @@ impl Real for f64 {
         }
     }
     #[inline(always)]
+    fn signum_or_zero(self) -> Self {
+        if self == 0.0 { 0.0 } else { self.signum() }
+    }
+    #[inline(always)]
     fn le(self, o: Self) -> bool {
         self <= o
     }
@@ -93,7 +99,33 @@ impl Real for F4 {
         F4::sign_or_zero(self)
     }
     #[inline(always)]
+    fn signum_or_zero(self) -> Self {
+        self.is_nan().select(F4::splat(f64::NAN), F4::sign_or_zero(self))
+    }
+    #[inline(always)]
     fn le(self, o: Self) -> M4 {
         F4::le(self, o)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Real;
+    use crate::simd::F4;
+
+    /// The sign functions in four lanes give the scalar ones' bits, signed zeros and NaN included.
+    #[test]
+    fn the_signs_in_lanes_are_the_scalar_signs() {
+        let x = [2.5, -0.0, f64::NAN, -3e-300];
+        for (lanes, scalar) in [
+            (Real::sign_or_zero as fn(F4) -> F4, Real::sign_or_zero as fn(f64) -> f64),
+            (Real::signum_or_zero, Real::signum_or_zero),
+        ] {
+            let mut got = [0.0; 4];
+            lanes(F4::load(&x, 0)).store(&mut got, 0);
+            assert_eq!(got.map(f64::to_bits), x.map(|x| scalar(x).to_bits()));
+        }
+        assert_eq!(f64::signum_or_zero(-0.0).to_bits(), 0.0f64.to_bits());
+        assert!(f64::signum_or_zero(f64::NAN).is_nan());
     }
 }
