@@ -29,6 +29,13 @@ pub(crate) fn moved(total_n: f64, now_n: f64, last_n: f64) -> f64 {
     total_n + (now_n - last_n).abs()
 }
 
+/// A cable's total variation `total_n` over the `duration_s` counted, N/s (0 before any).
+/// The episode's books and the lanes' both finish so.
+#[inline(always)]
+pub(crate) fn per_second(total_n: f64, duration_s: f64) -> f64 {
+    if duration_s > 0.0 { total_n / duration_s } else { 0.0 }
+}
+
 impl Moves {
     fn new() -> Self {
         Moves {
@@ -54,7 +61,7 @@ impl Moves {
         let n = steps.max(1) as f64;
         let per = |v: Vec4, f: &dyn Fn(f64) -> f64| -> [f64; 4] { std::array::from_fn(|i| f(v[i])) };
         CableActivity {
-            total_variation_n_s: per(self.abs, &|a| if duration_s > 0.0 { a / duration_s } else { 0.0 }),
+            total_variation_n_s: per(self.abs, &|a| per_second(a, duration_s)),
             rms_step_n: per(self.sq, &|s| (s / n).sqrt()),
         }
     }

@@ -29,7 +29,7 @@ use crate::controller::{self, AnyController, ControllerSpec, Switching};
 use crate::dynamics::{self, Integrator, Plant, PlantParams, State};
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
-use crate::kinematics::{self, FK_MAX_ITERATIONS, FK_STEP_TOLERANCE_M, Frame, MIN_CABLE_LENGTH_M};
+use crate::kinematics::{self, FK_MAX_ITERATIONS, Frame, MIN_CABLE_LENGTH_M};
 use crate::metrics;
 use crate::realism::{self, DelayLine, Sensing};
 use crate::scenario::Scenario;
@@ -461,10 +461,9 @@ fn fit_lanes<const W: usize>(
                 let moved = fit[c][l] + dp[c][l];
                 fit[c][l] = if steps { moved } else { fit[c][l] };
             }
-            let step_m = (dp[0][l] * dp[0][l] + dp[1][l] * dp[1][l] + dp[2][l] * dp[2][l]).sqrt();
-            let finite = step_m.is_finite();
-            failed[l] |= (active & !steps) | (steps & !finite);
-            done[l] |= steps & finite & (step_m < FK_STEP_TOLERANCE_M);
+            let (fails, converges) = kinematics::fk_step_verdict(&[dp[0][l], dp[1][l], dp[2][l]]);
+            failed[l] |= (active & !steps) | (steps & fails);
+            done[l] |= steps & converges;
         }
         let mut pending = [false; W];
         for l in 0..W {
@@ -1096,7 +1095,7 @@ impl<const W: usize> Books<W> {
         let highest = lanes::<W>(|l| tension::highest(&lane(l)));
         for l in 0..W {
             b.negative_steps[l] += u64::from(lowest[l] < 0.0);
-            b.saturated_steps[l] += u64::from(highest[l] >= tension_max_n - 1e-9);
+            b.saturated_steps[l] += u64::from(tension::saturated(highest[l], tension_max_n));
         }
         error2
     }
@@ -1460,22 +1459,16 @@ impl<'a, const W: usize> Group<'a, W> {
     /// Lane l's summary from its books now.
     fn summary(&self, l: usize, steps_run: u64, diverged: bool) -> Summary {
         let b = &self.books;
-        let n = b.samples.max(1) as f64;
         let itae = [b.itae[0][l], b.itae[1][l], b.itae[2][l]];
+        let (itae, rmse_m, mae_m) = metrics::norms(&itae, b.sum_sq[l], b.max_sq[l], b.samples);
         let duration_s = b.moved_steps as f64 * self.scenario.dt_s;
         let busiest = (0..4)
-            .map(|i| {
-                if duration_s > 0.0 {
-                    b.moves_n[i][l] / duration_s
-                } else {
-                    0.0
-                }
-            })
+            .map(|i| crate::activity::per_second(b.moves_n[i][l], duration_s))
             .fold(0.0, f64::max);
         Summary {
-            itae: (itae[0] * itae[0] + itae[1] * itae[1] + itae[2] * itae[2]).sqrt(),
-            rmse_m: (b.sum_sq[l] / n).sqrt(),
-            mae_m: b.max_sq[l].sqrt(),
+            itae,
+            rmse_m,
+            mae_m,
             negative_tension_steps: b.negative_steps[l],
             saturated_steps: b.saturated_steps[l],
             commanded_activity_n_s: busiest,

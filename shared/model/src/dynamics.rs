@@ -27,6 +27,7 @@ pub struct PlantParams {
 
 impl PlantParams {
     /// Whether any axis has friction (the paper's plant has none, and adds nothing for it).
+    #[inline]
     pub fn has_friction(&self) -> bool {
         self.viscous_n_s_m != Vec3::zeros() || self.coulomb_n != Vec3::zeros()
     }

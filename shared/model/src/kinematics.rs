@@ -117,16 +117,26 @@ impl Frame {
             let jr = jt_times(&rows(&j), &residual_m.into());
             let dp = solve_normal_equations(&j, &Vec3::new(-jr[0], -jr[1], -jr[2]))?;
             p += dp;
-            let dp_m = dp.norm();
-            if !dp_m.is_finite() {
+            let (fails, converges) = fk_step_verdict(&dp.into());
+            if fails {
                 return None;
             }
-            if dp_m < FK_STEP_TOLERANCE_M {
+            if converges {
                 return Some((p, step));
             }
         }
         None
     }
+}
+
+/// What a Gauss-Newton step `dp_m` of the forward kinematics says of the fit, `(fails,
+/// converges)`: a step that is not finite fails it, one shorter than [`FK_STEP_TOLERANCE_M`]
+/// ends it. The scalar fit and the lanes' (`batch`) both decide so.
+#[inline(always)]
+pub(crate) fn fk_step_verdict(dp_m: &[f64; 3]) -> (bool, bool) {
+    let step_m = (dp_m[0] * dp_m[0] + dp_m[1] * dp_m[1] + dp_m[2] * dp_m[2]).sqrt();
+    let finite = step_m.is_finite();
+    (!finite, finite & (step_m < FK_STEP_TOLERANCE_M))
 }
 
 impl Default for Frame {

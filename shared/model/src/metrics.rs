@@ -77,10 +77,11 @@ impl MetricsAccumulator {
     pub fn finish(&self) -> Metrics {
         let n = self.samples.max(1) as f64;
         let rms_axis = (self.sum_sq_axis / n).map(f64::sqrt);
+        let (itae, rmse_m, mae_m) = norms(&self.itae.into(), self.sum_sq_norm, self.max_sq_norm, self.samples);
         Metrics {
-            itae: self.itae.norm(),
-            rmse_m: (self.sum_sq_norm / n).sqrt(),
-            mae_m: self.max_sq_norm.sqrt(),
+            itae,
+            rmse_m,
+            mae_m,
             per_axis: AxisMetrics {
                 itae: self.itae.into(),
                 rmse_m: rms_axis.into(),
@@ -105,6 +106,19 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
 #[inline(always)]
 pub(crate) fn itae_step(itae: f64, e_m: f64, weight: f64) -> f64 {
     itae + e_m.abs() * weight
+}
+
+/// The run's three figures from its books: the ITAE's norm over the axes' sums `itae`, the RMS
+/// of the error's norm from the sum of its squares `sum_sq` over `samples` (at least one), the
+/// largest norm from the largest square `max_sq`; `(itae, rmse_m, mae_m)`. The episode's books
+/// and the lanes' both finish so.
+#[inline(always)]
+pub(crate) fn norms(itae: &[f64; 3], sum_sq: f64, max_sq: f64, samples: u64) -> (f64, f64, f64) {
+    (
+        squared_norm(itae).sqrt(),
+        (sum_sq / samples.max(1) as f64).sqrt(),
+        max_sq.sqrt(),
+    )
 }
 
 /// The squared norm of an error, summed from the first axis (as `sum` of the squares does).

@@ -60,6 +60,14 @@ pub struct TensionBooks {
     pub max_force_error_n: f64,
 }
 
+/// Whether a step whose highest commanded tension is `highest_n` counts as saturated against
+/// the upper limit `max_n` (within a rounding error of it). The episode's books and the lanes'
+/// (`batch`) both count so.
+#[inline(always)]
+pub(crate) fn saturated(highest_n: f64, max_n: f64) -> bool {
+    highest_n >= max_n - 1e-9
+}
+
 impl TensionBooks {
     /// One step: the distribution's `commanded` tensions against the upper limit `max_n`, and
     /// what the winches `applied` (`slack`: a cable went slack instead of pushing).
@@ -69,7 +77,7 @@ impl TensionBooks {
         // `[-1, NaN, 1, 1]`'s `min` is 1).
         self.negative_applied += u64::from(applied.min() < 0.0);
         self.slack_steps += u64::from(slack);
-        self.saturated_steps += u64::from(highest(&commanded.tensions_n.into()) >= max_n - 1e-9);
+        self.saturated_steps += u64::from(saturated(highest(&commanded.tensions_n.into()), max_n));
         self.infeasible_steps += u64::from(commanded.force_error_n > 0.0);
         self.max_force_error_n = self.max_force_error_n.max(commanded.force_error_n);
     }
