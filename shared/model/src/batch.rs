@@ -998,6 +998,9 @@ struct Actuation<const W: usize> {
     alpha: f64,
     max_step_n: f64,
     pull_only: bool,
+    /// The winches' step (0: none), and this tick's command rounded to it.
+    quantum_n: f64,
+    quantised: L4<W>,
     tensions_n: L4<W>,
 }
 
@@ -1006,35 +1009,34 @@ impl<const W: usize> Actuation<W> {
     /// where the plant applies the commanded tensions as they are.
     fn new(s: &Scenario) -> Option<Self> {
         let r = &s.realism;
-        let weight_n = s.weight_n();
-        let start = s.initial.position_m;
-        let hold_n = s
-            .frame
-            .jacobian(&start)
-            .and_then(|j| crate::tension::pseudo_inverse(&j, &weight_n))
-            .map_or(Vec4::zeros(), |t| t.tensions_n);
-        let ideal_actuation =
-            !r.pull_only && r.actuator_lag_s == 0.0 && r.tension_rate_n_s == f64::INFINITY && r.delay_ticks == 0;
-        (!ideal_actuation).then(|| {
-            let initial = if r.pull_only {
-                hold_n.map(|v| v.max(0.0))
-            } else {
-                hold_n
-            };
+        (!r.actuates_ideally()).then(|| {
+            let held_n = s.winches_hold_at_start_n();
+            let winches = realism::Winches::new(r, s.dt_s, held_n);
             Actuation {
-                delay: DelayLine::new(r.delay_ticks, [0, 1, 2, 3].map(|i| [hold_n[i]; W])),
-                alpha: r.lag_share(s.dt_s),
-                max_step_n: r.tension_rate_n_s * s.dt_s,
-                pull_only: r.pull_only,
-                tensions_n: [0, 1, 2, 3].map(|i| [initial[i]; W]),
+                delay: DelayLine::new(r.delay_ticks, [0, 1, 2, 3].map(|i| [held_n[i]; W])),
+                alpha: winches.alpha,
+                max_step_n: winches.max_step_n,
+                pull_only: winches.pull_only,
+                quantum_n: r.tension_quantum_n,
+                quantised: [[0.0; W]; 4],
+                tensions_n: [0, 1, 2, 3].map(|i| [winches.tensions_n[i]; W]),
             }
         })
     }
 
-    /// `DelayLine::push` then `Winches::step`: the tensions applied.
+    /// The steps' rounding, `DelayLine::push` then `Winches::step`: the tensions applied.
     #[inline(always)]
     fn step(&mut self, commanded: &L4<W>) -> &L4<W> {
-        let reaching = self.delay.push_ref(commanded);
+        let reaching = if self.quantum_n > 0.0 {
+            for i in 0..4 {
+                for l in 0..W {
+                    self.quantised[i][l] = realism::quantised(commanded[i][l], self.quantum_n);
+                }
+            }
+            self.delay.push_ref(&self.quantised)
+        } else {
+            self.delay.push_ref(commanded)
+        };
         for i in 0..4 {
             for l in 0..W {
                 let now = self.tensions_n[i][l];
@@ -1555,6 +1557,10 @@ mod tests {
             plant: friction.plant,
             ..Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper())
         });
+        // Winches that take their tension in steps.
+        let mut quantised = base;
+        quantised.realism.tension_quantum_n = 0.5;
+        v.push(quantised);
         // The integrators the lanes step in turn through the scalar plant.
         v.push(Scenario {
             integrator: crate::dynamics::Integrator::Rk4,

@@ -27,12 +27,12 @@ use crate::estimation::{EstimateAccumulator, EstimateError};
 use crate::fault::{DELAY_MAX_TICKS, Fault, Injector, MAX_FAULTS, Schedule};
 use crate::kinematics::{Frame, Jacobian};
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::realism::{DelayLine, Sensor, Winches};
+use crate::realism::{self, DelayLine, Sensor, Winches};
 use crate::recovery::Recovery;
 use crate::safety::{NegativeTensions, Refusal, SafetySettings, Watchdog};
 use crate::scenario::Scenario;
 use crate::sensing::EstimatorError;
-use crate::tension::{self, TensionBooks, Tensions};
+use crate::tension::{TensionBooks, Tensions};
 use crate::tick::{StateInput, TensionCommand};
 use crate::{Vec3, Vec4};
 
@@ -183,17 +183,8 @@ impl PlantSide {
         let plant = scenario.plant();
         let start = plant.state.position_m;
         let weight_n = scenario.weight_n();
-        let hold_n = scenario
-            .frame
-            .jacobian(&start)
-            .and_then(|j| tension::pseudo_inverse(&j, &weight_n))
-            .map_or(Vec4::zeros(), |t| t.tensions_n);
+        let hold_n = scenario.hold_at_start_n();
         let r = &scenario.realism;
-        let ideal_actuation = !r.pull_only
-            && r.actuator_lag_s == 0.0
-            && r.tension_rate_n_s == f64::INFINITY
-            && r.delay_ticks == 0
-            && r.tension_quantum_n == 0.0;
         Ok(Self {
             frame: scenario.frame,
             dt_s: scenario.dt_s,
@@ -205,14 +196,9 @@ impl PlantSide {
             lengths_m: Vec4::zeros(),
             rates_m_s: Vec4::zeros(),
             last_lengths: None,
-            actuation: (!ideal_actuation).then(|| {
+            actuation: (!r.actuates_ideally()).then(|| {
                 // Winches that take their tension in steps hold the weight in steps too.
-                let q = r.tension_quantum_n;
-                let held_n = if q > 0.0 {
-                    hold_n.map(|t| (t / q).round() * q)
-                } else {
-                    hold_n
-                };
+                let held_n = scenario.winches_hold_at_start_n();
                 Actuation {
                     delay: DelayLine::new(r.delay_ticks, held_n),
                     winches: Winches::new(r, scenario.dt_s, held_n),
@@ -370,7 +356,8 @@ impl PlantSide {
             None => (commanded, false),
             Some(a) if a.quantum_n > 0.0 => {
                 let q = a.quantum_n;
-                a.winches.step(&a.delay.push(commanded.map(|t| (t / q).round() * q)))
+                a.winches
+                    .step(&a.delay.push(commanded.map(|t| realism::quantised(t, q))))
             }
             Some(a) => a.winches.step(&a.delay.push(commanded)),
         };

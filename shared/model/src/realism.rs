@@ -113,6 +113,16 @@ impl Realism {
         }
     }
 
+    /// Whether the plant applies the commanded tensions as they are: no delay, lag, rate limit,
+    /// steps or pull-only cables.
+    pub(crate) fn actuates_ideally(&self) -> bool {
+        !self.pull_only
+            && self.actuator_lag_s == 0.0
+            && self.tension_rate_n_s == f64::INFINITY
+            && self.delay_ticks == 0
+            && self.tension_quantum_n == 0.0
+    }
+
     /// The share of the remaining gap a winch's tension closes per tick of `dt_s`:
     /// `1 - exp(-dt / lag)` (1: no lag).
     pub fn lag_share(&self, dt_s: f64) -> f64 {
@@ -139,11 +149,23 @@ impl Default for Realism {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Winches {
     /// Share of the remaining gap the tension closes per tick: `1 - exp(-dt / lag)`.
-    alpha: f64,
+    pub(crate) alpha: f64,
     /// Largest change per tick, newtons.
-    max_step_n: f64,
-    pull_only: bool,
-    tensions_n: Vec4,
+    pub(crate) max_step_n: f64,
+    pub(crate) pull_only: bool,
+    pub(crate) tensions_n: Vec4,
+}
+
+/// A commanded tension `t_n` as winches that take their tension in steps of `quantum_n` take
+/// it (the nearest step; as it is without steps, `quantum_n` 0). The plant side and the lanes
+/// (`batch`) both round so.
+#[inline(always)]
+pub(crate) fn quantised(t_n: f64, quantum_n: f64) -> f64 {
+    if quantum_n > 0.0 {
+        (t_n / quantum_n).round() * quantum_n
+    } else {
+        t_n
+    }
 }
 
 impl Winches {

@@ -5,7 +5,6 @@
 //! The episode runner, both sides of the tick and the batched lanes take a scenario; it knows
 //! none of them.
 
-use crate::Vec3;
 use crate::controller::ControllerSpec;
 use crate::disturbance::Disturbance;
 use crate::dynamics::{Integrator, Plant, PlantParams, State};
@@ -14,6 +13,7 @@ use crate::law::ControlLaw;
 use crate::realism::Realism;
 use crate::tension::TensionMethod;
 use crate::trajectory::Path;
+use crate::{Vec3, Vec4};
 
 /// Everything one run needs: robot, plant, path, start, disturbance and controller.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -190,6 +190,22 @@ impl Scenario {
 
     pub fn weight_n(&self) -> Vec3 {
         Vec3::new(0.0, 0.0, self.plant.mass_kg * self.plant.gravity_m_s2)
+    }
+
+    /// The tensions that hold the weight at the start, the pseudo-inverse's (zeros where the
+    /// start is on an anchor): what the cables carry until the first command.
+    pub(crate) fn hold_at_start_n(&self) -> Vec4 {
+        self.frame
+            .jacobian(&self.initial.position_m)
+            .and_then(|j| crate::tension::pseudo_inverse(&j, &self.weight_n()))
+            .map_or(Vec4::zeros(), |t| t.tensions_n)
+    }
+
+    /// [`Scenario::hold_at_start_n`] as the winches hold it: in their steps, where they take
+    /// their tension in steps.
+    pub(crate) fn winches_hold_at_start_n(&self) -> Vec4 {
+        self.hold_at_start_n()
+            .map(|t| crate::realism::quantised(t, self.realism.tension_quantum_n))
     }
 }
 
