@@ -447,10 +447,16 @@ fn fit_lanes<const W: usize>(
     let mut ok = [true; W];
     for _ in 1..=FK_MAX_ITERATIONS {
         jacobian(frame, fit, j, len, &mut ok);
-        let residual: L4<W> = each4(|i| lanes(|l| len[i][l] - lengths[i][l]));
-        let jr = jt_times(j, &residual);
-        let rhs = each3(|c| lanes(|l| -jr[c][l]));
-        let (dp, regular) = solve_normal_equations(j, &rhs);
+        let (mut dp, mut regular) = ([[0.0; W]; 3], [true; W]);
+        for q in quarters::<W>() {
+            let at_p = std::array::from_fn(|i| F4::load(&len[i], q));
+            let measured = std::array::from_fn(|i| F4::load(&lengths[i], q));
+            let (step, ok) = kinematics::gauss_newton_step(&load_j(j, q), &at_p, &measured);
+            ok.store(&mut regular, q);
+            for c in 0..3 {
+                step[c].store(&mut dp[c], q);
+            }
+        }
         // Without branches, so that it vectorises: a lane that has converged or failed keeps
         // its fit; one whose Jacobian lost rank fails; the others step, and fail on a step
         // that is not finite, or converge on one below the tolerance.
@@ -598,18 +604,12 @@ fn distribute<const W: usize>(
     let mut infeasible = [false; W];
     for l in 0..W {
         let lane = |x: &L4<W>| [x[0][l], x[1][l], x[2][l], x[3][l]];
-        let scale = tension::norm4(&lane(&n));
-        ok[l] &= !(scale.is_nan() || scale <= 0.0);
-        let nl = [n[0][l] / scale, n[1][l] / scale, n[2][l] / scale, n[3][l] / scale];
-        let (tpl, lol, hil) = (lane(&tp), lane(&lo_n), lane(&hi_n));
-        let (lo, hi) = tension::lambda_interval(&tpl, &nl, &lol, &hil);
-        // A lane whose bounds are empty (or whose distribution failed) does not use lambda.
-        let lambda = tension::lambda_in(midpoint, lo, hi);
-        let t: [f64; 4] = std::array::from_fn(|i| tpl[i] + nl[i] * lambda);
+        let (t, usable, feasible) = tension::along_null(&lane(&tp), &lane(&n), &lane(&lo_n), &lane(&hi_n), midpoint);
+        ok[l] &= usable;
         for i in 0..4 {
             out[i][l] = t[i];
         }
-        infeasible[l] = !(lo <= hi && tension::inside(&t, &lol, &hil));
+        infeasible[l] = !feasible;
     }
     for l in 0..W {
         if infeasible[l] && ok[l] && alive[l] {

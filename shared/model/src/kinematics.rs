@@ -109,13 +109,12 @@ impl Frame {
         for step in 1..=FK_MAX_ITERATIONS {
             // The lengths at `p` come with the cable directions (one square root each).
             let (u, at_p) = self.unit_vectors_and_lengths(&p)?;
-            let j = Jacobian::from_fn(|i, c| u[i][c]);
-            let residual_m = at_p - lengths_m;
-            // Normal equations J^T J dp = -J^T r, solved by the adjugate as the tension
-            // distribution solves its own (a general factorisation was a fifth of a realistic
-            // episode); `None` where the four cable directions stop spanning space.
-            let jr = jt_times(&rows(&j), &residual_m.into());
-            let dp = solve_normal_equations(&j, &Vec3::new(-jr[0], -jr[1], -jr[2]))?;
+            let j: Rows<f64> = std::array::from_fn(|i| u[i].into());
+            let (dp, regular) = gauss_newton_step(&j, &at_p.into(), &(*lengths_m).into());
+            if !regular {
+                return None;
+            }
+            let dp = Vec3::from(dp);
             p += dp;
             let (fails, converges) = fk_step_verdict(&dp.into());
             if fails {
@@ -127,6 +126,19 @@ impl Frame {
         }
         None
     }
+}
+
+/// The forward kinematics' Gauss-Newton step `dp` from a point where the cables' rows are `j`
+/// and their lengths `at_p`, towards the measured `lengths`: the normal equations
+/// `J^T J dp = -J^T r` of the residual `r = at_p - lengths`, solved by the adjugate as the
+/// tension distribution solves its own (a general factorisation was a fifth of a realistic
+/// episode); false where the four cable directions stop spanning space. In any number type:
+/// the scalar fit, or four lanes (`batch`).
+#[inline(always)]
+pub(crate) fn gauss_newton_step<T: Real>(j: &Rows<T>, at_p: &[T; 4], lengths: &[T; 4]) -> ([T; 3], T::Mask) {
+    let residual: [T; 4] = std::array::from_fn(|i| at_p[i] - lengths[i]);
+    let jr = jt_times(j, &residual);
+    solve_normal(j, &[-jr[0], -jr[1], -jr[2]])
 }
 
 /// What a Gauss-Newton step `dp_m` of the forward kinematics says of the fit, `(fails,

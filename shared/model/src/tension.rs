@@ -195,23 +195,23 @@ pub fn rate_limited(
 fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choice: Choice) -> Option<Tensions> {
     let tp = pseudo_inverse(j, force_n)?.tensions_n;
     let null = null_vector(j);
-    let scale = norm4(&null.into());
-    if scale.is_nan() || scale <= 0.0 {
+    let (t, usable, feasible) = along_null(
+        &tp.into(),
+        &null.into(),
+        &(*lo_n).into(),
+        &(*hi_n).into(),
+        choice == Choice::Midpoint,
+    );
+    if !usable {
         return None;
     }
-    let n = null / scale;
-    let (tp4, n4, lo4, hi4) = (tp.into(), n.into(), (*lo_n).into(), (*hi_n).into());
-    let (lo, hi) = lambda_interval(&tp4, &n4, &lo4, &hi4);
-    if lo <= hi {
-        let lambda = lambda_in(choice == Choice::Midpoint, lo, hi);
-        let t = tp + n * lambda;
-        if inside(&t.into(), &lo4, &hi4) {
-            return Some(Tensions {
-                tensions_n: t,
-                any_negative: t.iter().any(|&v| v < 0.0),
-                force_error_n: 0.0,
-            });
-        }
+    if feasible {
+        let t = Vec4::from(t);
+        return Some(Tensions {
+            tensions_n: t,
+            any_negative: t.iter().any(|&v| v < 0.0),
+            force_error_n: 0.0,
+        });
     }
     let t = closest_from(j, force_n, lo_n, hi_n, &tp, &null);
     Some(Tensions {
@@ -219,6 +219,31 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
         any_negative: t.iter().any(|&v| v < 0.0),
         force_error_n: (cable_force(j, &t) - force_n).norm().max(f64::MIN_POSITIVE),
     })
+}
+
+/// The feasible distributions' step along the null space: from the pseudo-inverse tensions
+/// `tp`, by the null vector `null` normalised, the least-norm (or, `midpoint`, the middle)
+/// lambda that keeps every cable within `[lo_n, hi_n]`; `(tensions, usable, feasible)`:
+/// unusable where the null vector is degenerate (the end-effector in the anchor plane),
+/// infeasible where no lambda keeps every cable within bounds (the tensions then are not
+/// within them). Without branches: the scalar distribution and every lane (`batch`) step so.
+#[inline(always)]
+pub(crate) fn along_null(
+    tp: &[f64; 4],
+    null: &[f64; 4],
+    lo_n: &[f64; 4],
+    hi_n: &[f64; 4],
+    midpoint: bool,
+) -> ([f64; 4], bool, bool) {
+    let scale = norm4(null);
+    let usable = !(scale.is_nan() || scale <= 0.0);
+    let n = null.map(|v| v / scale);
+    let (lo, hi) = lambda_interval(tp, &n, lo_n, hi_n);
+    // Empty bounds (or a degenerate null vector) give a lambda nobody uses.
+    let lambda = lambda_in(midpoint, lo, hi);
+    let t = std::array::from_fn(|i| tp[i] + n[i] * lambda);
+    let feasible = lo <= hi && inside(&t, lo_n, hi_n);
+    (t, usable, feasible)
 }
 
 /// `|n|` of a four-vector, summed as nalgebra's norm sums it: `(0 + 2) + (1 + 3)`.
