@@ -26,7 +26,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::controller::{self, AnyController, ControllerSpec, Switching};
-use crate::dynamics::{self, Integrator, Plant, PlantParams, State};
+use crate::dynamics::{self, Plant, PlantParams, State};
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{self, FK_MAX_ITERATIONS, Frame, MIN_CABLE_LENGTH_M};
@@ -385,8 +385,7 @@ fn plant_step<const W: usize>(
     }
     for l in 0..W {
         for c in 0..3 {
-            let g = if c == 2 { gravity_m_s2 } else { 0.0 };
-            let a = dynamics::acceleration(force[c][l], mass_kg[l], g);
+            let a = dynamics::acceleration(c, force[c][l], mass_kg[l], gravity_m_s2);
             (p[c][l], v[c][l]) = dynamics::euler(p[c][l], v[c][l], a, dt);
         }
     }
@@ -693,10 +692,9 @@ impl<const W: usize> Controllers<W> {
     fn force4(&mut self, q: usize, e: [F4; 3], edot: [F4; 3], dt_s: f64) -> [F4; 3] {
         let at = |x: &L3<W>| -> [F4; 3] { std::array::from_fn(|a| F4::load(&x[a], q)) };
         let (kp, kd, ki, ko) = (at(&self.kp), at(&self.kd), at(&self.ki), at(&self.ko));
-        let x1: [F4; 3] = std::array::from_fn(|a| kp[a] * e[a]);
-        let x2: [F4; 3] = std::array::from_fn(|a| kd[a] * edot[a]);
+        let x: [(F4, F4); 3] = std::array::from_fn(|a| controller::fuzzy_inputs(kp[a], kd[a], e[a], edot[a]));
         // `supports` admits only systems with the lanes' form.
-        let y = self.fuzzy.infer4(x1, x2);
+        let y = self.fuzzy.infer4(x.map(|x| x.0), x.map(|x| x.1));
         let dt = F4::splat(dt_s);
         let mut f = y;
         for a in 0..3 {
@@ -707,16 +705,8 @@ impl<const W: usize> Controllers<W> {
         if let Some((switching, mass)) = self.robust {
             let (c, ks) = (at(&self.c), at(&self.ks));
             for a in 0..3 {
-                let twist = match switching {
-                    Switching::SuperTwisting { time_s, .. } => {
-                        let sigma = controller::sigma(c[a], e[a], edot[a]);
-                        let twist = controller::next_twist(F4::load(&self.twist[a], q), sigma, dt_s, time_s);
-                        twist.store(&mut self.twist[a], q);
-                        twist
-                    }
-                    // Unused by the other laws.
-                    _ => F4::splat(0.0),
-                };
+                let twist = controller::twist_after(&switching, F4::load(&self.twist[a], q), c[a], e[a], edot[a], dt_s);
+                twist.store(&mut self.twist[a], q);
                 f[a] = f[a] + controller::sliding_term(&switching, ks[a], c[a], e[a], edot[a], mass, twist);
             }
         }
@@ -1159,14 +1149,14 @@ impl<'a, const W: usize> Group<'a, W> {
         let s = lanes[0];
         let start = s.initial.position_m;
         Group {
-            euler_in_lanes: s.integrator == Integrator::SemiImplicitEuler && s.plant_substeps == 1,
+            euler_in_lanes: dynamics::one_euler_step(s.integrator, s.plant_substeps),
             friction: s.plant.has_friction(),
             scenario: s,
             table: reference.steps(),
             controllers: Controllers::new(lanes),
             p: splat3(&start),
             v: splat3(&s.initial.velocity_m_s),
-            mass_kg: std::array::from_fn(|l| lanes[l].plant.mass_kg * lanes[l].realism.payload_factor),
+            mass_kg: std::array::from_fn(|l| lanes[l].plant_mass_kg()),
             commanded: [[[0.0; W]; 4]; 2],
             j_law: [[[0.0; W]; 3]; 4],
             j_true: [[[0.0; W]; 3]; 4],

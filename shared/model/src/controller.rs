@@ -39,6 +39,12 @@ pub trait Controller {
     fn preload(&mut self, input: &ControlInput, hold_n: &Vec3, dt_s: f64) -> bool;
 }
 
+/// Fig. 2's inputs to the inference, per axis: the error and its rate scaled, `(Kp e, Kd edot)`.
+#[inline(always)]
+pub(crate) fn fuzzy_inputs<T: Real>(kp: T, kd: T, e: T, edot: T) -> (T, T) {
+    (kp * e, kd * edot)
+}
+
 /// Fig. 2 after the inference, per axis: the integral of the fuzzy output `y` takes this
 /// step's first (`I += y dt`), then `u = Ko (y + Ki I)`. In any number type: one axis of one
 /// episode, or of four lanes (`batch`).
@@ -60,6 +66,16 @@ pub(crate) fn sigma<T: Real>(c: T, e: T, edot: T) -> T {
 pub(crate) fn next_twist<T: Real>(twist: T, sigma: T, dt_s: f64, time_s: f64) -> T {
     let step = sigma.sign_or_zero() * T::splat(dt_s) / T::splat(time_s);
     (twist + step).clamp(T::splat(-1.0), T::splat(1.0))
+}
+
+/// The `switching` law's integral part after a step of `dt_s` at the error `e` and its rate
+/// `edot`: stepped by the super-twisting law, unchanged (zero) under the others.
+#[inline(always)]
+pub(crate) fn twist_after<T: Real>(switching: &Switching, twist: T, c: T, e: T, edot: T, dt_s: f64) -> T {
+    match *switching {
+        Switching::SuperTwisting { time_s, .. } => next_twist(twist, sigma(c, e, edot), dt_s, time_s),
+        _ => twist,
+    }
 }
 
 /// Eq 27's terms beyond the fuzzy PID, per axis: `Ks s(sigma) + m c edot`, with `s` the
@@ -99,9 +115,9 @@ impl FuzzyPid {
     #[inline(always)]
     fn fuzzy_output(&self, input: &ControlInput) -> Vec3 {
         let g = &self.gains;
-        let x1 = g.kp.component_mul(&input.error_m);
-        let x2 = g.kd.component_mul(&input.error_rate_m_s);
-        Vec3::from(self.fuzzy.infer3(x1.into(), x2.into()))
+        let x: [(f64, f64); 3] =
+            std::array::from_fn(|a| fuzzy_inputs(g.kp[a], g.kd[a], input.error_m[a], input.error_rate_m_s[a]));
+        Vec3::from(self.fuzzy.infer3(x.map(|x| x.0), x.map(|x| x.1)))
     }
 
     /// The integral of the fuzzy output, per axis.
@@ -199,16 +215,17 @@ impl RobustFuzzyPid {
     /// The super-twisting integral after a step of `dt_s` at `input` (unchanged otherwise).
     #[inline(always)]
     fn next_twist(&self, input: &ControlInput, dt_s: f64) -> Vec3 {
-        match self.switching {
-            Switching::SuperTwisting { time_s, .. } => {
-                let c = &self.inner.gains.c;
-                Vec3::from_fn(|a, _| {
-                    let s = sigma(c[a], input.error_m[a], input.error_rate_m_s[a]);
-                    next_twist(self.twist[a], s, dt_s, time_s)
-                })
-            }
-            _ => self.twist,
-        }
+        let c = &self.inner.gains.c;
+        Vec3::from_fn(|a, _| {
+            twist_after(
+                &self.switching,
+                self.twist[a],
+                c[a],
+                input.error_m[a],
+                input.error_rate_m_s[a],
+                dt_s,
+            )
+        })
     }
 
     #[inline(always)]

@@ -137,7 +137,7 @@ impl Plant {
         disturbance_n: &Vec3,
         dt_s: f64,
     ) -> Result<(), PlantError> {
-        if self.integrator != Integrator::SemiImplicitEuler || self.substeps != 1 {
+        if !one_euler_step(self.integrator, self.substeps) {
             return self.step(tensions_n, disturbance_n, dt_s);
         }
         let State {
@@ -158,7 +158,7 @@ impl Plant {
                 force[c] += friction(v[c], pp.viscous_n_s_m[c], pp.coulomb_n[c]);
             }
         }
-        Vec3::from_fn(|c, _| acceleration(force[c], pp.mass_kg, if c == 2 { pp.gravity_m_s2 } else { 0.0 }))
+        Vec3::from_fn(|c, _| acceleration(c, force[c], pp.mass_kg, pp.gravity_m_s2))
     }
 
     /// Advances the state by `dt_s` with tensions and disturbance held (zero-order hold).
@@ -209,12 +209,19 @@ impl State {
     }
 }
 
-/// One axis of the acceleration: the `force` on the end-effector over its mass, less
-/// `gravity_m_s2` (the z axis'; 0 for the others). In any number type: one episode, or four
-/// lanes (`batch`).
+/// Axis `axis`'s acceleration: the `force` on the end-effector over its mass, less
+/// `gravity_m_s2` on the z axis (2). In any number type: one episode, or four lanes (`batch`).
 #[inline(always)]
-pub(crate) fn acceleration<T: Real>(force_n: T, mass_kg: T, gravity_m_s2: f64) -> T {
-    force_n / mass_kg - T::splat(gravity_m_s2)
+pub(crate) fn acceleration<T: Real>(axis: usize, force_n: T, mass_kg: T, gravity_m_s2: f64) -> T {
+    let g = if axis == 2 { gravity_m_s2 } else { 0.0 };
+    force_n / mass_kg - T::splat(g)
+}
+
+/// Whether a plant of `integrator` and `substeps` takes one semi-implicit Euler step a tick
+/// (what the lanes step in lanes, and [`Plant::step_from`] with the tick's Jacobian).
+#[inline(always)]
+pub(crate) fn one_euler_step(integrator: Integrator, substeps: u32) -> bool {
+    integrator == Integrator::SemiImplicitEuler && substeps == 1
 }
 
 /// One axis of the semi-implicit Euler step over `dt_s`: the velocity first, then the position

@@ -122,10 +122,15 @@ impl Scenario {
         self.steps as f64 * self.dt_s
     }
 
+    /// The plant's mass with the realism's payload, kg.
+    pub fn plant_mass_kg(&self) -> f64 {
+        self.plant.mass_kg * self.realism.payload_factor
+    }
+
     /// The plant this scenario starts with (carrying the realism's payload).
     pub fn plant(&self) -> Plant {
         let params = PlantParams {
-            mass_kg: self.plant.mass_kg * self.realism.payload_factor,
+            mass_kg: self.plant_mass_kg(),
             ..self.plant
         };
         Plant::new(self.frame, params, self.integrator, self.plant_substeps, self.initial)
