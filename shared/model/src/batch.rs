@@ -30,6 +30,7 @@ use crate::dynamics::{self, Plant, PlantParams, State};
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
 use crate::kinematics::{self, FK_MAX_ITERATIONS, Frame, MIN_CABLE_LENGTH_M};
+use crate::law;
 use crate::metrics;
 use crate::realism::{self, DelayLine, Sensing};
 use crate::scenario::Scenario;
@@ -347,15 +348,13 @@ fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L
     }
 }
 
-/// Whether each lane's position `p` and velocity `v` are finite, as the law needs them.
+/// Whether the law can act on each lane's position `p` and velocity `v` (`law::usable`).
 #[inline(always)]
-fn finite_states<const W: usize>(p: &L3<W>, v: &L3<W>) -> [bool; W] {
+fn usable_states<const W: usize>(p: &L3<W>, v: &L3<W>) -> [bool; W] {
     let mut ok = [true; W];
-    let inf = F4::splat(f64::INFINITY);
     for q in quarters::<W>() {
-        let finite = |x: &L<W>| F4::load(x, q).abs().lt(inf);
-        let m = (finite(&p[0]) & finite(&p[1]) & finite(&p[2])) & (finite(&v[0]) & finite(&v[1]) & finite(&v[2]));
-        m.store(&mut ok, q);
+        let at = |x: &L3<W>| -> [F4; 3] { std::array::from_fn(|c| F4::load(&x[c], q)) };
+        law::usable(&at(p), &at(v)).store(&mut ok, q);
     }
     ok
 }
@@ -1394,9 +1393,9 @@ impl<'a, const W: usize> Group<'a, W> {
         // `is_finite` as `|x| < inf` (false for NaN), four lanes at a time, and the masks below
         // as bytes: in eight-lane groups the loops over bools took 13 instructions a lane-step
         // (0.4 in sixteen-lane ones; callgrind, CHANGELOG.md's lab notebook, "Eight lanes").
-        let law_ok = finite_states(p_seen, v_seen);
-        let e: L3<W> = each3(|c| lanes(|l| path.position_m[c] - p_seen[c][l]));
-        let edot: L3<W> = each3(|c| lanes(|l| path.velocity_m_s[c] - v_seen[c][l]));
+        let law_ok = usable_states(p_seen, v_seen);
+        let e: L3<W> = each3(|c| lanes(|l| law::tracking_error(path.position_m[c], p_seen[c][l])));
+        let edot: L3<W> = each3(|c| lanes(|l| law::tracking_error(path.velocity_m_s[c], v_seen[c][l])));
         let mut on_anchor_free = [true; W];
         jacobian(&frame, p_seen, &mut self.j_law, &mut self.lengths, &mut on_anchor_free);
         let force = self.controllers.force(&e, &edot, dt);

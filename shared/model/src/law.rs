@@ -7,6 +7,7 @@
 
 use crate::controller::{AnyController, ControlInput, Controller, ControllerSpec};
 use crate::kinematics::{Frame, Jacobian};
+use crate::real::Real;
 use crate::rejoin::Rejoin;
 use crate::tension::{self, TensionMethod, Tensions};
 use crate::trajectory::{Path, Waypoint};
@@ -100,15 +101,15 @@ impl ControlLaw {
 
     #[inline(always)]
     fn input(desired: &Waypoint, position_m: &Vec3, velocity_m_s: &Vec3) -> Result<ControlInput, LawError> {
-        if !position_m.iter().chain(velocity_m_s.iter()).all(|v| v.is_finite()) {
+        if !usable(&(*position_m).into(), &(*velocity_m_s).into()) {
             return Err(LawError::NonFiniteState {
                 position_m: *position_m,
                 velocity_m_s: *velocity_m_s,
             });
         }
         Ok(ControlInput {
-            error_m: desired.position_m - position_m,
-            error_rate_m_s: desired.velocity_m_s - velocity_m_s,
+            error_m: Vec3::from_fn(|c, _| tracking_error(desired.position_m[c], position_m[c])),
+            error_rate_m_s: Vec3::from_fn(|c, _| tracking_error(desired.velocity_m_s[c], velocity_m_s[c])),
         })
     }
 
@@ -191,6 +192,21 @@ impl ControlLaw {
         let input = Self::input(&desired, position_m, velocity_m_s)?;
         Ok(self.controller.preload(&input, hold_n, dt_s))
     }
+}
+
+/// Whether the law can act on a state: its position and velocity finite. In any number type:
+/// the scalar law, or four lanes (`batch`).
+#[inline(always)]
+pub(crate) fn usable<T: Real>(position_m: &[T; 3], velocity_m_s: &[T; 3]) -> T::Mask {
+    let (p, v) = (position_m, velocity_m_s);
+    (p[0].is_finite() & p[1].is_finite() & p[2].is_finite()) & (v[0].is_finite() & v[1].is_finite() & v[2].is_finite())
+}
+
+/// An axis's tracking error: where the path is less where the state is, `desired - measured`
+/// (of a position or of a velocity). In any number type.
+#[inline(always)]
+pub(crate) fn tracking_error<T: Real>(desired: f64, measured: T) -> T {
+    T::splat(desired) - measured
 }
 
 #[cfg(test)]

@@ -19,6 +19,8 @@ pub(crate) trait Real:
     fn sqrt(self) -> Self;
     fn abs(self) -> Self;
     fn is_nan(self) -> Self::Mask;
+    /// Neither infinite nor NaN.
+    fn is_finite(self) -> Self::Mask;
     /// `f64::clamp` (bounds not NaN, `lo <= hi`): NaN stays NaN.
     fn clamp(self, lo: Self, hi: Self) -> Self;
     /// 1 above zero, -1 below, 0 at zero and for NaN (`signum` gives 1 for +0).
@@ -46,6 +48,10 @@ impl Real for f64 {
     #[inline(always)]
     fn is_nan(self) -> bool {
         f64::is_nan(self)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
     }
     #[inline(always)]
     fn clamp(self, lo: Self, hi: Self) -> Self {
@@ -91,6 +97,10 @@ impl Real for F4 {
         F4::is_nan(self)
     }
     #[inline(always)]
+    fn is_finite(self) -> M4 {
+        self.abs().lt(F4::splat(f64::INFINITY))
+    }
+    #[inline(always)]
     fn clamp(self, lo: Self, hi: Self) -> Self {
         F4::clamp(self, lo, hi)
     }
@@ -113,7 +123,8 @@ mod tests {
     use super::Real;
     use crate::simd::F4;
 
-    /// The sign functions in four lanes give the scalar ones' bits, signed zeros and NaN included.
+    /// The sign functions and the finiteness test in four lanes give the scalar ones' answers, signed
+    /// zeros, infinities and NaN included.
     #[test]
     fn the_signs_in_lanes_are_the_scalar_signs() {
         let x = [2.5, -0.0, f64::NAN, -3e-300];
@@ -124,6 +135,12 @@ mod tests {
             let mut got = [0.0; 4];
             lanes(F4::load(&x, 0)).store(&mut got, 0);
             assert_eq!(got.map(f64::to_bits), x.map(|x| scalar(x).to_bits()));
+        }
+        let odd = [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -0.0];
+        for x in [x, odd] {
+            let mut finite = [false; 4];
+            Real::is_finite(F4::load(&x, 0)).store(&mut finite, 0);
+            assert_eq!(finite, x.map(f64::is_finite), "{x:?}");
         }
         assert_eq!(f64::signum_or_zero(-0.0).to_bits(), 0.0f64.to_bits());
         assert!(f64::signum_or_zero(f64::NAN).is_nan());
