@@ -40,7 +40,6 @@ use crate::tension::{self, TensionMethod};
 use crate::trajectory::Waypoint;
 use crate::{Vec3, Vec4};
 use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
 /// Episodes per lane group: four AVX-512 registers (eight AVX2 ones) per quantity, enough
@@ -875,11 +874,11 @@ impl<'a> Noise<'a> {
     /// The noise of the encoders of seed `seed` and noise `noise_m` over `steps` ticks: from
     /// `reference`'s table where it holds them, drawn live otherwise.
     fn of(seed: u64, noise_m: f64, steps: u64, reference: &'a Reference) -> Self {
-        match Normal::new(0.0, noise_m).ok().filter(|_| noise_m > 0.0) {
+        match realism::noise_source(seed, noise_m) {
             None => Noise::None,
-            Some(normal) => match reference.noise_for(seed, noise_m) {
+            Some((normal, rng)) => match reference.noise_for(seed, noise_m) {
                 Some(table) if table.len() >= steps as usize => Noise::Table(table),
-                _ => Noise::Live(normal, Box::new(ChaCha8Rng::seed_from_u64(seed))),
+                _ => Noise::Live(normal, Box::new(rng)),
             },
         }
     }
@@ -1433,7 +1432,7 @@ impl<'a, const W: usize> Group<'a, W> {
     /// plant could not step (not `plant_ok`) end after step k.
     #[inline(always)]
     fn end_diverged(&mut self, k: u64, error2: &L<W>, plant_ok: &[bool; W]) {
-        let limit = self.scenario.divergence_limit_m * self.scenario.divergence_limit_m;
+        let limit = self.scenario.divergence_limit2_m2();
         let mut diverged = [false; W];
         for l in 0..W {
             diverged[l] = (u8::from(self.alive[l]) & (u8::from(error2[l] > limit) | (1 ^ u8::from(plant_ok[l])))) != 0;

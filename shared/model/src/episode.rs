@@ -261,19 +261,17 @@ impl Reference {
     /// the batched episodes (batch.rs) read it instead of drawing it again for every
     /// candidate. The draws are the sensor's own: the same generator, seed and order.
     pub fn with_noise(mut self, realisms: &[crate::realism::Realism]) -> Self {
-        use rand_chacha::rand_core::SeedableRng;
         use rand_distr::Distribution;
         for r in realisms {
             let crate::realism::Sensing::Encoders { noise_m, .. } = r.sensing else {
                 continue;
             };
-            let Some(normal) = rand_distr::Normal::new(0.0, noise_m).ok().filter(|_| noise_m > 0.0) else {
-                continue;
-            };
             if self.noise_for(r.seed, noise_m).is_some() {
                 continue;
             }
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(r.seed);
+            let Some((normal, mut rng)) = crate::realism::noise_source(r.seed, noise_m) else {
+                continue;
+            };
             let draws = (0..self.steps.len())
                 .map(|_| std::array::from_fn(|_| normal.sample(&mut rng)))
                 .collect();
@@ -356,7 +354,7 @@ impl<'a> Runner<'a> {
             plant: PlantSide::new(scenario, &SafetySettings::UNGUARDED, &Schedule::default())?,
             controller: ControllerSide::new(scenario)?,
             diverged: None,
-            limit2: scenario.divergence_limit_m * scenario.divergence_limit_m,
+            limit2: scenario.divergence_limit2_m2(),
             k: 0,
         })
     }

@@ -156,6 +156,16 @@ pub struct Winches {
     pub(crate) tensions_n: Vec4,
 }
 
+/// The encoders' noise of seed `seed`: zero-mean, `noise_m` standard deviation, drawn from
+/// ChaCha8 seeded with it; `None` without noise. The sensor, the reference's tables and the
+/// lanes (`batch`) all draw from this.
+pub(crate) fn noise_source(seed: u64, noise_m: f64) -> Option<(Normal<f64>, ChaCha8Rng)> {
+    Normal::new(0.0, noise_m)
+        .ok()
+        .filter(|_| noise_m > 0.0)
+        .map(|n| (n, ChaCha8Rng::seed_from_u64(seed)))
+}
+
 /// A commanded tension `t_n` as winches that take their tension in steps of `quantum_n` take
 /// it (the nearest step; as it is without steps, `quantum_n` 0). The plant side and the lanes
 /// (`batch`) both round so.
@@ -327,10 +337,7 @@ impl Sensor {
                 velocity_cutoff_hz,
             } => (
                 Encoders { resolution_m },
-                Normal::new(0.0, noise_m)
-                    .ok()
-                    .filter(|_| noise_m > 0.0)
-                    .map(|n| (n, ChaCha8Rng::seed_from_u64(realism.seed))),
+                noise_source(realism.seed, noise_m),
                 Some(PositionEstimator::new(frame, position_m, dt_s, velocity_cutoff_hz)?),
             ),
         };

@@ -122,6 +122,12 @@ impl Scenario {
         self.steps as f64 * self.dt_s
     }
 
+    /// The square of the divergence limit, m^2: a run whose squared tracking error exceeds it
+    /// has diverged (the episode and the lanes compare so).
+    pub fn divergence_limit2_m2(&self) -> f64 {
+        self.divergence_limit_m * self.divergence_limit_m
+    }
+
     /// The plant's mass with the realism's payload, kg.
     pub fn plant_mass_kg(&self) -> f64 {
         self.plant.mass_kg * self.realism.payload_factor
