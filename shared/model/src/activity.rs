@@ -29,6 +29,25 @@ pub(crate) fn moved(total_n: f64, now_n: f64, last_n: f64) -> f64 {
     total_n + (now_n - last_n).abs()
 }
 
+/// Whether the tick at `t_s` counts: after the first (`started`: a tick before it to move
+/// from) and from `from_s` on. The episode's books and the lanes' both count so.
+#[inline(always)]
+pub(crate) fn counts(started: bool, t_s: f64, from_s: f64) -> bool {
+    started && t_s >= from_s
+}
+
+/// The time `steps` counted ticks of `dt_s` span, seconds.
+#[inline(always)]
+pub(crate) fn duration_s(steps: u64, dt_s: f64) -> f64 {
+    steps as f64 * dt_s
+}
+
+/// The busiest cable's figure of four (0 if all are 0; a NaN one is passed over).
+#[inline(always)]
+pub(crate) fn busiest(per_cable: &[f64; 4]) -> f64 {
+    per_cable.iter().copied().fold(0.0, f64::max)
+}
+
 /// A cable's total variation `total_n` over the `duration_s` counted, N/s (0 before any).
 /// The episode's books and the lanes' both finish so.
 #[inline(always)]
@@ -91,7 +110,7 @@ pub struct CableActivity {
 impl CableActivity {
     /// The busiest cable's total variation, N/s.
     pub fn max_total_variation_n_s(&self) -> f64 {
-        self.total_variation_n_s.iter().copied().fold(0.0, f64::max)
+        busiest(&self.total_variation_n_s)
     }
 
     /// The busiest cable's RMS tick-to-tick change, N.
@@ -144,7 +163,7 @@ impl ActivityAccumulator {
     /// The tick at `t_s`: the commanded tensions, the applied ones and the requested force.
     #[inline(always)]
     pub fn push(&mut self, t_s: f64, commanded: &Vec4, applied: &Vec4, force_n: &Vec3) {
-        let counted = self.started && t_s >= self.from_s;
+        let counted = counts(self.started, t_s, self.from_s);
         self.commanded.push(commanded, counted);
         self.applied.push(applied, counted);
         if counted {
@@ -156,7 +175,7 @@ impl ActivityAccumulator {
     }
 
     pub fn finish(&self) -> Activity {
-        let duration_s = self.steps as f64 * self.dt_s;
+        let duration_s = duration_s(self.steps, self.dt_s);
         Activity {
             from_s: self.from_s,
             commanded: self.commanded.finish(self.steps, duration_s),

@@ -25,6 +25,7 @@
 // Lanes are indexed: `x[c][l]` loops over lanes are what vectorises.
 #![allow(clippy::needless_range_loop)]
 
+use crate::activity;
 use crate::controller::{self, AnyController, ControllerSpec, Switching};
 use crate::dynamics::{self, Plant, PlantParams, State};
 use crate::episode::{self, Reference, Summary};
@@ -1058,7 +1059,7 @@ impl<const W: usize> Books<W> {
     #[inline(always)]
     fn book(&mut self, t: f64, dt: f64, error: &L3<W>, commanded: &L4<W>, last: &L4<W>, tension_max_n: f64) -> L<W> {
         let b = self;
-        let counted = b.moves_started && t >= crate::activity::SETTLING_S;
+        let counted = activity::counts(b.moves_started, t, activity::SETTLING_S);
         b.moves_started = true;
         let time_weight = t * dt;
         for c in 0..3 {
@@ -1075,7 +1076,7 @@ impl<const W: usize> Books<W> {
         if counted {
             for i in 0..4 {
                 for l in 0..W {
-                    b.moves_n[i][l] = crate::activity::moved(b.moves_n[i][l], commanded[i][l], last[i][l]);
+                    b.moves_n[i][l] = activity::moved(b.moves_n[i][l], commanded[i][l], last[i][l]);
                 }
             }
             b.moved_steps += 1;
@@ -1451,10 +1452,10 @@ impl<'a, const W: usize> Group<'a, W> {
         let b = &self.books;
         let itae = [b.itae[0][l], b.itae[1][l], b.itae[2][l]];
         let (itae, rmse_m, mae_m) = metrics::norms(&itae, b.sum_sq[l], b.max_sq[l], b.samples);
-        let duration_s = b.moved_steps as f64 * self.scenario.dt_s;
-        let busiest = (0..4)
-            .map(|i| crate::activity::per_second(b.moves_n[i][l], duration_s))
-            .fold(0.0, f64::max);
+        let duration_s = activity::duration_s(b.moved_steps, self.scenario.dt_s);
+        let busiest = activity::busiest(&std::array::from_fn(|i| {
+            activity::per_second(b.moves_n[i][l], duration_s)
+        }));
         Summary {
             itae,
             rmse_m,
