@@ -4,8 +4,10 @@
 //!
 //! Each lane does the operations of the scalar tick (`plant_side`, `controller_side`, as
 //! `episode::run_from` drives them with no faults and an unguarded plant) in the same order,
-//! so each lane's [`Summary`] equals the scalar episode's bit for bit; the scalar path is the
-//! reference and a property test holds them together. Structure of arrays: every quantity is
+//! by calling the same functions (generic over `real::Real`, or `f64` ones called lane by
+//! lane: this module writes no equation of its own), so each lane's [`Summary`] equals the
+//! scalar episode's bit for bit; the tests hold them together over every choice the lanes
+//! cover. Structure of arrays: every quantity is
 //! an array of lanes (`[f64; W]`), and the loops over lanes are what the compiler vectorises;
 //! the hottest functions (the Jacobian, the normal equations, `-J w` and `J^T t`, the
 //! controllers' force with the fuzzy inference) load a quarter of the group at a time into
@@ -30,7 +32,7 @@ use crate::controller::{self, AnyController, ControllerSpec, Switching};
 use crate::dynamics::{self, Plant, PlantParams, State};
 use crate::episode::{self, Reference, Summary};
 use crate::fuzzy::FuzzySystem;
-use crate::kinematics::{self, FK_MAX_ITERATIONS, Frame, MIN_CABLE_LENGTH_M};
+use crate::kinematics::{self, FK_MAX_ITERATIONS, Frame};
 use crate::law;
 use crate::metrics;
 use crate::realism::{self, DelayLine, Sensing};
@@ -334,7 +336,7 @@ fn splat3<const W: usize>(v: &Vec3) -> L3<W> {
 fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L4<W>, ok: &mut [bool; W]) {
     for q in quarters::<W>() {
         let p = [F4::load(&p[0], q), F4::load(&p[1], q), F4::load(&p[2], q)];
-        // Off the anchors: every cable at least the shortest length (false for a NaN length).
+        // Off the anchors: no cable shorter than the shortest length.
         let mut free = M4::all();
         for (i, a) in frame.anchors_m.iter().enumerate() {
             let (unit, length) = kinematics::cable(a, &p);
@@ -342,7 +344,7 @@ fn jacobian<const W: usize>(frame: &Frame, p: &L3<W>, j: &mut LJ<W>, len: &mut L
             for c in 0..3 {
                 unit[c].store(&mut j[i][c], q);
             }
-            free = free & length.ge(F4::splat(MIN_CABLE_LENGTH_M));
+            free = free & kinematics::off_anchor(length);
         }
         free.store(ok, q);
     }

@@ -67,7 +67,7 @@ impl Frame {
         let mut lengths = Vec4::zeros();
         for (i, (ui, a)) in u.iter_mut().zip(&self.anchors_m).enumerate() {
             let (unit, l) = cable(a, &[p.x, p.y, p.z]);
-            if l < MIN_CABLE_LENGTH_M {
+            if !off_anchor(l) {
                 return None;
             }
             *ui = Vec3::from(unit);
@@ -176,6 +176,13 @@ pub(crate) fn cable<T: Real>(a: &Vec3, p: &[T; 3]) -> ([T; 3], T) {
     let length = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
     let inv = T::splat(1.0) / length;
     ([d[0] * inv, d[1] * inv, d[2] * inv], length)
+}
+
+/// Whether a cable of `length` leaves the end-effector off its anchor: not shorter than
+/// [`MIN_CABLE_LENGTH_M`] (a NaN length is not shorter). In any number type.
+#[inline(always)]
+pub(crate) fn off_anchor<T: Real>(length: T) -> T::Mask {
+    !length.lt(T::splat(MIN_CABLE_LENGTH_M))
 }
 
 /// `J w` (the cable rates of a velocity w, eq 6), each row's products summed in order, as

@@ -28,6 +28,7 @@ pub(crate) trait Real:
     /// `signum` but 0 at zero: 1 above zero, -1 below, 0 at zero, NaN for NaN (friction's sign).
     fn signum_or_zero(self) -> Self;
     fn le(self, o: Self) -> Self::Mask;
+    fn lt(self, o: Self) -> Self::Mask;
 }
 
 impl Real for f64 {
@@ -75,6 +76,10 @@ impl Real for f64 {
     fn le(self, o: Self) -> bool {
         self <= o
     }
+    #[inline(always)]
+    fn lt(self, o: Self) -> bool {
+        self < o
+    }
 }
 
 impl Real for F4 {
@@ -115,6 +120,10 @@ impl Real for F4 {
     #[inline(always)]
     fn le(self, o: Self) -> M4 {
         F4::le(self, o)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> M4 {
+        F4::lt(self, o)
     }
 }
 

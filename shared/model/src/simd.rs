@@ -18,7 +18,7 @@
 //! rounds twice there), `clamp` and the sliding term's sign as the scalar code has them, and
 //! the masks as a type of their own.
 
-use wide::{CmpGe, CmpGt, CmpLe, CmpLt, f64x4, i64x4};
+use wide::{CmpGt, CmpLe, CmpLt, f64x4, i64x4};
 
 /// Lanes in an [`F4`].
 pub(crate) const WIDTH: usize = 4;
@@ -82,10 +82,6 @@ impl F4 {
     #[inline(always)]
     pub(crate) fn le(self, o: Self) -> M4 {
         M4(self.0.cmp_le(o.0))
-    }
-    #[inline(always)]
-    pub(crate) fn ge(self, o: Self) -> M4 {
-        M4(self.0.cmp_ge(o.0))
     }
     #[inline(always)]
     pub(crate) fn is_nan(self) -> M4 {
@@ -231,7 +227,7 @@ mod tests {
                 let (lo, hi) = (F4::splat(-1.0), F4::splat(1.0));
                 same(x.clamp(lo, hi), &|l| a[l].clamp(-1.0, 1.0));
                 let mut got = [false; 4];
-                (x.lt(y) | (x.ge(y) & !x.is_nan())).store(&mut got, 0);
+                (x.lt(y) | (y.le(x) & !x.is_nan())).store(&mut got, 0);
                 let want = |l: usize| a[l] < b[l] || (a[l] >= b[l] && !a[l].is_nan());
                 assert_eq!(got, std::array::from_fn(want));
                 (x.le(y) & !y.is_nan() | x.gt(y)).store(&mut got, 0);
