@@ -858,7 +858,7 @@ impl<const W: usize> Encoders<'_, W> {
                 if let Some(last) = last_fit.filter(|_| !first) {
                     // `PositionEstimator::update` with no missed update (`missed = 0`): a lane whose
                     // fit failed was handed back.
-                    let elapsed_s = (f64::from(0u32) + 1.0) * self.dt_s;
+                    let elapsed_s = sensing::elapsed_s(0, self.dt_s);
                     for c in 0..3 {
                         for l in 0..W {
                             let v = self.velocity_m_s[c][l];
@@ -893,7 +893,7 @@ impl<const W: usize> KalmanLanes<W> {
     fn new(s: &Scenario, settings: KalmanSettings) -> Self {
         let r = &s.realism;
         let weight_n = s.weight_n();
-        let mass_kg = s.controller_mass_kg();
+        let model = realism::ForceModel::new(r, s.controller_mass_kg(), weight_n, s.dt_s);
         KalmanLanes {
             shared: Kalman::new(settings, s.dt_s, s.initial.position_m),
             own: [None; W],
@@ -901,10 +901,10 @@ impl<const W: usize> KalmanLanes<W> {
             x: [[[0.0; W]; 3]; 3],
             h: s.dt_s,
             delay: DelayLine::new(r.delay_ticks, splat3(&weight_n)),
-            lag_share: r.lag_share(s.dt_s),
-            force_n: splat3(&weight_n),
-            inv_mass: 1.0 / mass_kg,
-            gravity_m_s2: -weight_n / mass_kg,
+            lag_share: model.lag_share,
+            force_n: splat3(&model.force_n),
+            inv_mass: model.inv_mass,
+            gravity_m_s2: model.gravity_m_s2,
         }
     }
 }

@@ -298,16 +298,28 @@ pub struct Sensor {
 /// loop's delay and the winches' lag (the configured realism), onto the model's mass with
 /// gravity. The Kalman filter predicts with it.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct ForceModel {
-    inv_mass: f64,
-    gravity_m_s2: Vec3,
+pub(crate) struct ForceModel {
+    pub(crate) inv_mass: f64,
+    pub(crate) gravity_m_s2: Vec3,
     delay: DelayLine<Vec3>,
     /// `1 - exp(-h / lag)`: the share of the step the lagged force takes per tick (1: no lag).
-    lag_share: f64,
-    force_n: Vec3,
+    pub(crate) lag_share: f64,
+    pub(crate) force_n: Vec3,
 }
 
 impl ForceModel {
+    /// The force model of `realism` for a controller's model of `mass_kg` holding `weight_n`,
+    /// stepped every `dt_s`: the weight held through the delay and the lag at the start.
+    pub(crate) fn new(realism: &Realism, mass_kg: f64, weight_n: Vec3, dt_s: f64) -> Self {
+        ForceModel {
+            inv_mass: 1.0 / mass_kg,
+            gravity_m_s2: -weight_n / mass_kg,
+            delay: DelayLine::new(realism.delay_ticks, weight_n),
+            lag_share: realism.lag_share(dt_s),
+            force_n: weight_n,
+        }
+    }
+
     /// The acceleration over the coming period after `commanded_n` was commanded.
     #[inline]
     fn accel(&mut self, commanded_n: &Vec3) -> Vec3 {
@@ -376,14 +388,7 @@ impl Sensor {
         if let Some(e) = self.estimator.take() {
             self.estimator = Some(e.with_kalman(settings)?);
         }
-        let lag_share = realism.lag_share(dt_s);
-        self.force_model = Some(ForceModel {
-            inv_mass: 1.0 / mass_kg,
-            gravity_m_s2: -weight_n / mass_kg,
-            delay: DelayLine::new(realism.delay_ticks, weight_n),
-            lag_share,
-            force_n: weight_n,
-        });
+        self.force_model = Some(ForceModel::new(realism, mass_kg, weight_n, dt_s));
         Ok(self)
     }
 

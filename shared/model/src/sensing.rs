@@ -45,6 +45,12 @@ pub(crate) fn count(length_m: f64, resolution_m: f64) -> f64 {
     (length_m / resolution_m).round() * resolution_m
 }
 
+/// The time since the last fit, `missed` updates without one before this one, seconds.
+#[inline(always)]
+pub(crate) fn elapsed_s(missed: u32, dt_s: f64) -> f64 {
+    (f64::from(missed) + 1.0) * dt_s
+}
+
 /// The filtered difference's velocity after a fit `fit_m`, `elapsed_s` after the last fit
 /// `last_m`: the low-pass of share `alpha` moved towards the raw difference.
 #[inline(always)]
@@ -401,7 +407,7 @@ impl PositionEstimator {
             return Some((k.position_m(), self.velocity_m_s));
         }
         if let Some(missed) = self.missed_since_fit {
-            let elapsed_s = (f64::from(missed) + 1.0) * self.dt_s;
+            let elapsed_s = elapsed_s(missed, self.dt_s);
             for c in 0..3 {
                 self.velocity_m_s[c] =
                     filtered_velocity(self.velocity_m_s[c], p[c], self.position_m[c], elapsed_s, self.alpha);
