@@ -15,6 +15,7 @@
 //! and the first factor is common again: one exponential per input instead of five. Where
 //! the means are uneven, or the exponents could overflow, the direct form is used.
 
+use crate::real::Real;
 use crate::simd::{F4, WIDTH};
 
 /// Membership functions per input.
@@ -146,10 +147,7 @@ impl FuzzySystem {
         if self.has_lanes() {
             return self.infer4([F4::splat(x1)], [F4::splat(x2)])[0].first();
         }
-        let (m1, m2) = (
-            self.memberships(x1.clamp(-1.0, 1.0)),
-            self.memberships(x2.clamp(-1.0, 1.0)),
-        );
+        let (m1, m2) = (self.memberships(clip(x1)), self.memberships(clip(x2)));
         self.eq17(&m1.map(|m| [F4::splat(m)]), &m2.map(|m| [F4::splat(m)]))[0].first()
     }
 
@@ -182,11 +180,11 @@ impl FuzzySystem {
         let Some((d_over_var, prefactor)) = self.even.as_ref() else {
             return [F4::splat(f64::NAN); M];
         };
-        let (lo, hi, d) = (F4::splat(-1.0), F4::splat(1.0), F4::splat(*d_over_var));
+        let d = F4::splat(*d_over_var);
         let (mut a1, mut a2) = (x1, x2);
         for m in 0..M {
-            a1[m] = x1[m].clamp(lo, hi) * d;
-            a2[m] = x2[m].clamp(lo, hi) * d;
+            a1[m] = clip(x1[m]) * d;
+            a2[m] = clip(x2[m]) * d;
         }
         let (r1, r2) = (exp4(a1), exp4(a2));
         // w[k] = prefactor[k] * r^k, as `memberships` forms it.
@@ -363,6 +361,13 @@ impl Default for FuzzySystem {
     fn default() -> Self {
         Self::new(&FuzzySpec::paper())
     }
+}
+
+/// An input clipped to the universe of discourse, [-1, 1] (NaN stays NaN). In any number type:
+/// the direct form's one input, or four lanes.
+#[inline(always)]
+fn clip<T: Real>(x: T) -> T {
+    x.clamp(T::splat(-1.0), T::splat(1.0))
 }
 
 #[cfg(test)]
