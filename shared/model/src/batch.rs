@@ -5,7 +5,8 @@
 //! Each lane does the operations of the scalar tick (`plant_side`, `controller_side`, as
 //! `episode::run_from` drives them with no faults and an unguarded plant) in the same order,
 //! by calling the same functions (generic over `real::Real`, or `f64` ones called lane by
-//! lane: this module writes no equation of its own), so each lane's [`Summary`] equals the
+//! lane; what is left here is their assembly: a sum of two shared terms, the loads, stores
+//! and masks), so each lane's [`Summary`] equals the
 //! scalar episode's bit for bit; the tests hold them together over every choice the lanes
 //! cover. Structure of arrays: every quantity is
 //! an array of lanes (`[f64; W]`), and the loops over lanes are what the compiler vectorises;
@@ -1150,7 +1151,7 @@ impl<'a, const W: usize> Group<'a, W> {
         let s = lanes[0];
         let start = s.initial.position_m;
         Group {
-            euler_in_lanes: dynamics::one_euler_step(s.integrator, s.plant_substeps),
+            euler_in_lanes: dynamics::one_euler_step(s.integrator, s.plant_substeps.max(1)),
             friction: s.plant.has_friction(),
             scenario: s,
             table: reference.steps(),
@@ -1548,10 +1549,14 @@ mod tests {
             plant: friction.plant,
             ..Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper())
         });
-        // Winches that take their tension in steps.
+        // Winches that take their tension in steps: with the realistic delay and lag, and as
+        // the only departure from an ideal actuation (the paper's plant).
         let mut quantised = base;
         quantised.realism.tension_quantum_n = 0.5;
         v.push(quantised);
+        let mut steps_only = Case::RobustFuzzyPidDisturbed.scenario(&Scenario::paper());
+        steps_only.realism.tension_quantum_n = 0.5;
+        v.push(steps_only);
         // The integrators the lanes step in turn through the scalar plant.
         v.push(Scenario {
             integrator: crate::dynamics::Integrator::Rk4,

@@ -233,8 +233,8 @@ pub(crate) fn euler<T: Real>(p: T, v: T, a: T, dt_s: f64) -> (T, T) {
 }
 
 /// One axis of the friction at velocity `v`: viscous `-b v` and Coulomb `-F_c sign(v)`, with
-/// `sign(0) = 0` so that it vanishes at rest (and NaN for a NaN velocity). In any number type:
-/// one episode, or four lanes (`batch`).
+/// `sign(0) = 0` so that it vanishes at rest (and NaN for a NaN velocity). The scalar plant and
+/// the lanes' Euler step (`batch`, lane by lane) both call it.
 #[inline(always)]
 pub(crate) fn friction<T: Real>(v: T, viscous_n_s_m: f64, coulomb_n: f64) -> T {
     -(T::splat(viscous_n_s_m) * v) - T::splat(coulomb_n) * v.signum_or_zero()

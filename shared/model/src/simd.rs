@@ -4,8 +4,9 @@
 //! Why not arrays of lanes there: the compiler vectorises a loop over a group's 16 lanes four
 //! registers at a time, so every intermediate quantity takes four of AVX2's sixteen registers
 //! and goes to the stack between the loops (`CHANGELOG.md`'s lab notebook, "Four lanes in a
-//! register"); on arrays of four it falls back to scalar code (1.45 times the instructions:
-//! 7.66 against 5.31 million an episode of the paper's plant). Written in [`F4`], a function
+//! register"); on arrays of four it falls back to scalar code (the portable form this module
+//! had before `wide`, arrays of four `f64`: 1.45 times the instructions, 7.66 against 5.31
+//! million an episode of the paper's plant). Written in [`F4`], a function
 //! keeps four lanes' intermediates in registers and loops over a group's quarters.
 //!
 //! Every operation is the IEEE one of the scalar code (`+ - * /`, `sqrt` and `mul_add`
@@ -14,7 +15,7 @@
 //! holds every one to the scalar operation. `wide` gives one `__m256d` where the build has AVX
 //! (the workspace builds for x86-64-v3) and narrower vectors or plain `f64`s elsewhere. This
 //! module adds what the tick needs on top: negation on the sign bit (`wide`'s is `0 - x`,
-//! which turns -0 into +0), `mul_add` rounded once also without FMA in hardware (`wide`'s
+//! which gives +0 for +0, not -0, and leaves a NaN's sign), `mul_add` rounded once also without FMA in hardware (`wide`'s
 //! rounds twice there), `clamp` and the sliding term's sign as the scalar code has them, and
 //! the masks as a type of their own.
 

@@ -225,8 +225,8 @@ fn feasible_within(j: &Jacobian, force_n: &Vec3, lo_n: &Vec4, hi_n: &Vec4, choic
 /// `tp`, by the null vector `null` normalised, the least-norm (or, `midpoint`, the middle)
 /// lambda that keeps every cable within `[lo_n, hi_n]`; `(tensions, usable, feasible)`:
 /// unusable where the null vector is degenerate (the end-effector in the anchor plane),
-/// infeasible where no lambda keeps every cable within bounds (the tensions then are not
-/// within them). Without branches: the scalar distribution and every lane (`batch`) step so.
+/// infeasible where no lambda keeps every cable within bounds (the tensions then are no
+/// answer). Without branches: the scalar distribution and every lane (`batch`) step so.
 #[inline(always)]
 pub(crate) fn along_null(
     tp: &[f64; 4],
